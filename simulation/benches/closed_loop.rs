@@ -1,5 +1,5 @@
 //! Closed-loop costs: the continuous-mode right-hand side (algebraic loop solved) and the
-//! whole paper scenario in each mode.
+//! whole paper scenario in each mode, with RK4 at 1e-4 s (the reference) and the W-method.
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 use teleop_core::{ControllerState, Measurement};
@@ -10,14 +10,23 @@ use teleop_sim::scenario::Scenario;
 
 const PAPER: &str = include_str!("../../scenarios/paper.toml");
 
-fn sampled_paper() -> Scenario {
-    let text = PAPER
+fn sampled_paper_text() -> String {
+    PAPER
         .replace("mode = \"continuous\"", "mode = \"sampled\"")
         .replace(
             "[controller.filters]",
             "[controller.filters]\nacceleration_hz = 20.0\nforce_hz = 20.0\n",
-        );
-    Scenario::parse(&text).unwrap()
+        )
+}
+
+fn sampled_paper() -> Scenario {
+    Scenario::parse(&sampled_paper_text()).unwrap()
+}
+
+/// The scenario with the W-method at 1 ms intervals (error-controlled steps inside).
+fn rosenbrock(text: &str) -> Scenario {
+    Scenario::parse(&text.replace("step = 1e-4 ", "step = 1e-3\nintegrator = \"rosenbrock\" "))
+        .unwrap()
 }
 
 fn bench(c: &mut Criterion) {
@@ -38,10 +47,19 @@ fn bench(c: &mut Criterion) {
     g.bench_function("continuous, RK4 1e-4 s", |b| {
         b.iter(|| run_analytic(black_box(&s), &mut |_| {}).unwrap())
     });
+    let cw = rosenbrock(PAPER);
+    g.bench_function("continuous, Rosenbrock-W 1 ms", |b| {
+        b.iter(|| run_analytic(black_box(&cw), &mut |_| {}).unwrap())
+    });
     let sp = sampled_paper();
     g.bench_function("sampled 1 kHz, 20 Hz filters, plant 1e-4 s", |b| {
         b.iter(|| run_analytic(black_box(&sp), &mut |_| {}).unwrap())
     });
+    let sw = rosenbrock(&sampled_paper_text());
+    g.bench_function(
+        "sampled 1 kHz, 20 Hz filters, plant Rosenbrock-W 1 ms",
+        |b| b.iter(|| run_analytic(black_box(&sw), &mut |_| {}).unwrap()),
+    );
     g.finish();
 }
 

@@ -1,4 +1,5 @@
-//! The analytic plant: the two-link arms' equations of motion integrated with fixed-step RK4.
+//! The analytic plant: the two-link arms' equations of motion integrated with fixed-step RK4
+//! or the ROS34PW2 W-method ([`crate::integrator`], each arm as an [`ArmSite`]).
 //!
 //! Per arm, in joint space (notes §5), with a point mass `m_a` (hand or environment mass)
 //! attached at the end effector as inertia only (it has no weight, as in `Z = m s² + b s + k`):
@@ -10,9 +11,12 @@
 //! acceleration is affine in the command, `x'' = P u + c`, which [`crate::closed_loop`] uses to
 //! solve the algebraic loop exactly in continuous mode.
 
+use crate::arm_site::{ArmSite, Interaction};
+use crate::integrator::Integrator;
 use crate::interaction::{Environment, Hand};
 use crate::plant::{
-    ArmSpec, Command, Commands, ContactReport, Plant, PlantError, PlantSpec, Sensors, SideSensors,
+    ArmSpec, Command, Commands, ContactReport, Plant, PlantError, PlantSpec, Sensors, Side,
+    SideSensors,
 };
 use nalgebra::{Matrix2, Vector2};
 use teleop_core::{CartesianArm, TwoLinkArm};
@@ -137,6 +141,10 @@ pub struct AnalyticPlant {
     /// Both arms' responses at `(state, time)` (they do not depend on the commands): the next
     /// step's first RK4 stage and the sensors, computed once at the end of each step.
     resp: [AffineResponse; 2],
+    /// How [`Plant::step`] integrates.
+    integrator: Integrator,
+    /// Each site's W-method step proposal for the next call (NaN: start with the step).
+    next_step: [f64; 2],
 }
 
 impl AnalyticPlant {
@@ -166,9 +174,39 @@ impl AnalyticPlant {
             time: 0.0,
             commands: Commands::ZERO,
             resp: [AffineResponse::ZERO; 2],
+            integrator: Integrator::Rk4,
+            next_step: [f64::NAN; 2],
         };
         plant.resp = plant.responses(&plant.state, plant.time)?;
         Ok(plant)
+    }
+
+    /// The same plant stepped by `integrator` (RK4 by default).
+    pub fn with_integrator(mut self, integrator: Integrator) -> Self {
+        self.integrator = integrator;
+        self
+    }
+
+    /// The integrator [`Plant::step`] uses.
+    pub fn integrator(&self) -> Integrator {
+        self.integrator
+    }
+
+    /// The master with the hand, or the slave with the environment, under the held command:
+    /// the system each arm's step integrates (the two are decoupled given the commands).
+    pub fn site(&self, side: Side) -> ArmSite<'_> {
+        match side {
+            Side::Master => ArmSite {
+                arm: &self.master,
+                interaction: Interaction::Hand(&self.hand),
+                command: self.commands.master,
+            },
+            Side::Slave => ArmSite {
+                arm: &self.slave,
+                interaction: Interaction::Environment(&self.environment),
+                command: self.commands.slave,
+            },
+        }
     }
 
     /// Joint states `[master, slave]`.
@@ -330,6 +368,35 @@ impl Plant for AnalyticPlant {
     fn step(&mut self, dt: f64) -> Result<(), PlantError> {
         if !(dt.is_finite() && dt > 0.0) {
             return Err(PlantError::StepSize(dt));
+        }
+        if self.integrator.is_rosenbrock() {
+            // Each site on its own: the arms are decoupled under held commands.
+            let t = self.time;
+            let mut next = self.state;
+            let mut resp = self.resp;
+            let mut h = self.next_step;
+            for (i, side) in [Side::Master, Side::Slave].into_iter().enumerate() {
+                (next[i], resp[i]) = self
+                    .site(side)
+                    .step(
+                        self.integrator,
+                        &self.state[i],
+                        &self.resp[i],
+                        t,
+                        dt,
+                        &mut h[i],
+                    )
+                    .map_err(|source| PlantError::Arm {
+                        side: side.name(),
+                        time: t + dt,
+                        source,
+                    })?;
+            }
+            self.state = next;
+            self.resp = resp;
+            self.next_step = h;
+            self.time = t + dt;
+            return Ok(());
         }
         // Classic RK4 with the commands held.
         let (s, t) = (self.state, self.time);

@@ -17,8 +17,11 @@
 //! non-finite or exceeds the divergence limit; nothing non-finite is ever recorded.
 
 use crate::analytic_plant::{AffineResponse, AnalyticPlant, JointState, add_scaled};
+use crate::integrator::{
+    Integrator, MechanicalJacobian, StepControl, StepError, StiffSystem, ros34pw2_advance,
+};
 use crate::plant::{Command, Commands, ContactReport, Plant, PlantError, Sensors};
-use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
+use nalgebra::{Matrix2, Matrix4, SVector, Vector2, Vector4};
 use teleop_core::{
     CartesianArm, ControllerError, ControllerState, DobController, Measurement, TwoLinkArm,
 };
@@ -62,6 +65,8 @@ pub struct LoopSettings {
     pub actuation: Actuation,
     /// A signal whose magnitude exceeds this is declared diverged.
     pub divergence_limit: f64,
+    /// The plant integrator (and in continuous mode the closed loop's).
+    pub integrator: Integrator,
 }
 
 /// The time grid of a sampled run, checked for consistency.
@@ -625,6 +630,19 @@ pub fn evaluate_continuous(
     y: &LoopState,
     t: f64,
 ) -> Result<Evaluated, SimError> {
+    solve_loop(plant, controller, actuation, y, t, false).map(|(e, _)| e)
+}
+
+/// [`evaluate_continuous`] and, on request, the W-method's Jacobian approximation of the
+/// closed loop ([`loop_friction_jacobian`]).
+fn solve_loop(
+    plant: &AnalyticPlant,
+    controller: &NativeController,
+    actuation: Actuation,
+    y: &LoopState,
+    t: f64,
+    want_jacobian: bool,
+) -> Result<(Evaluated, Option<MechanicalJacobian<4>>), SimError> {
     let resp = plant.responses(&y.joints, t)?;
     let mh = plant.hand.impedance.mass;
     let me = plant.environment.attached_mass();
@@ -638,16 +656,17 @@ pub fn evaluate_continuous(
     let (km, ks, pm, ps) = (coupling.km, coupling.ks, coupling.pm, coupling.ps);
     let cm = resp[0].xdd(&Vector2::zeros());
     let cs = resp[1].xdd(&Vector2::zeros());
-    let a = Matrix4::identity() - coupling.gain;
+    let lu = (Matrix4::identity() - coupling.gain).lu();
     let rm = pm * ev0.output.fm + cm;
     let rs = ps * ev0.output.fs + cs;
     let rhs = Vector4::new(rm[0], rm[1], rs[0], rs[1]);
-    let acc = a.lu().solve(&rhs).ok_or(SimError::Diverged {
+    let singular = SimError::Diverged {
         time: t,
         signal: "algebraic loop matrix (singular)",
         value: 0.0,
         limit: 0.0,
-    })?;
+    };
+    let acc = lu.solve(&rhs).ok_or(singular.clone())?;
     let a_m = Vector2::new(acc[0], acc[1]);
     let a_s = Vector2::new(acc[2], acc[3]);
     let mut m1 = m0;
@@ -671,14 +690,170 @@ pub fn evaluate_continuous(
     sensors.master.force = m1.force;
     sensors.slave.xdd = a_s;
     sensors.slave.force = s1.force;
-    Ok(Evaluated {
-        rate,
-        sensors,
-        output: ev.output,
+    let jacobian = if want_jacobian {
+        let ft = controller.feedthrough(&ev0);
+        Some(loop_friction_jacobian(plant, y, &resp, &coupling, &ft, mh, me, &lu).ok_or(singular)?)
+    } else {
+        None
+    };
+    Ok((
+        Evaluated {
+            rate,
+            sensors,
+            output: ev.output,
+        },
+        jacobian,
+    ))
+}
+
+/// `∂q̈/∂b` of the closed loop: how both arms' joint accelerations respond to a change `δb` of
+/// the joint-space bias torques (friction among them) once the algebraic loop is solved.
+///
+/// `q̈ᵢ = Aᵢ⁻¹ (Kᵢᵀ fᵢ + bᵢ)`, `aᵢ = Jᵢ q̈ᵢ + J̇ᵢ q̇ᵢ`, `f = f⁰ + F a` (the controller's
+/// feedthrough with `fh = fh⁰ − mh a_m`, `fe = fe⁰ + me a_s`) and `G = P F` give
+/// `δa = (I − G)⁻¹ J A⁻¹ δb` and `δq̈ = A⁻¹ (Kᵀ F δa + δb)`, so
+/// `R = A⁻¹ + A⁻¹ Kᵀ F (I − G)⁻¹ J A⁻¹` (block-diagonal `A⁻¹`, `K`, `J` over the two arms).
+pub fn loop_bias_response(
+    resp: &[AffineResponse; 2],
+    coupling: &LoopCoupling,
+    ft: &teleop_core::Feedthrough<2>,
+    mh: f64,
+    me: f64,
+    lu: &nalgebra::LU<f64, nalgebra::U4, nalgebra::U4>,
+) -> Option<Matrix4<f64>> {
+    let blk = |a: &Matrix2<f64>, b: &Matrix2<f64>| {
+        let mut m = Matrix4::zeros();
+        m.fixed_view_mut::<2, 2>(0, 0).copy_from(a);
+        m.fixed_view_mut::<2, 2>(2, 2).copy_from(b);
+        m
+    };
+    let ainv = blk(&resp[0].inertia_inv, &resp[1].inertia_inv);
+    let kt = blk(&coupling.km.transpose(), &coupling.ks.transpose());
+    let jac = blk(&resp[0].jacobian, &resp[1].jacobian);
+    let mut f = Matrix4::zeros();
+    f.fixed_view_mut::<2, 2>(0, 0)
+        .copy_from(&(-(ft.fm_fh * mh)));
+    f.fixed_view_mut::<2, 2>(0, 2)
+        .copy_from(&(ft.fm_acc_s + ft.fm_fe * me));
+    f.fixed_view_mut::<2, 2>(2, 0)
+        .copy_from(&(ft.fs_acc_m - ft.fs_fh * mh));
+    f.fixed_view_mut::<2, 2>(2, 2).copy_from(&(ft.fs_fe * me));
+    let da = lu.solve(&(jac * ainv))?;
+    Some(ainv + ainv * kt * f * da)
+}
+
+/// The W-method's Jacobian approximation of the continuous closed loop at `y`: positions
+/// `q' = q̇` exactly, and the stiff friction through the solved loop, `∂q̈/∂q̇ ≈ −R D` with
+/// `D = diag(∂τ_friction/∂q̇)` of both arms and `R` of [`loop_bias_response`]. The
+/// controller's states and the slow terms (gains, hand and environment, which the laws
+/// largely cancel) are left to the method's explicit part.
+#[allow(clippy::too_many_arguments)]
+fn loop_friction_jacobian(
+    plant: &AnalyticPlant,
+    y: &LoopState,
+    resp: &[AffineResponse; 2],
+    coupling: &LoopCoupling,
+    ft: &teleop_core::Feedthrough<2>,
+    mh: f64,
+    me: f64,
+    lu: &nalgebra::LU<f64, nalgebra::U4, nalgebra::U4>,
+) -> Option<MechanicalJacobian<4>> {
+    let r = loop_bias_response(resp, coupling, ft, mh, me, lu)?;
+    let sm = plant.master.spec.friction.slope(&y.joints[0].qd);
+    let ss = plant.slave.spec.friction.slope(&y.joints[1].qd);
+    let d = Matrix4::from_diagonal(&Vector4::new(sm[0], sm[1], ss[0], ss[1]));
+    Some(MechanicalJacobian {
+        wvp: Matrix4::zeros(),
+        wvv: -(r * d),
     })
 }
 
-/// Runs continuous mode on the analytic plant with the native controller (RK4, fixed step).
+/// Dimension of the continuous loop's state vector: both arms' `q`, `q̇` and the controller's
+/// twelve states.
+pub const LOOP_DIM: usize = 20;
+
+impl LoopState {
+    /// `[q_m, q_s, q̇_m, q̇_s, d̂m, d̂s, acc_m, acc_s, fh, fe]`.
+    pub fn to_vector(&self) -> SVector<f64, LOOP_DIM> {
+        let mut v = SVector::<f64, LOOP_DIM>::zeros();
+        let [m, s] = &self.joints;
+        for (i, part) in [m.q, s.q, m.qd, s.qd].iter().enumerate() {
+            v.fixed_rows_mut::<2>(2 * i).copy_from(part);
+        }
+        for (i, part) in self.ctrl.parts().iter().enumerate() {
+            v.fixed_rows_mut::<2>(8 + 2 * i).copy_from(*part);
+        }
+        v
+    }
+
+    /// The inverse of [`Self::to_vector`].
+    pub fn from_vector(v: &SVector<f64, LOOP_DIM>) -> Self {
+        let p = |i: usize| Vector2::new(v[2 * i], v[2 * i + 1]);
+        let mut ctrl = ControllerState::initial(&Measurement::zeros(), &Measurement::zeros());
+        for (i, part) in ctrl.parts_mut().into_iter().enumerate() {
+            *part = p(4 + i);
+        }
+        Self {
+            joints: [
+                JointState { q: p(0), qd: p(2) },
+                JointState { q: p(1), qd: p(3) },
+            ],
+            ctrl,
+        }
+    }
+}
+
+/// Absolute local-error tolerances of the loop state for a tolerance `tol`: `tol` on the joint
+/// angles (rad) and velocities (rad/s), `30 tol` on the controller's states (N, m/s²), whose
+/// errors reach the forces without amplification. With the default `tol = 1e-6` the W-method
+/// takes about one step per millisecond on the paper scenario (tighter controller tolerances
+/// cost steps without changing the error signals, `simulation/examples/integrator_accuracy.rs`).
+pub fn loop_tolerances(tol: f64) -> SVector<f64, LOOP_DIM> {
+    SVector::<f64, LOOP_DIM>::from_fn(|i, _| if i < 8 { tol } else { 30.0 * tol })
+}
+
+/// The continuous closed loop as a [`StiffSystem`] for the W-method.
+struct ContinuousLoop<'a> {
+    plant: &'a AnalyticPlant,
+    controller: &'a NativeController,
+    actuation: Actuation,
+}
+
+impl StiffSystem<LOOP_DIM> for ContinuousLoop<'_> {
+    type Jacobian = MechanicalJacobian<4>;
+    type Error = SimError;
+
+    fn rate(
+        &mut self,
+        t: f64,
+        y: &SVector<f64, LOOP_DIM>,
+    ) -> Result<SVector<f64, LOOP_DIM>, SimError> {
+        let y = LoopState::from_vector(y);
+        evaluate_continuous(self.plant, self.controller, self.actuation, &y, t)
+            .map(|e| e.rate.to_vector())
+    }
+
+    fn jacobian(
+        &mut self,
+        t: f64,
+        y: &SVector<f64, LOOP_DIM>,
+    ) -> Result<MechanicalJacobian<4>, SimError> {
+        Ok(self.rate_and_jacobian(t, y)?.1)
+    }
+
+    fn rate_and_jacobian(
+        &mut self,
+        t: f64,
+        y: &SVector<f64, LOOP_DIM>,
+    ) -> Result<(SVector<f64, LOOP_DIM>, MechanicalJacobian<4>), SimError> {
+        let y = LoopState::from_vector(y);
+        let (e, w) = solve_loop(self.plant, self.controller, self.actuation, &y, t, true)?;
+        Ok((e.rate.to_vector(), w.expect("requested")))
+    }
+}
+
+/// Runs continuous mode on the analytic plant with the native controller, fixed steps of
+/// RK4 or of the ROS34PW2 W-method (`settings.integrator`).
 pub fn run_continuous(
     plant: &mut AnalyticPlant,
     controller: &NativeController,
@@ -718,9 +893,20 @@ pub fn run_continuous(
         samples: Vec::with_capacity(steps / every + 1),
     };
     let limit = settings.divergence_limit;
+    let w_method = settings.integrator.is_rosenbrock();
+    let tolerance = match settings.integrator {
+        Integrator::Rosenbrock { tolerance } => tolerance,
+        Integrator::Rk4 => 0.0,
+    };
+    let absolute = loop_tolerances(tolerance);
+    let control = StepControl {
+        relative: 0.0,
+        min_step: dt * 1e-9,
+    };
+    let mut next_step = dt;
     for k in 0..=steps {
         let t = t0 + k as f64 * dt;
-        let k1 = evaluate_continuous(plant, controller, settings.actuation, &y, t)?;
+        let (k1, w) = solve_loop(plant, controller, settings.actuation, &y, t, w_method)?;
         if k % every == 0 {
             let o = &k1.output;
             let (d_m, d_s) = nominal.lumped_disturbance(&k1.sensors, &o.fm, &o.fs, t)?;
@@ -740,33 +926,69 @@ pub fn run_continuous(
         if k == steps {
             break;
         }
-        let h2 = dt / 2.0;
-        let k2 = evaluate_continuous(
-            plant,
-            controller,
-            settings.actuation,
-            &y.add_scaled(&k1.rate, h2),
-            t + h2,
-        )?;
-        let k3 = evaluate_continuous(
-            plant,
-            controller,
-            settings.actuation,
-            &y.add_scaled(&k2.rate, h2),
-            t + h2,
-        )?;
-        let k4 = evaluate_continuous(
-            plant,
-            controller,
-            settings.actuation,
-            &y.add_scaled(&k3.rate, dt),
-            t + dt,
-        )?;
-        y = y
-            .add_scaled(&k1.rate, dt / 6.0)
-            .add_scaled(&k2.rate, dt / 3.0)
-            .add_scaled(&k3.rate, dt / 3.0)
-            .add_scaled(&k4.rate, dt / 6.0);
+        if let Some(w) = w {
+            let mut system = ContinuousLoop {
+                plant,
+                controller,
+                actuation: settings.actuation,
+            };
+            let yv = y.to_vector();
+            let f0 = k1.rate.to_vector();
+            let adv = ros34pw2_advance(
+                &mut system,
+                t,
+                t + dt,
+                &yv,
+                &f0,
+                &w,
+                next_step,
+                &absolute,
+                &control,
+            );
+            y = match adv {
+                Ok(a) => {
+                    next_step = a.next_step;
+                    LoopState::from_vector(&a.y)
+                }
+                Err(StepError::System(e)) => return Err(e),
+                Err(StepError::Singular) | Err(StepError::StepSizeUnderflow { .. }) => {
+                    return Err(SimError::Diverged {
+                        time: t,
+                        signal: "W-method step (no step size meets the tolerance)",
+                        value: 0.0,
+                        limit: 0.0,
+                    });
+                }
+            };
+        } else {
+            let h2 = dt / 2.0;
+            let k2 = evaluate_continuous(
+                plant,
+                controller,
+                settings.actuation,
+                &y.add_scaled(&k1.rate, h2),
+                t + h2,
+            )?;
+            let k3 = evaluate_continuous(
+                plant,
+                controller,
+                settings.actuation,
+                &y.add_scaled(&k2.rate, h2),
+                t + h2,
+            )?;
+            let k4 = evaluate_continuous(
+                plant,
+                controller,
+                settings.actuation,
+                &y.add_scaled(&k3.rate, dt),
+                t + dt,
+            )?;
+            y = y
+                .add_scaled(&k1.rate, dt / 6.0)
+                .add_scaled(&k2.rate, dt / 3.0)
+                .add_scaled(&k3.rate, dt / 3.0)
+                .add_scaled(&k4.rate, dt / 6.0);
+        }
         if let Some((i, v)) = y
             .joints
             .iter()

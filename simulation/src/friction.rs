@@ -74,6 +74,35 @@ impl<const N: usize> StribeckFriction<N> {
         })
     }
 
+    /// `∂τ_friction/∂qd` per joint (N·m·s/rad): the diagonal of the friction's Jacobian, the
+    /// stiff term of the plant ([`crate::integrator`]). With `s = tanh(v/ε)`, `e = e^{−v²/vs²}`:
+    /// `(1 − s²)/ε · (Fc + (Fs − Fc) e) − s (Fs − Fc) e · 2v/vs² + Fv`; at rest `Fs/ε + Fv`.
+    /// With `ε = 0` the sign's slope (a Dirac at rest) is left out.
+    pub fn slope(&self, qd: &Vector<N>) -> Vector<N> {
+        let inv_eps = if self.epsilon > 0.0 {
+            1.0 / self.epsilon
+        } else {
+            0.0
+        };
+        Vector::<N>::from_fn(|i, _| {
+            let j = &self.joints[i];
+            let v = qd[i];
+            let (sgn, dsgn) = if inv_eps > 0.0 {
+                let s = fast_tanh(v * inv_eps);
+                (s, (1.0 - s * s) * inv_eps)
+            } else if v == 0.0 {
+                (0.0, 0.0)
+            } else {
+                (v.signum(), 0.0)
+            };
+            let vs2 = j.stribeck_velocity * j.stribeck_velocity;
+            let e = (-(v * v) / vs2).exp();
+            let level = j.coulomb + (j.r#static - j.coulomb) * e;
+            let dlevel = -(j.r#static - j.coulomb) * e * 2.0 * v / vs2;
+            dsgn * level + sgn * dlevel + j.viscous
+        })
+    }
+
     /// Checks that coefficients are finite and non-negative and `vs > 0`, naming the field.
     pub fn validate(&self) -> Result<(), String> {
         if !(self.epsilon.is_finite() && self.epsilon >= 0.0) {
@@ -159,6 +188,26 @@ mod tests {
         assert_eq!(fast_tanh(0.0), 0.0);
         assert_eq!(fast_tanh(f64::INFINITY), 1.0);
         assert_eq!(fast_tanh(-800.0), -1.0);
+    }
+
+    #[test]
+    fn slope_is_the_derivative_of_the_torque() {
+        // Central differences with δ = 1e-10 rad/s: the truncation δ² τ'''/6 (τ''' ≈ Fs/ε³ =
+        // 3.5e9) is ≈ 6e-12, the round-off ≈ 1e-16 · Fs / δ ≈ 3.5e-6, against slopes up to 3500.
+        let f = paper(1e-3);
+        for v in [0.0, 3e-4, -1e-3, 2.5e-3, 0.05, -0.189, 0.7, 3.0] {
+            let d = 1e-10;
+            let tp = f.torque(&Vector2::new(v + d, 0.0))[0];
+            let tm = f.torque(&Vector2::new(v - d, 0.0))[0];
+            let fd = (tp - tm) / (2.0 * d);
+            let s = f.slope(&Vector2::new(v, 0.0))[0];
+            assert!(
+                (s - fd).abs() < 1e-5 * (1.0 + fd.abs()),
+                "v = {v}: {s} vs {fd}"
+            );
+        }
+        // At rest: Fs/ε + Fv = 3500.15 (the stiffness the README quotes).
+        assert!((f.slope(&Vector2::zeros())[0] - 3500.15).abs() < 1e-9);
     }
 
     #[test]

@@ -11,7 +11,7 @@
 //!
 //! Rest positions default to the initial end-effector positions (notes §5).
 
-use nalgebra::Vector2;
+use nalgebra::{Matrix2, Vector2};
 use serde::{Deserialize, Serialize};
 
 /// A two-axis vector in scenario files: `[x, y]`.
@@ -300,6 +300,32 @@ impl Environment {
             // The slave pushes the wall with the opposite of the wall's reaction.
             Self::CompliantWall(w) => -w.contact_force(x, xd),
             Self::RigidWall(_) | Self::Free => Vector2::zeros(),
+        }
+    }
+
+    /// `(∂fe⁰/∂x, ∂fe⁰/∂x')` of [`Self::force_without_inertia`] at `(x, x')`: `(ke I, be I)`
+    /// for the spring–damper, `(k n nᵀ, b n nᵀ)` for a compliant wall while it pushes, zero
+    /// otherwise. The stiff integrator's Jacobian uses them ([`crate::arm_site`]).
+    pub fn linearization(
+        &self,
+        x: &Vector2<f64>,
+        xd: &Vector2<f64>,
+    ) -> (Matrix2<f64>, Matrix2<f64>) {
+        match self {
+            Self::SpringDamper { impedance, .. } => (
+                Matrix2::identity() * impedance.stiffness,
+                Matrix2::identity() * impedance.damping,
+            ),
+            Self::CompliantWall(w) => {
+                let (d, dd) = w.penetration(x, xd);
+                if d > 0.0 && w.stiffness * d + w.damping * dd > 0.0 {
+                    let nn = w.normal * w.normal.transpose();
+                    (nn * w.stiffness, nn * w.damping)
+                } else {
+                    (Matrix2::zeros(), Matrix2::zeros())
+                }
+            }
+            Self::RigidWall(_) | Self::Free => (Matrix2::zeros(), Matrix2::zeros()),
         }
     }
 

@@ -1,15 +1,20 @@
 //! Closed-loop simulation of the DOB 4-channel teleoperation system.
 //!
 //! - [`plant`]: the plant interface every plant implements, and the plant's specification;
-//! - [`analytic_plant`]: the arms' analytic equations of motion (RK4);
+//! - [`analytic_plant`]: the arms' analytic equations of motion (RK4 or the stiff W-method);
+//! - [`arm_site`]: one arm with its hand or environment, integrated on its own under a held
+//!   command;
+//! - [`integrator`]: the integrator choice and the ROS34PW2 Rosenbrock–W method;
 //! - [`friction`]: the paper's Stribeck joint friction;
 //! - [`interaction`]: the human hand, the environment (spring–damper or walls) and exogenous
 //!   forces.
 #![forbid(unsafe_code)]
 
 pub mod analytic_plant;
+pub mod arm_site;
 pub mod closed_loop;
 pub mod friction;
+pub mod integrator;
 pub mod interaction;
 pub mod plant;
 pub mod record;

@@ -3,7 +3,6 @@
 //! Other combinations (rapier plant, FMU controller) are assembled by the `teleop` CLI from
 //! the same pieces: [`crate::closed_loop::run_sampled`] takes any plant and any controller.
 
-use crate::analytic_plant::AnalyticPlant;
 use crate::closed_loop::{
     Mode, NativeController, NativeSampled, NominalModels, SimError, Trajectory, run_continuous,
     run_sampled,
@@ -26,7 +25,7 @@ pub fn nominal_models(s: &Scenario) -> NominalModels {
 /// Runs the scenario on the analytic plant with the native controller in its mode.
 pub fn run_analytic(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<Trajectory, SimError> {
     let controller = native_controller(s)?;
-    let mut plant = AnalyticPlant::new(&s.plant)?;
+    let mut plant = s.analytic_plant()?;
     match s.settings.mode {
         Mode::Continuous => run_continuous(&mut plant, &controller, &s.settings, progress),
         Mode::Sampled => {

@@ -5,8 +5,10 @@
 //! the field (negative mass, a gain matrix that is not positive definite, a singular initial
 //! pose, a step that does not divide the period, …).
 
+use crate::analytic_plant::AnalyticPlant;
 use crate::closed_loop::{Actuation, LoopSettings, Mode};
 use crate::friction::{JointFriction, StribeckFriction};
+use crate::integrator::Integrator;
 use crate::interaction::{Environment, ForceProfile, Hand, Impedance, Wall, Xy};
 use crate::plant::{ArmSpec, PlantSpec};
 use nalgebra::{Matrix2, Vector2};
@@ -115,6 +117,39 @@ pub struct SimulationSection {
     /// Any recorded signal above this magnitude stops the run as diverged.
     #[serde(default = "default_limit")]
     pub divergence_limit: f64,
+    /// The analytic plant's integrator: `"rk4"` (default) or `"rosenbrock"` (the stiff
+    /// ROS34PW2 W-method with error-controlled steps inside each `step`; see
+    /// [`crate::integrator`]).
+    #[serde(default)]
+    pub integrator: IntegratorName,
+    /// Local error tolerance of the `"rosenbrock"` integrator (rad, rad/s).
+    #[serde(default = "default_tolerance")]
+    pub tolerance: f64,
+}
+
+fn default_tolerance() -> f64 {
+    1e-6
+}
+
+/// Integrator names in scenario files.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum IntegratorName {
+    /// See [`Integrator::Rk4`].
+    #[default]
+    Rk4,
+    /// See [`Integrator::Rosenbrock`].
+    Rosenbrock,
+}
+
+impl IntegratorName {
+    /// The integrator with its tolerance.
+    pub fn integrator(self, tolerance: f64) -> Integrator {
+        match self {
+            Self::Rk4 => Integrator::Rk4,
+            Self::Rosenbrock => Integrator::Rosenbrock { tolerance },
+        }
+    }
 }
 
 fn default_period() -> f64 {
@@ -432,6 +467,12 @@ impl Scenario {
         let file: ScenarioFile = toml::from_str(text).map_err(|e| e.to_string())?;
         file.build().map_err(|e| e.to_string())
     }
+
+    /// The analytic plant of this scenario at its initial state, with the scenario's
+    /// integrator.
+    pub fn analytic_plant(&self) -> Result<AnalyticPlant, crate::plant::PlantError> {
+        AnalyticPlant::new(&self.plant).map(|p| p.with_integrator(self.settings.integrator))
+    }
 }
 
 fn positive(field: &str, v: f64) -> Result<f64, ScenarioError> {
@@ -544,6 +585,9 @@ impl ScenarioFile {
                 ActuationName::JointTorque => Actuation::JointTorque,
             },
             divergence_limit: sim.divergence_limit,
+            integrator: sim
+                .integrator
+                .integrator(positive("simulation.tolerance", sim.tolerance)?),
         };
 
         let c = &self.controller;
@@ -766,6 +810,28 @@ mod tests {
             .arm(9.81)
             .forward_kinematics(&s.plant.master.initial_q);
         assert_eq!(s.plant.hand.rest, x0);
+    }
+
+    #[test]
+    fn integrator_key_selects_the_w_method_and_its_tolerance() {
+        let rk4 = Scenario::parse(PAPER).unwrap();
+        assert_eq!(rk4.settings.integrator, Integrator::Rk4);
+        let text = PAPER.replacen("integrator = \"rk4\"", "integrator = \"rosenbrock\"", 1);
+        let w = Scenario::parse(&text).unwrap();
+        assert_eq!(
+            w.settings.integrator,
+            Integrator::Rosenbrock { tolerance: 1e-6 }
+        );
+        assert!(w.analytic_plant().unwrap().integrator().is_rosenbrock());
+        let e = Scenario::parse(&text.replacen("[master]", "[master]", 1).replacen(
+            "integrator = \"rosenbrock\"",
+            "integrator = \"rosenbrock\"\ntolerance = -1.0",
+            1,
+        ))
+        .unwrap_err();
+        assert!(e.starts_with("simulation.tolerance"), "{e}");
+        let e = Scenario::parse(&text.replacen("\"rosenbrock\"", "\"euler\"", 1)).unwrap_err();
+        assert!(e.contains("euler") && e.contains("rosenbrock"), "{e}");
     }
 
     #[test]

@@ -7,7 +7,6 @@
 
 use crate::error::CliError;
 use plant_rapier::{RapierPlant, RapierSettings};
-use teleop_sim::analytic_plant::AnalyticPlant;
 use teleop_sim::closed_loop::{Mode, NativeSampled, SampledController, SimError, Trajectory};
 use teleop_sim::plant::Plant;
 use teleop_sim::run::{native_controller, nominal_models, run_analytic};
@@ -40,7 +39,8 @@ pub fn simulate(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<Trajector
 /// The plant `simulation.plant` names, at its initial state.
 pub fn build_plant(s: &Scenario) -> Result<Box<dyn Plant>, CliError> {
     match s.file.simulation.plant {
-        PlantKind::Analytic => AnalyticPlant::new(&s.plant)
+        PlantKind::Analytic => s
+            .analytic_plant()
             .map(|p| Box::new(p) as Box<dyn Plant>)
             .map_err(|e| CliError::PlantBuild {
                 plant: "analytic",

@@ -1,0 +1,375 @@
+//! One arm with what it touches — the master with the operator's hand, or the slave with its
+//! environment — as an ODE of its own under a held command.
+//!
+//! With the controller's commands held over a period (sampled mode, an FMU step), the two sites
+//! are decoupled: each is `q' = q̇`, `(M + m_a JᵀJ) q̈ = τ + Jᵀ F(t, x, ẋ) − V − G − m_a Jᵀ J̇ q̇ −
+//! τ_friction(q̇)` ([`crate::analytic_plant`]) and can be integrated alone. [`ArmSite`] is that
+//! system: it evaluates the arm's response, its sensors, and the Jacobian approximation the
+//! ROS34PW2 W-method needs ([`crate::integrator`]):
+//!
+//! `W = [[0, I], [−A⁻¹ Jᵀ K J, −A⁻¹ (D + Jᵀ B J)]]`
+//!
+//! with `D = diag(∂τ_friction/∂q̇)` (the stiff part), `K`, `B` the interaction's stiffness and
+//! damping (hand: `kh I`, `bh I`; environment: [`Environment::linearization`]). The terms left
+//! out (`∂M/∂q`, gravity, Coriolis and `∂(Jᵀ f)/∂q` of the held command) vary on the arm's own
+//! slow time scale; a W-method keeps its order without them.
+
+use crate::analytic_plant::{AffineResponse, AnalyticArm, JointState};
+use crate::integrator::{
+    Integrator, MechanicalJacobian, StepControl, StepError, StiffSystem, ros34pw2_advance,
+};
+use crate::interaction::{Environment, Hand};
+use crate::plant::{Command, SideSensors};
+use nalgebra::{Matrix2, Vector2, Vector4};
+use teleop_core::ArmError;
+
+/// What acts on the arm's end effector besides its command.
+#[derive(Debug, Clone, Copy)]
+pub enum Interaction<'a> {
+    /// The operator's hand on the master (`fh` is the force on the arm).
+    Hand(&'a Hand),
+    /// The environment at the slave (the arm feels `−fe`).
+    Environment(&'a Environment),
+}
+
+impl Interaction<'_> {
+    /// Mass attached at the end effector as inertia only (kg).
+    pub fn attached_mass(&self) -> f64 {
+        match self {
+            Self::Hand(h) => h.impedance.mass,
+            Self::Environment(e) => e.attached_mass(),
+        }
+    }
+
+    /// The force on the end effector without the attached mass's inertia (N).
+    pub fn force_on_arm(&self, t: f64, x: &Vector2<f64>, xd: &Vector2<f64>) -> Vector2<f64> {
+        match self {
+            Self::Hand(h) => h.force_without_inertia(t, x, xd),
+            Self::Environment(e) => -e.force_without_inertia(t, x, xd),
+        }
+    }
+
+    /// The measured interaction force (`fh` or `fe`) at acceleration `xdd`.
+    pub fn measured_force(
+        &self,
+        t: f64,
+        x: &Vector2<f64>,
+        xd: &Vector2<f64>,
+        xdd: &Vector2<f64>,
+    ) -> Vector2<f64> {
+        match self {
+            Self::Hand(h) => h.force(t, x, xd, xdd),
+            Self::Environment(e) => e.force(t, x, xd, xdd),
+        }
+    }
+
+    /// `(K, B)` with `∂F/∂x = −K`, `∂F/∂ẋ = −B` for the force on the arm `F`.
+    pub fn stiffness_damping(
+        &self,
+        x: &Vector2<f64>,
+        xd: &Vector2<f64>,
+    ) -> (Matrix2<f64>, Matrix2<f64>) {
+        match self {
+            Self::Hand(h) => (
+                Matrix2::identity() * h.impedance.stiffness,
+                Matrix2::identity() * h.impedance.damping,
+            ),
+            Self::Environment(e) => e.linearization(x, xd),
+        }
+    }
+}
+
+/// One arm, its interaction and its held command: an ODE in `[q, q̇]`.
+#[derive(Debug, Clone, Copy)]
+pub struct ArmSite<'a> {
+    /// The arm's true model and specification.
+    pub arm: &'a AnalyticArm,
+    /// Hand or environment.
+    pub interaction: Interaction<'a>,
+    /// The command held over the step.
+    pub command: Command,
+}
+
+/// `[q, q̇]` as one vector.
+pub fn pack(s: &JointState) -> Vector4<f64> {
+    Vector4::new(s.q[0], s.q[1], s.qd[0], s.qd[1])
+}
+
+/// The joint state of a packed vector.
+pub fn unpack(y: &Vector4<f64>) -> JointState {
+    JointState {
+        q: Vector2::new(y[0], y[1]),
+        qd: Vector2::new(y[2], y[3]),
+    }
+}
+
+impl ArmSite<'_> {
+    /// The arm's affine acceleration response at `state`, time `t`.
+    pub fn response(&self, state: &JointState, t: f64) -> Result<AffineResponse, ArmError> {
+        self.arm
+            .response(state, self.interaction.attached_mass(), |x, xd| {
+                self.interaction.force_on_arm(t, x, xd)
+            })
+    }
+
+    /// Joint accelerations under the held command.
+    pub fn qdd(&self, resp: &AffineResponse) -> Vector2<f64> {
+        resp.qdd(&resp.torque(&self.command))
+    }
+
+    /// The sensors at `state` with its response (acceleration under the held command).
+    pub fn sensors(&self, state: &JointState, resp: &AffineResponse, t: f64) -> SideSensors {
+        let xdd = resp.xdd(&resp.torque(&self.command));
+        SideSensors {
+            q: state.q,
+            qd: state.qd,
+            x: resp.x,
+            xd: resp.xd,
+            xdd,
+            force: self.interaction.measured_force(t, &resp.x, &resp.xd, &xdd),
+        }
+    }
+
+    /// The W-method's Jacobian approximation at `state` (see the module docs).
+    pub fn jacobian(&self, state: &JointState, resp: &AffineResponse) -> MechanicalJacobian<2> {
+        let j = resp.jacobian;
+        let (k, b) = self.interaction.stiffness_damping(&resp.x, &resp.xd);
+        let d = Matrix2::from_diagonal(&self.arm.spec.friction.slope(&state.qd));
+        MechanicalJacobian {
+            wvp: -(resp.inertia_inv * (j.transpose() * k * j)),
+            wvv: -(resp.inertia_inv * (d + j.transpose() * b * j)),
+        }
+    }
+
+    /// Advances `state` (with its response `resp` at time `t`) by `dt` with `integrator`;
+    /// returns the new state and its response at `t + dt`. `next_step` carries the W-method's
+    /// step-size proposal from one call to the next (start with `dt`; RK4 ignores it).
+    pub fn step(
+        &self,
+        integrator: Integrator,
+        state: &JointState,
+        resp: &AffineResponse,
+        t: f64,
+        dt: f64,
+        next_step: &mut f64,
+    ) -> Result<(JointState, AffineResponse), ArmError> {
+        let next = match integrator {
+            Integrator::Rk4 => {
+                let rate = |s: &JointState, r: &AffineResponse| JointState {
+                    q: s.qd,
+                    qd: self.qdd(r),
+                };
+                let at = |s: &JointState, d: &JointState, k: f64| JointState {
+                    q: s.q + d.q * k,
+                    qd: s.qd + d.qd * k,
+                };
+                let k1 = rate(state, resp);
+                let s2 = at(state, &k1, dt / 2.0);
+                let k2 = rate(&s2, &self.response(&s2, t + dt / 2.0)?);
+                let s3 = at(state, &k2, dt / 2.0);
+                let k3 = rate(&s3, &self.response(&s3, t + dt / 2.0)?);
+                let s4 = at(state, &k3, dt);
+                let k4 = rate(&s4, &self.response(&s4, t + dt)?);
+                JointState {
+                    q: state.q + (k1.q + k2.q * 2.0 + k3.q * 2.0 + k4.q) * (dt / 6.0),
+                    qd: state.qd + (k1.qd + k2.qd * 2.0 + k3.qd * 2.0 + k4.qd) * (dt / 6.0),
+                }
+            }
+            Integrator::Rosenbrock { tolerance } => {
+                let y = pack(state);
+                let q = self.qdd(resp);
+                let f0 = Vector4::new(state.qd[0], state.qd[1], q[0], q[1]);
+                let w = self.jacobian(state, resp);
+                let mut sys = *self;
+                let control = StepControl {
+                    relative: 0.0,
+                    min_step: dt * 1e-9,
+                };
+                let h = if next_step.is_finite() && *next_step > 0.0 {
+                    *next_step
+                } else {
+                    dt
+                };
+                let absolute = site_tolerances(tolerance);
+                match ros34pw2_advance(&mut sys, t, t + dt, &y, &f0, &w, h, &absolute, &control) {
+                    Ok(a) => {
+                        *next_step = a.next_step;
+                        unpack(&a.y)
+                    }
+                    Err(StepError::System(e)) => return Err(e),
+                    // I − γ h W is singular only for a non-positive-definite inertia; the error
+                    // control gives up only on a state the model cannot evaluate.
+                    Err(StepError::Singular) | Err(StepError::StepSizeUnderflow { .. }) => {
+                        return Err(ArmError::NonFinite);
+                    }
+                }
+            }
+        };
+        let r = self.response(&next, t + dt)?;
+        Ok((next, r))
+    }
+}
+
+/// Absolute local-error tolerances of `[q, q̇]` for a tolerance `tol`: `tol` rad on the
+/// angles and `0.2 tol` rad/s on the velocities. The velocities are the tighter ones because
+/// the slave's environment turns them into force (`be = 800 N·s/m`) and, in the stick phase,
+/// the friction slope `Fs/ε` into torque; the factor was chosen on the sampled paper scenario
+/// (`simulation/examples/integrator_accuracy.rs`).
+pub fn site_tolerances(tol: f64) -> Vector4<f64> {
+    Vector4::new(tol, tol, 0.2 * tol, 0.2 * tol)
+}
+
+impl StiffSystem<4> for ArmSite<'_> {
+    type Jacobian = MechanicalJacobian<2>;
+    type Error = ArmError;
+
+    fn rate(&mut self, t: f64, y: &Vector4<f64>) -> Result<Vector4<f64>, ArmError> {
+        let s = unpack(y);
+        let q = self.qdd(&self.response(&s, t)?);
+        Ok(Vector4::new(y[2], y[3], q[0], q[1]))
+    }
+
+    fn jacobian(&mut self, t: f64, y: &Vector4<f64>) -> Result<MechanicalJacobian<2>, ArmError> {
+        let s = unpack(y);
+        let r = self.response(&s, t)?;
+        Ok(ArmSite::jacobian(self, &s, &r))
+    }
+
+    fn rate_and_jacobian(
+        &mut self,
+        t: f64,
+        y: &Vector4<f64>,
+    ) -> Result<(Vector4<f64>, MechanicalJacobian<2>), ArmError> {
+        let s = unpack(y);
+        let r = self.response(&s, t)?;
+        let q = self.qdd(&r);
+        Ok((
+            Vector4::new(y[2], y[3], q[0], q[1]),
+            ArmSite::jacobian(self, &s, &r),
+        ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::friction::{JointFriction, StribeckFriction};
+    use crate::interaction::{ForceProfile, Impedance};
+    use crate::plant::ArmSpec;
+    use teleop_core::TwoLinkParams;
+
+    fn slave_arm() -> AnalyticArm {
+        let spec = ArmSpec {
+            params: TwoLinkParams {
+                m1: 1.5,
+                m2: 1.5,
+                l1: 0.5,
+                l2: 0.5,
+            },
+            payload: 0.0,
+            friction: StribeckFriction {
+                joints: [JointFriction::PAPER; 2],
+                epsilon: 1e-3,
+            },
+            initial_q: Vector2::new(0.0, 90f64.to_radians()),
+            disturbance: Vector2::zeros(),
+        };
+        AnalyticArm {
+            model: spec.arm(9.81),
+            spec,
+        }
+    }
+
+    fn environment() -> Environment {
+        Environment::SpringDamper {
+            impedance: Impedance::PAPER_ENVIRONMENT,
+            rest: Vector2::new(0.45, 0.5),
+            exogenous: ForceProfile::Zero,
+        }
+    }
+
+    /// The approximation equals the exact Jacobian in the terms it keeps: the velocity block
+    /// against central differences of the rate with gravity and Coriolis switched off
+    /// (zero gravity, at rest the Coriolis terms' velocity derivative vanishes).
+    #[test]
+    fn jacobian_velocity_block_matches_finite_differences_at_rest() {
+        let mut arm = slave_arm();
+        arm.model.gravity = 0.0;
+        let env = environment();
+        let site = ArmSite {
+            arm: &arm,
+            interaction: Interaction::Environment(&env),
+            command: Command::CartesianForce(Vector2::new(3.0, -2.0)),
+        };
+        let s = JointState {
+            q: arm.spec.initial_q,
+            qd: Vector2::zeros(),
+        };
+        let w = site.jacobian(&s, &site.response(&s, 0.0).unwrap());
+        let mut sys = site;
+        for k in 0..2 {
+            // δ = 1e-9 rad/s ≪ ε: friction's curvature error δ² Fs/ε³ ~ 3.5e-9, round-off
+            // 1e-16 · |q̈| / δ ~ 1e-5 against entries of 1e3–1e4.
+            let d = 1e-9;
+            let mut yp = pack(&s);
+            let mut ym = yp;
+            yp[2 + k] += d;
+            ym[2 + k] -= d;
+            let col = (sys.rate(0.0, &yp).unwrap() - sys.rate(0.0, &ym).unwrap()) / (2.0 * d);
+            for i in 0..2 {
+                let exact = col[2 + i];
+                assert!(
+                    (w.wvv[(i, k)] - exact).abs() < 1e-6 * exact.abs().max(1.0),
+                    "W[{i},{k}] = {} vs {exact}",
+                    w.wvv[(i, k)]
+                );
+            }
+        }
+    }
+
+    /// Both integrators on one site converge to the same solution: the error-controlled
+    /// W-method (1 ms intervals) against RK4 at 1e-5 s over 1 s of a slave pushed by a 20 N step
+    /// into its environment (joint 2 slides, joint 1 sticks). The global error follows the
+    /// tolerance (about proportionally: local error per unit step is held at the tolerance).
+    #[test]
+    fn rosenbrock_converges_to_fine_rk4_with_the_tolerance() {
+        let arm = slave_arm();
+        let env = environment();
+        let site = ArmSite {
+            arm: &arm,
+            interaction: Interaction::Environment(&env),
+            command: Command::CartesianForce(Vector2::new(8.0, 20.0)),
+        };
+        let run = |integ: Integrator, dt: f64| {
+            let n = (1.0 / dt).round() as usize;
+            let mut s = JointState {
+                q: arm.spec.initial_q,
+                qd: Vector2::zeros(),
+            };
+            let mut r = site.response(&s, 0.0).unwrap();
+            let mut out = Vec::new();
+            let every = n / 1000;
+            let mut h = dt;
+            for k in 0..n {
+                (s, r) = site.step(integ, &s, &r, k as f64 * dt, dt, &mut h).unwrap();
+                if (k + 1) % every == 0 {
+                    out.push(r.x);
+                }
+            }
+            out
+        };
+        let fine = run(Integrator::Rk4, 1e-5);
+        let err = |tolerance: f64| {
+            fine.iter()
+                .zip(&run(Integrator::Rosenbrock { tolerance }, 1e-3))
+                .map(|(a, b)| (a - b).norm())
+                .fold(0.0, f64::max)
+        };
+        let (e5, e7) = (err(1e-5), err(1e-7));
+        eprintln!("max |Δx|: tolerance 1e-5: {e5:e} m, 1e-7: {e7:e} m");
+        assert!(e7 < 1e-7, "tolerance 1e-7: max |Δx| = {e7:e}");
+        assert!(e7 < e5 / 10.0, "1e-5: {e5:e}, 1e-7: {e7:e}");
+        let moved = (fine[999] - fine[0]).norm();
+        assert!(moved > 1e-3, "the slave must move: {moved}");
+    }
+}
