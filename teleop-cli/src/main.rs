@@ -3,7 +3,8 @@
 //! - `teleop run SCENARIO --out DIR`: one scenario → CSV, `summary.json`, PNG figures;
 //! - `teleop paper --out DIR`: the paper's Section IV with and without observers, compared;
 //! - `teleop stability-map --out DIR`: the sampled controller's stability by period and
-//!   filter cutoff.
+//!   filter cutoff;
+//! - `teleop sweep SWEEP.toml --out DIR`: a robustness sweep on every core.
 #![forbid(unsafe_code)]
 
 mod dispatch;
@@ -14,6 +15,7 @@ mod paper;
 mod progress;
 mod report;
 mod stability;
+mod sweep;
 
 use clap::{Parser, Subcommand};
 use error::CliError;
@@ -123,6 +125,31 @@ enum Command {
         #[arg(long, value_name = "FILE")]
         scenario: Option<PathBuf>,
     },
+    /// Run a robustness sweep (distributions over scenario keys) on every core.
+    #[command(
+        long_about = "Run the sweep SWEEP.toml (a base scenario, fixed changes under \
+        [set], and [[parameter]] distributions over any scenario key: uniform, normal, \
+        log_uniform, list, grid; absolute or relative to the base value; see \
+        sweeps/paper-robustness.toml) on every core (RAYON_NUM_THREADS to limit), with a \
+        progress bar. Writes into DIR:\n\
+        \n  runs.csv     one row per run: the drawn values, outcome (stable / diverged / \
+        singular) with time and cause, post-settling metrics, converged, whether the theorem \
+        conditions hold\
+        \n  summary.md   failure rates, metric quantiles, converged share per parameter \
+        quartile, how often the theorem conditions predict the outcome\
+        \n  *.png        metric histograms, error vs parameter scatters, and the stability \
+        map of a two-parameter grid\
+        \n\nThe same file and seed give the same runs.csv on any number of threads. Finished \
+        runs go to DIR/runs.journal as they end: run the same command again after an \
+        interruption and it resumes, running only what is missing."
+    )]
+    Sweep {
+        /// Sweep file (TOML).
+        sweep: PathBuf,
+        /// Output directory (created if missing; a journal in it is resumed).
+        #[arg(long, short, value_name = "DIR")]
+        out: PathBuf,
+    },
 }
 
 fn execute(cli: Cli) -> Result<(), CliError> {
@@ -173,6 +200,7 @@ fn execute(cli: Cli) -> Result<(), CliError> {
                 out.display()
             );
         }
+        Command::Sweep { sweep, out } => println!("{}", sweep::run(&sweep, &out)?),
     }
     Ok(())
 }
