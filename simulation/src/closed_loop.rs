@@ -1026,34 +1026,58 @@ mod tests {
     use super::*;
     use crate::scenario::Scenario;
 
-    /// The loop solve's accelerations satisfy all three relations at once: the plant's
-    /// `x'' = J q'' + J' q'` under the controller's command, the hand's `fh = fh⁰ − mh x''m`,
-    /// and the controller evaluated at those very accelerations and forces.
+    /// The master block of the delayed loop's gain equals the scalar estimate of notes §4,
+    /// `G_m = −mh (Mx + mh I)⁻¹ (M̂x Cmf − I)`, computed here from the true and nominal Cartesian
+    /// models directly (for Cartesian actuation `P = J A⁻¹ Jᵀ = (Mx + mh I)⁻¹`), with the
+    /// paper's `Cmf = I` and with a non-identity `Cmf` that a formula without it would miss.
     #[test]
     fn delayed_loop_gain_exceeds_one_for_the_paper_and_matches_the_scalar_estimate() {
         let s = Scenario::parse(include_str!("../../scenarios/paper.toml")).unwrap();
         let plant = AnalyticPlant::new(&s.plant).unwrap();
-        let c = NativeController::new(s.controller).unwrap();
-        let rho = delayed_loop_gain(&plant, &c, Actuation::Cartesian).unwrap();
-        // Master block alone (notes §4): G = −mh (Mx + mh I)⁻¹ (M̂x Cmf − I), computed here from
-        // the true and nominal Cartesian models directly.
         let q = s.plant.master.initial_q;
         let z = Vector2::zeros();
         let mx = s.plant.master.arm(9.81).cartesian(&q, &z).unwrap().mx;
         let mhat = s.controller.master.cartesian(&q, &z).unwrap().mx;
         let mh = 11.6;
-        let g = -(mx + Matrix2::identity() * mh).try_inverse().unwrap()
-            * (mhat - Matrix2::identity())
-            * mh;
-        let rho_m = g
-            .complex_eigenvalues()
-            .iter()
-            .map(|z| z.norm())
-            .fold(0.0, f64::max);
-        assert!(rho_m > 1.0, "master-only loop gain {rho_m}");
-        // The full loop also couples the arms through the acceleration terms (x''s in fm, x''m
-        // in fs); its spectral radius (3.1 here, master block alone 4.4) is above one too.
-        assert!(rho > 1.0, "full delayed-loop spectral radius {rho}");
+        let radius = |g: &Matrix2<f64>| {
+            g.complex_eigenvalues()
+                .iter()
+                .map(|z| z.norm())
+                .fold(0.0, f64::max)
+        };
+        for cmf in [Matrix2::identity(), Matrix2::new(0.5, 0.0, 0.0, 1.5)] {
+            let mut cfg = s.controller;
+            cfg.gains.cmf = cmf;
+            let c = NativeController::new(cfg).unwrap();
+            let estimate = -(mx + Matrix2::identity() * mh).try_inverse().unwrap()
+                * (mhat * cmf - Matrix2::identity())
+                * mh;
+            // The code's master block, at the same state delayed_loop_gain uses.
+            let joints = plant.joint_states();
+            let resp = plant.responses(&joints, 0.0).unwrap();
+            let s0 = plant.sensors_at_zero_acceleration(&joints, &resp, 0.0);
+            let (m0, sl0) = (s0.master.measurement(), s0.slave.measurement());
+            let ev0 = c
+                .evaluate(&ControllerState::initial(&m0, &sl0), &m0, &sl0)
+                .unwrap();
+            let g = loop_coupling(&plant, &c, Actuation::Cartesian, &resp, &ev0).gain;
+            let block: Matrix2<f64> = g.fixed_view::<2, 2>(0, 0).into_owned();
+            // Same products in another order: round-off of entries of order 10.
+            assert!(
+                (block - estimate).norm() < 1e-9 * estimate.norm(),
+                "Cmf = {cmf}: block {block} vs estimate {estimate}"
+            );
+            let (rho_m, rho_block) = (radius(&estimate), radius(&block));
+            assert!(
+                (rho_m - rho_block).abs() < 1e-9 * rho_m,
+                "{rho_m} vs {rho_block}"
+            );
+            assert!(rho_m > 1.0, "master-only loop gain {rho_m}");
+            // The full loop also couples the arms through the acceleration terms (x''s in fm,
+            // x''m in fs); its spectral radius is above one too (3.1 for the paper).
+            let rho = delayed_loop_gain(&plant, &c, Actuation::Cartesian).unwrap();
+            assert!(rho > 1.0, "full delayed-loop spectral radius {rho}");
+        }
         // With filters on every measured signal the feedthrough, hence G, vanishes.
         let mut cfg = s.controller;
         cfg.filters = teleop_core::FilterCutoffs {
@@ -1067,6 +1091,47 @@ mod tests {
         );
     }
 
+    /// The W-method's closed-loop Jacobian `−R D` is the velocity Jacobian of the solved
+    /// loop's joint accelerations up to the terms it leaves out: at rest (stick, `D` =
+    /// `Fs/ε + Fv` = 3500 per joint) against central differences of `q̈(q̇)` through
+    /// [`evaluate_continuous`]. The left-out terms (gains through `Δx'`, hand and environment
+    /// damping, Coriolis) are of order 10²–10³ against entries of order 10⁴–10⁵: 5 % of the
+    /// matrix norm.
+    #[test]
+    fn loop_friction_jacobian_matches_finite_differences_in_the_stick_phase() {
+        let s = Scenario::parse(include_str!("../../scenarios/paper.toml")).unwrap();
+        let plant = AnalyticPlant::new(&s.plant).unwrap();
+        let c = NativeController::new(s.controller).unwrap();
+        let y = LoopState {
+            joints: plant.joint_states(),
+            ctrl: ControllerState::initial(&Measurement::zeros(), &Measurement::zeros()),
+        };
+        let (_, w) = solve_loop(&plant, &c, Actuation::Cartesian, &y, 0.0, true).unwrap();
+        let w = w.unwrap().wvv;
+        let mut fd = Matrix4::zeros();
+        // δ = 1e-9 rad/s ≪ ε = 1e-3: tanh's curvature error ~ δ²/ε² relative.
+        let d = 1e-9;
+        for j in 0..4 {
+            let at = |sign: f64| {
+                let mut yp = y;
+                yp.joints[j / 2].qd[j % 2] += sign * d;
+                let e = evaluate_continuous(&plant, &c, Actuation::Cartesian, &yp, 0.0).unwrap();
+                let [m, sl] = e.rate.joints;
+                Vector4::new(m.qd[0], m.qd[1], sl.qd[0], sl.qd[1])
+            };
+            fd.set_column(j, &((at(1.0) - at(-1.0)) / (2.0 * d)));
+        }
+        assert!(
+            (w - fd).norm() < 0.05 * fd.norm(),
+            "W {w} vs finite differences {fd}"
+        );
+        // The cross-arm blocks (the loop's coupling through the acceleration terms) are there.
+        assert!(w.fixed_view::<2, 2>(0, 2).norm() > 0.05 * w.norm());
+    }
+
+    /// The loop solve's accelerations satisfy all three relations at once: the plant's
+    /// `x'' = J q'' + J' q'` under the controller's command, the hand's `fh = fh⁰ − mh x''m`,
+    /// and the controller evaluated at those very accelerations and forces.
     #[test]
     fn continuous_loop_solution_is_self_consistent() {
         let text = include_str!("../../scenarios/paper.toml");

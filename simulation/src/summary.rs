@@ -440,8 +440,10 @@ mod tests {
     fn oscillating_decay_is_fitted_with_a_lower_r_squared() {
         // ‖Δx‖ = e^{−t}(1.5 + sin 4t)/1.5: the envelope decays at 1/s; the log-periodic ripple
         // biases the slope and lowers R². The window ends where the ripple's trough first takes
-        // ‖Δx‖ below 1e-3. An independent evaluation of the same least-squares formula (plain
-        // Python, double precision) gives window end 5.844 s, rate 1.028446, R² 0.911841.
+        // ‖Δx‖ below 1e-3. numpy's least squares on the same samples (`np.linalg.lstsq` of
+        // ln‖Δx‖ against [t, 1] over samples 0..=5844) gives the window end 5.844 s, the rate
+        // 1.0284460880981583 and R² 0.911841261800521; the two sums differ only in rounding
+        // order (≈ 1e-13 relative over 5845 terms).
         let traj = trajectory(10_000, 10.0, |s| {
             let n = (-s.time).exp() * (1.5 + (4.0 * s.time).sin()) / 1.5;
             s.dx = Vector2::new(0.0, n);
@@ -449,9 +451,15 @@ mod tests {
         let times: Vec<f64> = traj.samples.iter().map(|s| s.time).collect();
         let norms: Vec<f64> = traj.samples.iter().map(|s| s.dx.norm()).collect();
         let fit = DecayFit::fit(&times, &norms, 0.0).unwrap();
-        assert!((fit.rate - 1.0).abs() < 0.1, "{}", fit.rate);
+        assert_eq!(fit.samples, 5845);
+        assert!((fit.window_end - 5.844).abs() < 1e-12, "{}", fit.window_end);
         assert!(
-            fit.r_squared < 0.999 && fit.r_squared > 0.9,
+            (fit.rate - 1.028_446_088_098_158_3).abs() < 1e-10,
+            "{}",
+            fit.rate
+        );
+        assert!(
+            (fit.r_squared - 0.911_841_261_800_521).abs() < 1e-10,
             "{}",
             fit.r_squared
         );

@@ -31,6 +31,72 @@ fn teleop(args: &[&std::ffi::OsStr]) -> Output {
         .expect("the teleop binary runs")
 }
 
+/// A decoded RGB(A) PNG: width, height, pixels as RGB.
+struct Image {
+    width: usize,
+    height: usize,
+    rgb: Vec<[u8; 3]>,
+}
+
+impl Image {
+    fn read(path: &Path) -> Self {
+        let decoder = png::Decoder::new(std::fs::File::open(path).unwrap());
+        let mut reader = decoder.read_info().unwrap();
+        let mut buf = vec![0; reader.output_buffer_size()];
+        let info = reader.next_frame(&mut buf).unwrap();
+        let channels = info.color_type.samples();
+        assert!(
+            channels >= 3,
+            "{}: colour type {:?}",
+            path.display(),
+            info.color_type
+        );
+        let rgb = buf[..info.buffer_size()]
+            .chunks(channels)
+            .map(|c| [c[0], c[1], c[2]])
+            .collect();
+        Self {
+            width: info.width as usize,
+            height: info.height as usize,
+            rgb,
+        }
+    }
+
+    fn at(&self, x: usize, y: usize) -> [u8; 3] {
+        self.rgb[y * self.width + x]
+    }
+
+    /// Share of pixels that are not white.
+    fn ink(&self) -> f64 {
+        self.rgb.iter().filter(|p| **p != [255, 255, 255]).count() as f64 / self.rgb.len() as f64
+    }
+
+    /// Pixels of exactly this colour in columns `x0..x1`, rows `y0..y1`: their mean row.
+    fn mean_row(
+        &self,
+        colour: [u8; 3],
+        (x0, x1): (usize, usize),
+        (y0, y1): (usize, usize),
+    ) -> Option<f64> {
+        let rows: Vec<usize> = (y0..y1)
+            .flat_map(|y| (x0..x1).map(move |x| (x, y)))
+            .filter(|&(x, y)| self.at(x, y) == colour)
+            .map(|(_, y)| y)
+            .collect();
+        (!rows.is_empty()).then(|| rows.iter().sum::<usize>() as f64 / rows.len() as f64)
+    }
+
+    fn count(&self, colour: [u8; 3]) -> usize {
+        self.rgb.iter().filter(|p| **p == colour).count()
+    }
+}
+
+/// The curve colours of teleop-cli's figures (axis 1 / 2 of errors, master / slave).
+const BLUE: [u8; 3] = [0, 90, 181];
+const ORANGE: [u8; 3] = [220, 50, 32];
+const GREEN: [u8; 3] = [0, 140, 70];
+const PURPLE: [u8; 3] = [130, 60, 160];
+
 fn text(b: &[u8]) -> String {
     String::from_utf8_lossy(b).into_owned()
 }
@@ -92,15 +158,52 @@ fn run_writes_csv_summary_and_figures() {
         json["position_error"]["axis1"]["final"].as_f64().unwrap(),
         rows[500][dx_col]
     );
-    for png in [
-        "position.png",
-        "force.png",
-        "disturbance_master.png",
-        "disturbance_slave.png",
+    // Figures: 1200 px wide, 80 px of title plus 340 px per panel (three for positions and
+    // forces, two for the disturbances), drawn (not blank, not flooded), with their curves.
+    for (png, panels, colours) in [
+        ("position.png", 3, [BLUE, ORANGE, GREEN, PURPLE].as_slice()),
+        ("force.png", 3, [BLUE, ORANGE, GREEN, PURPLE].as_slice()),
+        ("disturbance_master.png", 2, [BLUE, ORANGE].as_slice()),
+        ("disturbance_slave.png", 2, [BLUE, ORANGE].as_slice()),
     ] {
-        let bytes = std::fs::read(out.join(png)).unwrap();
-        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{png}");
+        let img = Image::read(&out.join(png));
+        assert_eq!((img.width, img.height), (1200, 80 + 340 * panels), "{png}");
+        let ink = img.ink();
+        assert!(
+            (0.02..0.6).contains(&ink),
+            "{png}: {:.1} % ink",
+            100.0 * ink
+        );
+        for c in colours {
+            assert!(
+                img.count(*c) > 300,
+                "{png}: colour {c:?} has {} pixels",
+                img.count(*c)
+            );
+        }
     }
+    // Where the curves start, from the forward kinematics alone (l1 = l2 = 0.5 m): master at
+    // (30°, 135°) is at x = (−0.050, 0.379) m, the slave at (0°, 90°) at (0.5, 0.5) m. So at
+    // the left of the first panel (axis 1) the master's curve lies below the slave's, and in
+    // the error panel Δx[1] = −0.550 m lies below Δx[2] = −0.121 m. Rows grow downwards;
+    // the left quarter of each panel holds no legend (drawn at the upper right).
+    let img = Image::read(&out.join("position.png"));
+    let third = (img.height - 80) / 3;
+    // Columns 90..130: just right of the y axis, at the first samples.
+    let panel = |i: usize| (80 + i * third, 80 + (i + 1) * third);
+    let start = |c, i| img.mean_row(c, (90, 130), panel(i)).unwrap();
+    assert!(
+        start(BLUE, 0) > start(ORANGE, 0) + 20.0,
+        "x_m[1] below x_s[1] at t = 0"
+    );
+    assert!(
+        start(BLUE, 1) > start(ORANGE, 1) + 5.0,
+        "x_m[2] below x_s[2] at t = 0"
+    );
+    assert!(
+        start(GREEN, 2) > start(PURPLE, 2) + 20.0,
+        "Δx[1] below Δx[2] at t = 0"
+    );
     // No wall in the paper scenario: no contact figure.
     assert!(!out.join("contact.png").exists());
 }
@@ -121,8 +224,14 @@ fn a_wall_scenario_also_draws_the_contact_figure() {
     ]);
     assert!(o.status.success(), "{}", text(&o.stderr));
     assert!(text(&o.stdout).contains("contact.png"));
-    let bytes = std::fs::read(out.join("contact.png")).unwrap();
-    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+    // Three panels (force per axis, penetration): the hand force (blue), the contact force
+    // (orange) and the penetration (green) are drawn.
+    let img = Image::read(&out.join("contact.png"));
+    assert_eq!((img.width, img.height), (1200, 80 + 340 * 3));
+    assert!((0.02..0.6).contains(&img.ink()));
+    for c in [BLUE, ORANGE, GREEN] {
+        assert!(img.count(c) > 300, "contact.png: colour {c:?}");
+    }
     let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
     assert!(
         csv.lines()
