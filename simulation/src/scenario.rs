@@ -823,7 +823,7 @@ mod tests {
             Integrator::Rosenbrock { tolerance: 1e-6 }
         );
         assert!(w.analytic_plant().unwrap().integrator().is_rosenbrock());
-        let e = Scenario::parse(&text.replacen("[master]", "[master]", 1).replacen(
+        let e = Scenario::parse(&text.replacen(
             "integrator = \"rosenbrock\"",
             "integrator = \"rosenbrock\"\ntolerance = -1.0",
             1,
