@@ -25,8 +25,10 @@ fn sampled_paper() -> Scenario {
 
 /// The scenario with the W-method at 1 ms intervals (error-controlled steps inside).
 fn rosenbrock(text: &str) -> Scenario {
-    Scenario::parse(&text.replace("step = 1e-4 ", "step = 1e-3\nintegrator = \"rosenbrock\" "))
-        .unwrap()
+    let text = text
+        .replace("step = 1e-4 ", "step = 1e-3 ")
+        .replace("integrator = \"rk4\"", "integrator = \"rosenbrock\"");
+    Scenario::parse(&text).unwrap()
 }
 
 fn bench(c: &mut Criterion) {

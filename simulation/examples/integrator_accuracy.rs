@@ -1,7 +1,8 @@
 //! Compares the paper scenarios run with the W-method (and RK4 at 1e-4 s) against RK4 at
 //! 1e-5 s: the largest differences of positions, Δx and forces over every output sample.
 //!
-//! `cargo run --release -p teleop-sim --example integrator_accuracy [STEP_S ...]`
+//! `cargo run --release -p teleop-sim --example integrator_accuracy [TOLERANCE ...]` (default
+//! 1e-6; RK4 at 1e-4, 2e-4 and 1e-3 s for comparison).
 use std::time::Instant;
 use teleop_sim::closed_loop::Trajectory;
 use teleop_sim::run::run_analytic;
@@ -10,10 +11,15 @@ use teleop_sim::scenario::Scenario;
 const PAPER: &str = include_str!("../../scenarios/paper.toml");
 
 fn variant(sampled: bool, integrator: &str, step: f64, tol: f64) -> Scenario {
-    let mut t = PAPER.replace(
-        "step = 1e-4 ",
-        &format!("step = {step}\nintegrator = \"{integrator}\"\ntolerance = {tol:e} "),
-    );
+    let mut t = PAPER
+        .replace(
+            "step = 1e-4 ",
+            &format!("step = {step}\ntolerance = {tol:e} "),
+        )
+        .replace(
+            "integrator = \"rk4\"",
+            &format!("integrator = \"{integrator}\""),
+        );
     if sampled {
         t = t
             .replace("mode = \"continuous\"", "mode = \"sampled\"")

@@ -14,12 +14,14 @@ use teleop_sim::scenario::Scenario;
 const PAPER: &str = include_str!("../../scenarios/paper.toml");
 
 fn variant(sampled: bool, integrator: &str, step: f64) -> Scenario {
-    assert!(PAPER.contains("step = 1e-4 "));
-    let mut t = PAPER.replacen(
-        "step = 1e-4 ",
-        &format!("step = {step}\nintegrator = \"{integrator}\" "),
-        1,
-    );
+    assert!(PAPER.contains("step = 1e-4 ") && PAPER.contains("integrator = \"rk4\""));
+    let mut t = PAPER
+        .replacen("step = 1e-4 ", &format!("step = {step} "), 1)
+        .replacen(
+            "integrator = \"rk4\"",
+            &format!("integrator = \"{integrator}\""),
+            1,
+        );
     if sampled {
         t = t
             .replacen("mode = \"continuous\"", "mode = \"sampled\"", 1)
