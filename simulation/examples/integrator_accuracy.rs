@@ -31,8 +31,8 @@ fn variant(sampled: bool, integrator: &str, step: f64, tol: f64) -> Scenario {
     Scenario::parse(&t).unwrap()
 }
 
-fn diff(a: &Trajectory, b: &Trajectory) -> (f64, f64, f64) {
-    let (mut x, mut dx, mut f) = (0.0f64, 0.0f64, 0.0f64);
+fn diff(a: &Trajectory, b: &Trajectory) -> (f64, f64, f64, f64) {
+    let (mut x, mut dx, mut f, mut df) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
     for (p, q) in a.samples.iter().zip(&b.samples) {
         assert!((p.time - q.time).abs() < 1e-9);
         x = x
@@ -41,10 +41,10 @@ fn diff(a: &Trajectory, b: &Trajectory) -> (f64, f64, f64) {
         dx = dx.max((p.dx - q.dx).abs().max());
         f = f
             .max((p.master.force - q.master.force).abs().max())
-            .max((p.slave.force - q.slave.force).abs().max())
-            .max((p.df - q.df).abs().max());
+            .max((p.slave.force - q.slave.force).abs().max());
+        df = df.max((p.df - q.df).abs().max());
     }
-    (x, dx, f)
+    (x, dx, df, f)
 }
 
 fn main() {
@@ -52,7 +52,7 @@ fn main() {
         .skip(1)
         .map(|s| s.parse().unwrap())
         .collect();
-    let tols = if tols.is_empty() { vec![1e-7] } else { tols };
+    let tols = if tols.is_empty() { vec![1e-6] } else { tols };
     for sampled in [false, true] {
         let name = if sampled {
             "sampled 1 kHz, 20 Hz filters"
@@ -69,9 +69,11 @@ fn main() {
             let wall = t0.elapsed().as_secs_f64();
             match r {
                 Ok(tr) => {
-                    let (x, dx, f) = diff(&tr, &reference);
+                    let (x, dx, df, f) = diff(&tr, &reference);
                     println!(
-                        "{name}: {integ} {h:e} s tol {tol:e}: max |x - x_ref| {x:.2e} m, |Δx - Δx_ref| {dx:.2e} m, |f - f_ref| {f:.2e} N ({wall:.3} s)"
+                        "{name}: {integ} {h:e} s tol {tol:e}: max |x - x_ref| {x:.2e} m, \
+                         |Δx - Δx_ref| {dx:.2e} m, |Δf - Δf_ref| {df:.2e} N, \
+                         |fh, fe - ref| {f:.2e} N ({wall:.3} s)"
                     );
                 }
                 Err(e) => println!("{name}: {integ} {h:e} s: {e}"),
