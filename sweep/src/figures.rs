@@ -1,7 +1,8 @@
-//! Figures of a sweep (PNG, `plotters` bitmap backend, an embedded font):
+//! Figures of a sweep (PNG, `plotters` bitmap backend, an embedded font; norms are written
+//! `|Δx|` because the font has no `‖`):
 //!
 //! - `hist_<metric>.png`: histograms of the stable runs' metrics (`log10` for errors);
-//! - `scatter_<parameter>.png`: post-settling `max ‖Δx‖` against each numeric parameter,
+//! - `scatter_<parameter>.png`: post-settling `max |Δx|` against each numeric parameter,
 //!   coloured by outcome (failed runs drawn in the top band);
 //! - `stability_map.png`: with exactly two grid parameters, the converged share of each grid
 //!   cell.
@@ -98,7 +99,7 @@ pub fn histogram(path: &Path, title: &str, x_label: &str, values: &[f64]) -> Res
     Ok(())
 }
 
-/// Runs' `(x, y, outcome)`: `y` is `log10 max ‖Δx‖` (or `None` for a failed run).
+/// Runs' `(x, y, outcome)`: `y` is `log10 max |Δx|` (or `None` for a failed run).
 pub type Point = (f64, Option<f64>, &'static str);
 
 /// A scatter of the post-settling error against a parameter.
@@ -120,7 +121,7 @@ pub fn scatter(path: &Path, title: &str, x_label: &str, points: &[Point]) -> Res
     chart
         .configure_mesh()
         .x_desc(x_label)
-        .y_desc("log10 max ‖Δx‖ after settling (m)")
+        .y_desc("log10 max |Δx| after settling (m)")
         .label_style((FONT, 16))
         .axis_desc_style((FONT, 18))
         .draw()
@@ -242,9 +243,9 @@ pub fn draw_all(dir: &Path, sweep: &Sweep, t: &Table) -> Result<Vec<PathBuf>, St
     let mut out = Vec::new();
     let name = &sweep.file.name;
     for (col, what, log) in [
-        ("max_dx_after_m", "max ‖Δx‖ after settling (m)", true),
-        ("max_df_after_n", "max ‖Δf‖ after settling (N)", true),
-        ("decay_rate_per_s", "decay rate of ‖Δx‖ (1/s)", false),
+        ("max_dx_after_m", "max |Δx| after settling (m)", true),
+        ("max_df_after_n", "max |Δf| after settling (N)", true),
+        ("decay_rate_per_s", "decay rate of |Δx| (1/s)", false),
     ] {
         let v: Vec<f64> = t
             .numbers(col)
