@@ -1,0 +1,406 @@
+//! One FMU on disk: unpacked, its `modelDescription.xml` read into what the fuzzer needs
+//! (variables by type and role, capability flags, log categories), its library `dlopen`ed
+//! with every FMI 2.0 common and co-simulation function resolved.
+
+use crate::error::FuzzError;
+use fmi2_sys::*;
+use fmu_host::{ModelDescription, ScalarType, archive};
+use quick_xml::events::Event;
+use std::path::{Path, PathBuf};
+
+macro_rules! functions {
+    ($($name:ident: $ty:ident,)*) => {
+        /// Every FMI 2.0 common and co-simulation function of a loaded library, resolved and
+        /// non-null, as the `fmi2-sys` typedefs (so a signature mismatch is a compile error).
+        #[allow(non_snake_case)]
+        #[derive(Debug, Clone, Copy)]
+        pub struct Functions {
+            $(
+                #[doc = concat!("`", stringify!($name), "`.")]
+                pub $name: $ty,
+            )*
+        }
+
+        /// The names resolved by [`Library::load`], in declaration order.
+        pub const RESOLVED: &[&str] = &[$(stringify!($name)),*];
+
+        impl Functions {
+            fn resolve(lib: &libloading::Library, path: &Path) -> Result<Self, FuzzError> {
+                Ok(Self {
+                    $(
+                        $name: {
+                            // SAFETY: the symbol is looked up under its FMI 2.0 name, whose
+                            // signature the standard fixes to exactly the typedef `$ty`.
+                            let f = unsafe { lib.get::<$ty>(stringify!($name)) }
+                                .ok()
+                                .and_then(|s| *s);
+                            if f.is_none() {
+                                return Err(FuzzError::MissingFunction {
+                                    library: path.display().to_string(),
+                                    function: stringify!($name),
+                                });
+                            }
+                            f
+                        },
+                    )*
+                })
+            }
+        }
+    };
+}
+
+functions! {
+    fmi2GetTypesPlatform: fmi2GetTypesPlatformTYPE,
+    fmi2GetVersion: fmi2GetVersionTYPE,
+    fmi2SetDebugLogging: fmi2SetDebugLoggingTYPE,
+    fmi2Instantiate: fmi2InstantiateTYPE,
+    fmi2FreeInstance: fmi2FreeInstanceTYPE,
+    fmi2SetupExperiment: fmi2SetupExperimentTYPE,
+    fmi2EnterInitializationMode: fmi2EnterInitializationModeTYPE,
+    fmi2ExitInitializationMode: fmi2ExitInitializationModeTYPE,
+    fmi2Terminate: fmi2TerminateTYPE,
+    fmi2Reset: fmi2ResetTYPE,
+    fmi2GetReal: fmi2GetRealTYPE,
+    fmi2GetInteger: fmi2GetIntegerTYPE,
+    fmi2GetBoolean: fmi2GetBooleanTYPE,
+    fmi2GetString: fmi2GetStringTYPE,
+    fmi2SetReal: fmi2SetRealTYPE,
+    fmi2SetInteger: fmi2SetIntegerTYPE,
+    fmi2SetBoolean: fmi2SetBooleanTYPE,
+    fmi2SetString: fmi2SetStringTYPE,
+    fmi2GetFMUstate: fmi2GetFMUstateTYPE,
+    fmi2SetFMUstate: fmi2SetFMUstateTYPE,
+    fmi2FreeFMUstate: fmi2FreeFMUstateTYPE,
+    fmi2SerializedFMUstateSize: fmi2SerializedFMUstateSizeTYPE,
+    fmi2SerializeFMUstate: fmi2SerializeFMUstateTYPE,
+    fmi2DeSerializeFMUstate: fmi2DeSerializeFMUstateTYPE,
+    fmi2GetDirectionalDerivative: fmi2GetDirectionalDerivativeTYPE,
+    fmi2SetRealInputDerivatives: fmi2SetRealInputDerivativesTYPE,
+    fmi2GetRealOutputDerivatives: fmi2GetRealOutputDerivativesTYPE,
+    fmi2DoStep: fmi2DoStepTYPE,
+    fmi2CancelStep: fmi2CancelStepTYPE,
+    fmi2GetStatus: fmi2GetStatusTYPE,
+    fmi2GetRealStatus: fmi2GetRealStatusTYPE,
+    fmi2GetIntegerStatus: fmi2GetIntegerStatusTYPE,
+    fmi2GetBooleanStatus: fmi2GetBooleanStatusTYPE,
+    fmi2GetStringStatus: fmi2GetStringStatusTYPE,
+}
+
+/// A loaded FMU library. The function pointers stay valid as long as this value lives.
+#[derive(Debug)]
+pub struct Library {
+    functions: Functions,
+    // Dropped last: unloading invalidates every function pointer above.
+    _lib: libloading::Library,
+}
+
+/// glibc's `RTLD_NODELETE` (`<dlfcn.h>`: `0x01000`): `dlclose` keeps the library mapped.
+const RTLD_NODELETE: std::ffi::c_int = 0x01000;
+
+impl Library {
+    /// `dlopen`s `path` (`RTLD_NOW | RTLD_LOCAL | RTLD_NODELETE`) and resolves every FMI
+    /// function, or names the first one missing.
+    ///
+    /// `RTLD_NODELETE` keeps the code and data of the FMU mapped after the last close, so that
+    /// valgrind's leak check at exit still sees memory the FMU's globals point to (as still
+    /// reachable, not as lost) and can name the FMU's functions on the stacks it prints.
+    pub fn load(path: &Path) -> Result<Self, FuzzError> {
+        use libloading::os::unix;
+        let flags = unix::RTLD_NOW | unix::RTLD_LOCAL | RTLD_NODELETE;
+        // SAFETY: loading runs the library's initialisers; an FMU binary is code the host
+        // executes anyway (FMI's trust model).
+        let lib =
+            unsafe { unix::Library::open(Some(path), flags) }.map_err(|e| FuzzError::Load {
+                library: path.display().to_string(),
+                message: e.to_string(),
+            })?;
+        let lib = libloading::Library::from(lib);
+        let functions = Functions::resolve(&lib, path)?;
+        Ok(Self {
+            functions,
+            _lib: lib,
+        })
+    }
+
+    /// The resolved functions.
+    pub fn functions(&self) -> &Functions {
+        &self.functions
+    }
+}
+
+/// The `<CoSimulation>` capability flags that decide what the fuzzer expects.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Capabilities {
+    /// `canGetAndSetFMUstate`.
+    pub get_and_set_state: bool,
+    /// `canSerializeFMUstate`.
+    pub serialize_state: bool,
+    /// `providesDirectionalDerivative`.
+    pub directional_derivative: bool,
+    /// `canInterpolateInputs` (`fmi2SetRealInputDerivatives`).
+    pub interpolate_inputs: bool,
+    /// `maxOutputDerivativeOrder` (`fmi2GetRealOutputDerivatives` when > 0).
+    pub max_output_derivative_order: u32,
+    /// `canRunAsynchronuously` (the standard's spelling): `fmi2DoStep` may return
+    /// `fmi2Pending`, `fmi2CancelStep` is meaningful.
+    pub run_asynchronously: bool,
+    /// `canNotUseMemoryManagementFunctions`: null `allocateMemory`/`freeMemory` are allowed.
+    pub no_memory_management: bool,
+    /// `canBeInstantiatedOnlyOncePerProcess`.
+    pub only_one_instance: bool,
+    /// Whether the XML also has a `<ModelExchange>` element (then `fmi2ModelExchange` is a
+    /// legitimate `fmuType`).
+    pub model_exchange: bool,
+}
+
+/// What a variable is for the fuzzer: its type, value reference and when it may be set.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Variable {
+    /// `name`.
+    pub name: String,
+    /// `valueReference`.
+    pub vr: u32,
+    /// The type element.
+    pub kind: ScalarType,
+    /// `causality`.
+    pub causality: String,
+    /// `variability`.
+    pub variability: String,
+    /// The `start` attribute as written.
+    pub start: Option<String>,
+}
+
+impl Variable {
+    /// Settable before initialization ends: inputs and non-constant parameters (FMI 2.0.4
+    /// §2.2.7, the `fmi2SetXXX` conditions).
+    pub fn settable_before_init(&self) -> bool {
+        self.causality == "input"
+            || (self.causality == "parameter" && self.variability != "constant")
+    }
+
+    /// Settable in `stepComplete`: inputs and tunable parameters.
+    pub fn settable_after_init(&self) -> bool {
+        self.causality == "input"
+            || (self.causality == "parameter" && self.variability == "tunable")
+    }
+
+    /// The start value of a Real, if it has a parsable one.
+    pub fn real_start(&self) -> Option<f64> {
+        self.start.as_deref().and_then(|s| s.trim().parse().ok())
+    }
+}
+
+/// An unpacked FMU: description, capability flags, variables and the path of its library.
+#[derive(Debug)]
+pub struct FmuFile {
+    /// The `.fmu` path as given.
+    pub path: PathBuf,
+    /// The parsed model description.
+    pub description: ModelDescription,
+    /// Capability flags of `<CoSimulation>`.
+    pub capabilities: Capabilities,
+    /// `<LogCategories>` names, in document order.
+    pub log_categories: Vec<String>,
+    /// Every scalar variable.
+    pub variables: Vec<Variable>,
+    /// `binaries/linux64/<modelIdentifier>.so` inside the unpacked directory.
+    pub library_path: PathBuf,
+    /// `file://` URI of the unpacked `resources/` directory.
+    pub resources_uri: String,
+    root: PathBuf,
+    // Removed on drop (when this value unpacked the archive itself).
+    _dir: Option<archive::TempDir>,
+}
+
+/// Reads what `fmu_host::ModelDescription` does not: the log category names and whether a
+/// `<ModelExchange>` element exists.
+fn extra_description(xml: &str) -> Result<(Vec<String>, bool), FuzzError> {
+    let mut reader = quick_xml::Reader::from_str(xml);
+    let mut categories = Vec::new();
+    let mut model_exchange = false;
+    let mut in_categories = false;
+    loop {
+        let event = reader
+            .read_event()
+            .map_err(|e| FuzzError::Description(format!("XML error: {e}")))?;
+        match event {
+            Event::Start(e) | Event::Empty(e) => match e.name().as_ref() {
+                "ModelExchange" => model_exchange = true,
+                "LogCategories" => in_categories = true,
+                "Category" if in_categories => {
+                    for a in e.attributes().flatten() {
+                        if a.key.as_ref() == "name" {
+                            let v = a
+                                .normalized_value(quick_xml::XmlVersion::Implicit1_0)
+                                .map_err(|e| FuzzError::Description(e.to_string()))?;
+                            categories.push(v.into_owned());
+                        }
+                    }
+                }
+                _ => {}
+            },
+            Event::End(e) if e.name().as_ref() == "LogCategories" => in_categories = false,
+            Event::Eof => break,
+            _ => {}
+        }
+    }
+    Ok((categories, model_exchange))
+}
+
+impl FmuFile {
+    /// Unpacks `path` and reads its model description. Refuses FMUs without co-simulation or
+    /// without a `linux64` binary, naming what is missing.
+    pub fn open(path: &Path) -> Result<Self, FuzzError> {
+        let dir = archive::extract(path).map_err(|e| FuzzError::Fmu {
+            fmu: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        let root = dir.path().to_path_buf();
+        Self::read(path, root, Some(dir))
+    }
+
+    /// Reads an FMU already unpacked into `root` (by another [`FmuFile`] that outlives this
+    /// one: the supervisor unpacks once for all its child processes).
+    pub fn open_unpacked(path: &Path, root: &Path) -> Result<Self, FuzzError> {
+        Self::read(path, root.to_path_buf(), None)
+    }
+
+    fn read(path: &Path, root: PathBuf, dir: Option<archive::TempDir>) -> Result<Self, FuzzError> {
+        let xml_path = root.join("modelDescription.xml");
+        let xml = std::fs::read_to_string(&xml_path).map_err(|e| FuzzError::Fmu {
+            fmu: path.display().to_string(),
+            message: format!("reading modelDescription.xml: {e}"),
+        })?;
+        let description = ModelDescription::parse(&xml).map_err(|e| FuzzError::Fmu {
+            fmu: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        let (log_categories, model_exchange) = extra_description(&xml)?;
+        let flag = |name: &str| description.capability(name);
+        let capabilities = Capabilities {
+            get_and_set_state: flag("canGetAndSetFMUstate"),
+            serialize_state: flag("canSerializeFMUstate"),
+            directional_derivative: flag("providesDirectionalDerivative"),
+            interpolate_inputs: flag("canInterpolateInputs"),
+            max_output_derivative_order: description
+                .capabilities
+                .get("maxOutputDerivativeOrder")
+                .and_then(|v| v.trim().parse().ok())
+                .unwrap_or(0),
+            run_asynchronously: flag("canRunAsynchronuously"),
+            no_memory_management: flag("canNotUseMemoryManagementFunctions"),
+            only_one_instance: flag("canBeInstantiatedOnlyOncePerProcess"),
+            model_exchange,
+        };
+        let variables = description
+            .variables
+            .iter()
+            .map(|v| Variable {
+                name: v.name.clone(),
+                vr: v.value_reference,
+                kind: v.kind,
+                causality: v.causality.clone(),
+                variability: v.variability.clone(),
+                start: v.start.clone(),
+            })
+            .collect();
+        let library_path = root
+            .join("binaries")
+            .join("linux64")
+            .join(format!("{}.so", description.model_identifier));
+        if !library_path.is_file() {
+            return Err(FuzzError::Fmu {
+                fmu: path.display().to_string(),
+                message: format!(
+                    "no binaries/linux64/{}.so in the archive",
+                    description.model_identifier
+                ),
+            });
+        }
+        let resources_uri = format!("file://{}/resources", root.display());
+        Ok(Self {
+            path: path.to_path_buf(),
+            description,
+            capabilities,
+            log_categories,
+            variables,
+            library_path,
+            resources_uri,
+            root,
+            _dir: dir,
+        })
+    }
+
+    /// The unpacked directory.
+    pub fn dir(&self) -> &Path {
+        &self.root
+    }
+
+    /// `modelIdentifier`.
+    pub fn model_identifier(&self) -> &str {
+        &self.description.model_identifier
+    }
+
+    /// The variables of type `kind` (Enumerations count as Integer, as in `fmi2GetInteger`).
+    pub fn of_kind(&self, kind: ScalarType) -> impl Iterator<Item = &Variable> {
+        self.variables.iter().filter(move |v| {
+            v.kind == kind || (kind == ScalarType::Integer && v.kind == ScalarType::Enumeration)
+        })
+    }
+
+    /// The largest value reference of any variable (0 if there is none).
+    pub fn max_vr(&self) -> u32 {
+        self.variables.iter().map(|v| v.vr).max().unwrap_or(0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn log_categories_and_model_exchange_are_read() {
+        let xml = r#"<?xml version="1.0"?>
+<fmiModelDescription fmiVersion="2.0" modelName="m" guid="g">
+  <ModelExchange modelIdentifier="m"/>
+  <CoSimulation modelIdentifier="m"/>
+  <LogCategories><Category name="logA"/><Category name="a &amp; b" description="x"/></LogCategories>
+  <ModelVariables/>
+</fmiModelDescription>"#;
+        let (cats, me) = extra_description(xml).unwrap();
+        assert_eq!(cats, ["logA", "a & b"]);
+        assert!(me);
+        let (cats, me) =
+            extra_description(&xml.replace(r#"<ModelExchange modelIdentifier="m"/>"#, "")).unwrap();
+        assert_eq!(cats.len(), 2);
+        assert!(!me);
+    }
+
+    #[test]
+    fn the_loader_resolves_exactly_the_standard_cosimulation_set() {
+        let mut ours: Vec<&str> = RESOLVED.to_vec();
+        let mut standard: Vec<&str> = fmi2_sys::COSIMULATION_FUNCTIONS.to_vec();
+        ours.sort_unstable();
+        standard.sort_unstable();
+        assert_eq!(ours, standard);
+    }
+
+    #[test]
+    fn settable_rules_follow_causality_and_variability() {
+        let v = |c: &str, var: &str| Variable {
+            name: "x".into(),
+            vr: 0,
+            kind: ScalarType::Real,
+            causality: c.into(),
+            variability: var.into(),
+            start: Some(" 2.5 ".into()),
+        };
+        assert!(v("input", "continuous").settable_after_init());
+        assert!(v("parameter", "fixed").settable_before_init());
+        assert!(!v("parameter", "fixed").settable_after_init());
+        assert!(v("parameter", "tunable").settable_after_init());
+        assert!(!v("output", "continuous").settable_before_init());
+        assert!(!v("calculatedParameter", "tunable").settable_before_init());
+        assert_eq!(v("input", "continuous").real_start(), Some(2.5));
+    }
+}
