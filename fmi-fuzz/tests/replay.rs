@@ -36,7 +36,14 @@ fn a_seed_reproduces_its_sequence_and_a_replay_its_findings() {
             "{}: same seed, same calls",
             fmu.display()
         );
-        assert!(a.actions.len() > 100, "{} calls", a.actions.len());
+        // All calls ran, or the epoch ended at a finding that leaves memory undefined.
+        let ended_early = a.summary.tainted || a.end != fmi_fuzz::supervisor::End::Completed;
+        assert!(
+            a.actions.len() == 1500 || (ended_early && !a.findings.is_empty()),
+            "{} calls, end {:?}",
+            a.actions.len(),
+            a.end
+        );
         let dir = fmu_host::archive::TempDir::new("fmi-fuzz-replay-test").unwrap();
         let file = dir.path().join("seq.jsonl");
         let header = Header {
@@ -71,6 +78,8 @@ fn a_seed_reproduces_its_sequence_and_a_replay_its_findings() {
             millis: None,
         }))
         .unwrap();
-        assert_ne!(c.actions[..50], a.actions[..50]);
+        let n = c.actions.len().min(a.actions.len()).min(50);
+        assert!(n >= 2, "{n}");
+        assert_ne!(c.actions[..n], a.actions[..n]);
     }
 }
