@@ -1,4 +1,5 @@
-//! Controller step costs: one evaluation of the laws (4)–(5) and one exact observer step.
+//! Controller step costs: one evaluation of the laws (4)–(5) and one exact observer step, with
+//! a 2×2 matrix inverse measured in the same run as the reference the figures are read against.
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::Vector2;
 use std::hint::black_box;
@@ -41,6 +42,11 @@ fn setup() -> (
 }
 
 fn bench(c: &mut Criterion) {
+    // Reference measured in the same run: one 2×2 matrix inverse (nalgebra's closed form).
+    let a = nalgebra::Matrix2::new(2.0, 0.3, -0.4, 1.5);
+    c.bench_function("reference: 2x2 matrix inverse", |b| {
+        b.iter(|| black_box(a).try_inverse().unwrap())
+    });
     let (ctrl, m, s) = setup();
     let st = ControllerState::initial(&m, &s);
     c.bench_function("controller evaluate (laws 4-5)", |b| {

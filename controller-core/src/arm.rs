@@ -160,3 +160,40 @@ pub trait CartesianArm<const N: usize> {
         })
     }
 }
+
+/// Test oracle: an arm seen only through its joint-space terms, so that
+/// [`CartesianArm::cartesian`] runs the trait's generic formula even for arms that override it
+/// with a closed form.
+#[cfg(test)]
+pub(crate) struct Generic<'a, A>(pub &'a A);
+
+#[cfg(test)]
+impl<const N: usize, A: CartesianArm<N>> CartesianArm<N> for Generic<'_, A> {
+    fn forward_kinematics(&self, q: &Vector<N>) -> Vector<N> {
+        self.0.forward_kinematics(q)
+    }
+    fn jacobian(&self, q: &Vector<N>) -> Matrix<N> {
+        self.0.jacobian(q)
+    }
+    fn jacobian_dot(&self, q: &Vector<N>, qd: &Vector<N>) -> Matrix<N> {
+        self.0.jacobian_dot(q, qd)
+    }
+    fn joint_inertia(&self, q: &Vector<N>) -> Matrix<N> {
+        self.0.joint_inertia(q)
+    }
+    fn joint_coriolis(&self, q: &Vector<N>, qd: &Vector<N>) -> Vector<N> {
+        self.0.joint_coriolis(q, qd)
+    }
+    fn joint_gravity(&self, q: &Vector<N>) -> Vector<N> {
+        self.0.joint_gravity(q)
+    }
+    fn check_pose(&self, q: &Vector<N>) -> Result<(), ArmError> {
+        self.0.check_pose(q)
+    }
+    fn joint_terms(&self, q: &Vector<N>, qd: &Vector<N>) -> JointTerms<N> {
+        self.0.joint_terms(q, qd)
+    }
+    fn energy(&self, q: &Vector<N>, qd: &Vector<N>) -> f64 {
+        self.0.energy(q, qd)
+    }
+}

@@ -21,6 +21,7 @@ use crate::arm::{ArmError, CartesianArm, CartesianModel, Matrix, Vector};
 use crate::filter::{self, FilterCutoffs};
 use crate::gains::{DerivedGains, GainError, Gains};
 use crate::theorem::TheoremReport;
+use std::sync::OnceLock;
 
 /// What the controller measures on one side at one instant.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -262,10 +263,74 @@ pub struct Evaluation<const N: usize> {
 }
 
 /// The DOB 4-channel bilateral controller for arms `AM` (master) and `AS` (slave).
-#[derive(Debug, Clone, Copy, PartialEq)]
+///
+/// Equality compares the configuration (the derived gains follow from it); the cached step
+/// constants are not part of it.
+#[derive(Debug, Clone)]
 pub struct DobController<const N: usize, AM, AS> {
     config: ControllerConfig<N, AM, AS>,
     derived: DerivedGains<N>,
+    /// `α` of (4)–(5): 1 with the acceleration terms of `C1`, `C4`, 0 without (Remark 2).
+    acc_terms: f64,
+    /// The ZOH constants of [`Self::advance`] for the first step size it is called with: a
+    /// sampled controller or an FMU repeats one `h`, and `e^{−Lh}`, `Φ(h)` and the filter
+    /// blends cost more than the rest of the step. Other step sizes compute them afresh, with
+    /// the same functions, so a cached and an uncached step give bit-identical results.
+    step: OnceLock<StepConstants<N>>,
+}
+
+impl<const N: usize, AM: PartialEq, AS: PartialEq> PartialEq for DobController<N, AM, AS> {
+    fn eq(&self, other: &Self) -> bool {
+        self.config == other.config
+    }
+}
+
+/// What [`DobController::advance`] needs for one step size `h`: `e^{−Lh}` and
+/// `Φ(h) = ∫₀ʰ e^{−Ls} ds` of both observers and the filters' blends `1 − e^{−ωc h}`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct StepConstants<const N: usize> {
+    /// The step size these are for (s).
+    h: f64,
+    /// `e^{−Lm h}`.
+    em: Matrix<N>,
+    /// `Φm(h)`.
+    phim: Matrix<N>,
+    /// `e^{−Ls h}`.
+    es: Matrix<N>,
+    /// `Φs(h)`.
+    phis: Matrix<N>,
+    /// Blend of the acceleration filters (0 when off).
+    acc_blend: f64,
+    /// Blend of the force filters (0 when off).
+    force_blend: f64,
+}
+
+impl<const N: usize> StepConstants<N> {
+    fn new(gains: &Gains<N>, filters: &FilterCutoffs, h: f64) -> Self {
+        let (em, phim) = zoh_matrices(&gains.lm, h);
+        // The paper's Lm = Ls: one computation serves both.
+        let (es, phis) = if gains.ls == gains.lm {
+            (em, phim)
+        } else {
+            zoh_matrices(&gains.ls, h)
+        };
+        let blend = |fc: Option<f64>| fc.map_or(0.0, |fc| filter::zoh_blend(fc, h));
+        let acc_blend = blend(filters.acceleration_hz);
+        let force_blend = if filters.force_hz == filters.acceleration_hz {
+            acc_blend
+        } else {
+            blend(filters.force_hz)
+        };
+        Self {
+            h,
+            em,
+            phim,
+            es,
+            phis,
+            acc_blend,
+            force_blend,
+        }
+    }
 }
 
 impl<const N: usize, AM: CartesianArm<N>, AS: CartesianArm<N>> DobController<N, AM, AS> {
@@ -278,7 +343,17 @@ impl<const N: usize, AM: CartesianArm<N>, AS: CartesianArm<N>> DobController<N, 
             .filters
             .validate()
             .map_err(|(name, value)| ControllerError::Filter { name, value })?;
-        Ok(Self { config, derived })
+        let acc_terms = if config.switches.acceleration_terms {
+            1.0
+        } else {
+            0.0
+        };
+        Ok(Self {
+            config,
+            derived,
+            acc_terms,
+            step: OnceLock::new(),
+        })
     }
 
     /// The configuration.
@@ -335,11 +410,7 @@ impl<const N: usize, AM: CartesianArm<N>, AS: CartesianArm<N>> DobController<N, 
         let fe = pick(f.force_hz, &state.fe, &slave.force);
 
         let g = &self.config.gains;
-        let alpha = if self.config.switches.acceleration_terms {
-            1.0
-        } else {
-            0.0
-        };
+        let alpha = self.acc_terms;
         let (dhat_m, dhat_s) = if self.config.switches.observer {
             (state.dhat_m, state.dhat_s)
         } else {
@@ -463,6 +534,8 @@ impl<const N: usize, AM: CartesianArm<N>, AS: CartesianArm<N>> DobController<N, 
     ///
     /// With `w`, `c` held, (18) is linear: `d̂(h) = E d̂ + Φ (L w + c)` with `E = e^{−Lh}` and
     /// `Φ = ∫₀ʰ e^{−Ls} ds` ([`zoh_matrices`]). Filters move by `1 − e^{−ωc h}` toward the input.
+    /// `E`, `Φ` and the blends are cached for the first `h` this controller is advanced with
+    /// (any other `h` computes them afresh with the same functions: same bits either way).
     pub fn advance(
         &self,
         state: &ControllerState<N>,
@@ -475,21 +548,29 @@ impl<const N: usize, AM: CartesianArm<N>, AS: CartesianArm<N>> DobController<N, 
             return Err(ControllerError::StepSize(h));
         }
         let g = &self.config.gains;
+        let cached = self
+            .step
+            .get_or_init(|| StepConstants::new(g, &self.config.filters, h));
+        let fresh;
+        let c = if cached.h.to_bits() == h.to_bits() {
+            cached
+        } else {
+            fresh = StepConstants::new(g, &self.config.filters, h);
+            &fresh
+        };
         let mut next = *state;
         if self.config.switches.observer {
             let [wm, ws, cm, cs] = self.observer_terms(ev, &ev.output.fm, &ev.output.fs);
-            let (em, phim) = zoh_matrices(&g.lm, h);
-            let (es, phis) = zoh_matrices(&g.ls, h);
-            next.dhat_m = em * state.dhat_m + phim * (g.lm * wm + cm);
-            next.dhat_s = es * state.dhat_s + phis * (g.ls * ws + cs);
+            next.dhat_m = c.em * state.dhat_m + c.phim * (g.lm * wm + cm);
+            next.dhat_s = c.es * state.dhat_s + c.phis * (g.ls * ws + cs);
         }
-        if let Some(fc) = self.config.filters.acceleration_hz {
-            let k = filter::zoh_blend(fc, h);
+        if self.config.filters.acceleration_hz.is_some() {
+            let k = c.acc_blend;
             next.acc_m += (master.xdd - state.acc_m) * k;
             next.acc_s += (slave.xdd - state.acc_s) * k;
         }
-        if let Some(fc) = self.config.filters.force_hz {
-            let k = filter::zoh_blend(fc, h);
+        if self.config.filters.force_hz.is_some() {
+            let k = c.force_blend;
             next.fh += (master.force - state.fh) * k;
             next.fe += (slave.force - state.fe) * k;
         }
@@ -547,6 +628,9 @@ pub fn zoh_matrices<const N: usize>(l: &Matrix<N>, h: f64) -> (Matrix<N>, Matrix
     }
     (e, phi)
 }
+
+#[cfg(test)]
+mod oracle;
 
 #[cfg(test)]
 mod tests {
@@ -723,6 +807,164 @@ mod tests {
         assert_eq!(ev.output.dhat_m, Vector2::zeros());
         let next = c.advance(&st, &m, &s, &ev, 1e-3).unwrap();
         assert_eq!(next.dhat_m, st.dhat_m);
+    }
+
+    /// Deterministic uniform numbers in [0, 1) (SplitMix64).
+    struct Rng(u64);
+
+    impl Rng {
+        fn next(&mut self) -> f64 {
+            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = self.0;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+        }
+        fn range(&mut self, lo: f64, hi: f64) -> f64 {
+            lo + (hi - lo) * self.next()
+        }
+        fn vec(&mut self, scale: f64) -> Vector2<f64> {
+            Vector2::new(self.range(-scale, scale), self.range(-scale, scale))
+        }
+        /// A symmetric positive definite matrix, diagonal half of the time.
+        fn spd(&mut self, lo: f64, hi: f64) -> Matrix2<f64> {
+            let d = Matrix2::new(self.range(lo, hi), 0.0, 0.0, self.range(lo, hi));
+            if self.next() < 0.5 {
+                return d;
+            }
+            let r = nalgebra::Rotation2::new(self.range(0.0, 3.0)).into_inner();
+            let m = r * d * r.transpose();
+            (m + m.transpose()) * 0.5
+        }
+        fn arm(&mut self) -> TwoLinkArm {
+            TwoLinkArm::new(
+                TwoLinkParams {
+                    m1: self.range(0.5, 4.0),
+                    m2: self.range(0.5, 4.0),
+                    l1: self.range(0.2, 1.0),
+                    l2: self.range(0.2, 1.0),
+                },
+                9.81,
+            )
+        }
+        fn measurement(&mut self) -> Measurement<2> {
+            let mut q2 = self.range(-3.0, 3.0);
+            while q2.sin().abs() < 0.05 {
+                q2 = self.range(-3.0, 3.0);
+            }
+            Measurement {
+                q: Vector2::new(self.range(-3.0, 3.0), q2),
+                qd: self.vec(3.0),
+                x: self.vec(0.8),
+                xd: self.vec(1.0),
+                xdd: self.vec(10.0),
+                force: self.vec(30.0),
+            }
+        }
+    }
+
+    /// `|a − b|∞ / max(|a|∞, |b|∞)` (0 when both are 0).
+    fn rel(a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
+        let scale = a.abs().max().max(b.abs().max());
+        if scale == 0.0 {
+            0.0
+        } else {
+            (a - b).abs().max() / scale
+        }
+    }
+
+    #[test]
+    fn fast_step_equals_the_straightforward_formulas_on_random_inputs() {
+        // The fast path differs from the oracle only in the nominal Cartesian model (closed
+        // form vs J⁻ᵀ M J⁻¹ with Cholesky: ≤ 5e-14 relative, see two_link) and in the order of
+        // a few operations; the observers' ZOH constants come from the same functions, cached
+        // or not. Through (4)–(5) the model's error grows by the ratio of the terms to the
+        // result (a few for these inputs; 3e-13 measured over 12,000 steps), so 1e-12.
+        let mut rng = Rng(0x5EED);
+        let mut worst = 0.0f64;
+        for case in 0..4000 {
+            let mut gains = Gains::paper();
+            gains.kmv = rng.spd(2.0, 20.0);
+            gains.kmp = rng.spd(2.0, 40.0);
+            gains.ksv = rng.spd(2.0, 20.0);
+            gains.ksp = rng.spd(2.0, 40.0);
+            gains.cmf = rng.spd(0.5, 2.0);
+            gains.csf = rng.spd(0.5, 2.0);
+            gains.lm = rng.spd(5.0, 50.0);
+            gains.ls = if rng.next() < 0.3 {
+                gains.lm
+            } else {
+                rng.spd(5.0, 50.0)
+            };
+            gains.gamma = rng.range(0.5, 2.0);
+            let cutoff = |rng: &mut Rng| (rng.next() < 0.5).then(|| rng.range(5.0, 100.0));
+            let config = ControllerConfig {
+                master: rng.arm(),
+                slave: rng.arm(),
+                gains,
+                switches: Switches {
+                    observer: rng.next() < 0.8,
+                    acceleration_terms: rng.next() < 0.8,
+                },
+                filters: FilterCutoffs {
+                    acceleration_hz: cutoff(&mut rng),
+                    force_hz: cutoff(&mut rng),
+                },
+            };
+            let c = DobController::new(config).unwrap();
+            let (m, s) = (rng.measurement(), rng.measurement());
+            let mut st = ControllerState::initial(&rng.measurement(), &rng.measurement());
+            st.dhat_m = rng.vec(20.0);
+            st.dhat_s = rng.vec(20.0);
+            // A repeated step (cached constants) and a different one (computed afresh).
+            for h in [1e-3, 1e-3, rng.range(1e-5, 5e-2)] {
+                let a = c.evaluate(&st, &m, &s).unwrap();
+                let b = oracle::evaluate(&config, &st, &m, &s).unwrap();
+                let (ao, bo) = (&a.output, &b.output);
+                for (x, y) in [
+                    (&ao.fm, &bo.fm),
+                    (&ao.fs, &bo.fs),
+                    (&ao.tau_m, &bo.tau_m),
+                    (&ao.tau_s, &bo.tau_s),
+                ] {
+                    worst = worst.max(rel(x, y));
+                }
+                assert_eq!((ao.dx, ao.dxd, ao.df), (bo.dx, bo.dxd, bo.df));
+                let next = c.advance(&st, &m, &s, &a, h).unwrap();
+                let expect = oracle::advance(&config, &st, &m, &s, &b, h);
+                for (x, y) in next.parts().into_iter().zip(expect.parts()) {
+                    worst = worst.max(rel(x, y));
+                }
+                assert!(
+                    worst < 1e-12,
+                    "case {case}, h {h}: worst relative difference {worst:e}"
+                );
+            }
+        }
+        eprintln!(
+            "fast vs straightforward step, random inputs: worst relative difference {worst:e}"
+        );
+    }
+
+    #[test]
+    fn cached_and_uncached_steps_are_bit_identical() {
+        let c = controller(
+            Switches::default(),
+            FilterCutoffs {
+                acceleration_hz: Some(20.0),
+                force_hz: Some(30.0),
+            },
+        );
+        let (m, s) = (meas(0.9), meas(2.2));
+        let st = ControllerState::initial(&meas(0.1), &meas(0.4));
+        let ev = c.evaluate(&st, &m, &s).unwrap();
+        // The first call caches h = 1 ms; a fresh controller stepping 2 ms first computes
+        // 1 ms afresh.
+        let cached = c.advance(&st, &m, &s, &ev, 1e-3).unwrap();
+        assert_eq!(c.advance(&st, &m, &s, &ev, 1e-3).unwrap(), cached);
+        let other = controller(Switches::default(), c.config().filters);
+        other.advance(&st, &m, &s, &ev, 2e-3).unwrap();
+        assert_eq!(other.advance(&st, &m, &s, &ev, 1e-3).unwrap(), cached);
     }
 
     #[test]

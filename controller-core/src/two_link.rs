@@ -10,7 +10,7 @@
 //! The paper prints the Cartesian model in the tool frame {3}; this implementation works in the
 //! base frame {0} (see [`crate::arm`]). `sin(q2) = 0` (stretched or folded arm) is singular.
 
-use crate::arm::{ArmError, CartesianArm, JointTerms, Matrix, Vector};
+use crate::arm::{ArmError, CartesianArm, CartesianModel, JointTerms, Matrix, Vector};
 use nalgebra::{Matrix2, Vector2};
 use serde::{Deserialize, Serialize};
 
@@ -183,6 +183,90 @@ impl CartesianArm<2> for TwoLinkArm {
         }
     }
 
+    /// The Cartesian model in closed form (the same model as the generic
+    /// [`CartesianArm::cartesian`], with each sine and cosine computed once and no matrix
+    /// inversion or factorisation):
+    ///
+    /// - `det J = l1 l2 s2`, so `J⁻¹` is the adjugate over it;
+    /// - `Mx = m2 I + (m1 / s2²) u uᵀ` with `u = (c12, s12)`: the paper's frame-{3}
+    ///   `diag(m2 + m1/s2², m2)` rotated by `q1 + q2` (notes §1);
+    /// - `Mx⁻¹ = J M⁻¹ Jᵀ = (s2² I + (m1/m2) u⊥ u⊥ᵀ) / (m1 + m2 s2²)` with `u⊥ = (−s12, c12)`,
+    ///   the inverse of the above (Sherman–Morrison), written with positive terms only so that
+    ///   it has no cancellation near the singularity;
+    /// - `Nx = J⁻ᵀ (V + G) − Mx J' q'`.
+    ///
+    /// `M` is positive definite exactly when `m2 > 0` and `m1 + m2 s2² > 0` (its trailing
+    /// entry `l2² m2` and its determinant `l1² l2² m2 (m1 + m2 s2²)`).
+    #[inline(always)]
+    fn cartesian(&self, q: &Vector<2>, qd: &Vector<2>) -> Result<CartesianModel<2>, ArmError> {
+        if !(q.iter().all(|v| v.is_finite()) && qd.iter().all(|v| v.is_finite())) {
+            return Err(ArmError::NonFinite);
+        }
+        let TwoLinkParams { m1, m2, l1, l2 } = self.params;
+        let g = self.gravity;
+        let (s1, c1) = q[0].sin_cos();
+        let (s2, c2) = q[1].sin_cos();
+        // The same test as `check_pose`, with the sine already at hand.
+        if s2.abs() < self.singularity_tolerance {
+            return Err(ArmError::Singular {
+                what: "|sin(q2)|",
+                value: s2.abs(),
+                tolerance: self.singularity_tolerance,
+            });
+        }
+        let det = l1 * l2 * s2;
+        if !(det.is_finite() && det != 0.0) {
+            return Err(ArmError::Singular {
+                what: "det(J)",
+                value: det,
+                tolerance: 0.0,
+            });
+        }
+        let dm = m1 + m2 * s2 * s2;
+        if !(m2 > 0.0 && dm > 0.0) {
+            return Err(ArmError::InertiaNotPositiveDefinite);
+        }
+        let (s12, c12) = (s1 * c2 + c1 * s2, c1 * c2 - s1 * s2);
+        let (w1, w12) = (qd[0], qd[0] + qd[1]);
+        let (j11, j12, j21, j22) = (-l1 * s1 - l2 * s12, -l2 * s12, l1 * c1 + l2 * c12, l2 * c12);
+        let jacobian = Matrix2::new(j11, j12, j21, j22);
+        let inv_det = 1.0 / det;
+        let jacobian_inv =
+            Matrix2::new(j22 * inv_det, -j12 * inv_det, -j21 * inv_det, j11 * inv_det);
+        let a = m1 / (s2 * s2);
+        let (cc, cs, ss) = (c12 * c12, c12 * s12, s12 * s12);
+        let mx = Matrix2::new(m2 + a * cc, a * cs, a * cs, m2 + a * ss);
+        let (r, k) = (m1 / m2, 1.0 / dm);
+        let s22 = s2 * s2;
+        let mx_inv = Matrix2::new(
+            (s22 + r * ss) * k,
+            -(r * cs) * k,
+            -(r * cs) * k,
+            (s22 + r * cc) * k,
+        );
+        let jdot_qd = Vector2::new(
+            -l1 * c1 * w1 * w1 - l2 * c12 * w12 * w12,
+            -l1 * s1 * w1 * w1 - l2 * s12 * w12 * w12,
+        );
+        let h = m2 * l1 * l2 * s2;
+        let g12 = m2 * l2 * g * c12;
+        let vg = Vector2::new(
+            -h * qd[1] * qd[1] - 2.0 * h * qd[0] * qd[1] + g12 + (m1 + m2) * l1 * g * c1,
+            h * qd[0] * qd[0] + g12,
+        );
+        let nx = jacobian_inv.transpose() * vg - mx * jdot_qd;
+        Ok(CartesianModel {
+            x: Vector2::new(l1 * c1 + l2 * c12, l1 * s1 + l2 * s12),
+            xd: jacobian * qd,
+            jacobian,
+            jacobian_inv,
+            mx,
+            mx_inv,
+            nx,
+            jdot_qd,
+        })
+    }
+
     fn check_pose(&self, q: &Vector<2>) -> Result<(), ArmError> {
         let s2 = q[1].sin().abs();
         if s2 < self.singularity_tolerance {
@@ -205,6 +289,7 @@ impl CartesianArm<2> for TwoLinkArm {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::arm::Generic;
     use approx::assert_relative_eq;
 
     fn master() -> TwoLinkArm {
@@ -406,6 +491,103 @@ mod tests {
             arm.cartesian(&q, &Vector2::zeros()),
             Err(ArmError::NonFinite)
         );
+    }
+
+    /// Largest entry-wise difference relative to the larger matrix's largest entry.
+    fn rel<const R: usize, const C: usize>(
+        a: &nalgebra::SMatrix<f64, R, C>,
+        b: &nalgebra::SMatrix<f64, R, C>,
+    ) -> f64 {
+        (a - b).abs().max() / a.abs().max().max(b.abs().max()).max(f64::MIN_POSITIVE)
+    }
+
+    #[test]
+    fn closed_form_cartesian_model_equals_the_generic_formula() {
+        // Both compute the same model in floating point; the generic path's error grows like
+        // cond(J)² eps through J⁻ᵀ M J⁻¹ (cond(J) ≲ 40 for |s2| > 0.05, and
+        // 40² · 2.2e-16 ≈ 4e-13), so 1e-12 relative to each quantity's largest entry.
+        let mut worst = 0.0f64;
+        for arm in [
+            master(),
+            TwoLinkArm::new(
+                TwoLinkParams {
+                    m1: 1.16,
+                    m2: 1.29,
+                    l1: 0.38,
+                    l2: 0.52,
+                },
+                9.81,
+            ),
+        ] {
+            for (q, qd) in poses(2000) {
+                let a = arm.cartesian(&q, &qd).unwrap();
+                let b = Generic(&arm).cartesian(&q, &qd).unwrap();
+                for d in [
+                    rel(&a.x, &b.x),
+                    rel(&a.xd, &b.xd),
+                    rel(&a.jacobian, &b.jacobian),
+                    rel(&a.jacobian_inv, &b.jacobian_inv),
+                    rel(&a.mx, &b.mx),
+                    rel(&a.mx_inv, &b.mx_inv),
+                    rel(&a.nx, &b.nx),
+                    rel(&a.jdot_qd, &b.jdot_qd),
+                ] {
+                    worst = worst.max(d);
+                }
+            }
+        }
+        eprintln!("closed form vs generic: worst relative difference {worst:e}");
+        assert!(worst < 1e-12, "worst relative difference {worst:e}");
+    }
+
+    #[test]
+    fn closed_form_rejects_what_the_generic_formula_rejects() {
+        let arm = master();
+        let z = Vector2::zeros();
+        for q in [
+            Vector2::new(0.3, 0.0),
+            Vector2::new(0.3, 1e-4),
+            Vector2::new(f64::NAN, 1.0),
+        ] {
+            assert_eq!(
+                arm.cartesian(&q, &z).unwrap_err(),
+                Generic(&arm).cartesian(&q, &z).unwrap_err()
+            );
+        }
+        // A non-physical mass makes M indefinite: both refuse it.
+        let mut bad = arm;
+        bad.params.m2 = -1.0;
+        let q = Vector2::new(0.3, 1.2);
+        assert_eq!(
+            bad.cartesian(&q, &z),
+            Err(ArmError::InertiaNotPositiveDefinite)
+        );
+        assert_eq!(
+            Generic(&bad).cartesian(&q, &z),
+            Err(ArmError::InertiaNotPositiveDefinite)
+        );
+        // m1 < −m2 s2² also (det M < 0 while M22 > 0).
+        let mut bad = arm;
+        bad.params.m1 = -3.0;
+        assert_eq!(
+            bad.cartesian(&q, &z),
+            Err(ArmError::InertiaNotPositiveDefinite)
+        );
+        assert_eq!(
+            Generic(&bad).cartesian(&q, &z),
+            Err(ArmError::InertiaNotPositiveDefinite)
+        );
+        // A zero length makes J singular.
+        let mut bad = arm;
+        bad.params.l1 = 0.0;
+        assert!(matches!(
+            bad.cartesian(&q, &z),
+            Err(ArmError::Singular { what: "det(J)", .. })
+        ));
+        assert!(matches!(
+            Generic(&bad).cartesian(&q, &z),
+            Err(ArmError::Singular { what: "det(J)", .. })
+        ));
     }
 
     #[test]

@@ -83,7 +83,7 @@ fn affine_part(
             ..*controller.config()
         })?
     } else {
-        *controller
+        controller.clone()
     };
     let ev = local.evaluate(state, master, slave)?;
     let ft = local.feedthrough(&ev);
