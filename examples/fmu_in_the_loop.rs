@@ -15,7 +15,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .replace("duration = 10.0", "duration = 3.0")
         .replace(
             "[controller.filters]",
-            "[controller.filters]\nacceleration_hz = 20.0\nforce_hz = 20.0\n",
+            // The FMU's filters have the zoh_state form only (no form parameter yet).
+            "[controller.filters]\nacceleration_hz = 20.0\nforce_hz = 20.0\nform = \"zoh_state\"\n",
         );
     let s = Scenario::parse(&text)?;
     let fmu = default_fmu_path();

@@ -9,8 +9,8 @@ use nalgebra::Vector2;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use teleop_core::{
-    ControllerConfig, ControllerState, DobController, FilterCutoffs, Gains, Measurement, Switches,
-    TwoLinkArm, TwoLinkParams,
+    ControllerConfig, ControllerState, DobController, FilterCutoffs, FilterForm, Gains,
+    Measurement, Switches, TwoLinkArm, TwoLinkParams,
 };
 
 struct Counting;
@@ -67,6 +67,12 @@ fn native_controller_step_does_not_allocate() {
         FilterCutoffs {
             acceleration_hz: Some(20.0),
             force_hz: Some(30.0),
+            form: FilterForm::ZohState,
+        },
+        FilterCutoffs {
+            acceleration_hz: Some(20.0),
+            force_hz: Some(30.0),
+            form: FilterForm::Digital { period: 1e-3 },
         },
     ] {
         let c = DobController::new(ControllerConfig {
@@ -91,8 +97,11 @@ fn native_controller_step_does_not_allocate() {
             s.x = Vector2::new(0.5, 0.5 + 0.01 * t);
             let ev = c.evaluate(&st, &m, &s).unwrap();
             let feed = c.feedthrough(&ev);
-            // Variable step sizes: 0.5 ms to 1.5 ms.
-            let h = 1e-3 * (1.0 + 0.5 * (k as f64 * 0.37).sin());
+            // Variable step sizes, 0.5 ms to 1.5 ms (the digital filters take their period).
+            let h = match filters.form {
+                FilterForm::ZohState => 1e-3 * (1.0 + 0.5 * (k as f64 * 0.37).sin()),
+                FilterForm::Digital { period } => period,
+            };
             st = c.advance(&st, &m, &s, &ev, h).unwrap();
             checksum += ev.output.fm[0] + feed.fm_fh[(0, 0)] + st.dhat_m[1];
         }

@@ -25,7 +25,8 @@ fn sampled_paper(duration: f64) -> Scenario {
         .replace("duration = 10.0", &format!("duration = {duration}"))
         .replace(
             "[controller.filters]",
-            "[controller.filters]\nacceleration_hz = 20.0\nforce_hz = 20.0\n",
+            // The FMU's filters have the zoh_state form only (no form parameter yet).
+            "[controller.filters]\nacceleration_hz = 20.0\nforce_hz = 20.0\nform = \"zoh_state\"\n",
         );
     Scenario::parse(&text).unwrap()
 }

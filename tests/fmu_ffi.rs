@@ -555,6 +555,7 @@ fn outputs_equal_the_native_controller_on_an_input_trajectory() {
             FilterCutoffs {
                 acceleration_hz: Some(20.0),
                 force_hz: Some(20.0),
+                form: teleop_core::FilterForm::ZohState,
             },
         ),
     ] {

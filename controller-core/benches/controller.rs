@@ -22,6 +22,7 @@ fn setup() -> (
         filters: FilterCutoffs {
             acceleration_hz: Some(20.0),
             force_hz: Some(20.0),
+            form: teleop_core::FilterForm::ZohState,
         },
     })
     .unwrap();

@@ -18,7 +18,7 @@
 //! of notes §4 exactly.
 
 use crate::arm::{ArmError, CartesianArm, CartesianModel, Matrix, Vector};
-use crate::filter::{self, FilterCutoffs};
+use crate::filter::{self, FilterCutoffs, FilterForm};
 use crate::gains::{DerivedGains, GainError, Gains};
 use crate::theorem::TheoremReport;
 use std::sync::OnceLock;
@@ -134,6 +134,23 @@ pub enum ControllerError {
     /// A step size is not positive and finite.
     #[error("step size {0} is not positive and finite")]
     StepSize(f64),
+    /// The digital filters' sample period is not positive and finite.
+    #[error("digital filter sample period {0} s is not positive and finite")]
+    FilterPeriod(f64),
+    /// A controller with digital filters was advanced by a step other than their period.
+    #[error("the digital filters run at a sample period of {period} s: cannot advance by {step} s")]
+    SamplePeriod {
+        /// The filters' period (s).
+        period: f64,
+        /// The step asked for (s).
+        step: f64,
+    },
+    /// The digital filter form was asked for its continuous-time derivative.
+    #[error(
+        "the digital filter form is a discrete-time system with no continuous-time \
+         derivative: simulate continuous time with the zoh_state form"
+    )]
+    DigitalFilterInContinuousTime,
 }
 
 /// The controller's continuous state.
@@ -225,8 +242,10 @@ pub struct Output<const N: usize> {
 
 /// Partial derivatives of `fm`, `fs` with respect to the measured accelerations and forces.
 ///
-/// The laws are affine in these inputs, so the blocks are exact. A filtered signal has no
-/// feedthrough (its block is zero). Torque blocks are `Ĵᵀ` times the force blocks.
+/// The laws are affine in these inputs, so the blocks are exact. A signal filtered in the
+/// `zoh_state` form has no feedthrough (its block is zero); in the `digital` form its block is
+/// the unfiltered one times `α = 1 − e^{−ωc h}`. Torque blocks are `Ĵᵀ` times the force
+/// blocks.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Feedthrough<const N: usize> {
     /// `∂fm/∂x''s = α M̂xm`.
@@ -272,6 +291,9 @@ pub struct DobController<const N: usize, AM, AS> {
     derived: DerivedGains<N>,
     /// `α` of (4)–(5): 1 with the acceleration terms of `C1`, `C4`, 0 without (Remark 2).
     acc_terms: f64,
+    /// The weight of the current sample in the signal the law reads: 1 unfiltered, 0 in the
+    /// `zoh_state` form, `1 − e^{−ωc h}` in the `digital` form (accelerations, forces).
+    feed: [f64; 2],
     /// The ZOH constants of [`Self::advance`] for the first step size it is called with: a
     /// sampled controller or an FMU repeats one `h`, and `e^{−Lh}`, `Φ(h)` and the filter
     /// blends cost more than the rest of the step. Other step sizes compute them afresh, with
@@ -314,7 +336,11 @@ impl<const N: usize> StepConstants<N> {
         } else {
             zoh_matrices(&gains.ls, h)
         };
-        let blend = |fc: Option<f64>| fc.map_or(0.0, |fc| filter::zoh_blend(fc, h));
+        // Only the zoh_state form moves its filters by h-dependent blends.
+        let blend = |fc: Option<f64>| match (fc, filters.form) {
+            (Some(fc), FilterForm::ZohState) => filter::zoh_blend(fc, h),
+            _ => 0.0,
+        };
         let acc_blend = blend(filters.acceleration_hz);
         let force_blend = if filters.force_hz == filters.acceleration_hz {
             acc_blend
@@ -342,7 +368,16 @@ impl<const N: usize, AM: CartesianArm<N>, AS: CartesianArm<N>> DobController<N, 
         config
             .filters
             .validate()
-            .map_err(|(name, value)| ControllerError::Filter { name, value })?;
+            .map_err(|(name, value)| match name {
+                "period" => ControllerError::FilterPeriod(value),
+                _ => ControllerError::Filter { name, value },
+            })?;
+        let f = &config.filters;
+        let feed = [f.acceleration_hz, f.force_hz].map(|fc| match (fc, f.form) {
+            (None, _) => 1.0,
+            (Some(_), FilterForm::ZohState) => 0.0,
+            (Some(fc), FilterForm::Digital { period }) => filter::zoh_blend(fc, period),
+        });
         let acc_terms = if config.switches.acceleration_terms {
             1.0
         } else {
@@ -352,6 +387,7 @@ impl<const N: usize, AM: CartesianArm<N>, AS: CartesianArm<N>> DobController<N, 
             config,
             derived,
             acc_terms,
+            feed,
             step: OnceLock::new(),
         })
     }
@@ -400,14 +436,7 @@ impl<const N: usize, AM: CartesianArm<N>, AS: CartesianArm<N>> DobController<N, 
             .slave
             .cartesian(&slave.q, &slave.qd)
             .map_err(ControllerError::Slave)?;
-        let f = &self.config.filters;
-        let pick = |on: Option<f64>, filtered: &Vector<N>, raw: &Vector<N>| {
-            if on.is_some() { *filtered } else { *raw }
-        };
-        let acc_m = pick(f.acceleration_hz, &state.acc_m, &master.xdd);
-        let acc_s = pick(f.acceleration_hz, &state.acc_s, &slave.xdd);
-        let fh = pick(f.force_hz, &state.fh, &master.force);
-        let fe = pick(f.force_hz, &state.fe, &slave.force);
+        let [acc_m, acc_s, fh, fe] = self.filtered(state, master, slave);
 
         let g = &self.config.gains;
         let alpha = self.acc_terms;
@@ -446,17 +475,35 @@ impl<const N: usize, AM: CartesianArm<N>, AS: CartesianArm<N>> DobController<N, 
         })
     }
 
+    /// The accelerations and forces the law and observers use, `[x''m, x''s, fh, fe]`: the
+    /// measurements unfiltered, the filter states (`zoh_state`), or the digital filters'
+    /// outputs `y_k = y_{k−1} + α (u_k − y_{k−1})` with the current sample (`digital`).
+    fn filtered(
+        &self,
+        state: &ControllerState<N>,
+        master: &Measurement<N>,
+        slave: &Measurement<N>,
+    ) -> [Vector<N>; 4] {
+        let f = &self.config.filters;
+        let pick = |on: Option<f64>, w: f64, y: &Vector<N>, u: &Vector<N>| match (on, f.form) {
+            (None, _) => *u,
+            (Some(_), FilterForm::ZohState) => *y,
+            (Some(_), FilterForm::Digital { .. }) => y + (u - y) * w,
+        };
+        let [wa, wf] = self.feed;
+        [
+            pick(f.acceleration_hz, wa, &state.acc_m, &master.xdd),
+            pick(f.acceleration_hz, wa, &state.acc_s, &slave.xdd),
+            pick(f.force_hz, wf, &state.fh, &master.force),
+            pick(f.force_hz, wf, &state.fe, &slave.force),
+        ]
+    }
+
     /// Exact partial derivatives of `fm`, `fs` with respect to the measured accelerations and
     /// forces at this evaluation.
     pub fn feedthrough(&self, ev: &Evaluation<N>) -> Feedthrough<N> {
         let g = &self.config.gains;
-        let f = &self.config.filters;
-        let alpha = if self.config.switches.acceleration_terms && f.acceleration_hz.is_none() {
-            1.0
-        } else {
-            0.0
-        };
-        let force = if f.force_hz.is_none() { 1.0 } else { 0.0 };
+        let [alpha, force] = [self.acc_terms * self.feed[0], self.feed[1]];
         let eye = Matrix::<N>::identity();
         let mm = &ev.nominal_master.mx;
         let ms = &ev.nominal_slave.mx;
@@ -494,14 +541,21 @@ impl<const N: usize, AM: CartesianArm<N>, AS: CartesianArm<N>> DobController<N, 
     }
 
     /// Time derivative of the state for continuous-time simulation: observers (18)–(19) with
-    /// the evaluation's own commands, filters `y' = ωc (u − y)`.
+    /// the evaluation's own commands, filters `y' = ωc (u − y)`. The `digital` filter form is
+    /// discrete-time and has none: with a filter on in that form this is an error.
     pub fn state_derivative(
         &self,
         state: &ControllerState<N>,
         master: &Measurement<N>,
         slave: &Measurement<N>,
         ev: &Evaluation<N>,
-    ) -> ControllerState<N> {
+    ) -> Result<ControllerState<N>, ControllerError> {
+        let f = &self.config.filters;
+        if matches!(f.form, FilterForm::Digital { .. })
+            && (f.acceleration_hz.is_some() || f.force_hz.is_some())
+        {
+            return Err(ControllerError::DigitalFilterInContinuousTime);
+        }
         let g = &self.config.gains;
         let mut rate = ControllerState {
             dhat_m: Vector::zeros(),
@@ -526,7 +580,7 @@ impl<const N: usize, AM: CartesianArm<N>, AS: CartesianArm<N>> DobController<N, 
             rate.fh = (master.force - state.fh) * w;
             rate.fe = (slave.force - state.fe) * w;
         }
-        rate
+        Ok(rate)
     }
 
     /// Advances the state exactly over `h` with the measurements and the evaluation's
@@ -536,6 +590,9 @@ impl<const N: usize, AM: CartesianArm<N>, AS: CartesianArm<N>> DobController<N, 
     /// `Φ = ∫₀ʰ e^{−Ls} ds` ([`zoh_matrices`]). Filters move by `1 − e^{−ωc h}` toward the input.
     /// `E`, `Φ` and the blends are cached for the first `h` this controller is advanced with
     /// (any other `h` computes them afresh with the same functions: same bits either way).
+    ///
+    /// Digital filters take their step `y_k` (the value the evaluation used): they are exact
+    /// for `h` equal to their period and refuse any other `h` (to 1e-9 relative).
     pub fn advance(
         &self,
         state: &ControllerState<N>,
@@ -546,6 +603,13 @@ impl<const N: usize, AM: CartesianArm<N>, AS: CartesianArm<N>> DobController<N, 
     ) -> Result<ControllerState<N>, ControllerError> {
         if !(h.is_finite() && h > 0.0) {
             return Err(ControllerError::StepSize(h));
+        }
+        let filters = &self.config.filters;
+        if let FilterForm::Digital { period } = filters.form
+            && (filters.acceleration_hz.is_some() || filters.force_hz.is_some())
+            && (h - period).abs() > 1e-9 * period
+        {
+            return Err(ControllerError::SamplePeriod { period, step: h });
         }
         let g = &self.config.gains;
         let cached = self
@@ -564,15 +628,29 @@ impl<const N: usize, AM: CartesianArm<N>, AS: CartesianArm<N>> DobController<N, 
             next.dhat_m = c.em * state.dhat_m + c.phim * (g.lm * wm + cm);
             next.dhat_s = c.es * state.dhat_s + c.phis * (g.ls * ws + cs);
         }
-        if self.config.filters.acceleration_hz.is_some() {
-            let k = c.acc_blend;
-            next.acc_m += (master.xdd - state.acc_m) * k;
-            next.acc_s += (slave.xdd - state.acc_s) * k;
-        }
-        if self.config.filters.force_hz.is_some() {
-            let k = c.force_blend;
-            next.fh += (master.force - state.fh) * k;
-            next.fe += (slave.force - state.fe) * k;
+        match filters.form {
+            FilterForm::ZohState => {
+                if filters.acceleration_hz.is_some() {
+                    let k = c.acc_blend;
+                    next.acc_m += (master.xdd - state.acc_m) * k;
+                    next.acc_s += (slave.xdd - state.acc_s) * k;
+                }
+                if filters.force_hz.is_some() {
+                    let k = c.force_blend;
+                    next.fh += (master.force - state.fh) * k;
+                    next.fe += (slave.force - state.fe) * k;
+                }
+            }
+            // y_k, computed as the evaluation computed it (the same expression, the same bits).
+            FilterForm::Digital { .. } => {
+                let [acc_m, acc_s, fh, fe] = self.filtered(state, master, slave);
+                if filters.acceleration_hz.is_some() {
+                    (next.acc_m, next.acc_s) = (acc_m, acc_s);
+                }
+                if filters.force_hz.is_some() {
+                    (next.fh, next.fe) = (fh, fe);
+                }
+            }
         }
         Ok(next)
     }
@@ -703,11 +781,24 @@ mod tests {
             FilterCutoffs {
                 acceleration_hz: Some(20.0),
                 force_hz: Some(30.0),
+                form: FilterForm::ZohState,
+            },
+            FilterCutoffs {
+                acceleration_hz: Some(20.0),
+                force_hz: Some(30.0),
+                form: FilterForm::Digital { period: 1e-3 },
+            },
+            FilterCutoffs {
+                acceleration_hz: None,
+                force_hz: Some(50.0),
+                form: FilterForm::Digital { period: 2e-3 },
             },
         ] {
             let c = controller(Switches::default(), filters);
             let (m, s) = (meas(0.9), meas(2.2));
-            let st = ControllerState::initial(&m, &s);
+            // Filter states away from the measurements, so that a block that wrongly ignored
+            // the state or the sample would show.
+            let st = ControllerState::initial(&meas(0.3), &meas(1.1));
             let ev = c.evaluate(&st, &m, &s).unwrap();
             let ft = c.feedthrough(&ev);
             // Column k of ∂(fm, fs)/∂signal by a forward difference; the map is affine, so the
@@ -879,7 +970,8 @@ mod tests {
         // form vs J⁻ᵀ M J⁻¹ with Cholesky: ≤ 5e-14 relative, see two_link) and in the order of
         // a few operations; the observers' ZOH constants come from the same functions, cached
         // or not. Through (4)–(5) the model's error grows by the ratio of the terms to the
-        // result (a few for these inputs; 3e-13 measured over 12,000 steps), so 1e-12.
+        // result (a few for these inputs; 6e-13 measured over 12,000 steps, both filter
+        // forms), so 1e-12.
         let mut rng = Rng(0x5EED);
         let mut worst = 0.0f64;
         for case in 0..4000 {
@@ -909,6 +1001,13 @@ mod tests {
                 filters: FilterCutoffs {
                     acceleration_hz: cutoff(&mut rng),
                     force_hz: cutoff(&mut rng),
+                    form: if rng.next() < 0.5 {
+                        FilterForm::ZohState
+                    } else {
+                        FilterForm::Digital {
+                            period: rng.range(1e-4, 1e-2),
+                        }
+                    },
                 },
             };
             let c = DobController::new(config).unwrap();
@@ -916,8 +1015,13 @@ mod tests {
             let mut st = ControllerState::initial(&rng.measurement(), &rng.measurement());
             st.dhat_m = rng.vec(20.0);
             st.dhat_s = rng.vec(20.0);
-            // A repeated step (cached constants) and a different one (computed afresh).
-            for h in [1e-3, 1e-3, rng.range(1e-5, 5e-2)] {
+            // A repeated step (cached constants) and a different one (computed afresh); the
+            // digital form steps by its period only.
+            let steps = match config.filters.form {
+                FilterForm::ZohState => [1e-3, 1e-3, rng.range(1e-5, 5e-2)],
+                FilterForm::Digital { period } => [period; 3],
+            };
+            for h in steps {
                 let a = c.evaluate(&st, &m, &s).unwrap();
                 let b = oracle::evaluate(&config, &st, &m, &s).unwrap();
                 let (ao, bo) = (&a.output, &b.output);
@@ -929,7 +1033,9 @@ mod tests {
                 ] {
                     worst = worst.max(rel(x, y));
                 }
-                assert_eq!((ao.dx, ao.dxd, ao.df), (bo.dx, bo.dxd, bo.df));
+                assert_eq!((ao.dx, ao.dxd), (bo.dx, bo.dxd));
+                // Digital filters: α from exp_m1 here, from exp in the oracle.
+                worst = worst.max(rel(&ao.df, &bo.df));
                 let next = c.advance(&st, &m, &s, &a, h).unwrap();
                 let expect = oracle::advance(&config, &st, &m, &s, &b, h);
                 for (x, y) in next.parts().into_iter().zip(expect.parts()) {
@@ -953,6 +1059,7 @@ mod tests {
             FilterCutoffs {
                 acceleration_hz: Some(20.0),
                 force_hz: Some(30.0),
+                form: FilterForm::ZohState,
             },
         );
         let (m, s) = (meas(0.9), meas(2.2));
@@ -965,6 +1072,128 @@ mod tests {
         let other = controller(Switches::default(), c.config().filters);
         other.advance(&st, &m, &s, &ev, 2e-3).unwrap();
         assert_eq!(other.advance(&st, &m, &s, &ev, 1e-3).unwrap(), cached);
+    }
+
+    #[test]
+    fn filter_forms_follow_the_sampled_step_response_one_period_apart() {
+        // A unit step in every acceleration and force from rest (filter states 0). The digital
+        // form's output after k + 1 samples of the step is 1 − (1 − α)^{k+1} =
+        // 1 − e^{−ωc h (k+1)} (it includes the current sample); the zoh_state form shows the
+        // continuous filter's response at t_k, 1 − e^{−ωc h k}, one period later.
+        let (fc, h) = (50.0, 1e-3);
+        let w = 2.0 * std::f64::consts::PI * fc;
+        let zero = Measurement::zeros();
+        let mut unit = meas(0.7);
+        unit.xdd = Vector2::new(1.0, 1.0);
+        unit.force = Vector2::new(1.0, 1.0);
+        for (form, lag) in [
+            (FilterForm::Digital { period: h }, 1.0),
+            (FilterForm::ZohState, 0.0),
+        ] {
+            let filters = FilterCutoffs {
+                acceleration_hz: Some(fc),
+                force_hz: Some(fc),
+                form,
+            };
+            let c = controller(Switches::default(), filters);
+            let mut st = ControllerState::initial(&zero, &zero);
+            for k in 0..200 {
+                let ev = c.evaluate(&st, &unit, &unit).unwrap();
+                let expect = -(-w * h * (k as f64 + lag)).exp_m1();
+                for y in [ev.acc_m, ev.acc_s, ev.fh, ev.fe] {
+                    // α and the powers of (1 − α) accumulate a few ulp per step.
+                    assert!(
+                        (y[0] - expect).abs() < 1e-13,
+                        "{form:?} k {k}: {} vs {expect}",
+                        y[0]
+                    );
+                }
+                st = c.advance(&st, &unit, &unit, &ev, h).unwrap();
+            }
+        }
+    }
+
+    #[test]
+    fn digital_filters_equal_the_unfiltered_law_on_independently_filtered_signals() {
+        // The digital form is exactly "filter the samples, then run the unfiltered law": the
+        // recursion y_k = y_{k−1} + α (u_k − y_{k−1}) is run here outside the controller.
+        let (fa, ff, h) = (30.0, 50.0, 1e-3);
+        let alpha = |fc: f64| 1.0 - (-2.0 * std::f64::consts::PI * fc * h).exp();
+        let digital = controller(
+            Switches::default(),
+            FilterCutoffs {
+                acceleration_hz: Some(fa),
+                force_hz: Some(ff),
+                form: FilterForm::Digital { period: h },
+            },
+        );
+        let plain = controller(Switches::default(), FilterCutoffs::default());
+        let (m0, s0) = (meas(0.2), meas(0.6));
+        let mut st_d = ControllerState::initial(&m0, &s0);
+        let mut st_p = st_d;
+        let (mut ym, mut ys) = (m0, s0);
+        for k in 0..300 {
+            let (m, s) = (meas(0.2 + 0.01 * k as f64), meas(0.6 + 0.013 * k as f64));
+            for (y, u) in [(&mut ym, &m), (&mut ys, &s)] {
+                y.xdd += (u.xdd - y.xdd) * alpha(fa);
+                y.force += (u.force - y.force) * alpha(ff);
+                (y.q, y.qd, y.x, y.xd) = (u.q, u.qd, u.x, u.xd);
+            }
+            let ev_d = digital.evaluate(&st_d, &m, &s).unwrap();
+            let ev_p = plain.evaluate(&st_p, &ym, &ys).unwrap();
+            let scale = ev_p.output.fm.abs().max().max(ev_p.output.fs.abs().max());
+            let diff = (ev_d.output.fm - ev_p.output.fm)
+                .abs()
+                .max()
+                .max((ev_d.output.fs - ev_p.output.fs).abs().max());
+            // exp vs exp_m1 in α, and the recursions' order of operations: round-off only.
+            assert!(diff <= 1e-11 * scale, "k {k}: {diff:e} of {scale:e}");
+            st_d = digital.advance(&st_d, &m, &s, &ev_d, h).unwrap();
+            st_p = plain.advance(&st_p, &ym, &ys, &ev_p, h).unwrap();
+            let d_scale = st_p.dhat_m.abs().max().max(1.0);
+            assert!((st_d.dhat_m - st_p.dhat_m).abs().max() <= 1e-11 * d_scale);
+        }
+    }
+
+    #[test]
+    fn digital_form_errors_are_named() {
+        let digital = |period| FilterCutoffs {
+            acceleration_hz: Some(20.0),
+            force_hz: None,
+            form: FilterForm::Digital { period },
+        };
+        let make = |f| {
+            DobController::new(ControllerConfig {
+                master: arm(2.82, 0.62),
+                slave: arm(1.16, 0.38),
+                gains: Gains::paper(),
+                switches: Switches::default(),
+                filters: f,
+            })
+        };
+        assert_eq!(
+            make(digital(-1e-3)).unwrap_err(),
+            ControllerError::FilterPeriod(-1e-3)
+        );
+        let c = make(digital(1e-3)).unwrap();
+        let (m, s) = (meas(0.5), meas(1.5));
+        let st = ControllerState::initial(&m, &s);
+        let ev = c.evaluate(&st, &m, &s).unwrap();
+        assert_eq!(
+            c.advance(&st, &m, &s, &ev, 2e-3).unwrap_err(),
+            ControllerError::SamplePeriod {
+                period: 1e-3,
+                step: 2e-3
+            }
+        );
+        // 1e-3 to the round-off of a period computed as a difference of times is accepted.
+        assert!(c.advance(&st, &m, &s, &ev, 1e-3 * (1.0 + 1e-12)).is_ok());
+        assert_eq!(
+            c.state_derivative(&st, &m, &s, &ev).unwrap_err(),
+            ControllerError::DigitalFilterInContinuousTime
+        );
+        let msg = ControllerError::DigitalFilterInContinuousTime.to_string();
+        assert!(msg.contains("zoh_state"), "{msg}");
     }
 
     #[test]

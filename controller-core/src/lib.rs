@@ -9,7 +9,8 @@
 //! - [`two_link`]: the planar two-link arm of the paper's Section IV (Craig's point masses);
 //! - [`gains`]: the gain matrices of (8)–(10) and (18)–(19) and the derived `Kv`, `Kp` of (14)–(15);
 //! - [`theorem`]: the conditions of Theorems 1 and 2 and the rate bound of Remark 4;
-//! - [`filter`]: first-order low-pass filters on measured accelerations and forces;
+//! - [`filter`]: first-order low-pass filters on measured accelerations and forces, in the
+//!   `zoh_state` and `digital` forms;
 //! - [`controller`]: the control laws (4)–(5) and observers (18)–(19).
 //!
 //! The step path ([`controller::DobController::evaluate`], [`controller::DobController::advance`])
@@ -28,7 +29,7 @@ pub use controller::{
     ControllerConfig, ControllerError, ControllerState, DobController, Evaluation, Feedthrough,
     Measurement, Output, Switches,
 };
-pub use filter::FilterCutoffs;
+pub use filter::{FilterCutoffs, FilterForm};
 pub use gains::{DerivedGains, GainError, Gains};
 pub use theorem::{Condition, TheoremReport};
 pub use two_link::{TwoLinkArm, TwoLinkParams};

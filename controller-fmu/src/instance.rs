@@ -115,6 +115,7 @@ impl Parameters {
         FilterCutoffs {
             acceleration_hz: on(self.acceleration_cutoff_hz),
             force_hz: on(self.force_cutoff_hz),
+            form: teleop_core::FilterForm::ZohState,
         }
     }
 

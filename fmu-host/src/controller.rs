@@ -80,6 +80,18 @@ pub fn parameters(config: &Config) -> Result<NamedParameters, HostError> {
             });
         }
     }
+    // The FMU has no filter-form parameter yet: its filters are the zoh_state form.
+    let f = &config.filters;
+    if matches!(f.form, teleop_core::FilterForm::Digital { .. })
+        && (f.acceleration_hz.is_some() || f.force_hz.is_some())
+    {
+        return Err(HostError::Argument {
+            function: "FmuController",
+            what: "the FMU's filters have the zoh_state form only; it cannot run the digital \
+                   form"
+                .into(),
+        });
+    }
     let mut reals = Vec::new();
     for (name, matrix) in config.gains.matrices() {
         for i in 0..2 {

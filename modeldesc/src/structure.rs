@@ -342,6 +342,7 @@ mod tests {
             filters: FilterCutoffs {
                 acceleration_hz: Some(1.0),
                 force_hz: Some(1.0),
+                form: teleop_core::FilterForm::ZohState,
             },
         };
         for v in variables()

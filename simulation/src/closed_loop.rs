@@ -658,7 +658,9 @@ pub fn evaluate_continuous(
     s1.force = s0.force + a_s * me;
     let ev = controller.evaluate(&y.ctrl, &m1, &s1).map_err(ctrl_err)?;
     let tau = [km.transpose() * ev.output.fm, ks.transpose() * ev.output.fs];
-    let ctrl_rate = controller.state_derivative(&y.ctrl, &m1, &s1, &ev);
+    let ctrl_rate = controller
+        .state_derivative(&y.ctrl, &m1, &s1, &ev)
+        .map_err(ctrl_err)?;
     let rate = LoopState {
         joints: std::array::from_fn(|i| JointState {
             q: y.joints[i].qd,
@@ -837,6 +839,7 @@ mod tests {
         cfg.filters = teleop_core::FilterCutoffs {
             acceleration_hz: Some(20.0),
             force_hz: Some(20.0),
+            form: teleop_core::FilterForm::ZohState,
         };
         let cf = NativeController::new(cfg).unwrap();
         assert_eq!(

@@ -13,8 +13,8 @@ use nalgebra::{Matrix2, Vector2};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use teleop_core::{
-    CartesianArm, ControllerConfig, FilterCutoffs, Gains, Switches, TwoLinkArm, TwoLinkParams,
-    theorem,
+    CartesianArm, ControllerConfig, FilterCutoffs, FilterForm, Gains, Switches, TwoLinkArm,
+    TwoLinkParams, theorem,
 };
 
 /// A field that failed validation, with the reason.
@@ -324,6 +324,34 @@ pub struct FiltersSection {
     pub acceleration_hz: Option<f64>,
     /// Cutoff on the measured forces (Hz).
     pub force_hz: Option<f64>,
+    /// `"digital"` or `"zoh_state"` ([`teleop_core::FilterForm`]); omitted: see
+    /// [`FilterFormName::default_for`].
+    pub form: Option<FilterFormName>,
+}
+
+/// Filter form names in scenario files.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FilterFormName {
+    /// [`teleop_core::FilterForm::ZohState`]: the continuous filter's state, read one period
+    /// late by a sampled controller.
+    ZohState,
+    /// [`teleop_core::FilterForm::Digital`] at the controller period: includes the current
+    /// sample.
+    Digital,
+}
+
+impl FilterFormName {
+    /// The form used when the key is omitted: `digital` in sampled mode (what a real sampled
+    /// controller runs: one period less delayed and stable over a wider range of cutoffs,
+    /// README "Sampled controller: stable region"); in continuous mode the filters are the
+    /// continuous `y' = ωc (u − y)`, whose only form is `zoh_state`.
+    pub fn default_for(mode: ModeName) -> Self {
+        match mode {
+            ModeName::Sampled => Self::Digital,
+            ModeName::Continuous => Self::ZohState,
+        }
+    }
 }
 
 /// `[controller]`.
@@ -697,9 +725,41 @@ impl ScenarioFile {
         if !c.gamma.is_finite() {
             return Err(bad("controller.gamma", "must be finite"));
         }
+        let form = match (c.filters.form, sim.mode) {
+            (None, mode) => FilterFormName::default_for(mode),
+            (Some(FilterFormName::Digital), ModeName::Continuous) => {
+                return Err(bad(
+                    "controller.filters.form",
+                    "the digital form is a discrete-time filter at the controller period and \
+                     continuous mode has no period: use form = \"zoh_state\" (the continuous \
+                     filter) or mode = \"sampled\"",
+                ));
+            }
+            (Some(form), _) => form,
+        };
+        let filtered = c.filters.acceleration_hz.is_some() || c.filters.force_hz.is_some();
+        if form == FilterFormName::Digital && filtered && sim.controller == ControllerKind::Fmu {
+            return Err(bad(
+                "controller.filters.form",
+                format!(
+                    "the FMU's filters have the zoh_state form only (no form parameter yet), \
+                     and the {} form is {}: set form = \"zoh_state\" with controller = \"fmu\"",
+                    "digital",
+                    if c.filters.form.is_some() {
+                        "given"
+                    } else {
+                        "the sampled-mode default"
+                    }
+                ),
+            ));
+        }
         let filters = FilterCutoffs {
             acceleration_hz: c.filters.acceleration_hz,
             force_hz: c.filters.force_hz,
+            form: match form {
+                FilterFormName::ZohState => FilterForm::ZohState,
+                FilterFormName::Digital => FilterForm::Digital { period },
+            },
         };
         filters.validate().map_err(|(n, v)| {
             bad(
@@ -773,6 +833,65 @@ mod tests {
         let text = PAPER.replacen("mass = 11.6", "mass = 11.6\nstiffnes = 1.0", 1);
         let e = Scenario::parse(&text).unwrap_err();
         assert!(e.contains("stiffnes"), "{e}");
+    }
+
+    /// The paper scenario in sampled mode at `period` with 20 Hz filters and `extra` lines in
+    /// `[controller.filters]`.
+    fn sampled_with_filters(period: f64, extra: &str) -> String {
+        PAPER
+            .replace("mode = \"continuous\"", "mode = \"sampled\"")
+            .replace(
+                "output_interval = 1e-3",
+                &format!("output_interval = 2e-3\ncontroller_period = {period}"),
+            )
+            .replace(
+                "[controller.filters]",
+                &format!("[controller.filters]\nacceleration_hz = 20.0\nforce_hz = 20.0\n{extra}"),
+            )
+    }
+
+    #[test]
+    fn filter_form_defaults_to_digital_at_the_controller_period_in_sampled_mode() {
+        let s = Scenario::parse(&sampled_with_filters(2e-3, "")).unwrap();
+        assert_eq!(
+            s.controller.filters.form,
+            FilterForm::Digital { period: 2e-3 }
+        );
+        let s = Scenario::parse(&sampled_with_filters(2e-3, "form = \"zoh_state\"")).unwrap();
+        assert_eq!(s.controller.filters.form, FilterForm::ZohState);
+        // Continuous mode: the continuous filter.
+        let text = PAPER.replace(
+            "[controller.filters]",
+            "[controller.filters]\nacceleration_hz = 20.0\n",
+        );
+        let s = Scenario::parse(&text).unwrap();
+        assert_eq!(s.controller.filters.form, FilterForm::ZohState);
+    }
+
+    #[test]
+    fn digital_form_is_rejected_where_it_cannot_run() {
+        // Continuous mode has no sample period.
+        let text = PAPER.replace(
+            "[controller.filters]",
+            "[controller.filters]\nform = \"digital\"\n",
+        );
+        let e = Scenario::parse(&text).unwrap_err();
+        assert!(e.starts_with("controller.filters.form"), "{e}");
+        assert!(e.contains("continuous mode has no period"), "{e}");
+        // The FMU has no digital form, given or by default.
+        for extra in ["form = \"digital\"", ""] {
+            let text = sampled_with_filters(1e-3, extra)
+                .replace("controller = \"native\"", "controller = \"fmu\"");
+            let e = Scenario::parse(&text).unwrap_err();
+            assert!(e.starts_with("controller.filters.form"), "{e}");
+            assert!(e.contains("set form = \"zoh_state\""), "{e}");
+        }
+        let text = sampled_with_filters(1e-3, "form = \"zoh_state\"")
+            .replace("controller = \"native\"", "controller = \"fmu\"");
+        assert!(Scenario::parse(&text).is_ok());
+        // An unknown form is named.
+        let e = Scenario::parse(&sampled_with_filters(1e-3, "form = \"bilinear\"")).unwrap_err();
+        assert!(e.contains("bilinear") && e.contains("digital"), "{e}");
     }
 
     #[test]

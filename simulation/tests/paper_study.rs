@@ -28,7 +28,8 @@ fn at(t: &Trajectory, time: f64) -> &Sample {
         .expect("time within the run")
 }
 
-/// A sampled variant of the paper scenario at period `h` with optional filter cutoffs.
+/// A sampled variant of the paper scenario at period `h` with optional filter cutoffs (in
+/// the sampled-mode default form, digital).
 fn sampled(h: f64, cutoff_hz: Option<f64>, duration: f64) -> String {
     let mut s = PAPER
         .replace("mode = \"continuous\"", "mode = \"sampled\"")
@@ -150,20 +151,43 @@ fn sampled_at_1_ms_without_filters_diverges_within_milliseconds() {
 
 #[test]
 fn sampled_at_1_ms_with_a_20_hz_filter_is_stable_and_close_to_continuous() {
-    let s = run(&sampled(1e-3, Some(20.0), 4.0)).unwrap();
     let c = run(&PAPER.replace("duration = 10.0", "duration = 4.0")).unwrap();
-    assert_eq!(s.samples.len(), c.samples.len());
-    // The filter delays the measured accelerations and forces by ≈ 1/(2π·20 Hz) = 8 ms, plus
-    // half a period of hold; with end-effector speeds below 1 m/s the trajectories can drift
-    // apart by at most ≈ 1 m/s × 8.5 ms ≈ 9 mm.
-    let mut worst: f64 = 0.0;
-    for (a, b) in s.samples.iter().zip(&c.samples) {
-        assert!((a.time - b.time).abs() < 1e-9);
-        worst = worst.max((a.master.x - b.master.x).abs().max());
-        worst = worst.max((a.slave.x - b.slave.x).abs().max());
+    let mut worst = [0.0f64; 2];
+    for (i, form) in ["zoh_state", "digital"].into_iter().enumerate() {
+        let text = sampled(1e-3, Some(20.0), 4.0).replace(
+            "force_hz = 20\n",
+            &format!("force_hz = 20\nform = \"{form}\"\n"),
+        );
+        assert!(text.contains(&format!("form = \"{form}\"")));
+        let s = run(&text).unwrap();
+        assert_eq!(s.samples.len(), c.samples.len());
+        // The filter delays the measured accelerations and forces by ≈ 1/(2π·20 Hz) = 8 ms,
+        // plus half a period of hold (and one more period in the zoh_state form); with
+        // end-effector speeds below 1 m/s the trajectories can drift apart by at most
+        // ≈ 1 m/s × 9.5 ms ≈ 9.5 mm.
+        for (a, b) in s.samples.iter().zip(&c.samples) {
+            assert!((a.time - b.time).abs() < 1e-9);
+            worst[i] = worst[i].max((a.master.x - b.master.x).abs().max());
+            worst[i] = worst[i].max((a.slave.x - b.slave.x).abs().max());
+        }
+        assert!(
+            worst[i] < 9.5e-3,
+            "{form}: max |x_sampled − x_continuous| = {}",
+            worst[i]
+        );
+        for axis in 0..2 {
+            assert!(max_after(&s, 3.0, |x| x.dx[axis]) < 5e-3);
+        }
     }
-    assert!(worst < 9e-3, "max |x_sampled − x_continuous| = {worst}");
-    for axis in 0..2 {
-        assert!(max_after(&s, 3.0, |x| x.dx[axis]) < 5e-3);
-    }
+    // The digital form, one period less delayed, stays closer to the continuous run.
+    assert!(
+        worst[1] < worst[0],
+        "digital {} vs zoh_state {}",
+        worst[1],
+        worst[0]
+    );
+    eprintln!(
+        "max |x_sampled − x_continuous| over 4 s: zoh_state {:.2e} m, digital {:.2e} m",
+        worst[0], worst[1]
+    );
 }

@@ -19,6 +19,7 @@ use clap::{Parser, Subcommand};
 use error::CliError;
 use std::path::PathBuf;
 use std::process::ExitCode;
+use teleop_sim::scenario::FilterFormName;
 
 /// Simulate the disturbance-observer-based 4-channel bilateral teleoperation controller
 /// (two planar two-link arms, human hand, environment) from TOML scenario files.
@@ -83,17 +84,19 @@ enum Command {
         #[arg(long, value_name = "DIR")]
         scenarios: Option<PathBuf>,
     },
-    /// Map the sampled controller's stability over controller period and filter cutoff.
+    /// Map the sampled controller's stability over controller period, filter cutoff and form.
     #[command(
         long_about = "Run the paper scenario (with observers) in sampled mode for every \
-        controller period and first-order filter cutoff (the same cutoff on the measured \
-        accelerations and forces), plus no filter. A sampled controller sees the previous \
-        sample's accelerations and forces, an algebraic loop whose gain exceeds one here, so \
-        unfiltered runs diverge within milliseconds. Each run is classified stable (no \
-        divergence and max ‖Δx‖ < TOLERANCE for t ≥ AFTER), unsettled (bounded, larger error) \
-        or diverged (with its time). The plant substep is the largest period/n ≤ 1e-4 s. Writes \
-        DIR/stability.csv, DIR/stability.md (with the base scenario's own run as a reference) and \
-        DIR/stability.png (grid coloured by outcome)."
+        controller period, first-order filter cutoff (the same cutoff on the measured \
+        accelerations and forces) and filter form, plus no filter. A sampled controller sees \
+        the previous sample's accelerations and forces, an algebraic loop whose gain exceeds one \
+        here, so unfiltered runs diverge within milliseconds. Forms: zoh_state (the continuous \
+        filter's state, read one period late) and digital (y_k = y_{k-1} + α (u_k − y_{k-1}), \
+        includes the current sample). Each run is classified stable (no divergence and max \
+        ‖Δx‖ < TOLERANCE for t ≥ AFTER), unsettled (bounded, larger error) or diverged (with \
+        its time). The plant substep is the largest period/n ≤ 1e-4 s. Writes \
+        DIR/stability.csv, DIR/stability.md (a table per form, with the base scenario's own run \
+        as a reference) and DIR/stability.png (a grid per form coloured by outcome)."
     )]
     StabilityMap {
         /// Output directory.
@@ -109,6 +112,14 @@ enum Command {
         /// Filter cutoffs (Hz), comma-separated; "no filter" is always added.
         #[arg(long, value_delimiter = ',', default_value = "5,10,20,30,50,100")]
         cutoffs: Vec<f64>,
+        /// Filter forms, comma-separated: zoh_state, digital (one table each).
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "zoh_state,digital",
+            value_parser = parse_form
+        )]
+        forms: Vec<FilterFormName>,
         /// Duration of each run (s).
         #[arg(long, default_value_t = 3.0)]
         duration: f64,
@@ -151,6 +162,7 @@ fn execute(cli: Cli) -> Result<(), CliError> {
             out,
             periods,
             cutoffs,
+            forms,
             duration,
             after,
             tolerance,
@@ -162,6 +174,7 @@ fn execute(cli: Cli) -> Result<(), CliError> {
             let settings = stability::MapSettings {
                 periods,
                 cutoffs,
+                forms,
                 duration,
                 after,
                 tolerance,
@@ -175,6 +188,17 @@ fn execute(cli: Cli) -> Result<(), CliError> {
         }
     }
     Ok(())
+}
+
+/// A filter form as named in scenario files.
+fn parse_form(text: &str) -> Result<FilterFormName, String> {
+    match text {
+        "zoh_state" => Ok(FilterFormName::ZohState),
+        "digital" => Ok(FilterFormName::Digital),
+        other => Err(format!(
+            "unknown filter form {other:?} (zoh_state or digital)"
+        )),
+    }
 }
 
 fn main() -> ExitCode {
@@ -205,13 +229,49 @@ mod tests {
             Command::StabilityMap {
                 periods,
                 cutoffs,
+                forms,
                 duration,
                 ..
             } => {
                 assert_eq!(periods, vec![0.25e-3, 0.5e-3, 1e-3, 2e-3]);
                 assert_eq!(cutoffs, vec![5.0, 10.0, 20.0, 30.0, 50.0, 100.0]);
+                assert_eq!(
+                    forms,
+                    vec![FilterFormName::ZohState, FilterFormName::Digital]
+                );
                 assert_eq!(duration, 3.0);
             }
+            c => panic!("{c:?}"),
+        }
+    }
+
+    #[test]
+    fn an_unknown_filter_form_is_named() {
+        let e = Cli::try_parse_from([
+            "teleop",
+            "stability-map",
+            "--out",
+            "x",
+            "--forms",
+            "bilinear",
+        ])
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("bilinear") && e.contains("zoh_state or digital"),
+            "{e}"
+        );
+        let cli = Cli::try_parse_from([
+            "teleop",
+            "stability-map",
+            "--out",
+            "x",
+            "--forms",
+            "digital",
+        ])
+        .unwrap();
+        match cli.command {
+            Command::StabilityMap { forms, .. } => assert_eq!(forms, vec![FilterFormName::Digital]),
             c => panic!("{c:?}"),
         }
     }

@@ -1,11 +1,14 @@
-//! `teleop stability-map`: where the sampled controller is stable, by controller period and
-//! measurement filter cutoff.
+//! `teleop stability-map`: where the sampled controller is stable, by controller period,
+//! measurement filter cutoff and filter form.
 //!
 //! A sampled controller sees the accelerations and forces of the previous sample, which closes
 //! the algebraic loop of notes §4 with a gain above one for the paper's parameters: unfiltered,
 //! it diverges within milliseconds. First-order low-pass filters on the accelerations and forces
-//! (the same cutoff on both) bring the loop gain down. Each cell of the map is one run of the
-//! paper scenario (with observers) in sampled mode with that period and cutoff, classified as
+//! (the same cutoff on both) bring the loop gain down, in either form
+//! ([`teleop_core::FilterForm`]): `zoh_state` (the continuous filter's state, read one period
+//! late) or `digital` (includes the current sample). Each cell of the map is one run of the
+//! paper scenario (with observers) in sampled mode with that period, cutoff and form (the
+//! unfiltered column is the same for both forms and runs once), classified as
 //!
 //! - **stable**: no divergence and `max ‖Δx‖ < tolerance` (default 0.05 m) for `t ≥ after`
 //!   (default 2 s);
@@ -30,7 +33,7 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use teleop_sim::closed_loop::{SimError, Trajectory};
 use teleop_sim::plant::PlantError;
-use teleop_sim::scenario::{FiltersSection, ModeName, Scenario, ScenarioFile};
+use teleop_sim::scenario::{FilterFormName, FiltersSection, ModeName, Scenario, ScenarioFile};
 
 /// Largest plant substep of the sampled runs (s).
 pub const MAX_PLANT_STEP: f64 = 1e-4;
@@ -42,6 +45,8 @@ pub struct MapSettings {
     pub periods: Vec<f64>,
     /// Filter cutoffs (Hz), applied to accelerations and forces; "no filter" is always added.
     pub cutoffs: Vec<f64>,
+    /// Filter forms, one table each.
+    pub forms: Vec<FilterFormName>,
     /// Duration of each run (s).
     pub duration: f64,
     /// Start of the window where the error must be small (s).
@@ -62,6 +67,9 @@ impl MapSettings {
         }
         if let Some(c) = self.cutoffs.iter().find(|c| !(c.is_finite() && **c > 0.0)) {
             return bad("cutoffs", format!("{c} must be positive and finite"));
+        }
+        if self.forms.is_empty() && !self.cutoffs.is_empty() {
+            return bad("forms", "give at least one filter form".into());
         }
         if !(self.after.is_finite() && self.after >= 0.0) {
             return bad("after", format!("{} must be finite and ≥ 0", self.after));
@@ -87,6 +95,47 @@ impl MapSettings {
             .chain(self.cutoffs.iter().copied().map(Some))
             .collect()
     }
+
+    /// Every run of the map: per period the unfiltered run once, then each form × cutoff.
+    pub fn jobs(&self) -> Vec<Job> {
+        let mut jobs = Vec::new();
+        for &period in &self.periods {
+            jobs.push(Job {
+                period,
+                cutoff: None,
+                form: None,
+            });
+            for &form in &self.forms {
+                for &c in &self.cutoffs {
+                    jobs.push(Job {
+                        period,
+                        cutoff: Some(c),
+                        form: Some(form),
+                    });
+                }
+            }
+        }
+        jobs
+    }
+}
+
+/// One run of the map.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Job {
+    /// Controller period (s).
+    pub period: f64,
+    /// Cutoff (Hz); `None` = no filter.
+    pub cutoff: Option<f64>,
+    /// Filter form; `None` without filters.
+    pub form: Option<FilterFormName>,
+}
+
+/// The scenario-file name of a form.
+pub fn form_name(form: FilterFormName) -> &'static str {
+    match form {
+        FilterFormName::ZohState => "zoh_state",
+        FilterFormName::Digital => "digital",
+    }
 }
 
 /// The plant substep for a controller period: the largest `period / n ≤ MAX_PLANT_STEP`, so
@@ -102,11 +151,12 @@ pub fn output_interval(period: f64) -> f64 {
     period * (1e-3 / period).round().max(1.0)
 }
 
-/// The base scenario in sampled mode with this period and cutoff.
+/// The base scenario in sampled mode with this period, cutoff and filter form.
 pub fn variant(
     base: &ScenarioFile,
     period: f64,
     cutoff: Option<f64>,
+    form: Option<FilterFormName>,
     duration: f64,
 ) -> Result<Scenario, CliError> {
     let mut f = base.clone();
@@ -118,11 +168,13 @@ pub fn variant(
     f.controller.filters = FiltersSection {
         acceleration_hz: cutoff,
         force_hz: cutoff,
+        form,
     };
     f.build().map_err(|e| {
         CliError::Scenario(format!(
-            "{} (period {period} s, cutoff {cutoff:?} Hz): {e}",
-            base.name
+            "{} (period {period} s, cutoff {cutoff:?} Hz, form {}): {e}",
+            base.name,
+            form.map_or("default", form_name)
         ))
     })
 }
@@ -209,28 +261,38 @@ pub struct Cell {
     pub period: f64,
     /// Cutoff (Hz); `None` = no filter.
     pub cutoff: Option<f64>,
+    /// Filter form; `None` without filters.
+    pub form: Option<FilterFormName>,
     /// Plant substep (s).
     pub step: f64,
     /// Outcome.
     pub outcome: Outcome,
 }
 
-/// Runs every (period, cutoff) pair on two threads; the bar counts finished runs.
+/// The cell of `period` and column `cutoff` in the table of `form`.
+pub fn find(
+    cells: &[Cell],
+    period: f64,
+    cutoff: Option<f64>,
+    form: FilterFormName,
+) -> Option<&Cell> {
+    cells.iter().find(|x| {
+        x.period == period && x.cutoff == cutoff && (cutoff.is_none() || x.form == Some(form))
+    })
+}
+
+/// Runs every job of the map on two threads; the bar counts finished runs.
 pub fn run_map(
     base: &ScenarioFile,
     settings: &MapSettings,
     bar: &indicatif::ProgressBar,
 ) -> Result<Vec<Cell>, CliError> {
     settings.validate()?;
-    let jobs: Vec<(f64, Option<f64>)> = settings
-        .periods
-        .iter()
-        .flat_map(|&p| settings.columns().into_iter().map(move |c| (p, c)))
-        .collect();
+    let jobs = settings.jobs();
     // Build every variant first so that a bad value fails before any run.
     let scenarios = jobs
         .iter()
-        .map(|&(p, c)| variant(base, p, c, settings.duration))
+        .map(|j| variant(base, j.period, j.cutoff, j.form, settings.duration))
         .collect::<Result<Vec<_>, _>>()?;
     let next = AtomicUsize::new(0);
     let cells: Mutex<Vec<Option<Result<Cell, CliError>>>> =
@@ -242,7 +304,11 @@ pub fn run_map(
                 loop {
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     let Some(s) = scenarios.get(i) else { break };
-                    let (period, cutoff) = jobs[i];
+                    let Job {
+                        period,
+                        cutoff,
+                        form,
+                    } = jobs[i];
                     let result = crate::dispatch::simulate(s, &mut |_| {});
                     let cell = match result {
                         Ok(traj) => Ok(Ok(traj)),
@@ -260,12 +326,14 @@ pub fn run_map(
                     .map(|outcome| Cell {
                         period,
                         cutoff,
+                        form,
                         step: s.settings.step,
                         outcome,
                     });
                     bar.set_message(format!(
-                        "period {period} s, cutoff {}",
-                        cutoff.map_or("none".into(), |c| format!("{c} Hz"))
+                        "period {period} s, cutoff {}{}",
+                        cutoff.map_or("none".into(), |c| format!("{c} Hz")),
+                        form.map_or(String::new(), |f| format!(", {}", form_name(f)))
                     ));
                     bar.inc(1);
                     cells.lock().unwrap_or_else(|p| p.into_inner())[i] = Some(cell);
@@ -289,10 +357,11 @@ fn cutoff_name(c: Option<f64>) -> String {
 /// `stability.csv`: one row per run.
 pub fn csv(cells: &[Cell]) -> String {
     let mut out = String::from(
-        "period_s,cutoff_hz,plant_step_s,outcome,max_dx_after_m,diverged_at_s,cause\n",
+        "period_s,cutoff_hz,form,plant_step_s,outcome,max_dx_after_m,diverged_at_s,cause\n",
     );
     for c in cells {
         let cutoff = c.cutoff.map_or(String::new(), |v| format!("{v:?}"));
+        let form = c.form.map_or("", form_name);
         let (max_dx, at, cause) = match &c.outcome {
             Outcome::Stable { max_dx } | Outcome::Unsettled { max_dx } => {
                 (format!("{max_dx:?}"), String::new(), String::new())
@@ -305,7 +374,7 @@ pub fn csv(cells: &[Cell]) -> String {
         };
         let _ = writeln!(
             out,
-            "{:?},{cutoff},{:?},{},{max_dx},{at},{cause}",
+            "{:?},{cutoff},{form},{:?},{},{max_dx},{at},{cause}",
             c.period,
             c.step,
             c.outcome.label()
@@ -314,7 +383,21 @@ pub fn csv(cells: &[Cell]) -> String {
     out
 }
 
-/// `stability.md`: a period × cutoff table.
+/// What a form does, for the tables' headings.
+fn form_description(form: FilterFormName) -> &'static str {
+    match form {
+        FilterFormName::ZohState => {
+            "the continuous filter's state, advanced exactly over each period; the law reads \
+             the state, so a sample reaches it one period after it was taken"
+        }
+        FilterFormName::Digital => {
+            "y_k = y_{k−1} + α (u_k − y_{k−1}), α = 1 − e^{−ωc h}; the law reads y_k, which \
+             includes the current sample"
+        }
+    }
+}
+
+/// `stability.md`: a period × cutoff table per filter form.
 pub fn markdown(cells: &[Cell], settings: &MapSettings, scenario: &str) -> String {
     let cols = settings.columns();
     let mut out = format!(
@@ -322,26 +405,34 @@ pub fn markdown(cells: &[Cell], settings: &MapSettings, scenario: &str) -> Strin
          Each cell: one {} s run in sampled mode, the same first-order low-pass cutoff on the \
          measured accelerations and forces. *stable*: no divergence and max ‖Δx‖ < {} m for \
          t ≥ {} s (value shown); *unsettled*: bounded but above that; *diverged*: the run \
-         stopped at the time shown.\n\n| period \\ cutoff |",
+         stopped at the time shown. The unfiltered column is one run, shown in every table.\n",
         settings.duration, settings.tolerance, settings.after
     );
-    for c in &cols {
-        let _ = write!(out, " {} |", cutoff_name(*c));
-    }
-    out.push_str("\n|---|");
-    out.push_str(&"---|".repeat(cols.len()));
-    out.push('\n');
-    for &p in &settings.periods {
-        let _ = write!(out, "| {} ms |", p * 1e3);
-        for &c in &cols {
-            match cells.iter().find(|x| x.period == p && x.cutoff == c) {
-                Some(x) => {
-                    let _ = write!(out, " {} ({}) |", x.outcome.label(), x.outcome.detail());
-                }
-                None => out.push_str(" – |"),
-            }
+    for &form in &settings.forms {
+        let _ = write!(
+            out,
+            "\n## form = \"{}\"\n\n{}.\n\n| period \\ cutoff |",
+            form_name(form),
+            form_description(form)
+        );
+        for c in &cols {
+            let _ = write!(out, " {} |", cutoff_name(*c));
         }
+        out.push_str("\n|---|");
+        out.push_str(&"---|".repeat(cols.len()));
         out.push('\n');
+        for &p in &settings.periods {
+            let _ = write!(out, "| {} ms |", p * 1e3);
+            for &c in &cols {
+                match find(cells, p, c, form) {
+                    Some(x) => {
+                        let _ = write!(out, " {} ({}) |", x.outcome.label(), x.outcome.detail());
+                    }
+                    None => out.push_str(" – |"),
+                }
+            }
+            out.push('\n');
+        }
     }
     out
 }
@@ -355,7 +446,8 @@ fn colour(o: &Outcome) -> RGBColor {
     }
 }
 
-/// `stability.png`: the grid, period (rows) vs cutoff (columns), coloured by outcome.
+/// `stability.png`: one grid per filter form, period (rows) vs cutoff (columns), coloured by
+/// outcome.
 pub fn draw(path: &Path, cells: &[Cell], settings: &MapSettings) -> Result<(), CliError> {
     let fail = |message: String| CliError::Figure {
         path: path.to_path_buf(),
@@ -365,10 +457,13 @@ pub fn draw(path: &Path, cells: &[Cell], settings: &MapSettings) -> Result<(), C
     let cols = settings.columns();
     let rows = &settings.periods;
     let (cw, ch) = (150i32, 70i32);
-    let (left, top) = (170i32, 110i32);
-    let width = (left + cw * cols.len() as i32 + 30) as u32;
-    let height = (top + ch * rows.len() as i32 + 150) as u32;
-    let root = BitMapBackend::new(path, (width.max(700), height)).into_drawing_area();
+    let (left, title) = (170i32, 60i32);
+    // Each form's block: its heading and axis labels (110 px), then the grid.
+    let block = 110 + ch * rows.len() as i32 + 20;
+    let forms = settings.forms.len().max(1) as i32;
+    let width = (left + cw * cols.len() as i32 + 30).max(700);
+    let height = (title + block * forms + 110) as u32;
+    let root = BitMapBackend::new(path, (width as u32, height)).into_drawing_area();
     let e = |e: DrawingAreaErrorKind<_>| fail(e.to_string());
     root.fill(&WHITE).map_err(e)?;
     let centred = |size: u32| {
@@ -379,67 +474,76 @@ pub fn draw(path: &Path, cells: &[Cell], settings: &MapSettings) -> Result<(), C
     };
     root.draw(&Text::new(
         "Sampled controller stability: period vs filter cutoff",
-        (width.max(700) as i32 / 2, 28),
+        (width / 2, 28),
         centred(24),
     ))
     .map_err(e)?;
-    root.draw(&Text::new(
-        "filter cutoff on accelerations and forces",
-        (left + cw * cols.len() as i32 / 2, top - 55),
-        centred(18),
-    ))
-    .map_err(e)?;
-    root.draw(&Text::new(
-        "controller period",
-        (left / 2, top - 25),
-        centred(18),
-    ))
-    .map_err(e)?;
-    for (j, c) in cols.iter().enumerate() {
+    for (b, form) in settings.forms.iter().enumerate() {
+        let top = title + block * b as i32 + 110;
         root.draw(&Text::new(
-            cutoff_name(*c),
-            (left + cw * j as i32 + cw / 2, top - 20),
+            format!("filter form \"{}\"", form_name(*form)),
+            (width / 2, top - 85),
+            centred(20),
+        ))
+        .map_err(e)?;
+        root.draw(&Text::new(
+            "filter cutoff on accelerations and forces",
+            (left + cw * cols.len() as i32 / 2, top - 52),
             centred(17),
         ))
         .map_err(e)?;
-    }
-    for (i, &p) in rows.iter().enumerate() {
-        let y0 = top + ch * i as i32;
         root.draw(&Text::new(
-            format!("{} ms", p * 1e3),
-            (left / 2, y0 + ch / 2),
+            "controller period",
+            (left / 2, top - 22),
             centred(17),
         ))
         .map_err(e)?;
-        for (j, &c) in cols.iter().enumerate() {
-            let x0 = left + cw * j as i32;
-            let rect = [(x0, y0), (x0 + cw, y0 + ch)];
-            match cells.iter().find(|x| x.period == p && x.cutoff == c) {
-                Some(cell) => {
-                    root.draw(&Rectangle::new(rect, colour(&cell.outcome).filled()))
+        for (j, c) in cols.iter().enumerate() {
+            root.draw(&Text::new(
+                cutoff_name(*c),
+                (left + cw * j as i32 + cw / 2, top - 22),
+                centred(17),
+            ))
+            .map_err(e)?;
+        }
+        for (i, &p) in rows.iter().enumerate() {
+            let y0 = top + ch * i as i32;
+            root.draw(&Text::new(
+                format!("{} ms", p * 1e3),
+                (left / 2, y0 + ch / 2),
+                centred(17),
+            ))
+            .map_err(e)?;
+            for (j, &c) in cols.iter().enumerate() {
+                let x0 = left + cw * j as i32;
+                let rect = [(x0, y0), (x0 + cw, y0 + ch)];
+                match find(cells, p, c, *form) {
+                    Some(cell) => {
+                        root.draw(&Rectangle::new(rect, colour(&cell.outcome).filled()))
+                            .map_err(e)?;
+                        root.draw(&Text::new(
+                            cell.outcome.label(),
+                            (x0 + cw / 2, y0 + ch / 2 - 11),
+                            centred(16),
+                        ))
                         .map_err(e)?;
-                    root.draw(&Text::new(
-                        cell.outcome.label(),
-                        (x0 + cw / 2, y0 + ch / 2 - 11),
-                        centred(16),
-                    ))
-                    .map_err(e)?;
-                    root.draw(&Text::new(
-                        cell.outcome.detail(),
-                        (x0 + cw / 2, y0 + ch / 2 + 11),
-                        centred(14),
-                    ))
-                    .map_err(e)?;
+                        root.draw(&Text::new(
+                            cell.outcome.detail(),
+                            (x0 + cw / 2, y0 + ch / 2 + 11),
+                            centred(14),
+                        ))
+                        .map_err(e)?;
+                    }
+                    None => root
+                        .draw(&Rectangle::new(rect, RGBColor(230, 230, 230).filled()))
+                        .map_err(e)?,
                 }
-                None => root
-                    .draw(&Rectangle::new(rect, RGBColor(230, 230, 230).filled()))
-                    .map_err(e)?,
+                root.draw(&Rectangle::new(rect, BLACK.stroke_width(1)))
+                    .map_err(e)?;
             }
-            root.draw(&Rectangle::new(rect, BLACK.stroke_width(1)))
-                .map_err(e)?;
         }
     }
-    let legend_y = top + ch * rows.len() as i32 + 40;
+    let legend_y = title + block * forms + 15;
     let legend = [
         (
             Outcome::Stable { max_dx: 0.0 },
@@ -503,7 +607,7 @@ pub fn run(
     out: &Path,
 ) -> Result<(Vec<Cell>, String), CliError> {
     settings.validate()?;
-    let n = (settings.periods.len() * settings.columns().len()) as u64;
+    let n = settings.jobs().len() as u64;
     let bar = progress::runs(n, "stability map");
     let cells = run_map(&base.file, settings, &bar)?;
     std::fs::create_dir_all(out).map_err(CliError::io(out))?;
@@ -556,13 +660,35 @@ mod tests {
 
     #[test]
     fn variants_are_sampled_with_the_requested_filters() {
-        let s = variant(&paper().file, 0.25e-3, Some(20.0), 3.0).unwrap();
+        let s = variant(
+            &paper().file,
+            0.25e-3,
+            Some(20.0),
+            Some(FilterFormName::Digital),
+            3.0,
+        )
+        .unwrap();
         assert_eq!(s.settings.mode, teleop_sim::closed_loop::Mode::Sampled);
         assert_eq!(s.controller.filters.acceleration_hz, Some(20.0));
         assert_eq!(s.controller.filters.force_hz, Some(20.0));
+        assert_eq!(
+            s.controller.filters.form,
+            teleop_core::FilterForm::Digital { period: 0.25e-3 }
+        );
         assert_eq!(s.settings.controller_period, 0.25e-3);
         assert!(s.controller.switches.observer);
-        let none = variant(&paper().file, 1e-3, None, 3.0).unwrap();
+        let z = variant(
+            &paper().file,
+            1e-3,
+            Some(5.0),
+            Some(FilterFormName::ZohState),
+            3.0,
+        );
+        assert_eq!(
+            z.unwrap().controller.filters.form,
+            teleop_core::FilterForm::ZohState
+        );
+        let none = variant(&paper().file, 1e-3, None, None, 3.0).unwrap();
         assert_eq!(none.controller.filters.acceleration_hz, None);
     }
 
@@ -619,16 +745,76 @@ mod tests {
     }
 
     #[test]
+    fn each_form_has_a_table_sharing_the_unfiltered_run() {
+        let settings = MapSettings {
+            periods: vec![1e-3],
+            cutoffs: vec![50.0],
+            forms: vec![FilterFormName::ZohState, FilterFormName::Digital],
+            duration: 3.0,
+            after: 2.0,
+            tolerance: 0.05,
+        };
+        let cell = |cutoff, form, outcome| Cell {
+            period: 1e-3,
+            cutoff,
+            form,
+            step: 1e-4,
+            outcome,
+        };
+        let cells = [
+            cell(
+                None,
+                None,
+                Outcome::Diverged {
+                    time: 0.007,
+                    cause: "x".into(),
+                },
+            ),
+            cell(
+                Some(50.0),
+                Some(FilterFormName::ZohState),
+                Outcome::Diverged {
+                    time: 0.096,
+                    cause: "x".into(),
+                },
+            ),
+            cell(
+                Some(50.0),
+                Some(FilterFormName::Digital),
+                Outcome::Stable { max_dx: 5.4e-3 },
+            ),
+        ];
+        let md = markdown(&cells, &settings, "paper");
+        let zoh = md.find("## form = \"zoh_state\"").unwrap();
+        let digital = md.find("## form = \"digital\"").unwrap();
+        let (zoh_table, digital_table) = (&md[zoh..digital], &md[digital..]);
+        assert!(zoh_table.contains("| 1 ms | diverged (t = 0.007 s) | diverged (t = 0.096 s) |"));
+        assert!(digital_table.contains("| 1 ms | diverged (t = 0.007 s) | stable (5.4e-3 m) |"));
+        let csv = csv(&cells);
+        assert!(csv.starts_with("period_s,cutoff_hz,form,"));
+        assert!(csv.contains("\n0.001,50.0,digital,0.0001,stable,"), "{csv}");
+    }
+
+    #[test]
     fn settings_are_validated_naming_the_option() {
         let mut m = MapSettings {
             periods: vec![1e-3],
             cutoffs: vec![20.0],
+            forms: vec![FilterFormName::ZohState, FilterFormName::Digital],
             duration: 3.0,
             after: 1.0,
             tolerance: 0.05,
         };
         assert!(m.validate().is_ok());
         assert_eq!(m.columns(), vec![None, Some(20.0)]);
+        // The unfiltered run once, then each form's filtered runs.
+        let jobs = m.jobs();
+        assert_eq!(jobs.len(), 3);
+        assert_eq!((jobs[0].cutoff, jobs[0].form), (None, None));
+        assert_eq!(jobs[2].form, Some(FilterFormName::Digital));
+        m.forms.clear();
+        assert!(m.validate().unwrap_err().to_string().starts_with("--forms"));
+        m.forms = vec![FilterFormName::Digital];
         m.duration = 0.5;
         let e = m.validate().unwrap_err().to_string();
         assert!(e.starts_with("--duration"), "{e}");

@@ -1,11 +1,12 @@
 //! Test oracle: the control laws and observer step written the straightforward way, as they
 //! were before the step path was optimised. Every model quantity comes from the trait's
 //! generic Cartesian formula ([`Generic`]: `J⁻ᵀ M J⁻¹`, Cholesky), the derived gains are
-//! recomputed and `e^{−Lh}`, `Φ(h)` and the filter blends are evaluated at every call.
+//! recomputed and `e^{−Lh}`, `Φ(h)` and the filter blends are evaluated at every call. The
+//! digital filter form is written out as its recursion `y_k = y_{k−1} + α (u_k − y_{k−1})`.
 
 use super::{ControllerConfig, ControllerError, ControllerState, Evaluation, Measurement, Output};
 use crate::arm::{CartesianArm, Generic, Vector};
-use crate::filter;
+use crate::filter::{self, FilterForm};
 
 /// The laws (4)–(5) at the measurements.
 pub(super) fn evaluate<const N: usize, AM: CartesianArm<N>, AS: CartesianArm<N>>(
@@ -33,8 +34,13 @@ pub(super) fn evaluate<const N: usize, AM: CartesianArm<N>, AS: CartesianArm<N>>
         .cartesian(&slave.q, &slave.qd)
         .map_err(ControllerError::Slave)?;
     let f = &config.filters;
-    let pick = |on: Option<f64>, filtered: &Vector<N>, raw: &Vector<N>| {
-        if on.is_some() { *filtered } else { *raw }
+    let pick = |on: Option<f64>, filtered: &Vector<N>, raw: &Vector<N>| match (on, f.form) {
+        (None, _) => *raw,
+        (Some(_), FilterForm::ZohState) => *filtered,
+        (Some(fc), FilterForm::Digital { period }) => {
+            let alpha = 1.0 - (-2.0 * std::f64::consts::PI * fc * period).exp();
+            filtered + (raw - filtered) * alpha
+        }
     };
     let acc_m = pick(f.acceleration_hz, &state.acc_m, &master.xdd);
     let acc_s = pick(f.acceleration_hz, &state.acc_s, &slave.xdd);
@@ -100,6 +106,16 @@ pub(super) fn advance<const N: usize, AM, AS>(
         let (es, phis) = super::zoh_matrices(&g.ls, h);
         next.dhat_m = em * state.dhat_m + phim * (g.lm * wm + cm);
         next.dhat_s = es * state.dhat_s + phis * (g.ls * ws + cs);
+    }
+    if let FilterForm::Digital { .. } = config.filters.form {
+        // The filters' new states are the outputs the law used.
+        if config.filters.acceleration_hz.is_some() {
+            (next.acc_m, next.acc_s) = (ev.acc_m, ev.acc_s);
+        }
+        if config.filters.force_hz.is_some() {
+            (next.fh, next.fe) = (ev.fh, ev.fe);
+        }
+        return next;
     }
     if let Some(fc) = config.filters.acceleration_hz {
         let k = filter::zoh_blend(fc, h);
