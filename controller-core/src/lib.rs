@@ -6,7 +6,10 @@
 //!
 //! - [`arm`]: the Cartesian-space robot description every model implements, with the
 //!   base-frame `Mx`, `Nx` derived from joint space;
-//! - [`two_link`]: the planar two-link arm of the paper's Section IV (Craig's point masses);
+//! - [`two_link`]: the planar two-link arm of the paper's Section IV (Craig's point masses),
+//!   in closed form;
+//! - [`planar_arm`]: a planar serial arm of `N` links with distributed mass (composite
+//!   rigid body and Newton–Euler recursions), task space `(x, y)` or `(x, y, φ)`;
 //! - [`gains`]: the gain matrices of (8)–(10) and (18)–(19) and the derived `Kv`, `Kp` of (14)–(15);
 //! - [`theorem`]: the conditions of Theorems 1 and 2 and the rate bound of Remark 4;
 //! - [`filter`]: first-order low-pass filters on measured accelerations and forces, in the
@@ -21,6 +24,7 @@ pub mod arm;
 pub mod controller;
 pub mod filter;
 pub mod gains;
+pub mod planar_arm;
 pub mod theorem;
 pub mod two_link;
 
@@ -31,5 +35,6 @@ pub use controller::{
 };
 pub use filter::{FilterCutoffs, FilterForm};
 pub use gains::{DerivedGains, GainError, Gains};
+pub use planar_arm::{LinkPoses, PlanarArm, PlanarLink, PlanarTaskSpace, TaskCoordinate};
 pub use theorem::{Condition, TheoremReport};
 pub use two_link::{TwoLinkArm, TwoLinkParams};

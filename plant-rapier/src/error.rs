@@ -73,9 +73,9 @@ pub enum BuildError {
     /// Rapier refused to build the multibody (should not happen for a valid spec).
     #[error("rapier refused the {side} arm's joint {joint}")]
     Multibody {
-        /// `"master"` or `"slave"`.
+        /// `"master"` or `"slave"` (`"planar"` for a [`crate::PlanarMultibody`]).
         side: &'static str,
-        /// Joint number (1 or 2).
+        /// Joint number, from 1 at the base.
         joint: usize,
     },
 }

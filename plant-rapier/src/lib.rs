@@ -2,6 +2,8 @@
 //!
 //! - [`multibody_arm`]: one two-link arm as a reduced-coordinate multibody matching Craig's
 //!   point-mass model;
+//! - [`planar_multibody`]: an `N`-link [`teleop_core::PlanarArm`] (centre-of-mass offsets,
+//!   link inertias) as a multibody, the check of its recursive mass matrix and Jacobian;
 //! - [`rapier_plant`]: [`RapierPlant`], the [`teleop_sim::plant::Plant`] with hand,
 //!   environment, Stribeck friction and a rigid wall resolved by rapier's contact solver;
 //! - [`settings`]: substeps, solver iterations, friction scheme, contact softness;
@@ -20,11 +22,13 @@
 pub mod error;
 pub mod joint_friction;
 pub mod multibody_arm;
+pub mod planar_multibody;
 pub mod rapier_plant;
 pub mod settings;
 pub mod world;
 
 pub use error::BuildError;
+pub use planar_multibody::PlanarMultibody;
 pub use rapier_plant::{RapierPlant, validate_spec};
 pub use settings::{FrictionScheme, RapierSettings};
 
