@@ -50,6 +50,8 @@ fn bench(c: &mut Criterion) {
     });
     let (ctrl, m, s) = setup();
     let st = ControllerState::initial(&m, &s);
+    // Every input through black_box: evaluate may be inlined into the loop, and constant
+    // inputs would let the compiler hoist the arm models out of it.
     c.bench_function("controller evaluate (laws 4-5)", |b| {
         b.iter(|| {
             ctrl.evaluate(black_box(&st), black_box(&m), black_box(&s))
@@ -59,14 +61,21 @@ fn bench(c: &mut Criterion) {
     let ev = ctrl.evaluate(&st, &m, &s).unwrap();
     c.bench_function("observer advance (exact ZOH, 1 ms)", |b| {
         b.iter(|| {
-            ctrl.advance(black_box(&st), &m, &s, black_box(&ev), 1e-3)
-                .unwrap()
+            ctrl.advance(
+                black_box(&st),
+                black_box(&m),
+                black_box(&s),
+                black_box(&ev),
+                1e-3,
+            )
+            .unwrap()
         })
     });
     c.bench_function("controller step (evaluate + advance)", |b| {
         b.iter(|| {
-            let ev = ctrl.evaluate(black_box(&st), &m, &s).unwrap();
-            ctrl.advance(&st, &m, &s, &ev, 1e-3).unwrap()
+            let (st, m, s) = (black_box(&st), black_box(&m), black_box(&s));
+            let ev = ctrl.evaluate(st, m, s).unwrap();
+            ctrl.advance(st, m, s, &ev, 1e-3).unwrap()
         })
     });
 }
@@ -127,8 +136,9 @@ fn bench_three_link(c: &mut Criterion) {
     let st = ControllerState::initial(&m, &s);
     c.bench_function("controller step, three-link planar arms", |b| {
         b.iter(|| {
-            let ev = ctrl.evaluate(black_box(&st), &m, &s).unwrap();
-            ctrl.advance(&st, &m, &s, &ev, 1e-3).unwrap()
+            let (st, m, s) = (black_box(&st), black_box(&m), black_box(&s));
+            let ev = ctrl.evaluate(st, m, s).unwrap();
+            ctrl.advance(st, m, s, &ev, 1e-3).unwrap()
         })
     });
 }

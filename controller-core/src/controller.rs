@@ -408,6 +408,7 @@ impl<const N: usize, AM: CartesianArm<N>, AS: CartesianArm<N>> DobController<N, 
     }
 
     /// Evaluates the laws (4)–(5) at the measurements, with the current state.
+    #[inline]
     pub fn evaluate(
         &self,
         state: &ControllerState<N>,
