@@ -169,7 +169,7 @@ impl Fmu {
             .expect("resolved at load");
         // SAFETY: every string is NUL-terminated and valid during the call; `callbacks` is a
         // valid `fmi2CallbackFunctions` that lives (boxed, never moved) as long as the
-        // instance, as FMI 2.0 requires; its logger is `logging::record`.
+        // instance, as FMI 2.0 requires; its logger is the C logger of `logging`.
         let component = unsafe {
             instantiate(
                 name.as_ptr().cast::<c_char>(),
