@@ -1,4 +1,5 @@
-//! The controller's real-time step path allocates nothing on the heap.
+//! The native controller's real-time step path allocates nothing on the heap (the FMU's step
+//! path through the C ABI: `fmus/dob_teleop/tests/step_path_allocations.rs`).
 //!
 //! A counting global allocator wraps the system allocator and counts, per thread, every
 //! allocation; the count of the test's thread must not move across thousands of controller
@@ -97,117 +98,8 @@ fn native_controller_step_does_not_allocate() {
             checksum += ev.output.fm[0] + feed.fm_fh[(0, 0)] + st.dhat_m[1];
         }
         let after = allocations();
-        assert!(checksum.is_finite());
+        // Keeps the work from being optimised away.
+        std::hint::black_box(checksum);
         assert_eq!(after - before, 0, "heap allocations on the step path");
-    }
-}
-
-/// A logger with the five fixed parameters of `fmi2CallbackLogger`; the counted step path
-/// logs nothing (logging off, no error).
-extern "C" fn quiet_logger(
-    _: fmi2_sys::fmi2ComponentEnvironment,
-    _: fmi2_sys::fmi2String,
-    _: fmi2_sys::fmi2Status,
-    _: fmi2_sys::fmi2String,
-    _: fmi2_sys::fmi2String,
-) {
-}
-
-#[test]
-fn fmu_step_path_through_the_exported_functions_does_not_allocate() {
-    use controller_fmu::fmi::{
-        fmi2DoStep, fmi2EnterInitializationMode, fmi2ExitInitializationMode, fmi2FreeInstance,
-        fmi2GetReal, fmi2Instantiate, fmi2SetReal, fmi2SetupExperiment,
-    };
-    use fmi2_sys::*;
-    type Fixed =
-        extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String);
-    type Variadic = unsafe extern "C" fn(
-        fmi2ComponentEnvironment,
-        fmi2String,
-        fmi2Status,
-        fmi2String,
-        fmi2String,
-        ...
-    );
-    // SAFETY: on x86_64 System V a non-variadic function with the five fixed parameters is
-    // called correctly through the variadic pointer type; it reads no variadic argument.
-    let logger = unsafe { std::mem::transmute::<Fixed, Variadic>(quiet_logger) };
-    let callbacks = fmi2CallbackFunctions {
-        logger: Some(logger),
-        allocateMemory: None,
-        freeMemory: None,
-        stepFinished: None,
-        componentEnvironment: std::ptr::null_mut(),
-    };
-    let guid = std::ffi::CString::new(modeldesc::guid()).unwrap();
-    let vr = |n: &str| modeldesc::by_name(n).unwrap().value_reference;
-    let mut inputs = Vec::new();
-    for (side, force) in [("master", "fh"), ("slave", "fe")] {
-        for sig in ["q", "qd", "x", "xd", "xdd", force] {
-            for i in 1..=2 {
-                inputs.push(vr(&format!("{side}.{sig}[{i}]")));
-            }
-        }
-    }
-    let outputs: Vec<u32> = modeldesc::variables()
-        .iter()
-        .filter(|v| v.causality == modeldesc::Causality::Output)
-        .map(|v| v.value_reference)
-        .collect();
-    assert_eq!((inputs.len(), outputs.len()), (24, 18));
-    for cutoff in [0.0, 20.0] {
-        // SAFETY: valid NUL-terminated strings and callbacks that outlive the instance; the
-        // component is used on this thread only and freed once at the end.
-        unsafe {
-            let c = fmi2Instantiate(
-                c"alloc".as_ptr(),
-                fmi2CoSimulation,
-                guid.as_ptr(),
-                c"".as_ptr(),
-                &callbacks,
-                fmi2False,
-                fmi2False,
-            );
-            assert!(!c.is_null());
-            assert_eq!(
-                fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0),
-                fmi2OK
-            );
-            assert_eq!(fmi2EnterInitializationMode(c), fmi2OK);
-            let filters = [vr("filter.accelerationCutoff"), vr("filter.forceCutoff")];
-            assert_eq!(
-                fmi2SetReal(c, filters.as_ptr(), 2, [cutoff, cutoff].as_ptr()),
-                fmi2OK
-            );
-            assert_eq!(fmi2ExitInitializationMode(c), fmi2OK);
-            let mut u = [0.0f64; 24];
-            let mut y = [0.0f64; 18];
-            let mut t = 0.0;
-            let mut checksum = 0.0;
-            let before = allocations();
-            for k in 0..5000 {
-                let s = k as f64 * 1e-3;
-                // Poses near the paper's (30°, 135°) and (0°, 90°), moving.
-                u[0] = 0.52 + 0.1 * s.sin();
-                u[1] = 2.36 + 0.05 * s.cos();
-                u[8] = s.cos();
-                u[10] = -10.0 * s.sin();
-                u[12] = 0.1 * s.cos();
-                u[13] = 1.57 + 0.1 * s.sin();
-                u[16] = 0.5 + 0.01 * s;
-                u[22] = 3.0 * s.sin();
-                let h = 1e-3 * (1.0 + 0.5 * (0.37 * k as f64).sin());
-                assert_eq!(fmi2SetReal(c, inputs.as_ptr(), 24, u.as_ptr()), fmi2OK);
-                assert_eq!(fmi2GetReal(c, outputs.as_ptr(), 18, y.as_mut_ptr()), fmi2OK);
-                assert_eq!(fmi2DoStep(c, t, h, fmi2True), fmi2OK);
-                t += h;
-                checksum += y[0] + y[17];
-            }
-            let after = allocations();
-            fmi2FreeInstance(c);
-            assert!(checksum.is_finite());
-            assert_eq!(after - before, 0, "heap allocations on the FMU step path");
-        }
     }
 }

@@ -14,8 +14,7 @@ use teleop_sim::scenario::Scenario;
 const PAPER: &str = include_str!("../scenarios/paper.toml");
 
 fn fmu_path() -> std::path::PathBuf {
-    support::fmu(); // fails with the build hint if the FMU is missing
-    fmu_host::default_fmu_path()
+    support::packaged().clone()
 }
 
 /// The paper scenario, sampled at 1 ms with 20 Hz filters (stable, notes §4), `duration` s.

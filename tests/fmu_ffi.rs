@@ -662,3 +662,80 @@ fn directional_derivatives_equal_central_differences_for_every_pair() {
         }
     }
 }
+
+#[test]
+fn every_declared_capability_holds_in_the_packaged_binary() {
+    // The flags are read from the packaged modelDescription.xml and each is checked by what
+    // the binary does, not against the code that wrote them.
+    let d = fmu().description();
+    let flag = |name: &str| d.capability(name);
+    let number = |name: &str| d.capabilities.get(name).map(String::as_str);
+    // canBeInstantiatedOnlyOncePerProcess = false: two instances live at the same time.
+    assert!(!flag("canBeInstantiatedOnlyOncePerProcess"));
+    let mut a = ready("caps-a", &[]);
+    let mut b = ready("caps-b", &[]);
+    // canHandleVariableCommunicationStepSize: steps of 1, 2.5 and 0.3 ms in a row.
+    assert!(flag("canHandleVariableCommunicationStepSize"));
+    drive(&mut a, 0.0, 1, 1e-3, 0.0);
+    a.do_step(1e-3, 2.5e-3).unwrap();
+    a.do_step(3.5e-3, 3e-4).unwrap();
+    // canGetAndSetFMUstate / canSerializeFMUstate: a state taken, serialized, restored.
+    assert!(flag("canGetAndSetFMUstate") && flag("canSerializeFMUstate"));
+    let s = a.get_fmu_state().unwrap();
+    let bytes = a.serialize_fmu_state(&s).unwrap();
+    let r = b.deserialize_fmu_state(&bytes).unwrap();
+    b.set_fmu_state(&r).unwrap();
+    assert_eq!(b.real_status(fmi2LastSuccessfulTime).unwrap(), 3.8e-3);
+    // providesDirectionalDerivative: ∂error.dx[1]/∂master.x[1] = 1 exactly (Δx = xm − xs).
+    assert!(flag("providesDirectionalDerivative"));
+    let mut dd = [0.0];
+    a.get_directional_derivative(&[vr("error.dx[1]")], &[vr("master.x[1]")], &[1.0], &mut dd)
+        .unwrap();
+    assert_eq!(dd, [1.0]);
+    // canInterpolateInputs = false, maxOutputDerivativeOrder = 0: both functions refuse.
+    assert!(!flag("canInterpolateInputs"));
+    assert_error(
+        a.set_real_input_derivatives(&[vr("master.q[1]")], &[1], &[0.0]),
+        &["canInterpolateInputs"],
+    );
+    assert_eq!(number("maxOutputDerivativeOrder"), Some("0"));
+    let mut b = ready("caps-c", &[]);
+    assert_error(
+        b.get_real_output_derivatives(&[vr("master.f[1]")], &[1], &mut dd),
+        &["maxOutputDerivativeOrder"],
+    );
+    // canRunAsynchronuously = false: fmi2DoStep completes, no step is ever pending.
+    assert!(!flag("canRunAsynchronuously"));
+    let mut c = ready("caps-d", &[]);
+    assert_eq!(c.do_step(0.0, 1e-3).unwrap(), Status::Ok);
+    assert_eq!(
+        call_error(c.status(fmi2DoStepStatus)).status,
+        Status::Discard
+    );
+    assert_eq!(call_error(c.cancel_step()).status, Status::Error);
+}
+
+#[test]
+fn the_round_one_defects_are_gone_from_the_packaged_binary() {
+    // A blank instance name is refused (FMI 2.0 requires a non-empty name).
+    let c = call_error(fmu().instantiate(&InstanceOptions::new("  ")));
+    assert!(c.mentions("empty or blank"), "{c}");
+    // An input that would make an output non-finite is refused; the old value is kept.
+    let mut i = ready("non-finite", &[]);
+    let qd = vr("master.qd[1]");
+    assert_error(
+        i.set_real(&[qd], &[1e300]),
+        &["master.qd[1] = 1e300", "refused"],
+    );
+    let mut v = [f64::NAN];
+    i.get_real(&[qd], &mut v).unwrap();
+    assert_eq!(v, [0.0]);
+    // fmi2DoStep past a defined stop time is an error.
+    let mut i = instance("stop-time");
+    i.setup_experiment(0.0, Some(2e-3)).unwrap();
+    i.enter_initialization_mode().unwrap();
+    i.exit_initialization_mode().unwrap();
+    i.do_step(0.0, 1e-3).unwrap();
+    i.do_step(1e-3, 1e-3).unwrap();
+    assert_error(i.do_step(2e-3, 1e-3), &["after the stop time"]);
+}

@@ -1,22 +1,50 @@
-//! Shared helpers of the FMU tests: finding the packaged FMU, a ready instance, input
-//! trajectories, value references by name.
+//! Shared helpers of the FMU tests: the packaged FMU built from the current sources, a ready
+//! instance, input trajectories, value references by name.
 #![allow(dead_code)] // each test binary uses a subset
 
 use fmu_host::{Fmu, Instance, InstanceOptions};
+use std::path::PathBuf;
 use std::sync::OnceLock;
 
-/// The packaged FMU (`cargo xtask package`, run by `scripts/test`), opened once per binary.
+/// Packages every FMU from the current sources (`cargo xtask package`, release; a no-op
+/// rebuild when nothing changed), once per test binary, so that no test ever loads a stale
+/// binary; returns the path of `dob_teleop.fmu`. A failure names the command.
+pub fn packaged() -> &'static PathBuf {
+    static PATH: OnceLock<PathBuf> = OnceLock::new();
+    PATH.get_or_init(|| {
+        let workspace = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+        let mut cmd = std::process::Command::new(cargo);
+        cmd.current_dir(&workspace).args([
+            "run",
+            "--quiet",
+            "--release",
+            "-p",
+            "xtask",
+            "--",
+            "package",
+        ]);
+        let out = cmd
+            .output()
+            .unwrap_or_else(|e| panic!("could not start {cmd:?}: {e}"));
+        assert!(
+            out.status.success(),
+            "{cmd:?} failed ({}):\n{}",
+            out.status,
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let path = fmu_host::default_fmu_path();
+        assert!(path.is_file(), "{cmd:?} did not write {}", path.display());
+        path
+    })
+}
+
+/// The packaged FMU, built from the current sources and opened once per test binary.
 pub fn fmu() -> &'static Fmu {
     static FMU: OnceLock<Fmu> = OnceLock::new();
     FMU.get_or_init(|| {
-        let path = fmu_host::default_fmu_path();
-        assert!(
-            path.is_file(),
-            "the packaged FMU {} is missing: build it first with `cargo xtask package` \
-             (with the same CARGO_TARGET_DIR), as scripts/test does",
-            path.display()
-        );
-        Fmu::open(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        let path = packaged();
+        Fmu::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
     })
 }
 

@@ -24,11 +24,8 @@
 //! the two). The `qd` dependence is quadratic, for which the formula is exact.
 #![deny(unsafe_code)]
 
-use crate::instance::Controller;
-use teleop_core::{
-    ControllerConfig, ControllerError, ControllerState, DobController, FilterCutoffs, Measurement,
-    Output, Vector,
-};
+use crate::parameters::Controller;
+use teleop_core::{ControllerError, ControllerState, DobController, Measurement, Output, Vector};
 
 /// Relative size of the central-difference step on the `q`, `qd` direction (see the module
 /// documentation).
@@ -78,10 +75,10 @@ fn affine_part(
     let filtered = controller.config().filters;
     // Before initialization the filters pass the inputs through: use the unfiltered blocks.
     let local = if follow_inputs {
-        DobController::new(ControllerConfig {
-            filters: FilterCutoffs::default(),
-            ..*controller.config()
-        })?
+        let mut unfiltered = *controller.config();
+        unfiltered.filters.acceleration_hz = None;
+        unfiltered.filters.force_hz = None;
+        DobController::new(unfiltered)?
     } else {
         *controller
     };

@@ -1,39 +1,75 @@
-//! The FMU's variables, defined once, and the `modelDescription.xml` generated from them.
+//! FMI 2.0 co-simulation model descriptions for any model: what a model says about itself,
+//! checked once, written as `modelDescription.xml`, hashed into its GUID and tabulated for a
+//! README. Nothing here knows what a variable means; a model crate binds its variables to its
+//! own fields.
 //!
-//! One table ([`variables`]) drives both the FMU's getters and setters (through each
-//! variable's [`Binding`] to the controller of `teleop_core`) and the XML
-//! ([`model_description_xml`]). The `<ModelStructure>` dependencies are derived from the
-//! bindings by one rule set ([`structure`]) mirroring the laws (4)–(5), not listed by hand;
-//! the FMU uses the same lists for its directional derivatives. The GUID is the SHA-256 of
-//! the description written with an empty GUID ([`guid`]).
+//! - [`variable`]: one scalar variable (name, value reference, type Real/Integer/Boolean/
+//!   String/Enumeration, causality, variability, initial, start, unit, min/max, description);
+//! - [`parts`]: identity, capabilities, units, enumeration types, log categories, default
+//!   experiment, `<ModelStructure>` (outputs and initial unknowns with their dependencies and
+//!   dependency kinds);
+//! - [`description`]: [`Spec`] → [`ModelDescription`] (checked, O(1) lookup by value
+//!   reference, XML, GUID = SHA-256 of the canonical XML);
+//! - [`check`]: the checks every description gets (unique and dense value references, the
+//!   structured-name grammar, legal attribute combinations of the FMI 2.0.4 tables, ...);
+//! - [`xml`]: the writer; [`markdown`]: the README table; [`naming`]: the structured grammar.
 //!
-//! - [`variable`]: what a variable is (FMI attributes, [`Binding`]);
-//! - [`catalog`]: the table, value-reference layout, O(1) [`by_vr`];
-//! - [`structure`]: dependencies of outputs and calculated parameters;
-//! - [`description`]: identity, capabilities, units, log categories, the XML writer, GUID;
-//! - [`defaults`]: the paper's Section IV values behind the start values;
-//! - [`naming`]: the FMI structured-name grammar.
+//! ```
+//! use modeldesc::*;
+//! let spec = Spec {
+//!     identity: Identity {
+//!         model_name: "Gain".into(),
+//!         model_identifier: "gain".into(),
+//!         description: "y = k u".into(),
+//!         version: "1".into(),
+//!         generation_tool: "example".into(),
+//!     },
+//!     naming: NamingConvention::Structured,
+//!     capabilities: CoSimulationCapabilities {
+//!         needs_execution_tool: false,
+//!         can_handle_variable_communication_step_size: true,
+//!         can_interpolate_inputs: false,
+//!         max_output_derivative_order: 0,
+//!         can_run_asynchronuously: false,
+//!         can_be_instantiated_only_once_per_process: false,
+//!         can_not_use_memory_management_functions: true,
+//!         can_get_and_set_fmu_state: false,
+//!         can_serialize_fmu_state: false,
+//!         provides_directional_derivative: false,
+//!     },
+//!     units: vec![],
+//!     enumerations: vec![],
+//!     log_categories: vec![],
+//!     default_experiment: None,
+//!     variables: vec![
+//!         Variable::new("u", 0, ScalarType::Real, Causality::Input, Variability::Continuous)
+//!             .start(Start::Real(0.0)),
+//!         Variable::new("y", 1, ScalarType::Real, Causality::Output, Variability::Continuous)
+//!             .initial(Initial::Calculated),
+//!     ],
+//!     structure: ModelStructure {
+//!         outputs: vec![Unknown { vr: 1, dependencies: Some(vec![0]), kinds: None }],
+//!         initial_unknowns: vec![Unknown { vr: 1, dependencies: Some(vec![0]), kinds: None }],
+//!     },
+//! };
+//! let md = ModelDescription::new(spec)?;
+//! assert_eq!(md.index_of(1), Some(1));
+//! assert!(md.xml().contains(&format!("guid=\"{}\"", md.guid())));
+//! # Ok::<(), modeldesc::DescriptionError>(())
+//! ```
 #![forbid(unsafe_code)]
 
-pub mod catalog;
-pub mod defaults;
+pub mod check;
 pub mod description;
 pub mod markdown;
 pub mod naming;
-pub mod structure;
+pub mod parts;
 pub mod variable;
+pub mod xml;
 
-pub use catalog::{by_name, by_vr, index_of, input_vr, output_vr, variables};
-pub use description::{
-    CAPABILITIES, CoSimulationCapabilities, DEFAULT_EXPERIMENT, DESCRIPTION, DefaultExperiment,
-    FMI_VERSION, GENERATION_TOOL, LOG_CATEGORIES, LogCategory, MODEL_IDENTIFIER, MODEL_NAME, UNITS,
-    UnitDefinition, canonical_xml, guid, guid_of, model_description_xml, write_model_description,
+pub use description::{DescriptionError, ModelDescription, NamingConvention, Spec, guid_of};
+pub use parts::{
+    BASE_UNITS, CoSimulationCapabilities, DefaultExperiment, DependencyKind, EnumerationItem,
+    EnumerationType, Identity, LogCategory, ModelStructure, UnitDefinition, Unknown,
 };
-pub use structure::{
-    DependencyKind, initial_dependencies, is_initial_unknown, output_dependencies,
-    output_dependency_kinds,
-};
-pub use variable::{
-    Binding, CalcId, Causality, FilterId, GainId, Initial, InputSignal, NominalParam, OutputSignal,
-    ScalarKind, Side, StartValue, SwitchId, Variability, Variable,
-};
+pub use variable::{Causality, Initial, ScalarType, Start, Variability, Variable};

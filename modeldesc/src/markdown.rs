@@ -1,38 +1,36 @@
-//! The variable table as Markdown, for the README (one row per array, vrs as a range).
-//!
-//! The README carries this table between the markers [`BEGIN`] and [`END`]; a test fails when
-//! it drifts from the variable definitions (regenerate with
-//! `cargo run -p modeldesc --example variable_table`).
+//! Markdown for a README: the variable table of a description (one row per array, value
+//! references as a range) and the replacement of a generated section between two marker
+//! lines, so that drift tests can compare a README with the code that generates it.
 
-use crate::catalog::variables;
-use crate::variable::StartValue;
+use crate::description::ModelDescription;
 use std::fmt::Write as _;
 
-/// Marker line before the table in README.md.
-pub const BEGIN: &str =
-    "<!-- variables:begin (generated: cargo run -p modeldesc --example variable_table) -->";
-/// Marker line after the table.
-pub const END: &str = "<!-- variables:end -->";
-
 /// The table: name (arrays as `name[i]` or `name[i,j]`), value references, causality,
-/// variability, unit, start, description.
-pub fn variable_table() -> String {
+/// variability, unit, start, description. Consecutive variables whose names differ only in
+/// their last array index form one row.
+pub fn variable_table(md: &ModelDescription) -> String {
     let mut out = String::from(
         "| name | vr | causality | variability | unit | start | description |\n|---|---|---|---|---|---|---|\n",
     );
-    let vars = variables();
+    let vars = md.variables();
+    let base_of = |name: &str| -> String {
+        match name.rfind('[') {
+            Some(i) if name.ends_with(']') => name[..i].to_string(),
+            _ => name.to_string(),
+        }
+    };
     let mut i = 0;
     while i < vars.len() {
         let v = &vars[i];
-        let base = v.name.split('[').next().unwrap_or(&v.name).to_string();
+        let base = base_of(&v.name);
         let mut j = i + 1;
-        while j < vars.len() && vars[j].name.split('[').next() == Some(base.as_str()) {
+        while j < vars.len() && vars[j].name != base && base_of(&vars[j].name) == base {
             j += 1;
         }
         let group = &vars[i..j];
         let name = match group.len() {
             1 => v.name.clone(),
-            _ if v.name.contains(',') => format!("{base}[i,j]"),
+            _ if v.name[base.len()..].contains(',') => format!("{base}[i,j]"),
             _ => format!("{base}[i]"),
         };
         let vr = if group.len() == 1 {
@@ -46,11 +44,8 @@ pub fn variable_table() -> String {
         };
         let starts: Vec<String> = group
             .iter()
-            .filter_map(|g| g.start)
-            .map(|s| match s {
-                StartValue::Real(x) => format!("{x}"),
-                StartValue::Boolean(b) => b.to_string(),
-            })
+            .filter_map(|g| g.start.as_ref())
+            .map(ToString::to_string)
             .collect();
         let start = if starts.iter().all(|s| Some(s) == starts.first()) {
             starts.first().cloned().unwrap_or_default()
@@ -62,7 +57,7 @@ pub fn variable_table() -> String {
             "| `{name}` | {vr} | {} | {} | {} | {start} | {} |",
             v.causality.as_str(),
             v.variability.as_str(),
-            v.unit.unwrap_or(""),
+            v.unit.as_deref().unwrap_or(""),
             v.description.replace('|', "\\|"),
         );
         i = j;
@@ -70,28 +65,76 @@ pub fn variable_table() -> String {
     out
 }
 
+/// The marker line before the variable table of the FMU `identifier` in a README.
+pub fn variables_begin(identifier: &str) -> String {
+    format!(
+        "<!-- {identifier} variables:begin (generated from its model description: cargo xtask readme) -->"
+    )
+}
+
+/// The marker line after the variable table of the FMU `identifier`.
+pub fn variables_end(identifier: &str) -> String {
+    format!("<!-- {identifier} variables:end -->")
+}
+
+/// The text between the line `begin` and the line `end` of `text` (both must occur once, in
+/// this order), trimmed.
+pub fn section<'a>(text: &'a str, begin: &str, end: &str) -> Result<&'a str, String> {
+    let start = text
+        .find(begin)
+        .ok_or_else(|| format!("no marker {begin:?}"))?
+        + begin.len();
+    let stop = text[start..]
+        .find(end)
+        .ok_or_else(|| format!("no marker {end:?} after {begin:?}"))?
+        + start;
+    Ok(text[start..stop].trim())
+}
+
+/// `text` with the section between `begin` and `end` replaced by `content`.
+pub fn replace_section(
+    text: &str,
+    begin: &str,
+    end: &str,
+    content: &str,
+) -> Result<String, String> {
+    let b = text
+        .find(begin)
+        .ok_or_else(|| format!("no marker {begin:?}"))?
+        + begin.len();
+    let e = text[b..]
+        .find(end)
+        .ok_or_else(|| format!("no marker {end:?} after {begin:?}"))?
+        + b;
+    Ok(format!(
+        "{}\n{}\n{}",
+        &text[..b],
+        content.trim(),
+        &text[e..]
+    ))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
-    fn readme_variable_table_is_up_to_date() {
-        let readme = include_str!("../../README.md");
-        let start = readme.find(BEGIN).expect("README has the begin marker") + BEGIN.len();
-        let end = readme.find(END).expect("README has the end marker");
+    fn sections_are_found_and_replaced_between_their_markers() {
+        let text = "head\n<!-- a:begin -->\nold\n<!-- a:end -->\ntail\n";
         assert_eq!(
-            readme[start..end].trim(),
-            variable_table().trim(),
-            "README variable table drifted: cargo run -p modeldesc --example variable_table"
+            section(text, "<!-- a:begin -->", "<!-- a:end -->"),
+            Ok("old")
         );
-    }
-
-    #[test]
-    fn every_variable_is_in_exactly_one_row() {
-        let t = variable_table();
-        let rows = t.lines().count() - 2;
-        assert!(rows < variables().len() && rows > 20, "{rows} rows");
-        assert!(t.contains("| `master.q[i]` | 0–1 | input |"));
-        assert!(t.contains("`gains.Kmv[i,j]`"));
+        let new = replace_section(text, "<!-- a:begin -->", "<!-- a:end -->", "new\n").unwrap();
+        assert_eq!(new, "head\n<!-- a:begin -->\nnew\n<!-- a:end -->\ntail\n");
+        assert!(section(text, "<!-- b:begin -->", "<!-- a:end -->").is_err());
+        assert!(
+            section(
+                "<!-- a:end --> <!-- a:begin -->",
+                "<!-- a:begin -->",
+                "<!-- a:end -->"
+            )
+            .is_err()
+        );
     }
 }

@@ -1,9 +1,9 @@
-//! `documentation/index.html` of the FMU: what it is, its variables (from the modeldesc table)
-//! and how to run it with fmpy. Plain HTML with inline CSS, no JavaScript.
+//! `documentation/index.html` of an FMU: what it is, its variables (from its model
+//! description) and how to run it with fmpy. Plain HTML with inline CSS, no JavaScript.
 
 use std::fmt::Write as _;
 
-use modeldesc::{StartValue, Variable};
+use modeldesc::{ModelDescription, Variable};
 
 /// One row of a variable table, already as text.
 #[derive(Debug, Clone, PartialEq)]
@@ -12,20 +12,20 @@ pub struct Row {
     pub name: String,
     /// Value reference.
     pub value_reference: u32,
-    /// `Real` or `Boolean`.
+    /// `Real`, `Integer`, `Boolean`, `String` or `Enumeration`.
     pub kind: &'static str,
     /// FMI causality attribute value.
     pub causality: &'static str,
     /// FMI variability attribute value.
     pub variability: &'static str,
     /// Unit name, empty if none.
-    pub unit: &'static str,
+    pub unit: String,
     /// Start value as text, empty if none.
     pub start: String,
     /// `min`/`max` as text, empty if unbounded.
     pub range: String,
     /// Description.
-    pub description: &'static str,
+    pub description: String,
 }
 
 /// Identity of the model, for the page head.
@@ -43,6 +43,10 @@ pub struct ModelInfo {
     pub capabilities: Vec<(&'static str, String)>,
     /// `DefaultExperiment` (start, stop, step size) in s.
     pub default_experiment: (f64, f64, f64),
+    /// What the FMU does, in the words of its author (HTML-escaped when written).
+    pub about: String,
+    /// How to use it beyond the fmpy snippet (HTML-escaped when written).
+    pub usage: String,
 }
 
 /// Escapes text for HTML element content and double-quoted attributes.
@@ -80,43 +84,46 @@ impl Row {
             kind: v.kind.as_str(),
             causality: v.causality.as_str(),
             variability: v.variability.as_str(),
-            unit: v.unit.unwrap_or(""),
-            start: match v.start {
-                Some(StartValue::Real(x)) => format!("{x}"),
-                Some(StartValue::Boolean(b)) => b.to_string(),
-                None => String::new(),
-            },
+            unit: v.unit.clone().unwrap_or_default(),
+            start: v
+                .start
+                .as_ref()
+                .map(ToString::to_string)
+                .unwrap_or_default(),
             range: range_text(v.min, v.max),
-            description: v.description,
+            description: v.description.clone(),
         }
     }
 }
 
 /// Sections of the page, in order: (causality attribute value, heading, explanation).
-const SECTIONS: [(&str, &str, &str); 4] = [
+const SECTIONS: [(&str, &str, &str); 6] = [
     (
         "input",
         "Inputs",
-        "Measurements of both robots, set by the host at each communication point \
-         (held constant over a step).",
+        "Set by the host at each communication point (held constant over a step).",
     ),
     (
         "output",
         "Outputs",
-        "Commands and estimates, computed from the current state and the inputs (direct \
-         feedthrough: read them after setting the inputs).",
+        "Computed from the current state and the inputs at each communication point.",
     ),
     (
         "parameter",
         "Parameters",
-        "Gains (tunable between steps), nominal models, switches and filters (fixed: set before \
-         initialization).",
+        "Tunable ones may be set between steps; fixed ones only before initialization ends.",
     ),
     (
         "calculatedParameter",
         "Calculated parameters",
-        "Quantities derived from the gains: the stability conditions of the paper's Theorems.",
+        "Computed by the FMU from the parameters.",
     ),
+    (
+        "local",
+        "Local variables",
+        "Internal values, for inspection.",
+    ),
+    ("independent", "Independent variable", "The time."),
 ];
 
 /// The fmpy snippet, using the model's own names: the first three outputs are recorded and a
@@ -171,16 +178,14 @@ pub fn render(info: &ModelInfo, rows: &[Row]) -> String {
     );
     let _ = write!(
         h,
-        "<p>{desc}.</p>\n<p>An FMI 2.0 co-simulation FMU. At each communication point the host sets the measured joint and Cartesian \
-         motion and forces of both arms; the FMU returns the Cartesian force commands, the \
-         joint torques and the disturbance estimates, and integrates the observer states exactly \
-         over the step with the inputs held.</p>\n\
+        "<p>{desc}.</p>\n<p>An FMI 2.0 co-simulation FMU. {about}</p>\n\
          <table>\n<tr><th>modelIdentifier</th><td><code>{id}</code></td></tr>\n\
          <tr><th>GUID</th><td><code>{guid}</code></td></tr>\n\
          <tr><th>FMI version</th><td>{fmi} (co-simulation only)</td></tr>\n\
          <tr><th>Platform</th><td><code>binaries/linux64/{id}.so</code></td></tr>\n\
          <tr><th>Variables</th><td>{n}</td></tr>\n</table>\n",
         desc = escape(&info.description),
+        about = escape(&info.about),
         id = escape(&info.model_identifier),
         guid = escape(&info.guid),
         fmi = fmi2_sys::FMI2_VERSION,
@@ -217,21 +222,19 @@ pub fn render(info: &ModelInfo, rows: &[Row]) -> String {
                 r.value_reference,
                 r.kind,
                 r.variability,
-                escape(r.unit),
+                escape(&r.unit),
                 escape(&r.start),
                 escape(&r.range),
-                escape(r.description)
+                escape(&r.description)
             );
         }
         h.push_str("</table>\n");
     }
     let _ = write!(
         h,
-        "<h2 id=\"usage\">Usage with fmpy</h2>\n<p>Run alone, the FMU keeps its inputs at their \
-         start values (both arms at rest in the paper's initial poses), so the outputs show the \
-         controller's response to frozen measurements; for closed-loop runs connect a plant to \
-         the inputs (e.g. the project's <code>teleop</code> command with its rapier2d plant).</p>\n\
+        "<h2 id=\"usage\">Usage with fmpy</h2>\n<p>{}</p>\n\
          <pre><code>{}</code></pre>\n</body>\n</html>\n",
+        escape(&info.usage),
         escape(&fmpy_snippet(info, rows))
     );
     h
@@ -277,24 +280,23 @@ fn capabilities(c: &modeldesc::CoSimulationCapabilities) -> Vec<(&'static str, S
     ]
 }
 
-/// The page for this project's FMU, from the modeldesc table.
-pub fn index_html() -> String {
+/// The page of the FMU described by `md`.
+pub fn index_html(md: &ModelDescription, about: &str, usage: &str) -> String {
+    let id = md.identity();
+    let e = md.spec().default_experiment;
     let info = ModelInfo {
-        model_name: modeldesc::MODEL_NAME.to_string(),
-        model_identifier: modeldesc::MODEL_IDENTIFIER.to_string(),
-        guid: modeldesc::guid(),
-        description: modeldesc::DESCRIPTION.to_string(),
-        capabilities: capabilities(&modeldesc::CAPABILITIES),
-        default_experiment: (
-            modeldesc::DEFAULT_EXPERIMENT.start_time,
-            modeldesc::DEFAULT_EXPERIMENT.stop_time,
-            modeldesc::DEFAULT_EXPERIMENT.step_size,
-        ),
+        model_name: id.model_name.clone(),
+        model_identifier: id.model_identifier.clone(),
+        guid: md.guid().to_string(),
+        description: id.description.clone(),
+        capabilities: capabilities(md.capabilities()),
+        default_experiment: e.map_or((0.0, 1.0, 1e-3), |e| {
+            (e.start_time, e.stop_time, e.step_size)
+        }),
+        about: about.to_string(),
+        usage: usage.to_string(),
     };
-    let rows: Vec<Row> = modeldesc::variables()
-        .iter()
-        .map(Row::from_variable)
-        .collect();
+    let rows: Vec<Row> = md.variables().iter().map(Row::from_variable).collect();
     render(&info, &rows)
 }
 
@@ -315,10 +317,10 @@ mod tests {
             kind: "Real",
             causality,
             variability,
-            unit: "N",
+            unit: "N".into(),
             start: start.into(),
             range: range_text(Some(0.0), None),
-            description: "force <measured> & filtered",
+            description: "force <measured> & filtered".into(),
         }
     }
 
@@ -330,6 +332,8 @@ mod tests {
             description: "A <test> model".into(),
             capabilities: vec![("canGetAndSetFMUstate", "true".into())],
             default_experiment: (0.0, 10.0, 1e-3),
+            about: "It <does> things.".into(),
+            usage: "Connect it.".into(),
         }
     }
 
@@ -382,14 +386,16 @@ mod tests {
             "{page}"
         );
         assert!(page.contains("A &lt;test&gt; model."));
+        assert!(page.contains("It &lt;does&gt; things."));
         assert!(page.contains("<tr><th><code>canGetAndSetFMUstate</code></th><td>true</td></tr>"));
     }
 
     #[test]
     fn page_of_the_real_table_lists_every_variable_once() {
         // A causality missing from SECTIONS would silently drop variables from the page.
-        let page = index_html();
-        let vars = modeldesc::variables();
+        let md = controller_fmu::description();
+        let page = index_html(md, "about", "usage");
+        let vars = md.variables();
         assert_eq!(page.matches("<tr><td><code>").count(), vars.len());
         for v in vars {
             let cell = format!(
@@ -399,6 +405,6 @@ mod tests {
             );
             assert_eq!(page.matches(&cell).count(), 1, "{}", v.name);
         }
-        assert!(page.contains(&modeldesc::guid()));
+        assert!(page.contains(md.guid()));
     }
 }

@@ -59,16 +59,14 @@ pub enum XtaskError {
         /// What went wrong.
         detail: String,
     },
-    /// The shared library was not built for the model description being packaged.
-    #[error(
-        "`{library}` does not contain the GUID {guid} of the modelDescription.xml being packaged: \
-         the binary and the description disagree (fmi2Instantiate would reject the GUID)"
-    )]
-    GuidNotInBinary {
-        /// The shared library.
-        library: PathBuf,
-        /// The description's GUID.
-        guid: String,
+    /// A packaged FMU does not work as its description says (the binary and the description
+    /// disagree, or it does not load).
+    #[error("checking the packaged `{fmu}`: {detail}")]
+    PackageCheck {
+        /// The archive.
+        fmu: PathBuf,
+        /// What went wrong.
+        detail: String,
     },
     /// The shared library exports a wrong symbol set.
     #[error("{0}")]

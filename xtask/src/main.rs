@@ -2,8 +2,10 @@
 //!
 //! - `bindgen [--check]`: regenerate `fmi2-sys/src/bindings.rs` from the pinned FMI 2.0.4
 //!   headers, or (with `--check`) regenerate in memory and fail if the committed file differs.
-//! - `package [--release|--debug] [--check-symbols]`: build the `controller-fmu` cdylib and write
-//!   `<target>/fmu/dob_teleop.fmu`; with `--check-symbols` also verify the exported symbols.
+//! - `package [--release|--debug] [--check-symbols]`: build the cdylib of every FMU of the
+//!   workspace ([`fmus::FMUS`]) and write `<target>/fmu/<modelIdentifier>.fmu`; with
+//!   `--check-symbols` also verify each binary's exported symbols.
+//! - `readme [--check]`: rewrite (or check) the generated tables of README.md.
 //!
 //! The implementation is plain Rust (no shell); external programs run are `cargo` (build,
 //! metadata) and `nm` (symbol check).
@@ -11,9 +13,11 @@
 mod bindings;
 mod docs_html;
 mod error;
+mod fmus;
 mod headers;
 mod libclang;
 mod package;
+mod readme;
 mod symbols;
 mod workspace;
 
@@ -32,9 +36,14 @@ commands:
       directory holding libclang.so (e.g. from `pip install libclang==18.1.1`:
       <venv>/lib/python3.11/site-packages/clang/native); <workspace>/.venv is searched if unset.
   package [--release|--debug] [--check-symbols]
-      Build controller-fmu (release by default) and write <target>/fmu/dob_teleop.fmu.
-      --check-symbols: also fail unless the .so exports exactly the FMI 2.0 common +
+      Build every FMU of the workspace (release by default) and write
+      <target>/fmu/<modelIdentifier>.fmu for each (today: dob_teleop); each archive is then
+      loaded and instantiated with its own GUID (and refused with another) as a check.
+      --check-symbols: also fail unless each .so exports exactly the FMI 2.0 common +
       co-simulation functions.
+  readme [--check]
+      Rewrite the generated tables of README.md (allowed states per FMI function, each FMU's
+      variables); --check: fail if they drifted.
   help
       Print this text.";
 
@@ -52,6 +61,11 @@ enum Command {
         profile: package::Profile,
         /// Verify the exported symbol set after packaging.
         check_symbols: bool,
+    },
+    /// `readme [--check]`.
+    Readme {
+        /// Compare instead of writing.
+        check: bool,
     },
     /// `help`.
     Help,
@@ -91,6 +105,16 @@ fn parse_args<I: IntoIterator<Item = String>>(args: I) -> Result<Command, XtaskE
                 check_symbols,
             })
         }
+        "readme" => {
+            let mut check = false;
+            for a in rest {
+                match a.as_str() {
+                    "--check" => check = true,
+                    _ => return Err(XtaskError::Usage(format!("readme: unknown option `{a}`"))),
+                }
+            }
+            Ok(Command::Readme { check })
+        }
         "help" | "--help" | "-h" => Ok(Command::Help),
         other => Err(XtaskError::Usage(format!("unknown command `{other}`"))),
     }
@@ -115,17 +139,22 @@ fn run(cmd: Command) -> Result<(), XtaskError> {
             check_symbols,
         } => {
             let ws = workspace::Workspace::discover()?;
-            let built = package::package(&ws, profile)?;
-            println!("wrote {}", built.fmu.display());
-            if check_symbols {
-                symbols::check_exports(&built.shared_library)?;
-                println!(
-                    "exported symbols of {}: exactly the {} FMI 2.0 common + co-simulation functions",
-                    built.shared_library.display(),
-                    fmi2_sys::COSIMULATION_FUNCTIONS.len()
-                );
+            for built in package::package(&ws, fmus::FMUS, profile)? {
+                println!("wrote {} (loaded and instantiated)", built.fmu.display());
+                if check_symbols {
+                    symbols::check_exports(&built.shared_library)?;
+                    println!(
+                        "exported symbols of {}: exactly the {} FMI 2.0 common + co-simulation functions",
+                        built.shared_library.display(),
+                        fmi2_sys::COSIMULATION_FUNCTIONS.len()
+                    );
+                }
             }
             Ok(())
+        }
+        Command::Readme { check } => {
+            let ws = workspace::Workspace::discover()?;
+            readme::run(&ws, check)
         }
     }
 }
@@ -184,6 +213,10 @@ mod tests {
     fn rejects_unknown_commands_and_options_by_name() {
         let e = parse(&["bindgen", "--chek"]).unwrap_err();
         assert!(e.to_string().contains("--chek"), "{e}");
+        assert_eq!(
+            parse(&["readme", "--check"]).unwrap(),
+            Command::Readme { check: true }
+        );
         let e = parse(&["pakage"]).unwrap_err();
         assert!(e.to_string().contains("pakage"), "{e}");
     }

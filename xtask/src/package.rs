@@ -1,14 +1,17 @@
-//! `cargo xtask package [--release|--debug]`: builds the `controller-fmu` cdylib and writes the
-//! FMU archive `<target>/fmu/<modelIdentifier>.fmu`:
+//! `cargo xtask package [--release|--debug]`: builds the `cdylib` of every FMU of
+//! [`crate::fmus::FMUS`] and writes the FMU archive `<target>/fmu/<modelIdentifier>.fmu`:
 //!
 //! ```text
-//! modelDescription.xml                   modeldesc::model_description_xml()
+//! modelDescription.xml                   the model's description (linked from its rlib)
 //! binaries/linux64/<modelIdentifier>.so  the cdylib (lib prefix dropped, as FMI 2.0 §2.3 requires)
-//! documentation/index.html               generated from the modeldesc variable table
+//! documentation/index.html               generated from the description
 //! ```
 //!
 //! The archive is deterministic: fixed entry order, DOS timestamp 1980-01-01 00:00, fixed
-//! permissions, deflate compression.
+//! permissions, deflate compression. Each archive is then opened with `fmu-host` (dlopen,
+//! the 34 functions resolved by name) and instantiated: with the GUID of the description it
+//! carries (must succeed) and with another (must be refused), so a binary and a description
+//! that disagree never leave xtask.
 
 use std::fs;
 use std::io::Write;
@@ -20,10 +23,9 @@ use zip::{CompressionMethod, DateTime, ZipWriter};
 
 use crate::docs_html;
 use crate::error::XtaskError;
+use crate::fmus::FmuSpec;
 use crate::workspace::{Workspace, cargo, cargo_metadata};
 
-/// The package holding the FMU's cdylib.
-pub const FMU_PACKAGE: &str = "controller-fmu";
 /// FMI 2.0 platform directory of the binary.
 pub const PLATFORM_DIR: &str = "binaries/linux64";
 
@@ -46,7 +48,7 @@ impl Profile {
     }
 }
 
-/// What `package` produced.
+/// What `package` produced for one FMU.
 #[derive(Debug, Clone)]
 pub struct Packaged {
     /// The `.fmu` archive.
@@ -55,14 +57,16 @@ pub struct Packaged {
     pub shared_library: PathBuf,
 }
 
-/// File name of the cdylib built from [`FMU_PACKAGE`]: `lib<lib name>.so`, the lib name read
-/// from cargo metadata (dashes become underscores in artefact names).
-fn cdylib_file_name(ws: &Workspace) -> Result<String, XtaskError> {
-    let meta = cargo_metadata(&ws.root.join("Cargo.toml"), &["--no-deps"])?;
+/// The library name of the cdylib target of `package` (cargo metadata; dashes become
+/// underscores in artefact names).
+fn cdylib_name(meta: &Value, package: &str) -> Result<String, XtaskError> {
     let target = meta
         .get("packages")
         .and_then(Value::as_array)
-        .and_then(|ps| ps.iter().find(|p| p.get("name").and_then(Value::as_str) == Some(FMU_PACKAGE)))
+        .and_then(|ps| {
+            ps.iter()
+                .find(|p| p.get("name").and_then(Value::as_str) == Some(package))
+        })
         .and_then(|p| p.get("targets"))
         .and_then(Value::as_array)
         .and_then(|ts| {
@@ -74,27 +78,34 @@ fn cdylib_file_name(ws: &Workspace) -> Result<String, XtaskError> {
         })
         .ok_or_else(|| {
             XtaskError::Metadata(format!(
-                "package `{FMU_PACKAGE}` has no cdylib target (needs crate-type = [\"cdylib\", \"rlib\"])"
+                "package `{package}` has no cdylib target (needs crate-type = [\"cdylib\", ...])"
             ))
         })?;
-    let name = target.get("name").and_then(Value::as_str).ok_or_else(|| {
-        XtaskError::Metadata(format!("cdylib target of `{FMU_PACKAGE}` has no name"))
-    })?;
-    Ok(format!("lib{}.so", name.replace('-', "_")))
+    let name = target
+        .get("name")
+        .and_then(Value::as_str)
+        .ok_or_else(|| XtaskError::Metadata(format!("cdylib target of `{package}` has no name")))?;
+    Ok(name.replace('-', "_"))
 }
 
-/// Builds the cdylib with cargo (inheriting `CARGO_TARGET_DIR`) and returns its path.
-fn build_cdylib(ws: &Workspace, profile: Profile) -> Result<PathBuf, XtaskError> {
-    let file = cdylib_file_name(ws)?;
+/// Builds the cdylibs of `fmus` with one cargo invocation (inheriting `CARGO_TARGET_DIR`).
+fn build_cdylibs(ws: &Workspace, fmus: &[FmuSpec], profile: Profile) -> Result<(), XtaskError> {
     let mut cmd = cargo();
-    cmd.current_dir(&ws.root)
-        .arg("build")
-        .arg("-p")
-        .arg(FMU_PACKAGE);
+    cmd.current_dir(&ws.root).arg("build");
+    for f in fmus {
+        cmd.arg("-p").arg(f.package);
+    }
     if profile == Profile::Release {
         cmd.arg("--release");
     }
-    eprintln!("building {FMU_PACKAGE} ({})", profile.dir_name());
+    eprintln!(
+        "building {} ({})",
+        fmus.iter()
+            .map(|f| f.package)
+            .collect::<Vec<_>>()
+            .join(", "),
+        profile.dir_name()
+    );
     let status = cmd.status().map_err(|e| XtaskError::Command {
         command: format!("{cmd:?}"),
         detail: format!("could not start: {e}"),
@@ -105,14 +116,7 @@ fn build_cdylib(ws: &Workspace, profile: Profile) -> Result<PathBuf, XtaskError>
             detail: status.to_string(),
         });
     }
-    let lib = ws.target_dir.join(profile.dir_name()).join(file);
-    if !lib.is_file() {
-        return Err(XtaskError::Metadata(format!(
-            "cargo build succeeded but `{}` does not exist",
-            lib.display()
-        )));
-    }
-    Ok(lib)
+    Ok(())
 }
 
 /// One archive member.
@@ -156,8 +160,9 @@ pub fn write_zip(path: &Path, entries: &[Entry]) -> Result<(), XtaskError> {
     fs::rename(&tmp, path).map_err(XtaskError::io("renaming into place", path))
 }
 
-/// The archive members, in the order they are written.
+/// The archive members of the FMU `identifier`, in the order they are written.
 pub fn fmu_entries(
+    identifier: &str,
     model_description: String,
     documentation: String,
     shared_library: Vec<u8>,
@@ -169,7 +174,7 @@ pub fn fmu_entries(
             mode: 0o644,
         },
         Entry {
-            name: format!("{PLATFORM_DIR}/{}.so", modeldesc::MODEL_IDENTIFIER),
+            name: format!("{PLATFORM_DIR}/{identifier}.so"),
             bytes: shared_library,
             mode: 0o755,
         },
@@ -181,35 +186,76 @@ pub fn fmu_entries(
     ]
 }
 
-/// Whether `needle` occurs in `haystack`.
-fn contains(haystack: &[u8], needle: &[u8]) -> bool {
-    !needle.is_empty() && haystack.windows(needle.len()).any(|w| w == needle)
+/// Opens the written archive like a master would and instantiates it with the GUID of its own
+/// description (must succeed) and with another one (must be refused).
+fn check_archive(fmu: &Path, guid: &str) -> Result<(), XtaskError> {
+    let fail = |detail: String| XtaskError::PackageCheck {
+        fmu: fmu.to_path_buf(),
+        detail,
+    };
+    let opened = fmu_host::Fmu::open(fmu).map_err(|e| fail(e.to_string()))?;
+    if opened.description().guid != guid {
+        return Err(fail(format!(
+            "the packaged description has GUID {}, not {guid}",
+            opened.description().guid
+        )));
+    }
+    opened
+        .instantiate(&fmu_host::InstanceOptions::new("xtask package check"))
+        .map_err(|e| {
+            fail(format!(
+                "the binary refuses the GUID of its description: {e}"
+            ))
+        })?;
+    let mut other = fmu_host::InstanceOptions::new("xtask package check");
+    other.guid = Some("{00000000-0000-0000-0000-000000000000}".into());
+    if opened.instantiate(&other).is_ok() {
+        return Err(fail("the binary accepts a foreign GUID".into()));
+    }
+    Ok(())
 }
 
-/// Builds and packages the FMU.
-pub fn package(ws: &Workspace, profile: Profile) -> Result<Packaged, XtaskError> {
-    let shared_library = build_cdylib(ws, profile)?;
-    let so = fs::read(&shared_library).map_err(XtaskError::io("reading", &shared_library))?;
-    let xml = modeldesc::model_description_xml();
-    // The FMU compiles its GUID in (controller-fmu's build.rs) and rejects any other at
-    // fmi2Instantiate, so the binary must carry the very GUID of the description shipped with it.
-    let guid = modeldesc::guid();
-    if !contains(&so, guid.as_bytes()) {
-        return Err(XtaskError::GuidNotInBinary {
-            library: shared_library,
-            guid,
+/// Builds and packages every FMU of `fmus`.
+pub fn package(
+    ws: &Workspace,
+    fmus: &[FmuSpec],
+    profile: Profile,
+) -> Result<Vec<Packaged>, XtaskError> {
+    let meta = cargo_metadata(&ws.root.join("Cargo.toml"), &["--no-deps"])?;
+    for f in fmus {
+        let name = cdylib_name(&meta, f.package)?;
+        if name != f.identifier {
+            return Err(XtaskError::Metadata(format!(
+                "the cdylib of `{}` is named `{name}`, not the model identifier `{}`",
+                f.package, f.identifier
+            )));
+        }
+    }
+    build_cdylibs(ws, fmus, profile)?;
+    let mut out = Vec::new();
+    for f in fmus {
+        let shared_library = ws
+            .target_dir
+            .join(profile.dir_name())
+            .join(format!("lib{}.so", f.identifier));
+        let so = fs::read(&shared_library).map_err(XtaskError::io("reading", &shared_library))?;
+        let md = (f.description)();
+        let html = docs_html::index_html(md, f.about, f.usage);
+        let fmu = ws
+            .target_dir
+            .join("fmu")
+            .join(format!("{}.fmu", f.identifier));
+        write_zip(
+            &fmu,
+            &fmu_entries(f.identifier, md.xml().to_owned(), html, so),
+        )?;
+        check_archive(&fmu, md.guid())?;
+        out.push(Packaged {
+            fmu,
+            shared_library,
         });
     }
-    let html = docs_html::index_html();
-    let fmu = ws
-        .target_dir
-        .join("fmu")
-        .join(format!("{}.fmu", modeldesc::MODEL_IDENTIFIER));
-    write_zip(&fmu, &fmu_entries(xml, html, so))?;
-    Ok(Packaged {
-        fmu,
-        shared_library,
-    })
+    Ok(out)
 }
 
 #[cfg(test)]
@@ -226,6 +272,7 @@ mod tests {
     fn archive_round_trips_and_is_deterministic() {
         let dir = scratch("zip");
         let entries = fmu_entries(
+            "dob_teleop",
             "<fmiModelDescription/>".into(),
             "<html></html>".into(),
             vec![0x7f, b'E', b'L', b'F'],
@@ -238,7 +285,7 @@ mod tests {
         let mut archive = zip::ZipArchive::new(fs::File::open(&a).unwrap()).unwrap();
         let names: Vec<String> = archive.file_names().map(str::to_string).collect();
         assert_eq!(names.len(), 3);
-        let so_name = format!("binaries/linux64/{}.so", modeldesc::MODEL_IDENTIFIER);
+        let so_name = "binaries/linux64/dob_teleop.so".to_string();
         for (name, want) in [
             ("modelDescription.xml", b"<fmiModelDescription/>".as_slice()),
             (so_name.as_str(), &[0x7f, b'E', b'L', b'F']),
@@ -262,16 +309,8 @@ mod tests {
     }
 
     #[test]
-    fn guid_search_finds_only_the_exact_bytes() {
-        let so = b"\x7fELF....{d8d18eb2-81ed-3057-9579-34ee82b623d9}\0....";
-        assert!(contains(so, b"{d8d18eb2-81ed-3057-9579-34ee82b623d9}"));
-        assert!(!contains(so, b"{d8d18eb2-81ed-3057-9579-34ee82b623d8}"));
-        assert!(!contains(so, b""));
-    }
-
-    #[test]
     fn binary_is_named_after_the_model_identifier_without_lib_prefix() {
-        let e = fmu_entries(String::new(), String::new(), Vec::new());
-        assert_eq!(e[1].name, "binaries/linux64/dob_teleop.so");
+        let e = fmu_entries("plant_master", String::new(), String::new(), Vec::new());
+        assert_eq!(e[1].name, "binaries/linux64/plant_master.so");
     }
 }

@@ -1,0 +1,600 @@
+//! The controller as an [`fmi2_export::Model`]: parameters, held inputs, controller state and
+//! the cached evaluation of the laws, free of anything the layer decides (call sequence,
+//! value references, settability, bounds, time).
+//!
+//! Outputs are computed from (state, inputs) with [`DobController::evaluate`] and the
+//! evaluation is cached until anything is set or the state advances. They are therefore valid
+//! right after `fmi2ExitInitializationMode` and reflect inputs set after a step (the laws
+//! (4)–(5) have direct feedthrough of `x`, `x'`, `x''`, `fh`, `fe`).
+//!
+//! **No output is ever non-finite.** A set of values that would make an output (or a
+//! calculated parameter) NaN or infinite — `master.qd[1] = 1e300` overflows `N̂x`, which is
+//! quadratic in `q'` — is refused and every variable keeps its value: each set evaluates the
+//! laws once (cached for the next step and outputs, so a master that sets all inputs in one
+//! call pays nothing extra). Values that leave the laws undefined (a singular pose) are
+//! accepted as before and reported by `fmi2GetReal` / `fmi2DoStep`, naming the side and
+//! `|sin q2|`.
+
+use crate::binding::{Binding, CalcId, InputSignal, Side};
+use crate::directional;
+use crate::parameters::{BuildError, Controller, Parameters};
+use crate::state::Snapshot;
+use crate::table::{TABLE, Table};
+use fmi2_export::{Environment, Log, Model, ModelError, Step};
+use modeldesc::{ModelDescription, Start};
+use teleop_core::{
+    ControllerError, ControllerState, Evaluation, Measurement, Output, TheoremReport, Vector,
+};
+
+/// One instance of the controller model.
+#[derive(Debug, Clone)]
+pub struct ControllerModel {
+    table: &'static Table,
+    s: Snapshot,
+    controller: Result<Controller, BuildError>,
+    evaluation: Option<Evaluation<2>>,
+}
+
+/// Every output vector of an evaluation, in `OutputSignal::ALL` order.
+fn output_parts(o: &Output<2>) -> [&Vector<2>; 9] {
+    [
+        &o.fm, &o.tau_m, &o.dhat_m, &o.fs, &o.tau_s, &o.dhat_s, &o.dx, &o.dxd, &o.df,
+    ]
+}
+
+fn measurement_field(m: &mut Measurement<2>, signal: InputSignal) -> &mut Vector<2> {
+    match signal {
+        InputSignal::Q => &mut m.q,
+        InputSignal::Qd => &mut m.qd,
+        InputSignal::X => &mut m.x,
+        InputSignal::Xd => &mut m.xd,
+        InputSignal::Xdd => &mut m.xdd,
+        InputSignal::Force => &mut m.force,
+    }
+}
+
+fn measurement_value(m: &Measurement<2>, signal: InputSignal) -> &Vector<2> {
+    match signal {
+        InputSignal::Q => &m.q,
+        InputSignal::Qd => &m.qd,
+        InputSignal::X => &m.x,
+        InputSignal::Xd => &m.xd,
+        InputSignal::Xdd => &m.xdd,
+        InputSignal::Force => &m.force,
+    }
+}
+
+/// The error that names why the parameters define no controller.
+fn build_error(e: BuildError) -> ModelError {
+    match e {
+        BuildError::Nominal { side, field, value } => ModelError::new(format!(
+            "nominal {} parameter {field} = {value} is not positive and finite",
+            side.as_str()
+        )),
+        BuildError::Controller(ControllerError::Gains(g)) => ModelError::new(format!(
+            "Kv of (14) does not exist for the current gains: {g}"
+        )),
+        BuildError::Controller(source) => ModelError::new(source.to_string()),
+    }
+}
+
+fn controller_error(e: ControllerError) -> ModelError {
+    ModelError::new(e.to_string())
+}
+
+impl Snapshot {
+    /// The held inputs of `side`.
+    pub fn inputs(&self, side: Side) -> &Measurement<2> {
+        match side {
+            Side::Master => &self.master,
+            Side::Slave => &self.slave,
+        }
+    }
+
+    fn inputs_mut(&mut self, side: Side) -> &mut Measurement<2> {
+        match side {
+            Side::Master => &mut self.master,
+            Side::Slave => &mut self.slave,
+        }
+    }
+
+    /// Applies every start value of the table.
+    fn start_values(table: &Table) -> Self {
+        let mut s = Snapshot::zero();
+        for (v, b) in table.description.variables().iter().zip(&table.bindings) {
+            match (&v.start, *b) {
+                (
+                    Some(Start::Real(x)),
+                    Binding::Input {
+                        side,
+                        signal,
+                        index,
+                    },
+                ) => measurement_field(s.inputs_mut(side), signal)[index] = *x,
+                (Some(Start::Real(x)), other) => {
+                    if let Some(f) = s.params.real_mut(other) {
+                        *f = *x;
+                    }
+                }
+                (Some(Start::Boolean(x)), Binding::Switch(id)) => *s.params.switch_mut(id) = *x,
+                _ => {}
+            }
+        }
+        s
+    }
+}
+
+impl ControllerModel {
+    /// A new instance with every variable at its start value.
+    pub fn new() -> Self {
+        let table: &'static Table = &TABLE;
+        let s = Snapshot::start_values(table);
+        Self {
+            table,
+            controller: s.params.build(),
+            s,
+            evaluation: None,
+        }
+    }
+
+    /// The parameters.
+    pub fn parameters(&self) -> &Parameters {
+        &self.s.params
+    }
+
+    /// The held inputs `(master, slave)`.
+    pub fn inputs(&self) -> (&Measurement<2>, &Measurement<2>) {
+        (&self.s.master, &self.s.slave)
+    }
+
+    /// The controller's state (observer estimates and filters) as the outputs see it: before
+    /// initialization is complete it follows the inputs (`ControllerState::initial`).
+    pub fn controller_state(&self) -> ControllerState<2> {
+        if self.s.initialized {
+            self.s.state
+        } else {
+            ControllerState::initial(&self.s.master, &self.s.slave)
+        }
+    }
+
+    /// The controller built from the parameters, or why there is none.
+    pub fn controller(&self) -> Result<&Controller, BuildError> {
+        self.controller.as_ref().map_err(|e| *e)
+    }
+
+    fn built(&self) -> Result<&Controller, ModelError> {
+        self.controller.as_ref().map_err(|e| build_error(*e))
+    }
+
+    /// The cached evaluation of the laws at the current state and inputs.
+    fn evaluation(&mut self) -> Result<&Evaluation<2>, ModelError> {
+        if self.evaluation.is_none() {
+            let state = self.controller_state();
+            let ev = self
+                .built()?
+                .evaluate(&state, &self.s.master, &self.s.slave)
+                .map_err(controller_error)?;
+            self.evaluation = Some(ev);
+        }
+        // Just filled if it was empty.
+        self.evaluation
+            .as_ref()
+            .ok_or_else(|| ModelError::fatal("evaluation cache lost"))
+    }
+
+    /// The full evaluation of the laws at the current state and inputs (what the outputs are
+    /// read from).
+    pub fn evaluate(&mut self) -> Result<Evaluation<2>, ModelError> {
+        self.evaluation().copied()
+    }
+
+    /// Theorem 1–2 conditions for the current gains, with the violation policy applied.
+    fn check_gains(&self, log: &mut Log) -> Result<(), ModelError> {
+        let report = self.built()?.report();
+        let Some(c) = report.first_failure() else {
+            return Ok(());
+        };
+        let margin = c
+            .margin
+            .map_or_else(|| "does not exist".to_owned(), |m| format!("{m}"));
+        let text = format!(
+            "gains violate condition {} ({}): {} = {margin}; set theorem.violationIsWarning = \
+             true to accept them with a warning",
+            c.id, c.statement, c.margin_of
+        );
+        if self.s.params.violation_is_warning {
+            log.warning(format_args!(
+                "{text} (accepted: theorem.violationIsWarning = true)"
+            ));
+            Ok(())
+        } else {
+            Err(ModelError::new(text))
+        }
+    }
+
+    /// Evaluates the laws after a set; `Err` names the first non-finite output or calculated
+    /// parameter. Laws that cannot be evaluated (no controller, a singular pose) are not an
+    /// error here: they are reported where the outputs are needed, as before.
+    fn validate(&mut self, params_changed: bool) -> Result<(), String> {
+        self.evaluation = None;
+        let vars = self.table.description.variables();
+        if params_changed {
+            let r = TheoremReport::new(&self.s.params.gains);
+            for (v, b) in vars.iter().zip(&self.table.bindings) {
+                if let Binding::Calculated(id) = *b
+                    && let Some(x) = calculated(&r, id)
+                    && !x.is_finite()
+                {
+                    return Err(format!("{} = {}", v.name, fmi2_export::values::show(x)));
+                }
+            }
+        }
+        let Ok(c) = self.controller.as_ref() else {
+            return Ok(());
+        };
+        let state = self.controller_state();
+        let Ok(ev) = c.evaluate(&state, &self.s.master, &self.s.slave) else {
+            return Ok(());
+        };
+        let finite = output_parts(&ev.output)
+            .iter()
+            .all(|p| p.iter().all(|x| x.is_finite()));
+        if !finite {
+            for (v, b) in vars.iter().zip(&self.table.bindings) {
+                if let Binding::Output { signal, index } = *b {
+                    let x = signal.value(&ev.output)[index];
+                    if !x.is_finite() {
+                        return Err(format!("{} = {}", v.name, fmi2_export::values::show(x)));
+                    }
+                }
+            }
+        }
+        self.evaluation = Some(ev);
+        Ok(())
+    }
+
+    /// The values of a refused set, for its message (at most four named).
+    fn listed(&self, vars: &[usize], values: &[String]) -> String {
+        let names = self.table.description.variables();
+        let mut items: Vec<String> = vars
+            .iter()
+            .zip(values)
+            .take(4)
+            .map(|(&i, v)| format!("{} = {v}", names[i].name))
+            .collect();
+        if vars.len() > 4 {
+            items.push(format!("and {} more", vars.len() - 4));
+        }
+        items.join(", ")
+    }
+}
+
+impl Default for ControllerModel {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// A Real calculated parameter from the theorem report (`None` if it does not exist).
+fn calculated(r: &TheoremReport<2>, id: CalcId) -> Option<f64> {
+    match id {
+        CalcId::Kv { row, col } => r.kv.map(|m| m[(row, col)]),
+        CalcId::Kp { row, col } => r.kp.map(|m| m[(row, col)]),
+        CalcId::Kappa1 => r.kappa1,
+        CalcId::Kappa2 => r.kappa2,
+        CalcId::RateBound => r.rate_bound,
+        CalcId::ConditionsHold => None,
+    }
+}
+
+impl Model for ControllerModel {
+    type State = Snapshot;
+
+    fn description() -> &'static ModelDescription {
+        &TABLE.description
+    }
+
+    fn instantiate(_env: &Environment) -> Result<Self, ModelError> {
+        Ok(Self::new())
+    }
+
+    /// Checks that the controller exists (`Kv` of (14), nominal models, filters) and the
+    /// conditions of Theorems 1–2, then starts the observers at zero and the filters at the
+    /// current inputs. A violated theorem condition is an error, or a warning when
+    /// `theorem.violationIsWarning` is true; a missing `Kv` is always an error.
+    fn exit_initialization_mode(&mut self, log: &mut Log) -> Result<(), ModelError> {
+        self.check_gains(log)?;
+        self.s.state = ControllerState::initial(&self.s.master, &self.s.slave);
+        self.s.initialized = true;
+        self.s.gains_changed = false;
+        self.evaluation = None;
+        Ok(())
+    }
+
+    /// Advances the observers and filters exactly over the step with the inputs held
+    /// ([`DobController::advance`]). After a tunable parameter changed, the theorem
+    /// conditions are checked again with the same policy as at initialization.
+    fn do_step(&mut self, step: &Step, log: &mut Log) -> Result<(), ModelError> {
+        if self.s.gains_changed {
+            self.check_gains(log)?;
+            self.s.gains_changed = false;
+        }
+        self.evaluation()?;
+        let (Some(ev), Ok(c)) = (self.evaluation.as_ref(), self.controller.as_ref()) else {
+            return Err(ModelError::fatal("evaluation cache lost"));
+        };
+        let next = c
+            .advance(&self.s.state, &self.s.master, &self.s.slave, ev, step.size)
+            .map_err(controller_error)?;
+        if next
+            .parts()
+            .iter()
+            .any(|p| p.iter().any(|x| !x.is_finite()))
+        {
+            return Err(ModelError::new(
+                "the observer or filter state would become non-finite; state unchanged",
+            ));
+        }
+        self.s.state = next;
+        self.evaluation = None;
+        Ok(())
+    }
+
+    fn get_real(
+        &mut self,
+        vars: &[usize],
+        values: &mut [f64],
+        _log: &mut Log,
+    ) -> Result<(), ModelError> {
+        let bindings = &self.table.bindings;
+        let mut report: Option<TheoremReport<2>> = None;
+        for (&i, out) in vars.iter().zip(values.iter_mut()) {
+            *out = match bindings[i] {
+                Binding::Input {
+                    side,
+                    signal,
+                    index,
+                } => measurement_value(self.s.inputs(side), signal)[index],
+                Binding::Output { signal, index } => {
+                    signal.value(&self.evaluation()?.output)[index]
+                }
+                Binding::Calculated(id) => {
+                    let r = report.get_or_insert_with(|| TheoremReport::new(&self.s.params.gains));
+                    calculated(r, id).ok_or_else(|| {
+                        let name = &self.table.description.variables()[i].name;
+                        let reason = match id {
+                            CalcId::Kv { .. } | CalcId::Kp { .. } => {
+                                "(Cmf^-1 + Csf^-1) or a force gain is singular"
+                            }
+                            _ => "Kv or Kp does not exist",
+                        };
+                        ModelError::new(format!(
+                            "{name} does not exist for the current gains: {reason}"
+                        ))
+                    })?
+                }
+                other => self.s.params.real(other).unwrap_or(0.0),
+            };
+        }
+        Ok(())
+    }
+
+    fn set_real(
+        &mut self,
+        vars: &[usize],
+        values: &[f64],
+        _log: &mut Log,
+    ) -> Result<(), ModelError> {
+        let bindings = &self.table.bindings;
+        let params_changed = vars
+            .iter()
+            .any(|&i| !matches!(bindings[i], Binding::Input { .. }));
+        // The step path sets inputs only: keep just those for a rollback.
+        let inputs_before = (self.s.master, self.s.slave);
+        let all_before = if params_changed {
+            Some((self.s, self.controller))
+        } else {
+            None
+        };
+        for (&i, &x) in vars.iter().zip(values) {
+            match bindings[i] {
+                Binding::Input {
+                    side,
+                    signal,
+                    index,
+                } => measurement_field(self.s.inputs_mut(side), signal)[index] = x,
+                other => {
+                    if let Some(f) = self.s.params.real_mut(other) {
+                        *f = x;
+                    }
+                }
+            }
+        }
+        if params_changed {
+            self.controller = self.s.params.build();
+            // Tunable changes after initialization are re-checked at the next step.
+            self.s.gains_changed |= self.s.initialized;
+        }
+        if let Err(culprit) = self.validate(params_changed) {
+            (self.s.master, self.s.slave) = inputs_before;
+            if let Some((s, c)) = all_before {
+                (self.s, self.controller) = (s, c);
+            }
+            self.evaluation = None;
+            let shown: Vec<String> = values
+                .iter()
+                .map(|&v| fmi2_export::values::show(v))
+                .collect();
+            return Err(ModelError::new(format!(
+                "{} would make {culprit}: refused, every variable keeps its value",
+                self.listed(vars, &shown)
+            )));
+        }
+        Ok(())
+    }
+
+    fn get_boolean(
+        &mut self,
+        vars: &[usize],
+        values: &mut [bool],
+        _log: &mut Log,
+    ) -> Result<(), ModelError> {
+        for (&i, out) in vars.iter().zip(values.iter_mut()) {
+            *out = match self.table.bindings[i] {
+                Binding::Switch(id) => *self.s.params.switch_mut(id),
+                Binding::Calculated(CalcId::ConditionsHold) => {
+                    TheoremReport::new(&self.s.params.gains).all_hold()
+                }
+                other => {
+                    return Err(ModelError::fatal(format!(
+                        "{other:?} is not a Boolean binding"
+                    )));
+                }
+            };
+        }
+        Ok(())
+    }
+
+    fn set_boolean(
+        &mut self,
+        vars: &[usize],
+        values: &[bool],
+        _log: &mut Log,
+    ) -> Result<(), ModelError> {
+        let before = (self.s, self.controller);
+        for (&i, &b) in vars.iter().zip(values) {
+            if let Binding::Switch(id) = self.table.bindings[i] {
+                *self.s.params.switch_mut(id) = b;
+            }
+        }
+        self.controller = self.s.params.build();
+        self.s.gains_changed |= self.s.initialized;
+        if let Err(culprit) = self.validate(true) {
+            (self.s, self.controller) = before;
+            self.evaluation = None;
+            let shown: Vec<String> = values.iter().map(|v| v.to_string()).collect();
+            return Err(ModelError::new(format!(
+                "{} would make {culprit}: refused, every variable keeps its value",
+                self.listed(vars, &shown)
+            )));
+        }
+        Ok(())
+    }
+
+    /// `J dv_known` with `J = ∂outputs/∂inputs` at the current state and inputs
+    /// ([`crate::directional`]); calculated parameters depend on gains only (zero).
+    fn directional_derivative(
+        &mut self,
+        unknowns: &[usize],
+        knowns: &[usize],
+        seed: &[f64],
+        out: &mut [f64],
+        _log: &mut Log,
+    ) -> Result<(), ModelError> {
+        let bindings = &self.table.bindings;
+        let mut seed_m = Measurement::zeros();
+        let mut seed_s = Measurement::zeros();
+        for (&i, &dv) in knowns.iter().zip(seed) {
+            if let Binding::Input {
+                side,
+                signal,
+                index,
+            } = bindings[i]
+            {
+                let m = match side {
+                    Side::Master => &mut seed_m,
+                    Side::Slave => &mut seed_s,
+                };
+                measurement_field(m, signal)[index] += dv;
+            }
+        }
+        let state = self.controller_state();
+        let delta = directional::output_derivative(
+            self.built()?,
+            &state,
+            !self.s.initialized,
+            &self.s.master,
+            &self.s.slave,
+            &seed_m,
+            &seed_s,
+        )
+        .map_err(controller_error)?;
+        for (&i, o) in unknowns.iter().zip(out.iter_mut()) {
+            *o = match bindings[i] {
+                Binding::Output { signal, index } => signal.value(&delta)[index],
+                _ => 0.0,
+            };
+        }
+        Ok(())
+    }
+
+    fn get_state(&mut self) -> Result<Snapshot, ModelError> {
+        Ok(self.s)
+    }
+
+    fn set_state(&mut self, state: &Snapshot, _log: &mut Log) -> Result<(), ModelError> {
+        self.s = *state;
+        self.controller = self.s.params.build();
+        self.evaluation = None;
+        Ok(())
+    }
+
+    fn encode_state(state: &Snapshot, out: &mut Vec<u8>) {
+        state.encode(out);
+    }
+
+    fn decode_state(bytes: &[u8]) -> Result<Snapshot, ModelError> {
+        let s = Snapshot::decode(bytes).map_err(ModelError::new)?;
+        validate_snapshot(&TABLE, &s)?;
+        Ok(s)
+    }
+}
+
+/// A decoded state is checked like the values of the setters: every Real input and
+/// parameter finite and within its declared bounds, the controller state finite, a
+/// controller that exists once initialization is complete, and outputs that are finite.
+fn validate_snapshot(table: &'static Table, s: &Snapshot) -> Result<(), ModelError> {
+    for (v, b) in table.description.variables().iter().zip(&table.bindings) {
+        let value = match *b {
+            Binding::Input {
+                side,
+                signal,
+                index,
+            } => measurement_value(s.inputs(side), signal)[index],
+            Binding::Switch(_) | Binding::Output { .. } | Binding::Calculated(_) => continue,
+            other => match s.params.real(other) {
+                Some(x) => x,
+                None => continue,
+            },
+        };
+        fmi2_export::values::check_real(v, value).map_err(ModelError::new)?;
+    }
+    if s.state
+        .parts()
+        .iter()
+        .any(|p| p.iter().any(|x| !x.is_finite()))
+    {
+        return Err(ModelError::new(
+            "the observer or filter state is not finite",
+        ));
+    }
+    let controller = s.params.build();
+    if s.initialized
+        && let Err(e) = controller
+    {
+        return Err(ModelError::new(format!(
+            "it is initialized, but its parameters define no controller: {}",
+            build_error(e)
+        )));
+    }
+    let mut model = ControllerModel {
+        table,
+        s: *s,
+        controller,
+        evaluation: None,
+    };
+    if let Err(culprit) = model.validate(true) {
+        return Err(ModelError::new(format!("its values would make {culprit}")));
+    }
+    Ok(())
+}

@@ -1,0 +1,249 @@
+//! What an FMU state of the controller holds besides the layer's life cycle and time, and its
+//! serialized payload (framed, versioned and checksummed by `fmi2_export::fmu_state`).
+//!
+//! Payload order (all reals little-endian IEEE-754 bit patterns, so a round trip is
+//! bit-exact; flags one byte, 0 or 1): the gain matrices `Kmv, Kmp, Ksv, Ksp, Cmf, Csf, Lm,
+//! Ls` (4 reals each, column-major), `γ`; nominal master `m1, m2, l1, l2`, nominal slave
+//! likewise; gravity, singularity tolerance; the flags `observer.enabled`,
+//! `accelerationTerms`, `theorem.violationIsWarning`; the acceleration and force cutoffs;
+//! master inputs `q, qd, x, xd, xdd, fh`, slave inputs `q, qd, x, xd, xdd, fe` (2 reals each);
+//! the controller state `d̂m, d̂s, acc_m, acc_s, fh, fe`; the flags `initialized` and
+//! `gainsChanged`. One private function (`visit`) lists the fields for both directions, so
+//! writer and reader cannot disagree on the order. Decoding checks the length and every flag
+//! byte; the model then validates the values like inputs ([`crate::ControllerModel`]).
+
+use crate::parameters::Parameters;
+use teleop_core::{ControllerState, Measurement, Vector};
+
+/// Everything an FMU state holds of the model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Snapshot {
+    /// Parameters.
+    pub params: Parameters,
+    /// Held master inputs.
+    pub master: Measurement<2>,
+    /// Held slave inputs.
+    pub slave: Measurement<2>,
+    /// Observer and filter states.
+    pub state: ControllerState<2>,
+    /// Whether `fmi2ExitInitializationMode` has completed since instantiation or reset.
+    pub initialized: bool,
+    /// Whether a tunable parameter changed since the theorem conditions were last checked.
+    pub gains_changed: bool,
+}
+
+impl Snapshot {
+    /// Every field zero (the decoder's template, and the start before the table's start
+    /// values are applied).
+    pub fn zero() -> Self {
+        Self {
+            params: Parameters::zero(),
+            master: Measurement::zeros(),
+            slave: Measurement::zeros(),
+            state: ControllerState::initial(&Measurement::zeros(), &Measurement::zeros()),
+            initialized: false,
+            gains_changed: false,
+        }
+    }
+}
+
+/// One direction of the payload codec: the writer reads each field, the reader fills it.
+trait Fields {
+    fn real(&mut self, name: &'static str, v: &mut f64);
+    fn flag(&mut self, name: &'static str, v: &mut bool);
+
+    fn vector(&mut self, name: &'static str, v: &mut Vector<2>) {
+        for e in v.iter_mut() {
+            self.real(name, e);
+        }
+    }
+
+    fn matrix(&mut self, name: &'static str, m: &mut teleop_core::Matrix<2>) {
+        // Column-major, nalgebra's storage order.
+        for e in m.iter_mut() {
+            self.real(name, e);
+        }
+    }
+}
+
+/// The payload fields, in their one fixed order.
+fn visit(s: &mut Snapshot, f: &mut impl Fields) {
+    let p = &mut s.params;
+    let g = &mut p.gains;
+    f.matrix("gains.Kmv", &mut g.kmv);
+    f.matrix("gains.Kmp", &mut g.kmp);
+    f.matrix("gains.Ksv", &mut g.ksv);
+    f.matrix("gains.Ksp", &mut g.ksp);
+    f.matrix("gains.Cmf", &mut g.cmf);
+    f.matrix("gains.Csf", &mut g.csf);
+    f.matrix("gains.Lm", &mut g.lm);
+    f.matrix("gains.Ls", &mut g.ls);
+    f.real("gains.gamma", &mut g.gamma);
+    for (name, n) in [
+        ("master.nominal", &mut p.master_nominal),
+        ("slave.nominal", &mut p.slave_nominal),
+    ] {
+        f.real(name, &mut n.m1);
+        f.real(name, &mut n.m2);
+        f.real(name, &mut n.l1);
+        f.real(name, &mut n.l2);
+    }
+    f.real("gravity", &mut p.gravity);
+    f.real("singularityTolerance", &mut p.singularity_tolerance);
+    f.flag("observer.enabled", &mut p.switches.observer);
+    f.flag("accelerationTerms", &mut p.switches.acceleration_terms);
+    f.flag("theorem.violationIsWarning", &mut p.violation_is_warning);
+    f.real("filter.accelerationCutoff", &mut p.acceleration_cutoff_hz);
+    f.real("filter.forceCutoff", &mut p.force_cutoff_hz);
+    for (name, m) in [("master", &mut s.master), ("slave", &mut s.slave)] {
+        f.vector(name, &mut m.q);
+        f.vector(name, &mut m.qd);
+        f.vector(name, &mut m.x);
+        f.vector(name, &mut m.xd);
+        f.vector(name, &mut m.xdd);
+        f.vector(name, &mut m.force);
+    }
+    for v in s.state.parts_mut() {
+        f.vector("controller state", v);
+    }
+    f.flag("initialized", &mut s.initialized);
+    f.flag("gainsChanged", &mut s.gains_changed);
+}
+
+struct Writer<'a>(&'a mut Vec<u8>);
+
+impl Fields for Writer<'_> {
+    fn real(&mut self, _: &'static str, v: &mut f64) {
+        self.0.extend_from_slice(&v.to_bits().to_le_bytes());
+    }
+    fn flag(&mut self, _: &'static str, v: &mut bool) {
+        self.0.push(u8::from(*v));
+    }
+}
+
+struct Reader<'a> {
+    bytes: &'a [u8],
+    pos: usize,
+    error: Option<String>,
+}
+
+impl Reader<'_> {
+    fn take<const K: usize>(&mut self) -> [u8; K] {
+        let mut out = [0u8; K];
+        if let Some(src) = self.bytes.get(self.pos..self.pos + K) {
+            out.copy_from_slice(src);
+        }
+        self.pos += K;
+        out
+    }
+}
+
+impl Fields for Reader<'_> {
+    fn real(&mut self, _: &'static str, v: &mut f64) {
+        *v = f64::from_bits(u64::from_le_bytes(self.take()));
+    }
+    fn flag(&mut self, name: &'static str, v: &mut bool) {
+        let [b] = self.take();
+        match b {
+            0 => *v = false,
+            1 => *v = true,
+            _ => {
+                self.error
+                    .get_or_insert(format!("field {name} holds the invalid byte {b}"));
+            }
+        }
+    }
+}
+
+/// Length of the payload.
+pub fn payload_len() -> usize {
+    let mut buf = Vec::new();
+    Snapshot::zero().encode(&mut buf);
+    buf.len()
+}
+
+impl Snapshot {
+    /// Appends the payload to `out`.
+    pub fn encode(&self, out: &mut Vec<u8>) {
+        let mut copy = *self;
+        visit(&mut copy, &mut Writer(out));
+    }
+
+    /// Reads a payload, checking its length and every flag byte.
+    pub fn decode(bytes: &[u8]) -> Result<Self, String> {
+        let expected = payload_len();
+        if bytes.len() != expected {
+            return Err(format!(
+                "model payload has {} bytes, this FMU's has {expected}",
+                bytes.len()
+            ));
+        }
+        let mut reader = Reader {
+            bytes,
+            pos: 0,
+            error: None,
+        };
+        let mut s = Snapshot::zero();
+        visit(&mut s, &mut reader);
+        match reader.error {
+            Some(e) => Err(e),
+            None => Ok(s),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample() -> Snapshot {
+        let mut s = Snapshot::zero();
+        // Values whose bit patterns a decimal round trip would not preserve.
+        s.master.q[0] = std::f64::consts::PI / 7.0;
+        s.slave.force[1] = -1.0e-300;
+        s.state.dhat_s[0] = f64::MIN_POSITIVE / 3.0; // subnormal
+        s.params.gains.kmv[(0, 1)] = -0.0;
+        s.params.switches.observer = false;
+        s.initialized = true;
+        s
+    }
+
+    #[test]
+    fn round_trip_is_bit_exact() {
+        let s = sample();
+        let mut bytes = Vec::new();
+        s.encode(&mut bytes);
+        let back = Snapshot::decode(&bytes).unwrap();
+        assert_eq!(back.state.dhat_s[0].to_bits(), s.state.dhat_s[0].to_bits());
+        assert_eq!(back.params.gains.kmv[(0, 1)].to_bits(), (-0.0f64).to_bits());
+        assert_eq!(back, s);
+        // Equal bytes on re-encoding: every real has the same bit pattern (stronger than ==,
+        // which identifies -0.0 with 0.0).
+        let mut again = Vec::new();
+        back.encode(&mut again);
+        assert_eq!(again, bytes);
+    }
+
+    #[test]
+    fn layout_is_as_documented() {
+        // 8 gain matrices of 4 reals + γ + 8 nominal + g + tol + 3 flags + 2 cutoffs
+        // + 24 inputs + 12 states, then 2 flags.
+        let reals = 8 * 4 + 1 + 8 + 2 + 2 + 24 + 12;
+        assert_eq!(payload_len(), reals * 8 + 3 + 2);
+        let mut bytes = Vec::new();
+        sample().encode(&mut bytes);
+        // The first flag (observer.enabled) follows 43 reals: false in the sample.
+        assert_eq!(bytes[43 * 8], 0);
+        let mut bad = bytes.clone();
+        bad[43 * 8] = 2;
+        assert_eq!(
+            Snapshot::decode(&bad).unwrap_err(),
+            "field observer.enabled holds the invalid byte 2"
+        );
+        assert!(
+            Snapshot::decode(&bytes[1..])
+                .unwrap_err()
+                .contains("has 652 bytes, this FMU's has 653")
+        );
+    }
+}

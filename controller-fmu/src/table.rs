@@ -1,0 +1,552 @@
+//! The controller FMU's variable table, built once: every variable's FMI attributes (for
+//! `modeldesc`) and its [`Binding`] (for the model), in value-reference order, plus the model's
+//! identity, capabilities, units and `<ModelStructure>` ([`crate::structure`]).
+//!
+//! Value references are dense within groups and globally unique (one numbering space for
+//! Real and Boolean, so a getter of the wrong type can name the mistake):
+//!
+//! | group                  | first vr               | layout                                     |
+//! |------------------------|------------------------|--------------------------------------------|
+//! | inputs                 | [`INPUT_VR_BASE`]      | side × 6 N + signal × N + component        |
+//! | outputs                | [`OUTPUT_VR_BASE`]     | signal × N + component                     |
+//! | parameters             | [`PARAMETER_VR_BASE`]  | gains (8 × N², row-major), γ, nominal, ... |
+//! | calculated parameters  | [`CALCULATED_VR_BASE`] | Kv, Kp (row-major), κ1, κ2, rate, holds    |
+//!
+//! with `N` = [`DIM`]. `ModelVariables` lists the variables in this order, so the 1-based FMI
+//! index of a variable is its position plus one. The builders loop over `0..DIM` for every
+//! vector and matrix; only the nominal arm parameters (`m1, m2, l1, l2`) are specific to the
+//! two-link arm.
+
+use crate::binding::{
+    Binding, CalcId, FilterId, GainId, InputSignal, NominalParam, OutputSignal, Side, SwitchId,
+};
+use crate::defaults;
+use crate::structure;
+use modeldesc::{
+    Causality, CoSimulationCapabilities, DefaultExperiment, Identity, Initial, ModelDescription,
+    NamingConvention, ScalarType, Spec, Start, UnitDefinition, Variability, Variable,
+};
+use std::sync::LazyLock;
+use teleop_core::Gains;
+
+/// First value reference of the inputs.
+pub const INPUT_VR_BASE: u32 = 0;
+/// First value reference of the outputs.
+pub const OUTPUT_VR_BASE: u32 = 100;
+/// First value reference of the parameters.
+pub const PARAMETER_VR_BASE: u32 = 200;
+/// First value reference of the calculated parameters.
+pub const CALCULATED_VR_BASE: u32 = 400;
+
+/// Number of joints and of Cartesian axes.
+pub const DIM: usize = 2;
+
+/// `modelName`.
+pub const MODEL_NAME: &str = "DobTeleoperationController";
+/// `modelIdentifier`: the shared library's base name.
+pub const MODEL_IDENTIFIER: &str = "dob_teleop";
+
+/// The capabilities of this FMU.
+pub const CAPABILITIES: CoSimulationCapabilities = CoSimulationCapabilities {
+    needs_execution_tool: false,
+    can_handle_variable_communication_step_size: true,
+    can_interpolate_inputs: false,
+    max_output_derivative_order: 0,
+    can_run_asynchronuously: false,
+    can_be_instantiated_only_once_per_process: false,
+    can_not_use_memory_management_functions: true,
+    can_get_and_set_fmu_state: true,
+    can_serialize_fmu_state: true,
+    provides_directional_derivative: true,
+};
+
+/// The default experiment: 10 s at a 1 ms communication step.
+pub const DEFAULT_EXPERIMENT: DefaultExperiment = DefaultExperiment {
+    start_time: 0.0,
+    stop_time: 10.0,
+    step_size: 1e-3,
+};
+
+/// The checked description and the bindings, index for index.
+#[derive(Debug)]
+pub struct Table {
+    /// The model description (variables in value-reference order).
+    pub description: ModelDescription,
+    /// `bindings[i]` is what `description.variables()[i]` means.
+    pub bindings: Vec<Binding>,
+}
+
+/// The table, built and checked on first use.
+pub static TABLE: LazyLock<Table> = LazyLock::new(|| {
+    let (variables, bindings): (Vec<Variable>, Vec<Binding>) = build().into_iter().unzip();
+    let structure = structure::model_structure(&variables, &bindings);
+    let spec = Spec {
+        identity: Identity {
+            model_name: MODEL_NAME.into(),
+            model_identifier: MODEL_IDENTIFIER.into(),
+            description: "Disturbance-observer-based 4-channel bilateral teleoperation \
+                          controller for two planar two-link arms (master and slave): control \
+                          laws (4)-(5), disturbance observers (18)-(19), conditions of Theorems \
+                          1-2"
+            .into(),
+            version: env!("CARGO_PKG_VERSION").into(),
+            generation_tool: "teleop modeldesc".into(),
+        },
+        naming: NamingConvention::Structured,
+        capabilities: CAPABILITIES,
+        units: units(),
+        enumerations: Vec::new(),
+        log_categories: fmi2_export::logging::categories(),
+        default_experiment: Some(DEFAULT_EXPERIMENT),
+        variables,
+        structure,
+    };
+    let description = ModelDescription::new(spec)
+        .unwrap_or_else(|e| panic!("the controller's variable table is invalid: {e}"));
+    Table {
+        description,
+        bindings,
+    }
+});
+
+/// The controller FMU's model description.
+pub fn description() -> &'static ModelDescription {
+    &TABLE.description
+}
+
+/// The variable named `name` (linear search: for tools and tests, not the step path).
+pub fn by_name(name: &str) -> Option<&'static Variable> {
+    TABLE.description.by_name(name)
+}
+
+/// The value reference of component `index` (0-based) of input `signal` of `side`.
+pub fn input_vr(side: Side, signal: InputSignal, index: usize) -> u32 {
+    let side = Side::ALL.iter().position(|s| *s == side).unwrap_or(0);
+    let signal = InputSignal::ALL
+        .iter()
+        .position(|s| *s == signal)
+        .unwrap_or(0);
+    INPUT_VR_BASE + (side * InputSignal::ALL.len() * DIM + signal * DIM + index) as u32
+}
+
+/// The value reference of component `index` (0-based) of output `signal`.
+pub fn output_vr(signal: OutputSignal, index: usize) -> u32 {
+    let signal = OutputSignal::ALL
+        .iter()
+        .position(|s| *s == signal)
+        .unwrap_or(0);
+    OUTPUT_VR_BASE + (signal * DIM + index) as u32
+}
+
+/// Every unit the variables use (`N = kg m s^-2`, `Hz = s^-1`, `1` dimensionless).
+fn units() -> Vec<UnitDefinition> {
+    let u = UnitDefinition::mechanical;
+    vec![
+        u("rad", 0, 0, 0, 1),
+        u("rad/s", 0, 0, -1, 1),
+        u("m", 0, 1, 0, 0),
+        u("m/s", 0, 1, -1, 0),
+        u("m/s2", 0, 1, -2, 0),
+        u("N", 1, 1, -2, 0),
+        u("N.m", 1, 2, -2, 0),
+        u("kg", 1, 0, 0, 0),
+        u("1/kg", -1, 0, 0, 0),
+        u("Hz", 0, 0, -1, 0),
+        u("1/s", 0, 0, -1, 0),
+        u("1/s2", 0, 0, -2, 0),
+        u("s", 0, 0, 1, 0),
+        u("1", 0, 0, 0, 0),
+    ]
+}
+
+fn input_description(side: Side, signal: InputSignal) -> (&'static str, &'static str) {
+    use InputSignal::*;
+    match (side, signal) {
+        (Side::Master, Q) => ("rad", "Measured master joint position"),
+        (Side::Master, Qd) => ("rad/s", "Measured master joint velocity"),
+        (Side::Master, X) => ("m", "Measured master end-effector position (base frame)"),
+        (Side::Master, Xd) => ("m/s", "Measured master end-effector velocity"),
+        (Side::Master, Xdd) => ("m/s2", "Measured master end-effector acceleration"),
+        (Side::Master, Force) => ("N", "Hand force fh measured on the master"),
+        (Side::Slave, Q) => ("rad", "Measured slave joint position"),
+        (Side::Slave, Qd) => ("rad/s", "Measured slave joint velocity"),
+        (Side::Slave, X) => ("m", "Measured slave end-effector position (base frame)"),
+        (Side::Slave, Xd) => ("m/s", "Measured slave end-effector velocity"),
+        (Side::Slave, Xdd) => ("m/s2", "Measured slave end-effector acceleration"),
+        (Side::Slave, Force) => ("N", "Environment force fe measured on the slave"),
+    }
+}
+
+fn input_name(side: Side, signal: InputSignal) -> &'static str {
+    use InputSignal::*;
+    match (side, signal) {
+        (_, Q) => "q",
+        (_, Qd) => "qd",
+        (_, X) => "x",
+        (_, Xd) => "xd",
+        (_, Xdd) => "xdd",
+        (Side::Master, Force) => "fh",
+        (Side::Slave, Force) => "fe",
+    }
+}
+
+/// Start value of an input: the paper's initial pose at rest, no force (notes §5).
+fn input_start(side: Side, signal: InputSignal, index: usize) -> f64 {
+    match signal {
+        InputSignal::Q => match side {
+            Side::Master => defaults::INITIAL_Q_MASTER[index],
+            Side::Slave => defaults::INITIAL_Q_SLAVE[index],
+        },
+        InputSignal::X => defaults::initial_x(side)[index],
+        InputSignal::Qd | InputSignal::Xd | InputSignal::Xdd | InputSignal::Force => 0.0,
+    }
+}
+
+fn output_meta(signal: OutputSignal) -> (&'static str, &'static str, &'static str) {
+    use OutputSignal::*;
+    match signal {
+        Fm => ("master.f", "N", "Master Cartesian command force fm of (4)"),
+        TauM => (
+            "master.tau",
+            "N.m",
+            "Master joint torques J_m^T fm through the nominal Jacobian",
+        ),
+        DhatM => (
+            "master.dHat",
+            "N",
+            "Master disturbance estimate of observer (18)",
+        ),
+        Fs => ("slave.f", "N", "Slave Cartesian command force fs of (5)"),
+        TauS => (
+            "slave.tau",
+            "N.m",
+            "Slave joint torques J_s^T fs through the nominal Jacobian",
+        ),
+        DhatS => (
+            "slave.dHat",
+            "N",
+            "Slave disturbance estimate of observer (19)",
+        ),
+        Dx => ("error.dx", "m", "Position tracking error xm - xs"),
+        Dxd => ("error.dxd", "m/s", "Velocity tracking error xm' - xs'"),
+        Df => (
+            "error.df",
+            "N",
+            "Force tracking error fh - fe (of the signals the law uses, filtered if on)",
+        ),
+    }
+}
+
+fn gain_meta(gain: GainId) -> (&'static str, &'static str) {
+    use GainId::*;
+    match gain {
+        Kmv => ("1/s", "Master local velocity gain Kmv of (8)"),
+        Kmp => ("1/s2", "Master local position gain Kmp of (8)"),
+        Ksv => ("1/s", "Slave local velocity gain Ksv of (8)"),
+        Ksp => ("1/s2", "Slave local position gain Ksp of (8)"),
+        Cmf => ("1/kg", "Master force reflection gain Cmf of (9)"),
+        Csf => ("1/kg", "Slave force reflection gain Csf of (9)"),
+        Lm => ("1/s", "Master observer gain Lm of (18)"),
+        Ls => ("1/s", "Slave observer gain Ls of (19)"),
+    }
+}
+
+fn nominal_meta(side: Side, param: NominalParam) -> (&'static str, &'static str, f64) {
+    let defaults = match side {
+        Side::Master => defaults::NOMINAL_MASTER,
+        Side::Slave => defaults::NOMINAL_SLAVE,
+    };
+    let start = param.value(&defaults);
+    let (unit, description) = match (side, param) {
+        (Side::Master, NominalParam::M1) => ("kg", "Nominal master link-1 point mass"),
+        (Side::Master, NominalParam::M2) => ("kg", "Nominal master link-2 point mass"),
+        (Side::Master, NominalParam::L1) => ("m", "Nominal master link-1 length"),
+        (Side::Master, NominalParam::L2) => ("m", "Nominal master link-2 length"),
+        (Side::Slave, NominalParam::M1) => ("kg", "Nominal slave link-1 point mass"),
+        (Side::Slave, NominalParam::M2) => ("kg", "Nominal slave link-2 point mass"),
+        (Side::Slave, NominalParam::L1) => ("m", "Nominal slave link-1 length"),
+        (Side::Slave, NominalParam::L2) => ("m", "Nominal slave link-2 length"),
+    };
+    (unit, description, start)
+}
+
+/// Builds the table in value-reference order.
+fn build() -> Vec<(Variable, Binding)> {
+    use Causality as C;
+    use ScalarType as T;
+    use Variability as V;
+    let mut out = Vec::new();
+
+    // Inputs: Real, continuous, start required, no `initial` attribute (FMI 2.0 §2.2.7).
+    for side in Side::ALL {
+        for signal in InputSignal::ALL {
+            let (unit, description) = input_description(side, signal);
+            for index in 0..DIM {
+                let name = format!(
+                    "{}.{}[{}]",
+                    side.as_str(),
+                    input_name(side, signal),
+                    index + 1
+                );
+                let v = Variable::new(
+                    name,
+                    input_vr(side, signal, index),
+                    T::Real,
+                    C::Input,
+                    V::Continuous,
+                )
+                .description(description)
+                .unit(unit)
+                .start(Start::Real(input_start(side, signal, index)));
+                out.push((
+                    v,
+                    Binding::Input {
+                        side,
+                        signal,
+                        index,
+                    },
+                ));
+            }
+        }
+    }
+
+    // Outputs: Real, continuous, initial = calculated (no start).
+    for signal in OutputSignal::ALL {
+        let (prefix, unit, description) = output_meta(signal);
+        for index in 0..DIM {
+            let v = Variable::new(
+                format!("{prefix}[{}]", index + 1),
+                output_vr(signal, index),
+                T::Real,
+                C::Output,
+                V::Continuous,
+            )
+            .description(description)
+            .initial(Initial::Calculated)
+            .unit(unit);
+            out.push((v, Binding::Output { signal, index }));
+        }
+    }
+
+    // Parameters: initial = exact with a start value, numbered from PARAMETER_VR_BASE.
+    let mut vr = PARAMETER_VR_BASE;
+    let mut param = |out: &mut Vec<(Variable, Binding)>,
+                     name: String,
+                     variability: Variability,
+                     start: Start,
+                     unit: Option<&str>,
+                     description: &str,
+                     binding: Binding| {
+        let kind = start.scalar_type();
+        let mut v = Variable::new(name, vr, kind, C::Parameter, variability)
+            .description(description)
+            .initial(Initial::Exact)
+            .start(start);
+        v.unit = unit.map(str::to_owned);
+        out.push((v, binding));
+        vr += 1;
+    };
+    let paper = Gains::paper();
+    for gain in GainId::ALL {
+        let (unit, description) = gain_meta(gain);
+        for row in 0..DIM {
+            for col in 0..DIM {
+                param(
+                    &mut out,
+                    format!("gains.{}[{},{}]", gain.as_str(), row + 1, col + 1),
+                    V::Tunable,
+                    Start::Real(gain.matrix(&paper)[(row, col)]),
+                    Some(unit),
+                    description,
+                    Binding::Gain { gain, row, col },
+                );
+            }
+        }
+    }
+    param(
+        &mut out,
+        "gains.gamma".into(),
+        V::Tunable,
+        Start::Real(paper.gamma),
+        Some("1/s"),
+        "Observer coupling constant gamma > 0 of (18)-(19)",
+        Binding::Gamma,
+    );
+    for side in Side::ALL {
+        for p in NominalParam::ALL {
+            let (unit, description, start) = nominal_meta(side, p);
+            param(
+                &mut out,
+                format!("{}.nominal.{}", side.as_str(), p.as_str()),
+                V::Fixed,
+                Start::Real(start),
+                Some(unit),
+                description,
+                Binding::Nominal { side, param: p },
+            );
+            // Inclusive bound of the physical domain; the model also rejects exactly 0.
+            if let Some((v, _)) = out.last_mut() {
+                v.min = Some(0.0);
+            }
+        }
+    }
+    param(
+        &mut out,
+        "gravity".into(),
+        V::Fixed,
+        Start::Real(defaults::GRAVITY),
+        Some("m/s2"),
+        "Gravitational acceleration along -y of the nominal models",
+        Binding::Gravity,
+    );
+    if let Some((v, _)) = out.last_mut() {
+        v.min = Some(0.0);
+    }
+    param(
+        &mut out,
+        "singularityTolerance".into(),
+        V::Fixed,
+        Start::Real(teleop_core::two_link::DEFAULT_SINGULARITY_TOLERANCE),
+        Some("1"),
+        "Smallest |sin(q2)| at which the nominal Cartesian models are evaluated",
+        Binding::SingularityTolerance,
+    );
+    if let Some((v, _)) = out.last_mut() {
+        v.min = Some(0.0);
+        v.max = Some(1.0);
+    }
+    for (name, variability, start, switch, description) in [
+        (
+            "observer.enabled",
+            V::Tunable,
+            true,
+            SwitchId::ObserverEnabled,
+            "Use the disturbance observers (false: the conventional scheme, dHat = 0)",
+        ),
+        (
+            "accelerationTerms",
+            V::Tunable,
+            true,
+            SwitchId::AccelerationTerms,
+            "Keep the acceleration terms of C1, C4 in (10) (Remark 2)",
+        ),
+        (
+            "theorem.violationIsWarning",
+            V::Fixed,
+            false,
+            SwitchId::ViolationIsWarning,
+            "Gains violating Theorems 1-2: warning if true, error at initialization if false",
+        ),
+    ] {
+        param(
+            &mut out,
+            name.into(),
+            variability,
+            Start::Boolean(start),
+            None,
+            description,
+            Binding::Switch(switch),
+        );
+    }
+    for (name, filter, description) in [
+        (
+            "filter.accelerationCutoff",
+            FilterId::Acceleration,
+            "Cutoff of the first-order filters on the measured accelerations (0 = off)",
+        ),
+        (
+            "filter.forceCutoff",
+            FilterId::Force,
+            "Cutoff of the first-order filters on the measured forces (0 = off)",
+        ),
+    ] {
+        param(
+            &mut out,
+            name.into(),
+            V::Fixed,
+            Start::Real(0.0),
+            Some("Hz"),
+            description,
+            Binding::FilterCutoff(filter),
+        );
+        if let Some((v, _)) = out.last_mut() {
+            v.min = Some(0.0);
+        }
+    }
+
+    // Calculated parameters: tunable because the gains are, initial = calculated.
+    let mut vr = CALCULATED_VR_BASE;
+    let mut calc = |out: &mut Vec<(Variable, Binding)>,
+                    kind: ScalarType,
+                    name: String,
+                    unit: Option<&str>,
+                    description: &str,
+                    id: CalcId| {
+        let mut v = Variable::new(name, vr, kind, C::CalculatedParameter, V::Tunable)
+            .description(description)
+            .initial(Initial::Calculated);
+        v.unit = unit.map(str::to_owned);
+        out.push((v, Binding::Calculated(id)));
+        vr += 1;
+    };
+    for (symbol, unit, description) in [
+        ("Kv", "1/s", "Error-dynamics damping Kv of (14)"),
+        ("Kp", "1/s2", "Error-dynamics stiffness Kp of (15)"),
+    ] {
+        for row in 0..DIM {
+            for col in 0..DIM {
+                let id = if symbol == "Kv" {
+                    CalcId::Kv { row, col }
+                } else {
+                    CalcId::Kp { row, col }
+                };
+                calc(
+                    &mut out,
+                    T::Real,
+                    format!("theorem.{symbol}[{},{}]", row + 1, col + 1),
+                    Some(unit),
+                    description,
+                    id,
+                );
+            }
+        }
+    }
+    // κ1 and κ2 mix quantities of different dimensions (Remark 4 works in numbers): no unit.
+    calc(
+        &mut out,
+        T::Real,
+        "theorem.kappa1".into(),
+        None,
+        "kappa1 = max{1, lambda_max(Kp + gamma Kv)} of Remark 4",
+        CalcId::Kappa1,
+    );
+    calc(
+        &mut out,
+        T::Real,
+        "theorem.kappa2".into(),
+        None,
+        "kappa2 = min{lambda_min(Kv - gamma I), gamma lambda_min(Kp), lambda_min(Lm), \
+         lambda_min(Ls)} of Remark 4",
+        CalcId::Kappa2,
+    );
+    calc(
+        &mut out,
+        T::Real,
+        "theorem.rateBound".into(),
+        Some("1/s"),
+        "kappa2 / kappa1, lower bound of the exponential convergence rate (Remark 4)",
+        CalcId::RateBound,
+    );
+    calc(
+        &mut out,
+        T::Boolean,
+        "theorem.conditionsHold".into(),
+        None,
+        "Every checkable condition of Theorems 1 and 2 holds for the current gains",
+        CalcId::ConditionsHold,
+    );
+    out
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,188 @@
+//! The controller's table against the brief and the paper: counts, value-reference layout,
+//! bindings, start values (Section IV typed in independently).
+
+use super::*;
+
+fn variables() -> &'static [Variable] {
+    TABLE.description.variables()
+}
+
+fn binding(name: &str) -> Binding {
+    let i = TABLE
+        .description
+        .index_of(by_name(name).unwrap().value_reference)
+        .unwrap();
+    TABLE.bindings[i]
+}
+
+#[test]
+fn counts_per_group_match_the_brief() {
+    // 2 sides × 6 signals × 2 components; 9 outputs × 2; 8 gains × 4 + γ + 8 nominal
+    // + gravity + tolerance + 3 switches + 2 filters; Kv, Kp (4 each) + κ1, κ2, rate, holds.
+    let count = |c: Causality| variables().iter().filter(|v| v.causality == c).count();
+    assert_eq!(count(Causality::Input), 24);
+    assert_eq!(count(Causality::Output), 18);
+    assert_eq!(count(Causality::Parameter), 32 + 1 + 8 + 2 + 3 + 2);
+    assert_eq!(count(Causality::CalculatedParameter), 12);
+    assert_eq!(variables().len(), 102);
+    assert_eq!(TABLE.bindings.len(), 102);
+}
+
+#[test]
+fn value_references_are_grouped_dense_and_ascending() {
+    let vrs: Vec<u32> = variables().iter().map(|v| v.value_reference).collect();
+    assert!(
+        vrs.windows(2).all(|w| w[0] < w[1]),
+        "ascending, hence unique"
+    );
+    for (c, base) in [
+        (Causality::Input, INPUT_VR_BASE),
+        (Causality::Output, OUTPUT_VR_BASE),
+        (Causality::Parameter, PARAMETER_VR_BASE),
+        (Causality::CalculatedParameter, CALCULATED_VR_BASE),
+    ] {
+        let group: Vec<u32> = variables()
+            .iter()
+            .filter(|v| v.causality == c)
+            .map(|v| v.value_reference)
+            .collect();
+        let expected: Vec<u32> = (base..base + group.len() as u32).collect();
+        assert_eq!(group, expected, "{c:?} dense from {base}");
+    }
+    for vr in [24, 99, 118, 199, 248, 399, 412, 10_000, u32::MAX] {
+        assert_eq!(TABLE.description.by_vr(vr), None, "vr {vr}");
+    }
+}
+
+#[test]
+fn bindings_match_names_and_vr_helpers() {
+    for (v, b) in variables().iter().zip(&TABLE.bindings) {
+        match *b {
+            Binding::Input {
+                side,
+                signal,
+                index,
+            } => {
+                assert_eq!(v.value_reference, input_vr(side, signal, index));
+                assert!(v.name.starts_with(side.as_str()), "{}", v.name);
+                assert!(v.name.ends_with(&format!("[{}]", index + 1)), "{}", v.name);
+            }
+            Binding::Output { signal, index } => {
+                assert_eq!(v.value_reference, output_vr(signal, index));
+                assert!(v.name.ends_with(&format!("[{}]", index + 1)), "{}", v.name);
+            }
+            Binding::Gain { gain, row, col } => assert_eq!(
+                v.name,
+                format!("gains.{}[{},{}]", gain.as_str(), row + 1, col + 1)
+            ),
+            Binding::Switch(_) | Binding::Calculated(CalcId::ConditionsHold) => {
+                assert_eq!(v.kind, ScalarType::Boolean, "{}", v.name)
+            }
+            _ => assert_eq!(v.kind, ScalarType::Real, "{}", v.name),
+        }
+    }
+    // Typed in from the layout: master signals 0–11, slave 12–23, outputs from 100.
+    assert_eq!(by_name("master.fh[2]").unwrap().value_reference, 11);
+    assert_eq!(by_name("slave.fe[1]").unwrap().value_reference, 22);
+    assert_eq!(by_name("error.df[2]").unwrap().value_reference, 117);
+    assert_eq!(
+        by_name("theorem.conditionsHold").unwrap().value_reference,
+        411
+    );
+    assert_eq!(
+        binding("slave.xdd[1]"),
+        Binding::Input {
+            side: Side::Slave,
+            signal: InputSignal::Xdd,
+            index: 0
+        }
+    );
+}
+
+#[test]
+fn start_values_are_the_papers() {
+    // Section IV, typed in from the text: Kmv = Ksv = 10 I, Kmp = Ksp = 20 I,
+    // Cmf = Csf = I, Lm = Ls = 20 I, γ = 1; nominal parameters; q0m = (30°, 135°).
+    let start = |name: &str| by_name(name).unwrap().start_real().unwrap();
+    for (gain, diag) in [
+        ("Kmv", 10.0),
+        ("Ksv", 10.0),
+        ("Kmp", 20.0),
+        ("Ksp", 20.0),
+        ("Cmf", 1.0),
+        ("Csf", 1.0),
+        ("Lm", 20.0),
+        ("Ls", 20.0),
+    ] {
+        for (i, j) in [(1, 1), (1, 2), (2, 1), (2, 2)] {
+            let expect = if i == j { diag } else { 0.0 };
+            assert_eq!(start(&format!("gains.{gain}[{i},{j}]")), expect, "{gain}");
+        }
+    }
+    assert_eq!(start("gains.gamma"), 1.0);
+    for (name, value) in [
+        ("master.nominal.m1", 2.82),
+        ("master.nominal.m2", 2.36),
+        ("master.nominal.l1", 0.62),
+        ("master.nominal.l2", 0.56),
+        ("slave.nominal.m1", 1.16),
+        ("slave.nominal.m2", 1.29),
+        ("slave.nominal.l1", 0.38),
+        ("slave.nominal.l2", 0.52),
+        ("gravity", 9.81),
+        ("singularityTolerance", 1e-3),
+        ("filter.accelerationCutoff", 0.0),
+        ("filter.forceCutoff", 0.0),
+    ] {
+        assert_eq!(start(name), value, "{name}");
+    }
+    // Degrees to radians, a few ulps of round-off.
+    assert!((start("master.q[1]") - std::f64::consts::FRAC_PI_6).abs() < 1e-15);
+    assert!((start("master.q[2]") - 0.75 * std::f64::consts::PI).abs() < 1e-15);
+    assert_eq!(start("slave.q[1]"), 0.0);
+    assert!((start("slave.q[2]") - std::f64::consts::FRAC_PI_2).abs() < 1e-15);
+    // Slave FK with l1 = l2 = 0.5 at (0, 90°) is (0.5, 0.5); cos(π/2) round-off ~6e-17.
+    assert!((start("slave.x[1]") - 0.5).abs() < 1e-15);
+    assert!((start("slave.x[2]") - 0.5).abs() < 1e-15);
+    for name in [
+        "master.qd[1]",
+        "slave.xdd[2]",
+        "master.fh[1]",
+        "slave.fe[2]",
+    ] {
+        assert_eq!(start(name), 0.0, "{name}");
+    }
+    let boolean = |name: &str| by_name(name).unwrap().start_boolean().unwrap();
+    assert!(boolean("observer.enabled"));
+    assert!(boolean("accelerationTerms"));
+    assert!(!boolean("theorem.violationIsWarning"));
+    // Bounds: physical domains only.
+    assert_eq!(by_name("slave.nominal.m2").unwrap().min, Some(0.0));
+    assert_eq!(by_name("singularityTolerance").unwrap().max, Some(1.0));
+    assert_eq!(by_name("master.q[1]").unwrap().min, None);
+}
+
+#[test]
+fn the_table_fits_the_layer() {
+    assert_eq!(
+        fmi2_export::check_model::<crate::ControllerModel>(),
+        Vec::<String>::new()
+    );
+}
+
+#[test]
+fn readme_variable_table_is_up_to_date() {
+    use modeldesc::markdown;
+    let readme = include_str!("../../../README.md");
+    let section = markdown::section(
+        readme,
+        &markdown::variables_begin(MODEL_IDENTIFIER),
+        &markdown::variables_end(MODEL_IDENTIFIER),
+    )
+    .expect("README has the dob_teleop variable markers");
+    assert_eq!(
+        section,
+        markdown::variable_table(description()).trim(),
+        "README variable table drifted: cargo xtask readme"
+    );
+}

@@ -1,0 +1,50 @@
+//! Every FMU of the workspace: the crate that exports it, its model identifier, its model
+//! description and the words of its documentation page. `cargo xtask package` packages each.
+
+use modeldesc::ModelDescription;
+
+/// One FMU to package.
+#[derive(Debug, Clone, Copy)]
+pub struct FmuSpec {
+    /// The cargo package of the thin `cdylib` crate that exports the model.
+    pub package: &'static str,
+    /// `modelIdentifier`: the cdylib's library name and the archive's base name.
+    pub identifier: &'static str,
+    /// The model's description (written as `modelDescription.xml`).
+    pub description: fn() -> &'static ModelDescription,
+    /// What the FMU does, for `documentation/index.html`.
+    pub about: &'static str,
+    /// How to use it, for `documentation/index.html`.
+    pub usage: &'static str,
+}
+
+/// The workspace's FMUs.
+pub const FMUS: &[FmuSpec] = &[FmuSpec {
+    package: "fmu-dob-teleop",
+    identifier: "dob_teleop",
+    description: controller_fmu::description,
+    about: "At each communication point the host sets the measured joint and Cartesian motion \
+            and forces of both arms; the FMU returns the Cartesian force commands, the joint \
+            torques and the disturbance estimates, and integrates the observer states exactly \
+            over the step with the inputs held.",
+    usage: "Run alone, the FMU keeps its inputs at their start values (both arms at rest in \
+            the paper's initial poses), so the outputs show the controller's response to frozen \
+            measurements; for closed-loop runs connect a plant to the inputs (e.g. the \
+            project's teleop command with its rapier2d plant).",
+}];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_description_names_its_fmu() {
+        for f in FMUS {
+            assert_eq!((f.description)().model_identifier(), f.identifier);
+        }
+        let mut ids: Vec<&str> = FMUS.iter().map(|f| f.identifier).collect();
+        ids.sort_unstable();
+        ids.dedup();
+        assert_eq!(ids.len(), FMUS.len(), "identifiers are unique");
+    }
+}
