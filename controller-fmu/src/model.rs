@@ -19,7 +19,7 @@ use crate::binding::{Binding, CalcId, InputSignal, Side};
 use crate::directional;
 use crate::parameters::{BuildError, Controller, Parameters};
 use crate::state::Snapshot;
-use crate::table::{TABLE, Table};
+use crate::table::{DIM, Fast, TABLE, Table};
 use fmi2_export::{Environment, Log, Model, ModelError, Step};
 use modeldesc::{ModelDescription, Start};
 use teleop_core::{
@@ -53,15 +53,20 @@ fn measurement_field(m: &mut Measurement<2>, signal: InputSignal) -> &mut Vector
     }
 }
 
-fn measurement_value(m: &Measurement<2>, signal: InputSignal) -> &Vector<2> {
-    match signal {
-        InputSignal::Q => &m.q,
-        InputSignal::Qd => &m.qd,
-        InputSignal::X => &m.x,
-        InputSignal::Xd => &m.xd,
-        InputSignal::Xdd => &m.xdd,
-        InputSignal::Force => &m.force,
+/// Output number `k` (`signal × N + component`).
+#[inline]
+fn output_value(o: &Output<2>, k: u8) -> f64 {
+    output_parts(o)[usize::from(k) / DIM][usize::from(k) % DIM]
+}
+
+/// Every output in the flat order of their value references.
+#[inline]
+fn flat_outputs(o: &Output<2>) -> [f64; 9 * DIM] {
+    let mut out = [0.0; 9 * DIM];
+    for (chunk, part) in out.chunks_exact_mut(DIM).zip(output_parts(o)) {
+        chunk.copy_from_slice(part.as_slice());
     }
+    out
 }
 
 /// The error that names why the parameters define no controller.
@@ -83,21 +88,6 @@ fn controller_error(e: ControllerError) -> ModelError {
 }
 
 impl Snapshot {
-    /// The held inputs of `side`.
-    pub fn inputs(&self, side: Side) -> &Measurement<2> {
-        match side {
-            Side::Master => &self.master,
-            Side::Slave => &self.slave,
-        }
-    }
-
-    fn inputs_mut(&mut self, side: Side) -> &mut Measurement<2> {
-        match side {
-            Side::Master => &mut self.master,
-            Side::Slave => &mut self.slave,
-        }
-    }
-
     /// Applies every start value of the table.
     fn start_values(table: &Table) -> Self {
         let mut s = Snapshot::zero();
@@ -110,7 +100,7 @@ impl Snapshot {
                         signal,
                         index,
                     },
-                ) => measurement_field(s.inputs_mut(side), signal)[index] = *x,
+                ) => s.inputs[Snapshot::input_position(side, signal, index)] = *x,
                 (Some(Start::Real(x)), other) => {
                     if let Some(f) = s.params.real_mut(other) {
                         *f = *x;
@@ -143,8 +133,8 @@ impl ControllerModel {
     }
 
     /// The held inputs `(master, slave)`.
-    pub fn inputs(&self) -> (&Measurement<2>, &Measurement<2>) {
-        (&self.s.master, &self.s.slave)
+    pub fn inputs(&self) -> (Measurement<2>, Measurement<2>) {
+        self.s.measurements()
     }
 
     /// The controller's state (observer estimates and filters) as the outputs see it: before
@@ -153,7 +143,8 @@ impl ControllerModel {
         if self.s.initialized {
             self.s.state
         } else {
-            ControllerState::initial(&self.s.master, &self.s.slave)
+            let (m, s) = self.s.measurements();
+            ControllerState::initial(&m, &s)
         }
     }
 
@@ -166,15 +157,26 @@ impl ControllerModel {
         self.controller.as_ref().map_err(|e| build_error(*e))
     }
 
+    /// The laws at the current state and inputs. The state is borrowed, not copied, and the
+    /// ~0.7 kB result is moved once, into the cache, by the callers: this runs twice per step.
+    #[inline]
+    fn evaluate_now(&self, c: &Controller) -> Result<Evaluation<2>, ControllerError> {
+        let (m, s) = self.s.measurements();
+        if self.s.initialized {
+            c.evaluate(&self.s.state, &m, &s)
+        } else {
+            c.evaluate(&ControllerState::initial(&m, &s), &m, &s)
+        }
+    }
+
     /// The cached evaluation of the laws at the current state and inputs.
     fn evaluation(&mut self) -> Result<&Evaluation<2>, ModelError> {
         if self.evaluation.is_none() {
-            let state = self.controller_state();
-            let ev = self
-                .built()?
-                .evaluate(&state, &self.s.master, &self.s.slave)
-                .map_err(controller_error)?;
-            self.evaluation = Some(ev);
+            let c = self.built()?;
+            match self.evaluate_now(c) {
+                Ok(ev) => self.evaluation = Some(ev),
+                Err(e) => return Err(controller_error(e)),
+            }
         }
         // Just filled if it was empty.
         self.evaluation
@@ -232,24 +234,24 @@ impl ControllerModel {
         let Ok(c) = self.controller.as_ref() else {
             return Ok(());
         };
-        let state = self.controller_state();
-        let Ok(ev) = c.evaluate(&state, &self.s.master, &self.s.slave) else {
+        let Ok(ev) = self.evaluate_now(c) else {
             return Ok(());
         };
         let finite = output_parts(&ev.output)
             .iter()
             .all(|p| p.iter().all(|x| x.is_finite()));
-        if !finite {
-            for (v, b) in vars.iter().zip(&self.table.bindings) {
-                if let Binding::Output { signal, index } = *b {
-                    let x = signal.value(&ev.output)[index];
-                    if !x.is_finite() {
-                        return Err(format!("{} = {}", v.name, fmi2_export::values::show(x)));
-                    }
+        if finite {
+            self.evaluation = Some(ev);
+            return Ok(());
+        }
+        for (v, f) in vars.iter().zip(&self.table.fast) {
+            if let Fast::Output(k) = *f {
+                let x = output_value(&ev.output, k);
+                if !x.is_finite() {
+                    return Err(format!("{} = {}", v.name, fmi2_export::values::show(x)));
                 }
             }
         }
-        self.evaluation = Some(ev);
         Ok(())
     }
 
@@ -304,7 +306,8 @@ impl Model for ControllerModel {
     /// `theorem.violationIsWarning` is true; a missing `Kv` is always an error.
     fn exit_initialization_mode(&mut self, log: &mut Log) -> Result<(), ModelError> {
         self.check_gains(log)?;
-        self.s.state = ControllerState::initial(&self.s.master, &self.s.slave);
+        let (m, s) = self.s.measurements();
+        self.s.state = ControllerState::initial(&m, &s);
         self.s.initialized = true;
         self.s.gains_changed = false;
         self.evaluation = None;
@@ -323,8 +326,9 @@ impl Model for ControllerModel {
         let (Some(ev), Ok(c)) = (self.evaluation.as_ref(), self.controller.as_ref()) else {
             return Err(ModelError::fatal("evaluation cache lost"));
         };
+        let (m, s) = self.s.measurements();
         let next = c
-            .advance(&self.s.state, &self.s.master, &self.s.slave, ev, step.size)
+            .advance(&self.s.state, &m, &s, ev, step.size)
             .map_err(controller_error)?;
         if next
             .parts()
@@ -346,34 +350,38 @@ impl Model for ControllerModel {
         values: &mut [f64],
         _log: &mut Log,
     ) -> Result<(), ModelError> {
-        let bindings = &self.table.bindings;
+        let table = self.table;
+        // The outputs in value-reference order, evaluated at the first output asked for.
+        let mut outputs: Option<[f64; 9 * DIM]> = None;
         let mut report: Option<TheoremReport<2>> = None;
         for (&i, out) in vars.iter().zip(values.iter_mut()) {
-            *out = match bindings[i] {
-                Binding::Input {
-                    side,
-                    signal,
-                    index,
-                } => measurement_value(self.s.inputs(side), signal)[index],
-                Binding::Output { signal, index } => {
-                    signal.value(&self.evaluation()?.output)[index]
+            *out = match table.fast[i] {
+                Fast::Input(k) => self.s.inputs[usize::from(k)],
+                Fast::Output(k) => {
+                    if outputs.is_none() {
+                        outputs = Some(flat_outputs(&self.evaluation()?.output));
+                    }
+                    outputs.as_ref().map_or(0.0, |o| o[usize::from(k)])
                 }
-                Binding::Calculated(id) => {
-                    let r = report.get_or_insert_with(|| TheoremReport::new(&self.s.params.gains));
-                    calculated(r, id).ok_or_else(|| {
-                        let name = &self.table.description.variables()[i].name;
-                        let reason = match id {
-                            CalcId::Kv { .. } | CalcId::Kp { .. } => {
-                                "(Cmf^-1 + Csf^-1) or a force gain is singular"
-                            }
-                            _ => "Kv or Kp does not exist",
-                        };
-                        ModelError::new(format!(
-                            "{name} does not exist for the current gains: {reason}"
-                        ))
-                    })?
-                }
-                other => self.s.params.real(other).unwrap_or(0.0),
+                Fast::Other => match table.bindings[i] {
+                    Binding::Calculated(id) => {
+                        let r =
+                            report.get_or_insert_with(|| TheoremReport::new(&self.s.params.gains));
+                        calculated(r, id).ok_or_else(|| {
+                            let name = &table.description.variables()[i].name;
+                            let reason = match id {
+                                CalcId::Kv { .. } | CalcId::Kp { .. } => {
+                                    "(Cmf^-1 + Csf^-1) or a force gain is singular"
+                                }
+                                _ => "Kv or Kp does not exist",
+                            };
+                            ModelError::new(format!(
+                                "{name} does not exist for the current gains: {reason}"
+                            ))
+                        })?
+                    }
+                    other => self.s.params.real(other).unwrap_or(0.0),
+                },
             };
         }
         Ok(())
@@ -385,41 +393,35 @@ impl Model for ControllerModel {
         values: &[f64],
         _log: &mut Log,
     ) -> Result<(), ModelError> {
-        let bindings = &self.table.bindings;
-        let params_changed = vars
-            .iter()
-            .any(|&i| !matches!(bindings[i], Binding::Input { .. }));
-        // The step path sets inputs only: keep just those for a rollback.
-        let inputs_before = (self.s.master, self.s.slave);
-        let all_before = if params_changed {
-            Some((self.s, self.controller))
-        } else {
-            None
-        };
+        let table = self.table;
+        // The step path sets inputs only: keep just those for a rollback, and the rest the
+        // first time a parameter is met.
+        let inputs_before = self.s.inputs;
+        let mut all_before = None;
         for (&i, &x) in vars.iter().zip(values) {
-            match bindings[i] {
-                Binding::Input {
-                    side,
-                    signal,
-                    index,
-                } => measurement_field(self.s.inputs_mut(side), signal)[index] = x,
-                other => {
-                    if let Some(f) = self.s.params.real_mut(other) {
+            match table.fast[i] {
+                Fast::Input(k) => self.s.inputs[usize::from(k)] = x,
+                _ => {
+                    if all_before.is_none() {
+                        all_before = Some((self.s, self.controller));
+                    }
+                    if let Some(f) = self.s.params.real_mut(table.bindings[i]) {
                         *f = x;
                     }
                 }
             }
         }
+        let params_changed = all_before.is_some();
         if params_changed {
             self.controller = self.s.params.build();
             // Tunable changes after initialization are re-checked at the next step.
             self.s.gains_changed |= self.s.initialized;
         }
         if let Err(culprit) = self.validate(params_changed) {
-            (self.s.master, self.s.slave) = inputs_before;
             if let Some((s, c)) = all_before {
                 (self.s, self.controller) = (s, c);
             }
+            self.s.inputs = inputs_before;
             self.evaluation = None;
             let shown: Vec<String> = values
                 .iter()
@@ -509,12 +511,13 @@ impl Model for ControllerModel {
             }
         }
         let state = self.controller_state();
+        let (m, s) = self.s.measurements();
         let delta = directional::output_derivative(
             self.built()?,
             &state,
             !self.s.initialized,
-            &self.s.master,
-            &self.s.slave,
+            &m,
+            &s,
             &seed_m,
             &seed_s,
         )
@@ -560,7 +563,7 @@ fn validate_snapshot(table: &'static Table, s: &Snapshot) -> Result<(), ModelErr
                 side,
                 signal,
                 index,
-            } => measurement_value(s.inputs(side), signal)[index],
+            } => s.inputs[Snapshot::input_position(side, signal, index)],
             Binding::Switch(_) | Binding::Output { .. } | Binding::Calculated(_) => continue,
             other => match s.params.real(other) {
                 Some(x) => x,

@@ -12,18 +12,22 @@
 //! writer and reader cannot disagree on the order. Decoding checks the length and every flag
 //! byte; the model then validates the values like inputs ([`crate::ControllerModel`]).
 
+use crate::binding::{InputSignal, Side};
 use crate::parameters::Parameters;
+use crate::table::DIM;
 use teleop_core::{ControllerState, Measurement, Vector};
+
+/// Number of inputs: 2 sides × 6 signals × `DIM` components.
+pub const INPUTS: usize = 2 * 6 * DIM;
 
 /// Everything an FMU state holds of the model.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Snapshot {
     /// Parameters.
     pub params: Parameters,
-    /// Held master inputs.
-    pub master: Measurement<2>,
-    /// Held slave inputs.
-    pub slave: Measurement<2>,
+    /// The held inputs in value-reference order (`side × 6 N + signal × N + component`): a
+    /// flat array, so that setting and getting them is indexing, not a branch per signal.
+    pub inputs: [f64; INPUTS],
     /// Observer and filter states.
     pub state: ControllerState<2>,
     /// Whether `fmi2ExitInitializationMode` has completed since instantiation or reset.
@@ -38,12 +42,48 @@ impl Snapshot {
     pub fn zero() -> Self {
         Self {
             params: Parameters::zero(),
-            master: Measurement::zeros(),
-            slave: Measurement::zeros(),
+            inputs: [0.0; INPUTS],
             state: ControllerState::initial(&Measurement::zeros(), &Measurement::zeros()),
             initialized: false,
             gains_changed: false,
         }
+    }
+
+    /// The held inputs of `side` as the controller reads them.
+    #[inline]
+    pub fn measurement(&self, side: Side) -> Measurement<2> {
+        let o = match side {
+            Side::Master => 0,
+            Side::Slave => INPUTS / 2,
+        };
+        let v = |k: usize| Vector::<2>::new(self.inputs[o + k * DIM], self.inputs[o + k * DIM + 1]);
+        Measurement {
+            q: v(0),
+            qd: v(1),
+            x: v(2),
+            xd: v(3),
+            xdd: v(4),
+            force: v(5),
+        }
+    }
+
+    /// Both sides' held inputs, `(master, slave)`.
+    #[inline]
+    pub fn measurements(&self) -> (Measurement<2>, Measurement<2>) {
+        (
+            self.measurement(Side::Master),
+            self.measurement(Side::Slave),
+        )
+    }
+
+    /// The position in [`Snapshot::inputs`] of component `index` of `signal` of `side`.
+    pub fn input_position(side: Side, signal: InputSignal, index: usize) -> usize {
+        let side = Side::ALL.iter().position(|s| *s == side).unwrap_or(0);
+        let signal = InputSignal::ALL
+            .iter()
+            .position(|s| *s == signal)
+            .unwrap_or(0);
+        side * InputSignal::ALL.len() * DIM + signal * DIM + index
     }
 }
 
@@ -95,13 +135,8 @@ fn visit(s: &mut Snapshot, f: &mut impl Fields) {
     f.flag("theorem.violationIsWarning", &mut p.violation_is_warning);
     f.real("filter.accelerationCutoff", &mut p.acceleration_cutoff_hz);
     f.real("filter.forceCutoff", &mut p.force_cutoff_hz);
-    for (name, m) in [("master", &mut s.master), ("slave", &mut s.slave)] {
-        f.vector(name, &mut m.q);
-        f.vector(name, &mut m.qd);
-        f.vector(name, &mut m.x);
-        f.vector(name, &mut m.xd);
-        f.vector(name, &mut m.xdd);
-        f.vector(name, &mut m.force);
+    for v in s.inputs.iter_mut() {
+        f.real("inputs", v);
     }
     for v in s.state.parts_mut() {
         f.vector("controller state", v);
@@ -199,8 +234,8 @@ mod tests {
     fn sample() -> Snapshot {
         let mut s = Snapshot::zero();
         // Values whose bit patterns a decimal round trip would not preserve.
-        s.master.q[0] = std::f64::consts::PI / 7.0;
-        s.slave.force[1] = -1.0e-300;
+        s.inputs[0] = std::f64::consts::PI / 7.0;
+        s.inputs[23] = -1.0e-300;
         s.state.dhat_s[0] = f64::MIN_POSITIVE / 3.0; // subnormal
         s.params.gains.kmv[(0, 1)] = -0.0;
         s.params.switches.observer = false;

@@ -67,6 +67,18 @@ pub const DEFAULT_EXPERIMENT: DefaultExperiment = DefaultExperiment {
     step_size: 1e-3,
 };
 
+/// The step path's view of a binding: inputs and outputs as positions in the flat order of
+/// their value references (one byte), everything else through [`Table::bindings`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Fast {
+    /// Input number `k` (`side × 6 N + signal × N + component`).
+    Input(u8),
+    /// Output number `k` (`signal × N + component`).
+    Output(u8),
+    /// A parameter or calculated parameter.
+    Other,
+}
+
 /// The checked description and the bindings, index for index.
 #[derive(Debug)]
 pub struct Table {
@@ -74,6 +86,8 @@ pub struct Table {
     pub description: ModelDescription,
     /// `bindings[i]` is what `description.variables()[i]` means.
     pub bindings: Vec<Binding>,
+    /// `fast[i]` is the step path's view of `bindings[i]`.
+    pub fast: Vec<Fast>,
 }
 
 /// The table, built and checked on first use.
@@ -103,9 +117,19 @@ pub static TABLE: LazyLock<Table> = LazyLock::new(|| {
     };
     let description = ModelDescription::new(spec)
         .unwrap_or_else(|e| panic!("the controller's variable table is invalid: {e}"));
+    let fast = bindings
+        .iter()
+        .zip(description.variables())
+        .map(|(b, v)| match b {
+            Binding::Input { .. } => Fast::Input((v.value_reference - INPUT_VR_BASE) as u8),
+            Binding::Output { .. } => Fast::Output((v.value_reference - OUTPUT_VR_BASE) as u8),
+            _ => Fast::Other,
+        })
+        .collect();
     Table {
         description,
         bindings,
+        fast,
     }
 });
 

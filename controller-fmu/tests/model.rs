@@ -190,7 +190,7 @@ fn life_cycle_outputs_equal_evaluate_and_steps_equal_advance_bit_exactly() {
     let mut i = initialized();
     assert_eq!(i.state(), State::StepComplete);
     // Right after initialization, at the start values: observers at zero.
-    let (m0, s0) = (*i.model().inputs().0, *i.model().inputs().1);
+    let (m0, s0) = i.model().inputs();
     let st0 = ControllerState::initial(&m0, &s0);
     let ev0 = c.evaluate(&st0, &m0, &s0).unwrap();
     assert_eq!(bits(&outputs(&mut i)), bits(&expected(&ev0.output)));
@@ -267,7 +267,7 @@ fn illegal_call_sequences_are_errors_that_keep_the_state() {
     // Outputs are available in initialization mode (FMI 2.0: initial unknowns): those of the
     // start values with the observers at zero.
     call!(i.get_real(&[output_vr(OutputSignal::Fm, 0)], &mut out)).unwrap();
-    let (m, s) = (*i.model().inputs().0, *i.model().inputs().1);
+    let (m, s) = i.model().inputs();
     let ev = reference(FilterCutoffs::default())
         .evaluate(&ControllerState::initial(&m, &s), &m, &s)
         .unwrap();

@@ -17,7 +17,7 @@ use crate::TIME_TOLERANCE;
 use crate::fmu_state::{self, LayerState, Registry, Snapshot, StateHandle};
 use crate::logging::{self, Log, Message};
 use crate::model::{Environment, Experiment, Model, ModelError, Severity, Step};
-use crate::state_machine::{Function, State, illegal_call};
+use crate::state_machine::{Function, State, StateSet, illegal_call};
 use crate::status::Status;
 use crate::values;
 use modeldesc::{Causality, ModelDescription, ScalarType};
@@ -166,12 +166,17 @@ fn resolve(
 }
 
 /// Refuses NaN and infinities the model computed (no Real leaves the FMU non-finite).
+#[inline]
 fn finite_results(
     md: &ModelDescription,
     f: Function,
     vars: &[usize],
     values: &[f64],
 ) -> Result<(), Failure> {
+    // One branch-free pass on the common path; the slow one names the variable.
+    if values.iter().fold(true, |ok, x| ok & x.is_finite()) {
+        return Ok(());
+    }
     for (&i, &x) in vars.iter().zip(values) {
         if !x.is_finite() {
             let v = &md.variables()[i];
@@ -179,6 +184,56 @@ fn finite_results(
                 "{f}: {} (vr {}) evaluated to {x}; the FMU never returns a non-finite value",
                 v.name, v.value_reference
             )));
+        }
+    }
+    Ok(())
+}
+
+/// What the layer checks on every access of one variable, packed for the step path (the
+/// description's `Variable`s are large; this is 24 bytes).
+#[derive(Debug, Clone, Copy)]
+struct Slot {
+    /// The type the C API accesses it with.
+    kind: ScalarType,
+    /// The life-cycle states in which it may be set ([`values::settable`]).
+    settable: StateSet,
+    /// Declared bounds (`±inf` when absent).
+    min: f64,
+    max: f64,
+}
+
+fn slots(md: &ModelDescription) -> Vec<Slot> {
+    md.variables()
+        .iter()
+        .map(|v| Slot {
+            kind: v.kind.access_type(),
+            settable: StateSet::of(
+                &State::ALL
+                    .into_iter()
+                    .filter(|s| values::settable(v, *s).is_ok())
+                    .collect::<Vec<_>>(),
+            ),
+            min: v.min.unwrap_or(f64::NEG_INFINITY),
+            max: v.max.unwrap_or(f64::INFINITY),
+        })
+        .collect()
+}
+
+/// Resolves value references like [`resolve`], through the packed slots.
+#[inline]
+fn resolve_fast(
+    md: &ModelDescription,
+    slots: &[Slot],
+    f: Function,
+    vrs: &[u32],
+    want: ScalarType,
+    out: &mut Vec<usize>,
+) -> Result<(), Failure> {
+    out.clear();
+    for &vr in vrs {
+        match md.index_of(vr) {
+            Some(i) if slots[i].kind == want => out.push(i),
+            _ => return resolve(md, f, vrs, want, out),
         }
     }
     Ok(())
@@ -209,6 +264,7 @@ pub struct Instance<M: Model> {
     stop_time: Option<f64>,
     log: Log,
     states: Registry<M::State>,
+    slots: Vec<Slot>,
     vars: Vec<usize>,
     vars2: Vec<usize>,
     bytes: Vec<u8>,
@@ -228,6 +284,7 @@ impl<M: Model + Clone> Clone for Instance<M> {
             stop_time: self.stop_time,
             log: self.log.clone(),
             states: Registry::default(),
+            slots: self.slots.clone(),
             vars: self.vars.clone(),
             vars2: self.vars2.clone(),
             bytes: Vec::new(),
@@ -288,6 +345,7 @@ impl<M: Model> Instance<M> {
             stop_time: None,
             log,
             states: Registry::default(),
+            slots: slots(md),
             vars: Vec::with_capacity(n),
             vars2: Vec::with_capacity(n),
             bytes: Vec::new(),
@@ -516,7 +574,7 @@ impl<M: Model> Instance<M> {
             if vrs.is_empty() {
                 return Ok(());
             }
-            resolve(me.md, f, vrs, ScalarType::Real, &mut me.vars)?;
+            resolve_fast(me.md, &me.slots, f, vrs, ScalarType::Real, &mut me.vars)?;
             me.model
                 .get_real(&me.vars, values, &mut me.log)
                 .map_err(|e| Failure::model(f, e))?;
@@ -528,6 +586,9 @@ impl<M: Model> Instance<M> {
     fn check_settable(&self, f: Function) -> Result<(), Failure> {
         let vars = self.md.variables();
         for &i in &self.vars {
+            if self.slots[i].settable.contains(self.lifecycle) {
+                continue;
+            }
             let v = &vars[i];
             if let Err(what) = values::settable(v, self.lifecycle) {
                 return Err(Failure::error(format!(
@@ -548,16 +609,47 @@ impl<M: Model> Instance<M> {
             if vrs.is_empty() {
                 return Ok(());
             }
-            resolve(me.md, f, vrs, ScalarType::Real, &mut me.vars)?;
-            me.check_settable(f)?;
-            let vars = me.md.variables();
-            for (&i, &x) in me.vars.iter().zip(values) {
-                values::check_real(&vars[i], x).map_err(|m| Failure::error(format!("{f}: {m}")))?;
+            // One pass over the packed slots; any refusal takes the slow path that names it.
+            me.vars.clear();
+            let state = me.lifecycle;
+            for (&vr, &x) in vrs.iter().zip(values) {
+                let i = match me.md.index_of(vr) {
+                    Some(i) => i,
+                    None => {
+                        return Err(Failure::error(format!("{f}: unknown value reference {vr}")));
+                    }
+                };
+                let s = &me.slots[i];
+                // NaN fails the comparisons.
+                let fits = x.is_finite() && x >= s.min && x <= s.max;
+                if s.kind != ScalarType::Real || !s.settable.contains(state) || !fits {
+                    return Err(me.refuse_real(f, vrs, values));
+                }
+                me.vars.push(i);
             }
             me.model
                 .set_real(&me.vars, values, &mut me.log)
                 .map_err(|e| Failure::model(f, e))
         })
+    }
+
+    /// The failure of a refused `fmi2SetReal`, with the message of the first problem (type,
+    /// settability, then values).
+    #[cold]
+    fn refuse_real(&mut self, f: Function, vrs: &[u32], values: &[f64]) -> Failure {
+        if let Err(e) = resolve(self.md, f, vrs, ScalarType::Real, &mut self.vars) {
+            return e;
+        }
+        if let Err(e) = self.check_settable(f) {
+            return e;
+        }
+        let vars = self.md.variables();
+        for (&i, &x) in self.vars.iter().zip(values) {
+            if let Err(m) = values::check_real(&vars[i], x) {
+                return Failure::error(format!("{f}: {m}"));
+            }
+        }
+        Failure::error(format!("{f}: refused"))
     }
 
     /// `fmi2GetInteger` (Integer and Enumeration variables).
@@ -568,7 +660,7 @@ impl<M: Model> Instance<M> {
             if vrs.is_empty() {
                 return Ok(());
             }
-            resolve(me.md, f, vrs, ScalarType::Integer, &mut me.vars)?;
+            resolve_fast(me.md, &me.slots, f, vrs, ScalarType::Integer, &mut me.vars)?;
             me.model
                 .get_integer(&me.vars, values, &mut me.log)
                 .map_err(|e| Failure::model(f, e))
@@ -583,7 +675,7 @@ impl<M: Model> Instance<M> {
             if vrs.is_empty() {
                 return Ok(());
             }
-            resolve(me.md, f, vrs, ScalarType::Integer, &mut me.vars)?;
+            resolve_fast(me.md, &me.slots, f, vrs, ScalarType::Integer, &mut me.vars)?;
             me.check_settable(f)?;
             let vars = me.md.variables();
             for (&i, &x) in me.vars.iter().zip(values) {
@@ -604,7 +696,7 @@ impl<M: Model> Instance<M> {
             if vrs.is_empty() {
                 return Ok(());
             }
-            resolve(me.md, f, vrs, ScalarType::Boolean, &mut me.vars)?;
+            resolve_fast(me.md, &me.slots, f, vrs, ScalarType::Boolean, &mut me.vars)?;
             me.model
                 .get_boolean(&me.vars, values, &mut me.log)
                 .map_err(|e| Failure::model(f, e))
@@ -619,7 +711,7 @@ impl<M: Model> Instance<M> {
             if vrs.is_empty() {
                 return Ok(());
             }
-            resolve(me.md, f, vrs, ScalarType::Boolean, &mut me.vars)?;
+            resolve_fast(me.md, &me.slots, f, vrs, ScalarType::Boolean, &mut me.vars)?;
             me.check_settable(f)?;
             me.model
                 .set_boolean(&me.vars, values, &mut me.log)
@@ -635,7 +727,7 @@ impl<M: Model> Instance<M> {
             if vrs.is_empty() {
                 return Ok(());
             }
-            resolve(me.md, f, vrs, ScalarType::String, &mut me.vars)?;
+            resolve_fast(me.md, &me.slots, f, vrs, ScalarType::String, &mut me.vars)?;
             me.model
                 .get_string(&me.vars, values, &mut me.log)
                 .map_err(|e| Failure::model(f, e))?;
@@ -658,7 +750,7 @@ impl<M: Model> Instance<M> {
             if vrs.is_empty() {
                 return Ok(());
             }
-            resolve(me.md, f, vrs, ScalarType::String, &mut me.vars)?;
+            resolve_fast(me.md, &me.slots, f, vrs, ScalarType::String, &mut me.vars)?;
             me.check_settable(f)?;
             me.model
                 .set_string(&me.vars, values, &mut me.log)
@@ -685,8 +777,15 @@ impl<M: Model> Instance<M> {
             }
             same_len(f, knowns.len(), dv_known.len(), "dvKnown[]")?;
             same_len(f, unknowns.len(), dv_unknown.len(), "dvUnknown[]")?;
-            resolve(me.md, f, knowns, ScalarType::Real, &mut me.vars2)?;
-            resolve(me.md, f, unknowns, ScalarType::Real, &mut me.vars)?;
+            resolve_fast(me.md, &me.slots, f, knowns, ScalarType::Real, &mut me.vars2)?;
+            resolve_fast(
+                me.md,
+                &me.slots,
+                f,
+                unknowns,
+                ScalarType::Real,
+                &mut me.vars,
+            )?;
             let vars = me.md.variables();
             let role = |i: usize, role: &str, reason: &str| {
                 let v = &vars[i];
@@ -745,7 +844,7 @@ impl<M: Model> Instance<M> {
             }
             same_len(f, vrs.len(), orders.len(), "order[]")?;
             same_len(f, vrs.len(), values.len(), "value[]")?;
-            resolve(me.md, f, vrs, ScalarType::Real, &mut me.vars)?;
+            resolve_fast(me.md, &me.slots, f, vrs, ScalarType::Real, &mut me.vars)?;
             let vars = me.md.variables();
             for ((&i, &order), &x) in me.vars.iter().zip(orders).zip(values) {
                 if vars[i].causality != Causality::Input {
@@ -786,7 +885,7 @@ impl<M: Model> Instance<M> {
             }
             same_len(f, vrs.len(), orders.len(), "order[]")?;
             same_len(f, vrs.len(), values.len(), "value[]")?;
-            resolve(me.md, f, vrs, ScalarType::Real, &mut me.vars)?;
+            resolve_fast(me.md, &me.slots, f, vrs, ScalarType::Real, &mut me.vars)?;
             let vars = me.md.variables();
             for (&i, &order) in me.vars.iter().zip(orders) {
                 if vars[i].causality != Causality::Output {

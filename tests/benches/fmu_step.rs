@@ -1,0 +1,239 @@
+//! One co-simulation step of the packaged controller FMU as a C host runs it — dlopen of
+//! `binaries/linux64/dob_teleop.so`, the raw function pointers, set all 24 inputs,
+//! `fmi2DoStep(1 ms)`, get all 18 outputs — next to the native controller doing the same work
+//! in the same run, and (when `FMI_REFERENCE_FEEDTHROUGH` points to its `.fmu`) the C
+//! Reference-FMUs `Feedthrough` set 2 inputs / step / get 2 outputs as the C reference.
+//!
+//! The FMU evaluates the laws twice per step in this order (once for `fmi2DoStep` with the
+//! new inputs, once for the outputs at the new state), so its native counterpart is
+//! `evaluate + advance + evaluate`; the difference of the two is the layer's cost.
+//!
+//! `cargo bench -p teleop-tests --bench fmu_step` (packages the FMU from the current sources
+//! first).
+
+#[path = "../fmu_support.rs"]
+mod support;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use fmi2_sys::*;
+use fmu_host::library::{Functions, Library};
+use fmu_host::logging::{LogSink, logger};
+use nalgebra::Vector2;
+use std::ffi::CString;
+use std::hint::black_box;
+use std::sync::Arc;
+use teleop_core::{
+    ControllerConfig, ControllerState, DobController, FilterCutoffs, Gains, Measurement, Switches,
+    TwoLinkArm, TwoLinkParams,
+};
+
+/// A raw instance: the library, the callbacks and the sink stay alive with it.
+struct Raw {
+    f: Functions,
+    c: fmi2Component,
+    _callbacks: Box<fmi2CallbackFunctions>,
+    sink: Arc<LogSink>,
+    _lib: Library,
+    _dir: Option<fmu_host::archive::TempDir>,
+}
+
+impl Raw {
+    /// Loads `.fmu` at `path`, instantiates (co-simulation, logging off) and initializes.
+    fn open(path: &std::path::Path) -> Self {
+        let dir = fmu_host::archive::extract(path).expect("unpacks");
+        let xml = std::fs::read_to_string(dir.path().join("modelDescription.xml")).unwrap();
+        let md = fmu_host::ModelDescription::parse(&xml).unwrap();
+        let so = dir
+            .path()
+            .join("binaries/linux64")
+            .join(format!("{}.so", md.model_identifier));
+        let lib = Library::load(&so).expect("dlopen");
+        let f = *lib.functions();
+        let sink = LogSink::new();
+        let callbacks = Box::new(fmi2CallbackFunctions {
+            logger: logger(),
+            allocateMemory: None,
+            freeMemory: None,
+            stepFinished: None,
+            componentEnvironment: sink.environment(),
+        });
+        let guid = CString::new(md.guid).unwrap();
+        // SAFETY: resolved FMI functions of the loaded library; valid strings and callbacks
+        // that outlive the instance.
+        let c = unsafe {
+            let c = f.fmi2Instantiate.unwrap()(
+                c"bench".as_ptr(),
+                fmi2CoSimulation,
+                guid.as_ptr(),
+                std::ptr::null(),
+                &*callbacks,
+                fmi2False,
+                fmi2False,
+            );
+            assert!(!c.is_null(), "{:?}", sink.messages());
+            assert_eq!(
+                f.fmi2SetupExperiment.unwrap()(c, 0, 0.0, 0.0, 0, 0.0),
+                fmi2OK
+            );
+            assert_eq!(f.fmi2EnterInitializationMode.unwrap()(c), fmi2OK);
+            assert_eq!(f.fmi2ExitInitializationMode.unwrap()(c), fmi2OK);
+            c
+        };
+        Self {
+            f,
+            c,
+            _callbacks: callbacks,
+            sink,
+            _lib: lib,
+            _dir: Some(dir),
+        }
+    }
+
+    /// set `inputs` ← `u`, `fmi2DoStep(t, h)`, get `outputs` → `y`.
+    #[inline]
+    fn step(&self, inputs: &[u32], u: &[f64], t: f64, h: f64, outputs: &[u32], y: &mut [f64]) {
+        // SAFETY: a live instance; arrays of the stated lengths.
+        unsafe {
+            let s1 = self.f.fmi2SetReal.unwrap()(self.c, inputs.as_ptr(), inputs.len(), u.as_ptr());
+            let s2 = self.f.fmi2DoStep.unwrap()(self.c, t, h, fmi2True);
+            let s3 = self.f.fmi2GetReal.unwrap()(
+                self.c,
+                outputs.as_ptr(),
+                outputs.len(),
+                y.as_mut_ptr(),
+            );
+            debug_assert_eq!((s1, s2, s3), (fmi2OK, fmi2OK, fmi2OK));
+            black_box((s1, s2, s3));
+        }
+    }
+}
+
+impl Drop for Raw {
+    fn drop(&mut self) {
+        // SAFETY: a live instance, freed once.
+        unsafe { self.f.fmi2FreeInstance.unwrap()(self.c) };
+        self.sink.unregister();
+    }
+}
+
+fn controller() -> DobController<2, TwoLinkArm, TwoLinkArm> {
+    let arm = |m1, m2, l1, l2| TwoLinkArm::new(TwoLinkParams { m1, m2, l1, l2 }, 9.81);
+    DobController::new(ControllerConfig {
+        master: arm(2.82, 2.36, 0.62, 0.56),
+        slave: arm(1.16, 1.29, 0.38, 0.52),
+        gains: Gains::paper(),
+        switches: Switches::default(),
+        filters: FilterCutoffs::default(),
+    })
+    .unwrap()
+}
+
+/// The 24 inputs of step `k`: the FMU's start values moved a little, so that every step sees
+/// new measurements (as in a closed loop).
+fn inputs_at(base: &[f64; 24], k: u64, u: &mut [f64; 24]) {
+    let w = 1e-4 * (k % 17) as f64;
+    for (i, (v, b)) in u.iter_mut().zip(base).enumerate() {
+        *v = b + w * (1.0 + i as f64 * 0.01);
+    }
+}
+
+fn measurement(u: &[f64], o: usize) -> Measurement<2> {
+    let v = |k: usize| Vector2::new(u[o + 2 * k], u[o + 2 * k + 1]);
+    Measurement {
+        q: v(0),
+        qd: v(1),
+        x: v(2),
+        xd: v(3),
+        xdd: v(4),
+        force: v(5),
+    }
+}
+
+fn benches(c: &mut Criterion) {
+    let path = support::packaged();
+    let fmu = Raw::open(path);
+    let vr = |n: &str| support::vr(n);
+    let inputs: Vec<u32> = support::inputs().iter().map(|n| vr(n)).collect();
+    let outputs: Vec<u32> = support::outputs().iter().map(|n| vr(n)).collect();
+    assert_eq!((inputs.len(), outputs.len()), (24, 18));
+    let mut base = [0.0; 24];
+    // SAFETY: a live instance; arrays of 24.
+    unsafe {
+        assert_eq!(
+            fmu.f.fmi2GetReal.unwrap()(fmu.c, inputs.as_ptr(), 24, base.as_mut_ptr()),
+            fmi2OK
+        );
+    }
+    let mut group = c.benchmark_group("co-simulation step (1 ms)");
+    group.sample_size(60);
+    group.measurement_time(std::time::Duration::from_secs(4));
+
+    let mut u = [0.0; 24];
+    let mut y = [0.0; 18];
+    let (mut k, mut t) = (0u64, 0.0);
+    group.bench_function("FMU dob_teleop: set 24, doStep, get 18", |b| {
+        b.iter(|| {
+            k += 1;
+            inputs_at(&base, k, &mut u);
+            fmu.step(&inputs, &u, t, 1e-3, &outputs, &mut y);
+            t += 1e-3;
+        })
+    });
+    assert!(fmu.sink.is_empty(), "{:?}", fmu.sink.messages());
+
+    let ctl = controller();
+    let mut st = ControllerState::initial(&measurement(&base, 0), &measurement(&base, 12));
+    let mut k = 0u64;
+    group.bench_function("native: evaluate + advance", |b| {
+        b.iter(|| {
+            k += 1;
+            inputs_at(&base, k, &mut u);
+            let (m, s) = (measurement(&u, 0), measurement(&u, 12));
+            let ev = ctl.evaluate(&st, &m, &s).unwrap();
+            st = ctl.advance(&st, &m, &s, &ev, 1e-3).unwrap();
+            black_box(&ev);
+        })
+    });
+    let mut k = 0u64;
+    group.bench_function(
+        "native: evaluate + advance + evaluate (the FMU's work)",
+        |b| {
+            b.iter(|| {
+                k += 1;
+                inputs_at(&base, k, &mut u);
+                let (m, s) = (measurement(&u, 0), measurement(&u, 12));
+                let ev = ctl.evaluate(&st, &m, &s).unwrap();
+                st = ctl.advance(&st, &m, &s, &ev, 1e-3).unwrap();
+                black_box(ctl.evaluate(&st, &m, &s).unwrap());
+            })
+        },
+    );
+
+    match std::env::var_os("FMI_REFERENCE_FEEDTHROUGH") {
+        None => eprintln!(
+            "FMI_REFERENCE_FEEDTHROUGH is not set: the Reference-FMUs Feedthrough reference is \
+             skipped (set it to the path of Feedthrough.fmu)"
+        ),
+        Some(p) => {
+            let ft = Raw::open(std::path::Path::new(&p));
+            // Float64_continuous_input/_output and Float64_discrete_input/_output.
+            let (ins, outs) = ([7u32, 9], [8u32, 10]);
+            let mut u2 = [0.0; 2];
+            let mut y2 = [0.0; 2];
+            let (mut k, mut t) = (0u64, 0.0);
+            group.bench_function("C Reference-FMUs Feedthrough: set 2, doStep, get 2", |b| {
+                b.iter(|| {
+                    k += 1;
+                    u2 = [k as f64 * 1e-3, 0.5];
+                    ft.step(&ins, &u2, t, 1e-3, &outs, &mut y2);
+                    t += 1e-3;
+                })
+            });
+            assert!(ft.sink.is_empty(), "{:?}", ft.sink.messages());
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(fmu_step, benches);
+criterion_main!(fmu_step);
