@@ -8,6 +8,9 @@
 //! new inputs, once for the outputs at the new state), so its native counterpart is
 //! `evaluate + advance + evaluate`; the difference of the two is the layer's cost.
 //!
+//! `FMU_STEP_BASELINE` may name another build of `dob_teleop.fmu` (e.g. an older one) to measure
+//! the same step on in the same run.
+//!
 //! `cargo bench -p teleop-tests --bench fmu_step` (packages the FMU from the current sources
 //! first).
 
@@ -180,6 +183,21 @@ fn benches(c: &mut Criterion) {
         })
     });
     assert!(fmu.sink.is_empty(), "{:?}", fmu.sink.messages());
+    if let Some(p) = std::env::var_os("FMU_STEP_BASELINE") {
+        let other = Raw::open(std::path::Path::new(&p));
+        let (mut k, mut t) = (0u64, 0.0);
+        group.bench_function(
+            "FMU_STEP_BASELINE dob_teleop: set 24, doStep, get 18",
+            |b| {
+                b.iter(|| {
+                    k += 1;
+                    inputs_at(&base, k, &mut u);
+                    other.step(&inputs, &u, t, 1e-3, &outputs, &mut y);
+                    t += 1e-3;
+                })
+            },
+        );
+    }
 
     let ctl = controller();
     let mut st = ControllerState::initial(&measurement(&base, 0), &measurement(&base, 12));

@@ -149,3 +149,17 @@ def test_directional_derivatives_equal_central_differences(fmu, model_descriptio
     finally:
         s.freeInstance()
         shutil.rmtree(unzipdir, ignore_errors=True)
+
+
+def test_guid_is_the_sha256_of_the_description_without_it(fmu):
+    """The GUID rule (README "The FMU"), recomputed with Python's hashlib from the packaged
+    modelDescription.xml: SHA-256 of the text with guid="", first 16 bytes as 8-4-4-4-12 hex."""
+    import hashlib
+    import re
+
+    with zipfile.ZipFile(fmu) as z:
+        xml = z.read("modelDescription.xml").decode("utf-8")
+    guid = re.search(r'guid="([^"]*)"', xml).group(1)
+    canonical = xml.replace(f'guid="{guid}"', 'guid=""', 1)
+    h = hashlib.sha256(canonical.encode("utf-8")).hexdigest()[:32]
+    assert guid == "{%s-%s-%s-%s-%s}" % (h[:8], h[8:12], h[12:16], h[16:20], h[20:])

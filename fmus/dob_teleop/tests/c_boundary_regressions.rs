@@ -491,19 +491,6 @@ fn an_input_that_would_make_an_output_non_finite_is_refused() {
     let log = Log::default();
     let f = callbacks(&log);
     let c = ready(&log, &f, None);
-    let qd = [vr("master.qd[1]")];
-    // SAFETY: live instance, arrays of length 1.
-    let status = unsafe { fmi2SetReal(c, qd.as_ptr(), 1, [1e300].as_ptr()) };
-    assert_eq!(
-        status,
-        fmi2Error,
-        "accepted; outputs now {:?}",
-        get_reals(c, &["master.f[1]"])
-    );
-    assert!(last(&log).contains("master.qd[1]"), "{}", last(&log));
-    // The previous value is kept and every output is finite.
-    // SAFETY: live instance.
-    assert_eq!(get_reals(c, &["master.qd[1]"]), [0.0]);
     let outs = [
         "master.f[1]",
         "master.f[2]",
@@ -514,7 +501,21 @@ fn an_input_that_would_make_an_output_non_finite_is_refused() {
         "slave.tau[1]",
         "slave.tau[2]",
     ];
-    assert!(get_reals(c, &outs).iter().all(|v| v.is_finite()));
+    let before = get_reals(c, &outs);
+    let qd = [vr("master.qd[1]")];
+    // SAFETY: live instance, arrays of length 1.
+    let status = unsafe { fmi2SetReal(c, qd.as_ptr(), 1, [1e300].as_ptr()) };
+    assert_eq!(
+        status,
+        fmi2Error,
+        "accepted; outputs now {:?}",
+        get_reals(c, &["master.f[1]"])
+    );
+    assert!(last(&log).contains("master.qd[1]"), "{}", last(&log));
+    // The previous value is kept, and so is every output (bit for bit).
+    assert_eq!(get_reals(c, &["master.qd[1]"]), [0.0]);
+    let bits = |v: Vec<f64>| v.into_iter().map(f64::to_bits).collect::<Vec<_>>();
+    assert_eq!(bits(get_reals(c, &outs)), bits(before));
     // SAFETY: live instance.
     unsafe { fmi2FreeInstance(c) };
 }
