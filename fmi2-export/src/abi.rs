@@ -1174,13 +1174,14 @@ pub unsafe fn get_boolean_status<M: Model>(
 ) -> fmi2Status {
     let f = Function::GetBooleanStatus;
     let body = |inst: &mut Instance<M>, _: &mut Buffers| {
+        let kind = StatusKind::from_fmi2(kind);
+        if kind == StatusKind::Terminated && value.is_null() {
+            return inst.reject(f, invalid_argument(f, "value", "null pointer"));
+        }
         let mut b = false;
-        let status = inst.get_boolean_status(StatusKind::from_fmi2(kind), &mut b);
+        let status = inst.get_boolean_status(kind, &mut b);
         if status.is_success() {
-            if value.is_null() {
-                return inst.reject(f, invalid_argument(f, "value", "null pointer"));
-            }
-            // SAFETY: non-null (checked) and writable (contract).
+            // SAFETY: non-null (checked for the only kind that succeeds) and writable.
             unsafe { value.write(if b { fmi2True } else { fmi2False }) };
         }
         status

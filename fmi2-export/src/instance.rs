@@ -197,7 +197,10 @@ struct Slot {
     kind: ScalarType,
     /// The life-cycle states in which it may be set ([`values::settable`]).
     settable: StateSet,
-    /// Declared bounds (`±inf` when absent).
+    /// [`Slot::settable`] if the variable is a Real, else empty: one test for `fmi2SetReal`.
+    settable_real: StateSet,
+    /// Declared bounds, clamped to the finite range (so that `min ≤ x ≤ max` also refuses
+    /// NaN and infinities).
     min: f64,
     max: f64,
 }
@@ -205,16 +208,24 @@ struct Slot {
 fn slots(md: &ModelDescription) -> Vec<Slot> {
     md.variables()
         .iter()
-        .map(|v| Slot {
-            kind: v.kind.access_type(),
-            settable: StateSet::of(
+        .map(|v| {
+            let settable = StateSet::of(
                 &State::ALL
                     .into_iter()
                     .filter(|s| values::settable(v, *s).is_ok())
                     .collect::<Vec<_>>(),
-            ),
-            min: v.min.unwrap_or(f64::NEG_INFINITY),
-            max: v.max.unwrap_or(f64::INFINITY),
+            );
+            Slot {
+                kind: v.kind.access_type(),
+                settable,
+                settable_real: if v.kind == ScalarType::Real {
+                    settable
+                } else {
+                    StateSet::NONE
+                },
+                min: v.min.unwrap_or(f64::NEG_INFINITY).max(f64::MIN),
+                max: v.max.unwrap_or(f64::INFINITY).min(f64::MAX),
+            }
         })
         .collect()
 }
@@ -610,22 +621,23 @@ impl<M: Model> Instance<M> {
                 return Ok(());
             }
             // One pass over the packed slots; any refusal takes the slow path that names it.
-            me.vars.clear();
             let state = me.lifecycle;
-            for (&vr, &x) in vrs.iter().zip(values) {
-                let i = match me.md.index_of(vr) {
-                    Some(i) => i,
-                    None => {
-                        return Err(Failure::error(format!("{f}: unknown value reference {vr}")));
+            me.vars.clear();
+            me.vars.resize(vrs.len(), 0);
+            let mut ok = true;
+            for ((slot, &vr), &x) in me.vars.iter_mut().zip(vrs).zip(values) {
+                let i = me.md.index_of(vr).unwrap_or(usize::MAX);
+                match me.slots.get(i) {
+                    // NaN fails the comparisons; the bounds are finite.
+                    Some(s) => {
+                        ok &= s.settable_real.contains(state) & (x >= s.min) & (x <= s.max);
+                        *slot = i;
                     }
-                };
-                let s = &me.slots[i];
-                // NaN fails the comparisons.
-                let fits = x.is_finite() && x >= s.min && x <= s.max;
-                if s.kind != ScalarType::Real || !s.settable.contains(state) || !fits {
-                    return Err(me.refuse_real(f, vrs, values));
+                    None => ok = false,
                 }
-                me.vars.push(i);
+            }
+            if !ok {
+                return Err(me.refuse_real(f, vrs, values));
             }
             me.model
                 .set_real(&me.vars, values, &mut me.log)
@@ -649,7 +661,8 @@ impl<M: Model> Instance<M> {
                 return Failure::error(format!("{f}: {m}"));
             }
         }
-        Failure::error(format!("{f}: refused"))
+        // Unreachable with a consistent description: every refused value has a reason above.
+        Failure::error(format!("{f}: a value was refused"))
     }
 
     /// `fmi2GetInteger` (Integer and Enumeration variables).
