@@ -1,17 +1,17 @@
-//! The FMI 2.0 co-simulation life cycle and, per exported function, the states in which it
-//! may be called.
+//! The FMI 2.0 co-simulation life cycle and, per function, the states in which it may be
+//! called (FMI 2.0.4 §4.2.4, "State Machine of Calling Sequence from Master to Slave").
 //!
-//! The states and the allowed-call table follow the co-simulation state machine of the
-//! FMI 2.0.4 specification (§4.2.4, "State Machine of Calling Sequence from Master to Slave").
-//! `stepInProgress` never occurs: this FMU does not run `fmi2DoStep` asynchronously
+//! `stepInProgress` never occurs: the layer runs `fmi2DoStep` synchronously
 //! (`canRunAsynchronuously = false`), so `fmi2DoStep` never returns `fmi2Pending`.
 //!
 //! A function called in a state outside its set is rejected with `fmi2Error` and the message
 //! `illegal call sequence: <function> may not be called in state <state>`; the instance keeps
 //! its state (as the Reference FMUs do), so that the message stays true and a master can
-//! still free or reset it. Every *other* `fmi2Error` moves the instance to [`State::Error`],
-//! a panic caught at the C boundary to [`State::Fatal`].
-#![deny(unsafe_code)]
+//! still free or reset it. Every *other* `fmi2Error` moves the instance to [`State::Error`]
+//! (except for unsupported optional functions, which change nothing), a model's discarded
+//! step to [`State::StepFailed`], a panic to [`State::Fatal`].
+//!
+//! [`markdown_table`] writes the table for the README (a drift test keeps them equal).
 
 use std::fmt;
 
@@ -24,10 +24,9 @@ pub enum State {
     InitializationMode,
     /// After a successful `fmi2ExitInitializationMode` or `fmi2DoStep`.
     StepComplete,
-    /// After `fmi2DoStep` returned `fmi2Discard` (never produced by this FMU, kept for the
-    /// table and for restored snapshots).
+    /// After `fmi2DoStep` returned `fmi2Discard`.
     StepFailed,
-    /// After a cancelled asynchronous step (never produced by this FMU).
+    /// After a cancelled asynchronous step (never produced by this layer; kept for the table).
     StepCanceled,
     /// After `fmi2Terminate`.
     Terminated,
@@ -64,10 +63,23 @@ impl State {
         }
     }
 
-    /// A stable one-byte code (index into [`State::ALL`]), used by the serialized FMU state.
+    /// The abbreviation of the README table.
+    pub fn abbreviation(self) -> &'static str {
+        match self {
+            State::Instantiated => "inst",
+            State::InitializationMode => "init",
+            State::StepComplete => "done",
+            State::StepFailed => "failed",
+            State::StepCanceled => "cancel",
+            State::Terminated => "term",
+            State::Error => "err",
+            State::Fatal => "fatal",
+        }
+    }
+
+    /// A stable one-byte code (index into [`State::ALL`]), used by serialized FMU states.
     pub fn code(self) -> u8 {
-        // ALL lists each variant once, so the position always exists.
-        State::ALL.iter().position(|s| *s == self).unwrap_or(0) as u8
+        self as u8
     }
 
     /// The state with code `code`, if any.
@@ -106,8 +118,17 @@ impl StateSet {
     }
 
     /// Whether `state` is in the set.
+    #[inline]
     pub const fn contains(self, state: State) -> bool {
         self.0 & state.bit() != 0
+    }
+
+    /// The states of the set, in [`State::ALL`] order.
+    pub fn states(self) -> Vec<State> {
+        State::ALL
+            .into_iter()
+            .filter(|s| self.contains(*s))
+            .collect()
     }
 }
 
@@ -166,6 +187,41 @@ pub enum Function {
 }
 
 impl Function {
+    /// Every instance-level function, in the order of `fmi2Functions.h`.
+    pub const ALL: [Function; 31] = [
+        Function::SetDebugLogging,
+        Function::FreeInstance,
+        Function::SetupExperiment,
+        Function::EnterInitializationMode,
+        Function::ExitInitializationMode,
+        Function::Terminate,
+        Function::Reset,
+        Function::GetReal,
+        Function::GetInteger,
+        Function::GetBoolean,
+        Function::GetString,
+        Function::SetReal,
+        Function::SetInteger,
+        Function::SetBoolean,
+        Function::SetString,
+        Function::GetFmuState,
+        Function::SetFmuState,
+        Function::FreeFmuState,
+        Function::SerializedFmuStateSize,
+        Function::SerializeFmuState,
+        Function::DeSerializeFmuState,
+        Function::GetDirectionalDerivative,
+        Function::SetRealInputDerivatives,
+        Function::GetRealOutputDerivatives,
+        Function::DoStep,
+        Function::CancelStep,
+        Function::GetStatus,
+        Function::GetRealStatus,
+        Function::GetIntegerStatus,
+        Function::GetBooleanStatus,
+        Function::GetStringStatus,
+    ];
+
     /// The C name of the function.
     pub fn name(self) -> &'static str {
         match self {
@@ -248,23 +304,100 @@ impl fmt::Display for Function {
     }
 }
 
-/// A function called outside its allowed states.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
-#[error("illegal call sequence: {function} may not be called in state {state}")]
-pub struct IllegalCall {
-    /// The function called.
-    pub function: Function,
-    /// The state the instance was in.
-    pub state: State,
+/// The message of a function called outside its allowed states.
+pub fn illegal_call(function: Function, state: State) -> String {
+    format!("illegal call sequence: {function} may not be called in state {state}")
 }
 
-/// `Ok` if `function` may be called in `state`.
-pub fn check(function: Function, state: State) -> Result<(), IllegalCall> {
-    if function.allowed_states().contains(state) {
-        Ok(())
-    } else {
-        Err(IllegalCall { function, state })
+/// Marker line before the state table in README.md.
+pub const TABLE_BEGIN: &str =
+    "<!-- call-states:begin (generated from fmi2_export::state_machine: cargo xtask readme) -->";
+/// Marker line after the state table.
+pub const TABLE_END: &str = "<!-- call-states:end -->";
+
+/// The rows of the README table: functions with the same allowed set, and a note.
+const ROWS: &[(&[Function], &str)] = &[
+    (&[Function::FreeInstance], ""),
+    (&[Function::SetDebugLogging, Function::Reset], ""),
+    (
+        &[
+            Function::GetFmuState,
+            Function::SetFmuState,
+            Function::FreeFmuState,
+            Function::SerializedFmuStateSize,
+            Function::SerializeFmuState,
+            Function::DeSerializeFmuState,
+        ],
+        "",
+    ),
+    (
+        &[Function::SetupExperiment, Function::EnterInitializationMode],
+        "",
+    ),
+    (&[Function::ExitInitializationMode], ""),
+    (&[Function::Terminate], ""),
+    (
+        &[
+            Function::GetReal,
+            Function::GetInteger,
+            Function::GetBoolean,
+            Function::GetString,
+            Function::GetDirectionalDerivative,
+        ],
+        "",
+    ),
+    (
+        &[
+            Function::SetReal,
+            Function::SetInteger,
+            Function::SetBoolean,
+            Function::SetString,
+            Function::SetRealInputDerivatives,
+        ],
+        " (fixed parameters only before initialization ends)",
+    ),
+    (&[Function::GetRealOutputDerivatives], ""),
+    (&[Function::DoStep], ""),
+    (
+        &[Function::CancelStep],
+        "never (no asynchronous doStep; answers fmi2Error)",
+    ),
+    (
+        &[
+            Function::GetStatus,
+            Function::GetRealStatus,
+            Function::GetIntegerStatus,
+            Function::GetBooleanStatus,
+            Function::GetStringStatus,
+        ],
+        "",
+    ),
+];
+
+/// The README table of allowed states, written from [`Function::allowed_states`].
+pub fn markdown_table() -> String {
+    let mut out = String::from(
+        "| Function | Allowed states |\n|---|---|\n\
+         | fmi2GetTypesPlatform, fmi2GetVersion | any time, no instance needed |\n\
+         | fmi2Instantiate | creates an instance in inst |\n",
+    );
+    for (functions, note) in ROWS {
+        let names: Vec<&str> = functions.iter().map(|f| f.name()).collect();
+        let set = functions[0].allowed_states();
+        let states = if set == StateSet::of(&State::ALL) {
+            "every state".to_string()
+        } else if set == StateSet::NONE {
+            String::new()
+        } else {
+            set.states()
+                .iter()
+                .map(|s| s.abbreviation())
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        out.push_str(&format!("| {} | {states}{note} |\n", names.join(", ")));
     }
+    out
 }
 
 #[cfg(test)]
@@ -275,33 +408,32 @@ mod tests {
     fn spec_table_rows_for_the_main_co_simulation_sequence() {
         // FMI 2.0.4 §4.2.4: doStep only in stepComplete; setupExperiment and
         // enterInitializationMode only in instantiated; getReal not before initialization.
-        assert!(check(Function::DoStep, State::StepComplete).is_ok());
         for s in State::ALL {
             assert_eq!(
-                check(Function::DoStep, s).is_ok(),
+                Function::DoStep.allowed_states().contains(s),
                 s == State::StepComplete,
                 "{s}"
             );
             assert_eq!(
-                check(Function::SetupExperiment, s).is_ok(),
+                Function::SetupExperiment.allowed_states().contains(s),
                 s == State::Instantiated
             );
-            assert!(check(Function::CancelStep, s).is_err());
-            assert!(check(Function::FreeInstance, s).is_ok());
+            assert!(!Function::CancelStep.allowed_states().contains(s));
+            assert!(Function::FreeInstance.allowed_states().contains(s));
         }
-        assert!(check(Function::GetReal, State::Instantiated).is_err());
-        assert!(check(Function::GetReal, State::Error).is_ok());
-        assert!(check(Function::SetReal, State::Terminated).is_err());
-        assert!(check(Function::Terminate, State::Instantiated).is_err());
-        assert!(check(Function::Reset, State::Fatal).is_err());
-        assert!(check(Function::SetFmuState, State::Error).is_ok());
+        let allowed = |f: Function, s: State| f.allowed_states().contains(s);
+        assert!(!allowed(Function::GetReal, State::Instantiated));
+        assert!(allowed(Function::GetReal, State::Error));
+        assert!(!allowed(Function::SetReal, State::Terminated));
+        assert!(!allowed(Function::Terminate, State::Instantiated));
+        assert!(!allowed(Function::Reset, State::Fatal));
+        assert!(allowed(Function::SetFmuState, State::Error));
     }
 
     #[test]
     fn illegal_call_message_names_function_and_state() {
-        let e = check(Function::DoStep, State::Instantiated).unwrap_err();
         assert_eq!(
-            e.to_string(),
+            illegal_call(Function::DoStep, State::Instantiated),
             "illegal call sequence: fmi2DoStep may not be called in state instantiated"
         );
     }
@@ -312,5 +444,38 @@ mod tests {
             assert_eq!(State::from_code(s.code()), Some(s));
         }
         assert_eq!(State::from_code(8), None);
+    }
+
+    #[test]
+    fn the_readme_rows_cover_every_function_once_and_group_equal_sets() {
+        let mut seen: Vec<Function> = ROWS.iter().flat_map(|(f, _)| f.iter().copied()).collect();
+        assert_eq!(seen.len(), Function::ALL.len());
+        seen.sort_by_key(|f| f.name());
+        seen.dedup();
+        assert_eq!(seen.len(), Function::ALL.len());
+        for (functions, _) in ROWS {
+            let set = functions[0].allowed_states();
+            assert!(
+                functions.iter().all(|f| f.allowed_states() == set),
+                "{functions:?}"
+            );
+        }
+        // Every C function of the standard's co-simulation set appears in the table.
+        let table = markdown_table();
+        for name in fmi2_sys::COSIMULATION_FUNCTIONS {
+            assert!(table.contains(name), "{name}");
+        }
+    }
+
+    #[test]
+    fn readme_state_table_is_up_to_date() {
+        let readme = include_str!("../../README.md");
+        let section = modeldesc::markdown::section(readme, TABLE_BEGIN, TABLE_END)
+            .expect("README has the call-state markers");
+        assert_eq!(
+            section,
+            markdown_table().trim(),
+            "README call-state table drifted: cargo xtask readme"
+        );
     }
 }

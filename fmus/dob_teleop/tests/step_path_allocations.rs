@@ -1,14 +1,16 @@
-//! The real-time step path through the C ABI (`fmi2SetReal` of inputs, `fmi2DoStep`,
-//! `fmi2GetReal` of outputs) performs no heap allocation.
+//! The real-time step path through the C ABI (`fmi2SetReal` of all 24 inputs, `fmi2DoStep`,
+//! `fmi2GetReal` of all 18 outputs) and every other accessor (Boolean, Integer, the
+//! directional derivatives a master uses at each communication point, the status inquiry)
+//! perform no heap allocation.
 //!
 //! A counting global allocator counts the allocations of the current thread only (a
 //! `const`-initialised thread-local, which itself never allocates), so other tests running
 //! in parallel cannot disturb the count.
-#![allow(missing_docs)]
 
-use controller_fmu::fmi::*;
+use controller_fmu::binding::{InputSignal, OutputSignal, Side};
+use controller_fmu::table::{by_name, input_vr, output_vr};
+use dob_teleop::*;
 use fmi2_sys::*;
-use modeldesc::{InputSignal, OutputSignal, Side, input_vr, output_vr};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::ffi::CString;
@@ -23,7 +25,7 @@ thread_local! {
 // a thread-local `Cell`.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
         // SAFETY: same contract as the caller's.
         unsafe { System.alloc(layout) }
     }
@@ -32,7 +34,7 @@ unsafe impl GlobalAlloc for Counting {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
         // SAFETY: same contract as the caller's.
         unsafe { System.realloc(ptr, layout, new_size) }
     }
@@ -45,43 +47,21 @@ fn allocations() -> usize {
     ALLOCATIONS.with(Cell::get)
 }
 
-/// Receives only the final deliberate error; the step path logs nothing (logging off).
-extern "C" fn silent(
-    _: fmi2ComponentEnvironment,
-    _: fmi2String,
-    _: fmi2Status,
-    _: fmi2String,
-    _: fmi2String,
-) {
+fn vr(name: &str) -> u32 {
+    by_name(name).unwrap().value_reference
 }
 
 #[test]
-fn set_inputs_do_step_get_outputs_allocate_nothing() {
-    type Fixed =
-        extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String);
-    // SAFETY: on x86_64 System V a non-variadic function with the five fixed parameters is
-    // called correctly through the variadic pointer type (no variadic argument is passed).
-    let logger = unsafe {
-        std::mem::transmute::<
-            Fixed,
-            unsafe extern "C" fn(
-                fmi2ComponentEnvironment,
-                fmi2String,
-                fmi2Status,
-                fmi2String,
-                fmi2String,
-                ...
-            ),
-        >(silent)
-    };
+fn the_step_path_and_every_accessor_allocate_nothing() {
+    let sink = fmu_host::logging::LogSink::new();
     let functions = fmi2CallbackFunctions {
-        logger: Some(logger),
+        logger: fmu_host::logging::logger(),
         allocateMemory: None,
         freeMemory: None,
         stepFinished: None,
-        componentEnvironment: std::ptr::null_mut(),
+        componentEnvironment: sink.environment(),
     };
-    let guid = CString::new(controller_fmu::GUID).unwrap();
+    let guid = CString::new(controller_fmu::description().guid()).unwrap();
     let inputs: Vec<u32> = Side::ALL
         .iter()
         .flat_map(|&side| {
@@ -94,8 +74,16 @@ fn set_inputs_do_step_get_outputs_allocate_nothing() {
         .iter()
         .flat_map(|&s| (0..2).map(move |k| output_vr(s, k)))
         .collect();
+    assert_eq!((inputs.len(), outputs.len()), (24, 18));
+    let booleans = [vr("observer.enabled"), vr("accelerationTerms")];
+    let knowns = [vr("master.xdd[1]"), vr("slave.fe[2]"), vr("master.q[1]")];
     let mut u = vec![0.0; inputs.len()];
     let mut y = vec![0.0; outputs.len()];
+    let mut dy = vec![0.0; outputs.len()];
+    let mut b = [0; 2];
+    let mut n: [fmi2Integer; 0] = [];
+    let mut t_reached = 0.0;
+    let mut t = 0.0;
     // SAFETY: valid strings and callbacks; arrays of the stated lengths; one thread.
     unsafe {
         let c = fmi2Instantiate(
@@ -118,10 +106,9 @@ fn set_inputs_do_step_get_outputs_allocate_nothing() {
         );
         let base = u.clone();
         let before = allocations();
-        let mut t = 0.0;
-        for n in 0..1000 {
-            for (k, (v, b)) in u.iter_mut().zip(&base).enumerate() {
-                *v = b + 1e-3 * ((n * 7 + k) as f64).sin();
+        for step in 0..1000 {
+            for (k, (v, b0)) in u.iter_mut().zip(&base).enumerate() {
+                *v = b0 + 1e-3 * ((step * 7 + k) as f64).sin();
             }
             assert_eq!(
                 fmi2SetReal(c, inputs.as_ptr(), inputs.len(), u.as_ptr()),
@@ -131,6 +118,32 @@ fn set_inputs_do_step_get_outputs_allocate_nothing() {
             t += 1e-3;
             assert_eq!(
                 fmi2GetReal(c, outputs.as_ptr(), outputs.len(), y.as_mut_ptr()),
+                fmi2OK
+            );
+            assert_eq!(
+                fmi2GetBoolean(c, booleans.as_ptr(), 2, b.as_mut_ptr()),
+                fmi2OK
+            );
+            assert_eq!(fmi2SetBoolean(c, booleans.as_ptr(), 2, b.as_ptr()), fmi2OK);
+            assert_eq!(
+                fmi2GetInteger(c, booleans.as_ptr(), 0, n.as_mut_ptr()),
+                fmi2OK
+            );
+            assert_eq!(fmi2SetInteger(c, booleans.as_ptr(), 0, n.as_ptr()), fmi2OK);
+            assert_eq!(
+                fmi2GetDirectionalDerivative(
+                    c,
+                    outputs.as_ptr(),
+                    outputs.len(),
+                    knowns.as_ptr(),
+                    knowns.len(),
+                    [1.0, -0.5, 0.25].as_ptr(),
+                    dy.as_mut_ptr()
+                ),
+                fmi2OK
+            );
+            assert_eq!(
+                fmi2GetRealStatus(c, fmi2LastSuccessfulTime, &mut t_reached),
                 fmi2OK
             );
         }
@@ -143,7 +156,10 @@ fn set_inputs_do_step_get_outputs_allocate_nothing() {
         );
         assert!(allocations() > probe);
         fmi2FreeInstance(c);
-        assert_eq!(during, 0, "allocations on the step path");
+        assert_eq!(during, 0, "allocations in 1000 steps with every accessor");
     }
-    assert!(y.iter().all(|v| v.is_finite()));
+    assert_eq!(b, [fmi2True, fmi2True]);
+    // The last status inquiry read the time the FMU reached: the master's own sum of steps.
+    assert_eq!(t_reached, t);
+    sink.unregister();
 }

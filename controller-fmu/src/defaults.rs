@@ -1,5 +1,6 @@
 //! The paper's Section IV values that give the parameters and inputs their start values.
 
+use crate::binding::Side;
 use teleop_core::{CartesianArm, TwoLinkArm, TwoLinkParams, Vector};
 
 /// Nominal (hatted) master parameters of Section IV: `m̂1m = 2.82 kg`, `m̂2m = 2.36 kg`,
@@ -50,10 +51,10 @@ const DEG: f64 = std::f64::consts::PI / 180.0;
 
 /// The end-effector position the true arm of `side` has at its initial joint positions: the
 /// start value of the `x` inputs (measurements are of the true arm, notes §5).
-pub fn initial_x(side: crate::Side) -> [f64; 2] {
+pub fn initial_x(side: Side) -> [f64; 2] {
     let (params, q) = match side {
-        crate::Side::Master => (TRUE_MASTER, INITIAL_Q_MASTER),
-        crate::Side::Slave => (TRUE_SLAVE, INITIAL_Q_SLAVE),
+        Side::Master => (TRUE_MASTER, INITIAL_Q_MASTER),
+        Side::Slave => (TRUE_SLAVE, INITIAL_Q_SLAVE),
     };
     let x = TwoLinkArm::new(params, GRAVITY).forward_kinematics(&Vector::<2>::from(q));
     [x[0], x[1]]
@@ -62,7 +63,7 @@ pub fn initial_x(side: crate::Side) -> [f64; 2] {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::Side;
+    use Side;
 
     #[test]
     fn initial_positions_are_the_forward_kinematics_of_half_metre_links() {

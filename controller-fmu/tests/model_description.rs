@@ -1,11 +1,15 @@
-//! `modelDescription.xml` read back by two independent readers: `fmi-schema` (hard-xml) and a
-//! small tree built with quick-xml, checked against the variable table and the FMI 2.0 XSD's
-//! element order.
+//! The controller's `modelDescription.xml` read back by two independent readers: `fmi-schema`
+//! (hard-xml) and a small tree built with quick-xml, checked against the variable table, the
+//! brief's flags and units, and the FMI 2.0 XSD's element order.
 
+use controller_fmu::structure::{
+    initial_dependencies, output_dependencies, output_dependency_kinds,
+};
 use fmi_schema::fmi2::{Causality as SCausality, Fmi2ModelDescription, ScalarVariableElement};
 use fmi_schema::fmi2::{Initial as SInitial, Variability as SVariability};
 use modeldesc::{
-    Causality, DependencyKind, Initial, ScalarKind, StartValue, Variability, Variable,
+    Causality, DependencyKind, Initial, ScalarType as ScalarKind, Start as StartValue, Variability,
+    Variable,
 };
 use quick_xml::events::{BytesStart, Event};
 use std::collections::HashMap;
@@ -80,7 +84,11 @@ fn tree(xml: &str) -> Element {
 }
 
 fn xml() -> String {
-    modeldesc::model_description_xml()
+    controller_fmu::description().xml().to_owned()
+}
+
+fn variables() -> &'static [Variable] {
+    controller_fmu::description().variables()
 }
 
 /// Checks that `names` follow `order` (an XSD `sequence` of optional, non-repeated elements).
@@ -156,7 +164,7 @@ fn fmi_schema_reads_identity_capabilities_and_experiment() {
     let md = Fmi2ModelDescription::from_str(&xml()).expect("fmi-schema parses the XML");
     assert_eq!(md.fmi_version, "2.0");
     assert_eq!(md.model_name, "DobTeleoperationController");
-    assert_eq!(md.guid, modeldesc::guid());
+    assert_eq!(md.guid, controller_fmu::description().guid());
     assert_eq!(md.variable_naming_convention.as_deref(), Some("structured"));
     assert_eq!(md.generation_tool.as_deref(), Some("teleop modeldesc"));
     assert_eq!(md.number_of_event_indicators, Some(0));
@@ -252,6 +260,8 @@ fn causality(c: Causality) -> SCausality {
         Causality::CalculatedParameter => SCausality::CalculatedParameter,
         Causality::Input => SCausality::Input,
         Causality::Output => SCausality::Output,
+        Causality::Local => SCausality::Local,
+        Causality::Independent => SCausality::Independent,
     }
 }
 
@@ -260,13 +270,15 @@ fn variability(v: Variability) -> SVariability {
         Variability::Fixed => SVariability::Fixed,
         Variability::Tunable => SVariability::Tunable,
         Variability::Continuous => SVariability::Continuous,
+        Variability::Constant => SVariability::Constant,
+        Variability::Discrete => SVariability::Discrete,
     }
 }
 
 #[test]
 fn variables_round_trip_through_fmi_schema() {
     let md = Fmi2ModelDescription::from_str(&xml()).unwrap();
-    let vars = modeldesc::variables();
+    let vars = variables();
     assert_eq!(md.model_variables.variables.len(), vars.len());
     for (sv, v) in md.model_variables.variables.iter().zip(vars) {
         assert_eq!(sv.name, v.name);
@@ -281,16 +293,17 @@ fn variables_round_trip_through_fmi_schema() {
         let initial = v.initial.map(|i| match i {
             Initial::Exact => SInitial::Exact,
             Initial::Calculated => SInitial::Calculated,
+            Initial::Approx => SInitial::Approx,
         });
         assert_eq!(sv.initial, initial, "{}", v.name);
-        assert_eq!(sv.description.as_deref(), Some(v.description));
-        match (&sv.elem, v.kind, v.start) {
+        assert_eq!(sv.description.as_deref(), Some(v.description.as_str()));
+        match (&sv.elem, v.kind, v.start.clone()) {
             (ScalarVariableElement::Real(r), ScalarKind::Real, start) => {
                 // Shortest round-trip decimal: the f64 comes back bit for bit.
                 let expect = match start {
                     Some(StartValue::Real(s)) => Some(s),
                     None => None,
-                    Some(StartValue::Boolean(_)) => panic!("{}", v.name),
+                    Some(other) => panic!("{}: {other:?}", v.name),
                 };
                 assert_eq!(
                     r.start.map(f64::to_bits),
@@ -303,7 +316,7 @@ fn variables_round_trip_through_fmi_schema() {
                 let expect = match start {
                     Some(StartValue::Boolean(s)) => Some(s),
                     None => None,
-                    Some(StartValue::Real(_)) => panic!("{}", v.name),
+                    Some(other) => panic!("{}: {other:?}", v.name),
                 };
                 assert_eq!(b.start, expect, "{}", v.name);
             }
@@ -324,22 +337,22 @@ fn real_attributes_units_and_bounds_are_written() {
         .map(|u| u.attr("name").unwrap())
         .collect();
     let svs = &root.child("ModelVariables").unwrap().children;
-    for (sv, v) in svs.iter().zip(modeldesc::variables()) {
+    for (sv, v) in svs.iter().zip(variables()) {
         let ty = &sv.children[0];
-        assert_eq!(ty.attr("unit"), v.unit, "{}", v.name);
-        if let Some(u) = v.unit {
+        assert_eq!(ty.attr("unit"), v.unit.as_deref(), "{}", v.name);
+        if let Some(u) = v.unit.as_deref() {
             assert!(defined.contains(&u), "unit {u} of {} is defined", v.name);
         }
         let num = |k: &str| ty.attr(k).map(|s| s.parse::<f64>().unwrap());
         assert_eq!(num("min"), v.min, "{}", v.name);
         assert_eq!(num("max"), v.max, "{}", v.name);
     }
-    let by = |name: &str| -> &Variable { modeldesc::by_name(name).unwrap() };
-    assert_eq!(by("master.tau[1]").unit, Some("N.m"));
-    assert_eq!(by("slave.xdd[2]").unit, Some("m/s2"));
-    assert_eq!(by("filter.forceCutoff").unit, Some("Hz"));
-    assert_eq!(by("theorem.rateBound").unit, Some("1/s"));
-    assert_eq!(by("singularityTolerance").unit, Some("1"));
+    let by = |name: &str| -> &Variable { controller_fmu::table::by_name(name).unwrap() };
+    assert_eq!(by("master.tau[1]").unit.as_deref(), Some("N.m"));
+    assert_eq!(by("slave.xdd[2]").unit.as_deref(), Some("m/s2"));
+    assert_eq!(by("filter.forceCutoff").unit.as_deref(), Some("Hz"));
+    assert_eq!(by("theorem.rateBound").unit.as_deref(), Some("1/s"));
+    assert_eq!(by("singularityTolerance").unit.as_deref(), Some("1"));
     assert_eq!(by("slave.nominal.m2").min, Some(0.0));
     assert_eq!(by("filter.accelerationCutoff").min, Some(0.0));
 }
@@ -347,7 +360,7 @@ fn real_attributes_units_and_bounds_are_written() {
 #[test]
 fn model_structure_round_trips_and_points_at_unknowns() {
     let md = Fmi2ModelDescription::from_str(&xml()).unwrap();
-    let vars = modeldesc::variables();
+    let vars = variables();
     let at = |index: u32| -> &Variable { &vars[index as usize - 1] };
     let vrs =
         |indices: &[u32]| -> Vec<u32> { indices.iter().map(|&i| at(i).value_reference).collect() };
@@ -364,7 +377,7 @@ fn model_structure_round_trips_and_points_at_unknowns() {
         let v = at(u.index);
         assert_eq!(
             vrs(&u.dependencies),
-            modeldesc::output_dependencies(v.value_reference).unwrap(),
+            output_dependencies(v.value_reference).unwrap(),
             "{}",
             v.name
         );
@@ -377,7 +390,7 @@ fn model_structure_round_trips_and_points_at_unknowns() {
             v.name
         );
         let kinds: Vec<String> = u.dependencies_kind.iter().map(|k| k.to_string()).collect();
-        let expect: Vec<String> = modeldesc::output_dependency_kinds(v.value_reference)
+        let expect: Vec<String> = output_dependency_kinds(v.value_reference)
             .unwrap()
             .iter()
             .map(|k: &DependencyKind| k.as_str().to_string())
@@ -403,7 +416,7 @@ fn model_structure_round_trips_and_points_at_unknowns() {
         let v = at(u.index);
         assert_eq!(
             vrs(&u.dependencies),
-            modeldesc::initial_dependencies(v.value_reference).unwrap(),
+            initial_dependencies(v.value_reference).unwrap(),
             "{}",
             v.name
         );
@@ -426,7 +439,7 @@ fn disturbance_estimates_write_an_explicitly_empty_dependency_list() {
     // `dependencies=""` (depends on nothing) differs from an absent attribute (on everything).
     let root = tree(&xml());
     let structure = root.child("ModelStructure").unwrap();
-    let vars = modeldesc::variables();
+    let vars = variables();
     for list in ["Outputs", "InitialUnknowns"] {
         for u in &structure.child(list).unwrap().children {
             let index: usize = u.attr("index").unwrap().parse().unwrap();
@@ -440,30 +453,29 @@ fn disturbance_estimates_write_an_explicitly_empty_dependency_list() {
 }
 
 #[test]
-fn guid_is_the_hash_of_the_canonical_text() {
-    // SHA-256("") = e3b0c442 98fc1c14 9afbf4c8 996fb924 27ae41e4 ... (FIPS 180-4 test vector).
-    assert_eq!(
-        modeldesc::guid_of(""),
-        "{e3b0c442-98fc-1c14-9afb-f4c8996fb924}"
-    );
-    // SHA-256("abc") = ba7816bf 8f01cfea 414140de 5dae2223 b00361a3 ...
-    assert_eq!(
-        modeldesc::guid_of("abc"),
-        "{ba7816bf-8f01-cfea-4141-40de5dae2223}"
-    );
-    let canonical = modeldesc::canonical_xml();
+fn guid_is_the_hash_of_the_canonical_text_and_changes_with_it() {
+    let md = controller_fmu::description();
+    let canonical = md.canonical_xml();
     assert!(canonical.contains("guid=\"\""));
-    let guid = modeldesc::guid();
-    assert_eq!(guid, modeldesc::guid_of(canonical));
-    assert_eq!(guid, modeldesc::guid(), "deterministic");
-    assert_eq!(
-        xml(),
-        canonical.replacen("guid=\"\"", &format!("guid=\"{guid}\""), 1)
+    // The GUID, recomputed here from the published rule: the first 16 bytes of SHA-256 of the
+    // canonical text, lower-case hex in 8-4-4-4-12 groups (`tests/python` checks the packaged
+    // FMU with Python's hashlib as well).
+    use sha2::Digest;
+    let d = sha2::Sha256::digest(canonical.as_bytes());
+    let h: String = d.iter().take(16).map(|b| format!("{b:02x}")).collect();
+    let expected = format!(
+        "{{{}-{}-{}-{}-{}}}",
+        &h[..8],
+        &h[8..12],
+        &h[12..16],
+        &h[16..20],
+        &h[20..]
     );
-    let hex = guid.trim_start_matches('{').trim_end_matches('}');
-    let groups: Vec<usize> = hex.split('-').map(str::len).collect();
-    assert_eq!(groups, [8, 4, 4, 4, 8 + 4]);
-    assert!(hex.chars().all(|c| c == '-' || c.is_ascii_hexdigit()));
+    assert_eq!(md.guid(), expected);
+    assert_eq!(
+        md.xml(),
+        canonical.replacen("guid=\"\"", &format!("guid=\"{expected}\""), 1)
+    );
     // Any change of a variable changes the GUID: one start value, one unit, one name.
     for (from, to) in [
         ("start=\"20\"", "start=\"21\""),
@@ -472,7 +484,7 @@ fn guid_is_the_hash_of_the_canonical_text() {
     ] {
         assert!(canonical.contains(from), "{from}");
         let altered = canonical.replacen(from, to, 1);
-        assert_ne!(modeldesc::guid_of(&altered), guid, "{from} -> {to}");
+        assert_ne!(modeldesc::guid_of(&altered), md.guid(), "{from} -> {to}");
     }
 }
 
@@ -481,7 +493,7 @@ fn write_model_description_writes_the_same_text() {
     let dir = std::env::temp_dir().join(format!("modeldesc-test-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("modelDescription.xml");
-    modeldesc::write_model_description(&path).unwrap();
+    controller_fmu::description().write(&path).unwrap();
     assert_eq!(std::fs::read_to_string(&path).unwrap(), xml());
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -19,32 +19,8 @@
 //! does not depend on the own joint velocities (nor, at initialization, on `m1`, `l1`). The
 //! tests check every other listed partial to be non-zero and every unlisted one to be zero.
 
-use crate::catalog::CATALOG;
-use crate::variable::{
-    Binding, CalcId, Causality, GainId, InputSignal, OutputSignal, Side, SwitchId, Variable,
-};
-
-/// How a known enters an unknown (FMI 2.0 `dependenciesKind`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum DependencyKind {
-    /// No particular structure, `f(v)`.
-    Dependent,
-    /// A constant factor, `c v`.
-    Constant,
-    /// A factor that depends on fixed parameters only, `p v`.
-    Fixed,
-}
-
-impl DependencyKind {
-    /// The XML attribute value.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Dependent => "dependent",
-            Self::Constant => "constant",
-            Self::Fixed => "fixed",
-        }
-    }
-}
+use crate::binding::{Binding, CalcId, GainId, InputSignal, OutputSignal, Side, SwitchId};
+use modeldesc::{Causality, DependencyKind, Initial, ModelStructure, Unknown, Variable};
 
 /// Whether an unknown's component couples to every component of a known or to the same one.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -88,7 +64,7 @@ fn input_dependency(
 
 /// What an initial unknown is, for [`parameter_dependency`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Unknown {
+enum Role {
     Output(OutputSignal),
     Calculated(CalcId),
 }
@@ -98,11 +74,11 @@ enum Unknown {
 /// At initialization the observer states are `0` and the filter states equal the measurements
 /// (`ControllerState::initial`), so observer switches, `Lm`, `Ls`, `γ` and filter cutoffs do
 /// not change the outputs; `singularityTolerance` only decides between a value and an error.
-fn parameter_dependency(unknown: Unknown, param: &Binding) -> bool {
+fn parameter_dependency(unknown: Role, param: &Binding) -> bool {
     use GainId::*;
     let all_pd_and_force = |g: GainId| matches!(g, Kmv | Kmp | Ksv | Ksp | Cmf | Csf);
     match (unknown, *param) {
-        (Unknown::Output(out), p) => {
+        (Role::Output(out), p) => {
             let own = match out {
                 OutputSignal::Fm | OutputSignal::TauM => Side::Master,
                 OutputSignal::Fs | OutputSignal::TauS => Side::Slave,
@@ -122,26 +98,26 @@ fn parameter_dependency(unknown: Unknown, param: &Binding) -> bool {
         }
         // (14): Kv = P Kmv + Q Ksv with P, Q functions of Cmf, Csf: entry (i, j) reads column j
         // of Kmv, Ksv and every entry of Cmf, Csf. (15) likewise with Kmp, Ksp.
-        (Unknown::Calculated(CalcId::Kv { col, .. }), Binding::Gain { gain, col: c, .. }) => {
+        (Role::Calculated(CalcId::Kv { col, .. }), Binding::Gain { gain, col: c, .. }) => {
             matches!(gain, Cmf | Csf) || (matches!(gain, Kmv | Ksv) && c == col)
         }
-        (Unknown::Calculated(CalcId::Kp { col, .. }), Binding::Gain { gain, col: c, .. }) => {
+        (Role::Calculated(CalcId::Kp { col, .. }), Binding::Gain { gain, col: c, .. }) => {
             matches!(gain, Cmf | Csf) || (matches!(gain, Kmp | Ksp) && c == col)
         }
         // κ1 = max{1, λmax(Kp + γ Kv)}.
-        (Unknown::Calculated(CalcId::Kappa1), Binding::Gain { gain, .. }) => all_pd_and_force(gain),
+        (Role::Calculated(CalcId::Kappa1), Binding::Gain { gain, .. }) => all_pd_and_force(gain),
         // κ2 adds λmin(Lm), λmin(Ls); the rate bound and the conditions use all of them.
         (
-            Unknown::Calculated(CalcId::Kappa2 | CalcId::RateBound | CalcId::ConditionsHold),
+            Role::Calculated(CalcId::Kappa2 | CalcId::RateBound | CalcId::ConditionsHold),
             Binding::Gain { .. },
         ) => true,
         (
-            Unknown::Calculated(
+            Role::Calculated(
                 CalcId::Kappa1 | CalcId::Kappa2 | CalcId::RateBound | CalcId::ConditionsHold,
             ),
             Binding::Gamma,
         ) => true,
-        (Unknown::Calculated(_), _) => false,
+        (Role::Calculated(_), _) => false,
     }
 }
 
@@ -163,99 +139,96 @@ fn output_dependency(unknown: &Binding, known: &Binding) -> Option<DependencyKin
     (coupling == Coupling::Full || index == k).then_some(kind)
 }
 
-/// Whether the initial unknown bound to `unknown` depends on the known bound to `known`.
-fn initial_dependency(unknown: &Binding, known: &Variable) -> bool {
+/// Whether the initial unknown bound to `unknown` depends on the known `known` (bound to
+/// `kb`).
+fn initial_dependency(unknown: &Binding, known: &Variable, kb: &Binding) -> bool {
     match *unknown {
         Binding::Output { signal, .. } => match known.causality {
-            Causality::Input => output_dependency(unknown, &known.binding).is_some(),
-            Causality::Parameter => parameter_dependency(Unknown::Output(signal), &known.binding),
+            Causality::Input => output_dependency(unknown, kb).is_some(),
+            Causality::Parameter => parameter_dependency(Role::Output(signal), kb),
             _ => false,
         },
         Binding::Calculated(id) => {
             known.causality == Causality::Parameter
-                && parameter_dependency(Unknown::Calculated(id), &known.binding)
+                && parameter_dependency(Role::Calculated(id), kb)
         }
         _ => false,
     }
 }
 
-/// Dependencies of every unknown, indexed like `variables()`.
-pub(crate) struct Structure {
-    /// Per variable: for an output, the value references of the inputs it depends on.
-    outputs: Vec<Option<Vec<u32>>>,
-    /// Per variable: for an output, the kinds matching `outputs`.
-    kinds: Vec<Option<Vec<DependencyKind>>>,
-    /// Per variable: for an initial unknown, the value references of the knowns.
-    initial: Vec<Option<Vec<u32>>>,
-}
-
-impl Structure {
-    /// Applies the law structure to every (unknown, known) pair, in `variables` order, so the
-    /// lists come out in ascending index order as FMI requires.
-    pub(crate) fn new(variables: &[Variable]) -> Self {
-        let n = variables.len();
-        let mut outputs = vec![None; n];
-        let mut kinds = vec![None; n];
-        let mut initial = vec![None; n];
-        for (i, v) in variables.iter().enumerate() {
-            if v.causality == Causality::Output {
-                let (vrs, ks): (Vec<u32>, Vec<DependencyKind>) = variables
-                    .iter()
-                    .filter(|k| k.causality == Causality::Input)
-                    .filter_map(|k| {
-                        output_dependency(&v.binding, &k.binding).map(|d| (k.value_reference, d))
-                    })
-                    .unzip();
-                outputs[i] = Some(vrs);
-                kinds[i] = Some(ks);
-            }
-            if is_initial_unknown(v) {
-                initial[i] = Some(
-                    variables
-                        .iter()
-                        .filter(|k| initial_dependency(&v.binding, k))
-                        .map(|k| k.value_reference)
-                        .collect(),
-                );
-            }
+/// `<ModelStructure>` of the variables (bound index for index), with the lists in
+/// `ModelVariables` order as FMI requires: every output with the inputs it depends on at
+/// communication points and their kinds, every initial unknown (outputs and calculated
+/// parameters) with the inputs and parameters it depends on during initialization.
+pub fn model_structure(variables: &[Variable], bindings: &[Binding]) -> ModelStructure {
+    let pairs = || variables.iter().zip(bindings);
+    let mut s = ModelStructure::default();
+    for (v, b) in pairs() {
+        if v.causality == Causality::Output {
+            let (deps, kinds): (Vec<u32>, Vec<DependencyKind>) = pairs()
+                .filter(|(k, _)| k.causality == Causality::Input)
+                .filter_map(|(k, kb)| output_dependency(b, kb).map(|d| (k.value_reference, d)))
+                .unzip();
+            s.outputs.push(Unknown {
+                vr: v.value_reference,
+                dependencies: Some(deps),
+                kinds: Some(kinds),
+            });
         }
-        Self {
-            outputs,
-            kinds,
-            initial,
+        if is_initial_unknown(v) {
+            s.initial_unknowns.push(Unknown {
+                vr: v.value_reference,
+                dependencies: Some(
+                    pairs()
+                        .filter(|(k, kb)| initial_dependency(b, k, kb))
+                        .map(|(k, _)| k.value_reference)
+                        .collect(),
+                ),
+                kinds: None,
+            });
         }
     }
+    s
 }
 
 /// FMI 2.0 `InitialUnknowns` for co-simulation: outputs with `initial` approx or calculated,
 /// and every calculated parameter (no states are exposed).
 pub fn is_initial_unknown(v: &Variable) -> bool {
     match v.causality {
-        Causality::Output => v.initial != Some(crate::Initial::Exact),
+        Causality::Output => v.initial != Some(Initial::Exact),
         Causality::CalculatedParameter => true,
         _ => false,
     }
 }
 
-fn position(vr: u32) -> Option<usize> {
-    crate::catalog::index_of(vr).map(|i| i as usize - 1)
+fn unknown_in(list: &[Unknown], vr: u32) -> Option<&Unknown> {
+    list.iter().find(|u| u.vr == vr)
 }
 
 /// Value references of the inputs output `vr` depends on at communication points, ascending;
 /// `None` if `vr` is not an output. An empty list means it depends on no input (`d̂`).
 pub fn output_dependencies(vr: u32) -> Option<&'static [u32]> {
-    CATALOG.structure.outputs[position(vr)?].as_deref()
+    unknown_in(&crate::table::description().structure().outputs, vr)?
+        .dependencies
+        .as_deref()
 }
 
 /// The `dependenciesKind` of each entry of [`output_dependencies`].
 pub fn output_dependency_kinds(vr: u32) -> Option<&'static [DependencyKind]> {
-    CATALOG.structure.kinds[position(vr)?].as_deref()
+    unknown_in(&crate::table::description().structure().outputs, vr)?
+        .kinds
+        .as_deref()
 }
 
 /// Value references of the knowns (inputs and parameters) the initial unknown `vr` depends on
 /// during initialization, ascending; `None` if `vr` is not an initial unknown.
 pub fn initial_dependencies(vr: u32) -> Option<&'static [u32]> {
-    CATALOG.structure.initial[position(vr)?].as_deref()
+    unknown_in(
+        &crate::table::description().structure().initial_unknowns,
+        vr,
+    )?
+    .dependencies
+    .as_deref()
 }
 
 #[cfg(test)]
@@ -264,8 +237,17 @@ mod tests {
     //! must change exactly the unknowns declared to depend on it (at a generic point, where no
     //! structural dependency vanishes by accident).
     use super::*;
-    use crate::catalog::{by_name, variables};
-    use crate::variable::{FilterId, NominalParam, ScalarKind, StartValue};
+    use crate::binding::{FilterId, NominalParam};
+    use crate::table::{TABLE, by_name};
+    use modeldesc::{ScalarType as ScalarKind, Start as StartValue};
+
+    fn variables() -> &'static [Variable] {
+        TABLE.description.variables()
+    }
+
+    fn binding_of(v: &Variable) -> Binding {
+        TABLE.bindings[TABLE.description.index_of(v.value_reference).unwrap()]
+    }
     use teleop_core::{
         ControllerConfig, ControllerState, DobController, FilterCutoffs, Gains, Matrix,
         Measurement, Switches, TheoremReport, TwoLinkArm, TwoLinkParams, Vector,
@@ -277,11 +259,11 @@ mod tests {
     fn apply(cfg: &mut Config, binding: Binding, value: StartValue) {
         let real = || match value {
             StartValue::Real(v) => v,
-            StartValue::Boolean(_) => panic!("Boolean value for a Real binding"),
+            _ => panic!("non-Real value for a Real binding"),
         };
         let boolean = || match value {
             StartValue::Boolean(b) => b,
-            StartValue::Real(_) => panic!("Real value for a Boolean binding"),
+            _ => panic!("non-Boolean value for a Boolean binding"),
         };
         let off_if_zero = |v: f64| (v != 0.0).then_some(v);
         match binding {
@@ -349,7 +331,7 @@ mod tests {
             .iter()
             .filter(|v| v.causality == Causality::Parameter)
         {
-            apply(&mut cfg, v.binding, v.start.unwrap());
+            apply(&mut cfg, binding_of(v), v.start.clone().unwrap());
         }
         cfg
     }
@@ -405,7 +387,7 @@ mod tests {
         let out = c.evaluate(state, &m[0], &m[1]).unwrap().output;
         variables()
             .iter()
-            .filter_map(|v| match v.binding {
+            .filter_map(|v| match binding_of(v) {
                 Binding::Output { signal, index } => Some(signal.value(&out)[index]),
                 _ => None,
             })
@@ -418,7 +400,7 @@ mod tests {
     /// and of `l1` although `fm` and `Ĵᵀ` separately depend on them. The declared dependency is
     /// structural (any `CartesianArm`), so a vanishing partial is allowed exactly here.
     fn distal_torque_identity(out: &Variable, known: &Variable) -> bool {
-        let own = match out.binding {
+        let own = match binding_of(out) {
             Binding::Output {
                 signal: OutputSignal::TauM,
                 index: 1,
@@ -430,10 +412,10 @@ mod tests {
             _ => return false,
         };
         matches!(
-            known.binding,
+            binding_of(known),
             Binding::Input { side, signal: InputSignal::Qd, .. } if side == own
         ) || matches!(
-            known.binding,
+            binding_of(known),
             Binding::Nominal { side, param: NominalParam::M1 | NominalParam::L1 } if side == own
         )
     }
@@ -472,7 +454,7 @@ mod tests {
             .filter(|v| v.causality == Causality::Input)
         {
             let mut m = base;
-            *input_mut(&mut m, input.binding) += h;
+            *input_mut(&mut m, binding_of(input)) += h;
             let y = outputs(&cfg, &state, &m);
             for (k, out) in output_vars().into_iter().enumerate() {
                 let deps = output_dependencies(out.value_reference).unwrap();
@@ -528,7 +510,7 @@ mod tests {
         let names = |vr: Option<&[u32]>| -> Vec<String> {
             vr.unwrap()
                 .iter()
-                .map(|&vr| crate::by_vr(vr).unwrap().name.clone())
+                .map(|&vr| TABLE.description.by_vr(vr).unwrap().name.clone())
                 .collect()
         };
         let vr = |name: &str| by_name(name).unwrap().value_reference;
@@ -601,11 +583,12 @@ mod tests {
             .filter(|v| v.causality == Causality::Parameter)
         {
             let mut cfg = cfg0;
-            let changed = match p.start.unwrap() {
+            let changed = match p.start.clone().unwrap() {
                 StartValue::Real(v) => StartValue::Real(v + 0.1 * v.abs().max(1.0)),
                 StartValue::Boolean(b) => StartValue::Boolean(!b),
+                other => panic!("{other:?}"),
             };
-            apply(&mut cfg, p.binding, changed);
+            apply(&mut cfg, binding_of(p), changed);
             let y = outputs(&cfg, &state, &base);
             for (k, out) in output_vars().into_iter().enumerate() {
                 let declared = initial_dependencies(out.value_reference)
@@ -628,7 +611,7 @@ mod tests {
                 .unwrap()
                 .iter()
                 .copied()
-                .filter(|&vr| crate::by_vr(vr).unwrap().causality == Causality::Input)
+                .filter(|&vr| TABLE.description.by_vr(vr).unwrap().causality == Causality::Input)
                 .collect();
             assert_eq!(inputs, output_dependencies(out.value_reference).unwrap());
         }
@@ -654,7 +637,7 @@ mod tests {
             let (kv, kp) = (r.kv.unwrap(), r.kp.unwrap());
             variables()
                 .iter()
-                .filter_map(|v| match v.binding {
+                .filter_map(|v| match binding_of(v) {
                     Binding::Calculated(CalcId::Kv { row, col }) => Some(kv[(row, col)]),
                     Binding::Calculated(CalcId::Kp { row, col }) => Some(kp[(row, col)]),
                     Binding::Calculated(CalcId::Kappa1) => r.kappa1,
@@ -677,7 +660,7 @@ mod tests {
             .filter(|v| v.causality == Causality::Parameter)
         {
             let mut g = gains;
-            match p.binding {
+            match binding_of(p) {
                 Binding::Gain { gain, row, col } => gain.matrix_mut(&mut g)[(row, col)] += 0.05,
                 Binding::Gamma => g.gamma += 0.05,
                 _ => {
@@ -702,7 +685,7 @@ mod tests {
                     .contains(&p.value_reference);
                 let moved = v[k] != v0[k];
                 if matches!(
-                    c.binding,
+                    binding_of(c),
                     Binding::Calculated(CalcId::Kv { .. } | CalcId::Kp { .. })
                 ) {
                     // Linear in Kmv.. (14)-(15): exact structure at a generic point.
