@@ -36,6 +36,7 @@ settle_time = 0.5
 [set.controller.filters]
 acceleration_hz = 20.0
 force_hz = 20.0
+form = "zoh_state"
 [[parameter]]
 key = "hand.stiffness"
 distribution = "log_uniform"
@@ -69,7 +70,8 @@ def test_dask_sweep_equals_the_cli_sweep(tmp_path):
     assert a == b
     rows = a.splitlines()
     assert len(rows) == 13 and rows[0].startswith("run,hand.stiffness,cutoff,outcome,")
-    # The 80 Hz cutoff at 1 ms is beyond the sampled loop's stable region (fc·h ≲ 0.03, README),
+    # The 80 Hz cutoff at 1 ms is beyond the sampled loop's stable region with `zoh_state` filters
+    # (fc·h ≲ 0.03, README; the digital form's boundary is about twice that),
     # the 10 Hz one inside it: grid point 0 converges, grid point 1 diverges.
     outcomes = [r.split(",")[3] for r in rows[1:]]
     assert outcomes[:6] == ["stable"] * 6 and outcomes[6:] == ["diverged"] * 6
