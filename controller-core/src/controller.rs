@@ -281,6 +281,39 @@ pub struct Evaluation<const N: usize> {
     pub fe: Vector<N>,
 }
 
+/// The part of an evaluation that depends on the measurements only
+/// ([`DobController::nominal_terms`]): the measurements and the nominal Cartesian models at
+/// them. Built only by the controller, so the models always belong to the measurements.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NominalTerms<const N: usize> {
+    master: Measurement<N>,
+    slave: Measurement<N>,
+    nominal_master: CartesianModel<N>,
+    nominal_slave: CartesianModel<N>,
+}
+
+impl<const N: usize> NominalTerms<N> {
+    /// The master measurement the terms were computed for.
+    pub fn master(&self) -> &Measurement<N> {
+        &self.master
+    }
+
+    /// The slave measurement the terms were computed for.
+    pub fn slave(&self) -> &Measurement<N> {
+        &self.slave
+    }
+
+    /// Nominal master model at the measured state.
+    pub fn nominal_master(&self) -> &CartesianModel<N> {
+        &self.nominal_master
+    }
+
+    /// Nominal slave model at the measured state.
+    pub fn nominal_slave(&self) -> &CartesianModel<N> {
+        &self.nominal_slave
+    }
+}
+
 /// The DOB 4-channel bilateral controller for arms `AM` (master) and `AS` (slave).
 ///
 /// Equality compares the configuration (the derived gains follow from it); the cached step
@@ -408,6 +441,9 @@ impl<const N: usize, AM: CartesianArm<N>, AS: CartesianArm<N>> DobController<N, 
     }
 
     /// Evaluates the laws (4)–(5) at the measurements, with the current state.
+    ///
+    /// The same as [`Self::nominal_terms`] followed by [`Self::evaluate_with`] (bit for bit:
+    /// it is implemented so).
     #[inline]
     pub fn evaluate(
         &self,
@@ -415,6 +451,23 @@ impl<const N: usize, AM: CartesianArm<N>, AS: CartesianArm<N>> DobController<N, 
         master: &Measurement<N>,
         slave: &Measurement<N>,
     ) -> Result<Evaluation<N>, ControllerError> {
+        let terms = self.nominal_terms(master, slave)?;
+        Ok(self.evaluate_with(&terms, state))
+    }
+
+    /// The part of an evaluation that depends on the measurements only: the nominal models
+    /// `M̂x`, `N̂x`, `Ĵ` (and so `Ψ` of (16)–(17)) at the measured joint state. Fails on a
+    /// non-finite measurement or a pose where a nominal model cannot be evaluated.
+    ///
+    /// A host that evaluates the laws again with the same measurements after the state moved
+    /// (an FMU reading its outputs after `fmi2DoStep`) keeps these and calls
+    /// [`Self::evaluate_with`] only: the nominal models cost most of an evaluation.
+    #[inline]
+    pub fn nominal_terms(
+        &self,
+        master: &Measurement<N>,
+        slave: &Measurement<N>,
+    ) -> Result<NominalTerms<N>, ControllerError> {
         if let Some(signal) = master.first_non_finite() {
             return Err(ControllerError::NonFinite {
                 side: "master",
@@ -427,16 +480,35 @@ impl<const N: usize, AM: CartesianArm<N>, AS: CartesianArm<N>> DobController<N, 
                 signal,
             });
         }
-        let nm = self
+        let nominal_master = self
             .config
             .master
             .cartesian(&master.q, &master.qd)
             .map_err(ControllerError::Master)?;
-        let ns = self
+        let nominal_slave = self
             .config
             .slave
             .cartesian(&slave.q, &slave.qd)
             .map_err(ControllerError::Slave)?;
+        Ok(NominalTerms {
+            master: *master,
+            slave: *slave,
+            nominal_master,
+            nominal_slave,
+        })
+    }
+
+    /// The state-dependent part of an evaluation: the laws (4)–(5) with the nominal models
+    /// of `terms` (computed by this controller for the measurements they hold) and the
+    /// observer and filter states of `state`.
+    #[inline]
+    pub fn evaluate_with(
+        &self,
+        terms: &NominalTerms<N>,
+        state: &ControllerState<N>,
+    ) -> Evaluation<N> {
+        let (master, slave) = (&terms.master, &terms.slave);
+        let (nm, ns) = (&terms.nominal_master, &terms.nominal_slave);
         let [acc_m, acc_s, fh, fe] = self.filtered(state, master, slave);
 
         let g = &self.config.gains;
@@ -465,15 +537,15 @@ impl<const N: usize, AM: CartesianArm<N>, AS: CartesianArm<N>> DobController<N, 
             dxd,
             df,
         };
-        Ok(Evaluation {
+        Evaluation {
             output,
-            nominal_master: nm,
-            nominal_slave: ns,
+            nominal_master: *nm,
+            nominal_slave: *ns,
             acc_m,
             acc_s,
             fh,
             fe,
-        })
+        }
     }
 
     /// The accelerations and forces the law and observers use, `[x''m, x''s, fh, fe]`: the
@@ -1051,6 +1123,53 @@ mod tests {
         eprintln!(
             "fast vs straightforward step, random inputs: worst relative difference {worst:e}"
         );
+    }
+
+    #[test]
+    fn reused_nominal_terms_give_the_evaluation_after_a_step() {
+        // An FMU keeps the input-dependent terms across fmi2DoStep and evaluates only the
+        // state-dependent part afterwards: that must equal a full evaluation at the new state
+        // bit for bit, and the oracle's within the fast model's round-off (1e-12, see
+        // fast_step_equals_the_straightforward_formulas_on_random_inputs), in every filter form.
+        let mut rng = Rng(0xF00D);
+        for form in [FilterForm::ZohState, FilterForm::Digital { period: 1e-3 }] {
+            for case in 0..200 {
+                let cutoff = |rng: &mut Rng| (rng.next() < 0.7).then(|| rng.range(5.0, 100.0));
+                let config = ControllerConfig {
+                    master: rng.arm(),
+                    slave: rng.arm(),
+                    gains: Gains::paper(),
+                    switches: Switches::default(),
+                    filters: FilterCutoffs {
+                        acceleration_hz: cutoff(&mut rng),
+                        force_hz: cutoff(&mut rng),
+                        form,
+                    },
+                };
+                let c = DobController::new(config).unwrap();
+                let (m, s) = (rng.measurement(), rng.measurement());
+                let mut st = ControllerState::initial(&rng.measurement(), &rng.measurement());
+                st.dhat_m = rng.vec(20.0);
+                let terms = c.nominal_terms(&m, &s).unwrap();
+                assert_eq!((terms.master(), terms.slave()), (&m, &s));
+                for _ in 0..3 {
+                    let ev = c.evaluate_with(&terms, &st);
+                    assert_eq!(ev, c.evaluate(&st, &m, &s).unwrap(), "case {case}");
+                    let b = oracle::evaluate(&config, &st, &m, &s).unwrap();
+                    for (x, y) in [(&ev.output.fm, &b.output.fm), (&ev.output.fs, &b.output.fs)] {
+                        assert!(rel(x, y) < 1e-12, "case {case}: {:e}", rel(x, y));
+                    }
+                    st = c.advance(&st, &m, &s, &ev, 1e-3).unwrap();
+                }
+            }
+        }
+        let c = controller(Switches::default(), FilterCutoffs::default());
+        let mut bad = meas(0.5);
+        bad.q[1] = 0.0;
+        assert!(matches!(
+            c.nominal_terms(&meas(0.5), &bad).unwrap_err(),
+            ControllerError::Slave(ArmError::Singular { .. })
+        ));
     }
 
     #[test]

@@ -31,7 +31,7 @@ pub mod two_link;
 pub use arm::{ArmError, CartesianArm, CartesianModel, JointTerms, Matrix, Vector};
 pub use controller::{
     ControllerConfig, ControllerError, ControllerState, DobController, Evaluation, Feedthrough,
-    Measurement, Output, Switches,
+    Measurement, NominalTerms, Output, Switches,
 };
 pub use filter::{FilterCutoffs, FilterForm};
 pub use gains::{DerivedGains, GainError, Gains};

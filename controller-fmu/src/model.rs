@@ -5,7 +5,12 @@
 //! Outputs are computed from (state, inputs) with [`DobController::evaluate`] and the
 //! evaluation is cached until anything is set or the state advances. They are therefore valid
 //! right after `fmi2ExitInitializationMode` and reflect inputs set after a step (the laws
-//! (4)–(5) have direct feedthrough of `x`, `x'`, `x''`, `fh`, `fe`).
+//! (4)–(5) have direct feedthrough of `x`, `x'`, `x''`, `fh`, `fe`). The evaluation is cached
+//! in its two parts: the nominal models at the inputs ([`DobController::nominal_terms`], most
+//! of its cost) until an input or parameter is set, the laws with the observer and filter
+//! states ([`DobController::evaluate_with`]) until the state advances too. So the outputs
+//! read after `fmi2DoStep` cost only the state-dependent part, and equal a full evaluation
+//! bit for bit.
 //!
 //! **No output is ever non-finite.** A set of values that would make an output (or a
 //! calculated parameter) NaN or infinite — `master.qd[1] = 1e300` overflows `N̂x`, which is
@@ -23,7 +28,8 @@ use crate::table::{DIM, Fast, TABLE, Table};
 use fmi2_export::{Environment, Log, Model, ModelError, Step};
 use modeldesc::{ModelDescription, Start};
 use teleop_core::{
-    ControllerError, ControllerState, Evaluation, Measurement, Output, TheoremReport, Vector,
+    ControllerError, ControllerState, Evaluation, Measurement, NominalTerms, Output, TheoremReport,
+    Vector,
 };
 
 /// One instance of the controller model.
@@ -32,6 +38,10 @@ pub struct ControllerModel {
     table: &'static Table,
     s: Snapshot,
     controller: Result<Controller, BuildError>,
+    /// The input-dependent part of the laws at the held inputs and parameters (`None`: not
+    /// computed yet, or the inputs define none).
+    terms: Option<NominalTerms<2>>,
+    /// The laws at the held inputs, parameters and controller state.
     evaluation: Option<Evaluation<2>>,
 }
 
@@ -123,6 +133,7 @@ impl ControllerModel {
             table,
             controller: s.params.build(),
             s,
+            terms: None,
             evaluation: None,
         }
     }
@@ -157,26 +168,25 @@ impl ControllerModel {
         self.controller.as_ref().map_err(|e| build_error(*e))
     }
 
-    /// The laws at the current state and inputs. The state is borrowed, not copied, and the
-    /// ~0.7 kB result is moved once, into the cache, by the callers: this runs twice per step.
+    /// Forgets both cached parts of the evaluation (an input or parameter changed).
     #[inline]
-    fn evaluate_now(&self, c: &Controller) -> Result<Evaluation<2>, ControllerError> {
-        let (m, s) = self.s.measurements();
-        if self.s.initialized {
-            c.evaluate(&self.s.state, &m, &s)
-        } else {
-            c.evaluate(&ControllerState::initial(&m, &s), &m, &s)
-        }
+    fn inputs_changed(&mut self) {
+        self.terms = None;
+        self.evaluation = None;
     }
 
-    /// The cached evaluation of the laws at the current state and inputs.
+    /// The cached evaluation of the laws at the current state and inputs; the nominal terms
+    /// are reused when only the state moved since they were computed.
     fn evaluation(&mut self) -> Result<&Evaluation<2>, ModelError> {
         if self.evaluation.is_none() {
-            let c = self.built()?;
-            match self.evaluate_now(c) {
-                Ok(ev) => self.evaluation = Some(ev),
-                Err(e) => return Err(controller_error(e)),
+            let c = self.controller.as_ref().map_err(|e| build_error(*e))?;
+            if self.terms.is_none() {
+                self.terms = Some(nominal_terms(&self.s, c).map_err(controller_error)?);
             }
+            let Some(terms) = self.terms.as_ref() else {
+                return Err(ModelError::fatal("nominal terms cache lost"));
+            };
+            self.evaluation = Some(evaluate_with(&self.s, c, terms));
         }
         // Just filled if it was empty.
         self.evaluation
@@ -218,7 +228,7 @@ impl ControllerModel {
     /// parameter. Laws that cannot be evaluated (no controller, a singular pose) are not an
     /// error here: they are reported where the outputs are needed, as before.
     fn validate(&mut self, params_changed: bool) -> Result<(), String> {
-        self.evaluation = None;
+        self.inputs_changed();
         let vars = self.table.description.variables();
         if params_changed {
             let r = TheoremReport::new(&self.s.params.gains);
@@ -234,13 +244,15 @@ impl ControllerModel {
         let Ok(c) = self.controller.as_ref() else {
             return Ok(());
         };
-        let Ok(ev) = self.evaluate_now(c) else {
+        let Ok(terms) = nominal_terms(&self.s, c) else {
             return Ok(());
         };
+        let ev = evaluate_with(&self.s, c, &terms);
         let finite = output_parts(&ev.output)
             .iter()
             .all(|p| p.iter().all(|x| x.is_finite()));
         if finite {
+            self.terms = Some(terms);
             self.evaluation = Some(ev);
             return Ok(());
         }
@@ -268,6 +280,27 @@ impl ControllerModel {
             items.push(format!("and {} more", vars.len() - 4));
         }
         items.join(", ")
+    }
+}
+
+/// The input-dependent part of the laws at the held inputs of `s`.
+#[inline]
+fn nominal_terms(s: &Snapshot, c: &Controller) -> Result<NominalTerms<2>, ControllerError> {
+    let (m, sl) = s.measurements();
+    c.nominal_terms(&m, &sl)
+}
+
+/// The laws with `terms` (of the held inputs) at the controller state the outputs see: before
+/// initialization is complete, the filters follow the inputs (`ControllerState::initial`).
+#[inline]
+fn evaluate_with(s: &Snapshot, c: &Controller, terms: &NominalTerms<2>) -> Evaluation<2> {
+    if s.initialized {
+        c.evaluate_with(terms, &s.state)
+    } else {
+        c.evaluate_with(
+            terms,
+            &ControllerState::initial(terms.master(), terms.slave()),
+        )
     }
 }
 
@@ -422,7 +455,7 @@ impl Model for ControllerModel {
                 (self.s, self.controller) = (s, c);
             }
             self.s.inputs = inputs_before;
-            self.evaluation = None;
+            self.inputs_changed();
             let shown: Vec<String> = values
                 .iter()
                 .map(|&v| fmi2_export::values::show(v))
@@ -473,7 +506,7 @@ impl Model for ControllerModel {
         self.s.gains_changed |= self.s.initialized;
         if let Err(culprit) = self.validate(true) {
             (self.s, self.controller) = before;
-            self.evaluation = None;
+            self.inputs_changed();
             let shown: Vec<String> = values.iter().map(|v| v.to_string()).collect();
             return Err(ModelError::new(format!(
                 "{} would make {culprit}: refused, every variable keeps its value",
@@ -538,7 +571,7 @@ impl Model for ControllerModel {
     fn set_state(&mut self, state: &Snapshot, _log: &mut Log) -> Result<(), ModelError> {
         self.s = *state;
         self.controller = self.s.params.build();
-        self.evaluation = None;
+        self.inputs_changed();
         Ok(())
     }
 
@@ -594,6 +627,7 @@ fn validate_snapshot(table: &'static Table, s: &Snapshot) -> Result<(), ModelErr
         table,
         s: *s,
         controller,
+        terms: None,
         evaluation: None,
     };
     if let Err(culprit) = model.validate(true) {
