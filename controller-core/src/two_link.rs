@@ -84,6 +84,49 @@ impl TwoLinkArm {
         let q12 = q[0] + q[1];
         (elbow, elbow + Vector2::new(l2 * q12.cos(), l2 * q12.sin()))
     }
+
+    /// [`CartesianArm::joint_terms`] from the sines and cosines of the joint angles,
+    /// `trig = [(sin q1, cos q1), (sin q2, cos q2)]`: for a host that has them already (or
+    /// obtains them more cheaply than two `sin_cos`, e.g. by angle addition from a nearby
+    /// pose); `joint_terms` is this with `sin_cos` of `q`, bit for bit.
+    #[inline]
+    pub fn joint_terms_from_trig(&self, trig: &[(f64, f64); 2], qd: &Vector<2>) -> JointTerms<2> {
+        // The same expressions as the individual methods, with each sine and cosine once.
+        let TwoLinkParams { m1, m2, l1, l2 } = self.params;
+        let g = self.gravity;
+        let [(s1, c1), (s2, c2)] = *trig;
+        // Angle addition instead of a third sin_cos: exact to a few ulp.
+        let (s12, c12) = (s1 * c2 + c1 * s2, c1 * c2 - s1 * s2);
+        let (w1, w12) = (qd[0], qd[0] + qd[1]);
+        let jacobian = Matrix2::new(-l1 * s1 - l2 * s12, -l2 * s12, l1 * c1 + l2 * c12, l2 * c12);
+        let jdot = Matrix2::new(
+            -l1 * c1 * w1 - l2 * c12 * w12,
+            -l2 * c12 * w12,
+            -l1 * s1 * w1 - l2 * s12 * w12,
+            -l2 * s12 * w12,
+        );
+        let m12 = l2 * l2 * m2 + l1 * l2 * m2 * c2;
+        let h = m2 * l1 * l2 * s2;
+        JointTerms {
+            x: Vector2::new(l1 * c1 + l2 * c12, l1 * s1 + l2 * s12),
+            jacobian,
+            jdot_qd: jdot * qd,
+            inertia: Matrix2::new(
+                l2 * l2 * m2 + 2.0 * l1 * l2 * m2 * c2 + l1 * l1 * (m1 + m2),
+                m12,
+                m12,
+                l2 * l2 * m2,
+            ),
+            coriolis: Vector2::new(
+                -h * qd[1] * qd[1] - 2.0 * h * qd[0] * qd[1],
+                h * qd[0] * qd[0],
+            ),
+            gravity: Vector2::new(
+                m2 * l2 * g * c12 + (m1 + m2) * l1 * g * c1,
+                m2 * l2 * g * c12,
+            ),
+        }
+    }
 }
 
 impl CartesianArm<2> for TwoLinkArm {
@@ -145,42 +188,7 @@ impl CartesianArm<2> for TwoLinkArm {
     }
 
     fn joint_terms(&self, q: &Vector<2>, qd: &Vector<2>) -> JointTerms<2> {
-        // The same expressions as the individual methods, with each sine and cosine once.
-        let TwoLinkParams { m1, m2, l1, l2 } = self.params;
-        let g = self.gravity;
-        let (s1, c1) = q[0].sin_cos();
-        let (s2, c2) = q[1].sin_cos();
-        // Angle addition instead of a third sin_cos: exact to a few ulp.
-        let (s12, c12) = (s1 * c2 + c1 * s2, c1 * c2 - s1 * s2);
-        let (w1, w12) = (qd[0], qd[0] + qd[1]);
-        let jacobian = Matrix2::new(-l1 * s1 - l2 * s12, -l2 * s12, l1 * c1 + l2 * c12, l2 * c12);
-        let jdot = Matrix2::new(
-            -l1 * c1 * w1 - l2 * c12 * w12,
-            -l2 * c12 * w12,
-            -l1 * s1 * w1 - l2 * s12 * w12,
-            -l2 * s12 * w12,
-        );
-        let m12 = l2 * l2 * m2 + l1 * l2 * m2 * c2;
-        let h = m2 * l1 * l2 * s2;
-        JointTerms {
-            x: Vector2::new(l1 * c1 + l2 * c12, l1 * s1 + l2 * s12),
-            jacobian,
-            jdot_qd: jdot * qd,
-            inertia: Matrix2::new(
-                l2 * l2 * m2 + 2.0 * l1 * l2 * m2 * c2 + l1 * l1 * (m1 + m2),
-                m12,
-                m12,
-                l2 * l2 * m2,
-            ),
-            coriolis: Vector2::new(
-                -h * qd[1] * qd[1] - 2.0 * h * qd[0] * qd[1],
-                h * qd[0] * qd[0],
-            ),
-            gravity: Vector2::new(
-                m2 * l2 * g * c12 + (m1 + m2) * l1 * g * c1,
-                m2 * l2 * g * c12,
-            ),
-        }
+        self.joint_terms_from_trig(&[q[0].sin_cos(), q[1].sin_cos()], qd)
     }
 
     /// The Cartesian model in closed form (the same model as the generic

@@ -95,11 +95,29 @@ impl AnalyticArm {
         attached_mass: f64,
         f_ext: impl Fn(&Vector2<f64>, &Vector2<f64>) -> Vector2<f64>,
     ) -> Result<AffineResponse, teleop_core::ArmError> {
+        let q = &state.q;
+        self.response_with_trig(
+            state,
+            &[q[0].sin_cos(), q[1].sin_cos()],
+            attached_mass,
+            f_ext,
+        )
+    }
+
+    /// [`Self::response`] with the sines and cosines of the joint angles given,
+    /// `trig = [(sin q1, cos q1), (sin q2, cos q2)]` ([`TwoLinkArm::joint_terms_from_trig`]).
+    pub(crate) fn response_with_trig(
+        &self,
+        state: &JointState,
+        trig: &[(f64, f64); 2],
+        attached_mass: f64,
+        f_ext: impl Fn(&Vector2<f64>, &Vector2<f64>) -> Vector2<f64>,
+    ) -> Result<AffineResponse, teleop_core::ArmError> {
         let (q, qd) = (&state.q, &state.qd);
         if !(q.iter().chain(qd.iter()).all(|v| v.is_finite())) {
             return Err(teleop_core::ArmError::NonFinite);
         }
-        let t = self.model.joint_terms(q, qd);
+        let t = self.model.joint_terms_from_trig(trig, qd);
         let j = t.jacobian;
         let jdot_qd = t.jdot_qd;
         let x = t.x;

@@ -112,6 +112,21 @@ impl ArmSite<'_> {
             })
     }
 
+    /// [`Self::response`] with the joint angles' sines and cosines from `base`.
+    fn response_near(
+        &self,
+        state: &JointState,
+        t: f64,
+        base: &TrigBase,
+    ) -> Result<AffineResponse, ArmError> {
+        self.arm.response_with_trig(
+            state,
+            &base.near(&state.q),
+            self.interaction.attached_mass(),
+            |x, xd| self.interaction.force_on_arm(t, x, xd),
+        )
+    }
+
     /// Joint accelerations under the held command.
     pub fn qdd(&self, resp: &AffineResponse) -> Vector2<f64> {
         resp.qdd(&resp.torque(&self.command))
@@ -153,6 +168,9 @@ impl ArmSite<'_> {
         dt: f64,
         next_step: &mut f64,
     ) -> Result<(JointState, AffineResponse), ArmError> {
+        // The W-method's stage points and end point are within |q̇| dt of the start: their
+        // sines and cosines follow from the start's by angle addition (`TrigBase`).
+        let mut base = None;
         let next = match integrator {
             Integrator::Rk4 => {
                 let rate = |s: &JointState, r: &AffineResponse| JointState {
@@ -180,7 +198,12 @@ impl ArmSite<'_> {
                 let q = self.qdd(resp);
                 let f0 = Vector4::new(state.qd[0], state.qd[1], q[0], q[1]);
                 let w = self.jacobian(state, resp);
-                let mut sys = *self;
+                let b = TrigBase::at(&state.q);
+                base = Some(b);
+                let mut sys = Stages {
+                    site: *self,
+                    base: b,
+                };
                 let control = StepControl {
                     relative: 0.0,
                     min_step: dt * 1e-9,
@@ -205,7 +228,10 @@ impl ArmSite<'_> {
                 }
             }
         };
-        let r = self.response(&next, t + dt)?;
+        let r = match &base {
+            Some(b) => self.response_near(&next, t + dt, b)?,
+            None => self.response(&next, t + dt)?,
+        };
         Ok((next, r))
     }
 }
@@ -250,6 +276,89 @@ impl StiffSystem<4> for ArmSite<'_> {
     }
 }
 
+/// The sines and cosines of the joint angles at a base pose, from which those of nearby
+/// angles follow by angle addition: `sin(a + δ) = sin a · C(δ) + cos a · S(δ)`,
+/// `cos(a + δ) = cos a · C(δ) − sin a · S(δ)` with `S`, `C` the Taylor polynomials of
+/// `sin δ` (to `δ⁷`) and `cos δ` (to `δ⁸`). For `|δ| ≤ 1/32` their remainders,
+/// `|δ|⁹/9! < 8e-20` and `δ¹⁰/10! < 3e-22`, are far below the rounding of the products
+/// (≈ 1e-16), so the result equals `sin_cos(a + δ)` to a few ulp at a fifth of its cost;
+/// farther away, `sin_cos` itself.
+#[derive(Debug, Clone, Copy)]
+struct TrigBase {
+    q: Vector2<f64>,
+    trig: [(f64, f64); 2],
+}
+
+impl TrigBase {
+    /// Largest angle offset served by angle addition (rad).
+    const REACH: f64 = 1.0 / 32.0;
+
+    fn at(q: &Vector2<f64>) -> Self {
+        Self {
+            q: *q,
+            trig: [q[0].sin_cos(), q[1].sin_cos()],
+        }
+    }
+
+    /// `[sin_cos(q[0]), sin_cos(q[1])]` to a few ulp.
+    #[inline]
+    fn near(&self, q: &Vector2<f64>) -> [(f64, f64); 2] {
+        let shift = |i: usize| {
+            let d = q[i] - self.q[i];
+            // NaN is not within reach and takes sin_cos (the response then refuses it).
+            if d.abs() > Self::REACH || d.is_nan() {
+                return q[i].sin_cos();
+            }
+            let d2 = d * d;
+            // Horner forms of Σ (−1)ᵏ δ^{2k+1}/(2k+1)! and Σ (−1)ᵏ δ^{2k}/(2k)!, k = 0..3 / 0..4.
+            let sd = d * (1.0 + d2 * (-1.0 / 6.0 + d2 * (1.0 / 120.0 + d2 * (-1.0 / 5040.0))));
+            let cd =
+                1.0 + d2 * (-0.5 + d2 * (1.0 / 24.0 + d2 * (-1.0 / 720.0 + d2 * (1.0 / 40320.0))));
+            let (s, c) = self.trig[i];
+            (s * cd + c * sd, c * cd - s * sd)
+        };
+        [shift(0), shift(1)]
+    }
+}
+
+/// One W-method interval of a site: the site's ODE with the stage points' sines and cosines
+/// from the interval's start ([`TrigBase`]).
+struct Stages<'a> {
+    site: ArmSite<'a>,
+    base: TrigBase,
+}
+
+impl StiffSystem<4> for Stages<'_> {
+    type Jacobian = MechanicalJacobian<2>;
+    type Error = ArmError;
+
+    fn rate(&mut self, t: f64, y: &Vector4<f64>) -> Result<Vector4<f64>, ArmError> {
+        let s = unpack(y);
+        let q = self.site.qdd(&self.site.response_near(&s, t, &self.base)?);
+        Ok(Vector4::new(y[2], y[3], q[0], q[1]))
+    }
+
+    fn jacobian(&mut self, t: f64, y: &Vector4<f64>) -> Result<MechanicalJacobian<2>, ArmError> {
+        let s = unpack(y);
+        let r = self.site.response_near(&s, t, &self.base)?;
+        Ok(self.site.jacobian(&s, &r))
+    }
+
+    fn rate_and_jacobian(
+        &mut self,
+        t: f64,
+        y: &Vector4<f64>,
+    ) -> Result<(Vector4<f64>, MechanicalJacobian<2>), ArmError> {
+        let s = unpack(y);
+        let r = self.site.response_near(&s, t, &self.base)?;
+        let q = self.site.qdd(&r);
+        Ok((
+            Vector4::new(y[2], y[3], q[0], q[1]),
+            self.site.jacobian(&s, &r),
+        ))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -286,6 +395,31 @@ mod tests {
             rest: Vector2::new(0.45, 0.5),
             exogenous: ForceProfile::Zero,
         }
+    }
+
+    #[test]
+    fn angle_addition_equals_sin_cos_to_a_few_ulp() {
+        // Bases over several turns and offsets up to the reach and a little beyond (sin_cos
+        // itself): the products' rounding is 2–3 ulp of 1 in the worst case.
+        for k in 0..400 {
+            let a = -7.0 + k as f64 * 0.0353;
+            let base = TrigBase::at(&Vector2::new(a, -a * 0.7));
+            for m in -40..=40 {
+                let d = m as f64 * (1.1 * TrigBase::REACH / 40.0);
+                let q = Vector2::new(a + d, -a * 0.7 - d);
+                let got = base.near(&q);
+                for (i, (s, c)) in got.iter().enumerate() {
+                    let (es, ec) = q[i].sin_cos();
+                    assert!(
+                        (s - es).abs() <= 4.0 * f64::EPSILON
+                            && (c - ec).abs() <= 4.0 * f64::EPSILON,
+                        "a = {a}, δ = {d}: ({s}, {c}) vs ({es}, {ec})"
+                    );
+                }
+            }
+        }
+        let base = TrigBase::at(&Vector2::new(0.3, 0.4));
+        assert!(base.near(&Vector2::new(f64::NAN, 0.4))[0].0.is_nan());
     }
 
     /// The approximation equals the exact Jacobian in the terms it keeps: the velocity block

@@ -69,7 +69,7 @@ impl<const N: usize> StribeckFriction<N> {
                 v.signum()
             };
             let r = v / j.stribeck_velocity;
-            let stribeck = (-(r * r)).exp();
+            let stribeck = exp_neg(r * r);
             sgn * (j.coulomb + (j.r#static - j.coulomb) * stribeck) + j.viscous * v
         })
     }
@@ -96,7 +96,7 @@ impl<const N: usize> StribeckFriction<N> {
                 (v.signum(), 0.0)
             };
             let vs2 = j.stribeck_velocity * j.stribeck_velocity;
-            let e = (-(v * v) / vs2).exp();
+            let e = exp_neg((v * v) / vs2);
             let level = j.coulomb + (j.r#static - j.coulomb) * e;
             let dlevel = -(j.r#static - j.coulomb) * e * 2.0 * v / vs2;
             dsgn * level + sgn * dlevel + j.viscous
@@ -130,6 +130,30 @@ impl<const N: usize> StribeckFriction<N> {
             }
         }
         Ok(())
+    }
+}
+
+/// `e^{−u}` for `u ≥ 0` (the Stribeck factor `e^{−(q̇/vs)²}`): below `u = 1/64` (with the
+/// paper's `ε` and `vs`, every stick-phase evaluation, `|q̇| < 19 ε`) the Taylor polynomial of degree 7, whose
+/// remainder `u⁸/8! < 1e-19` is far below half an ulp of the result (≈ 1), instead of libm's
+/// `exp`; above, `exp`. The two agree to 2 ulp (test below).
+#[inline]
+pub fn exp_neg(u: f64) -> f64 {
+    if u < 1.0 / 64.0 {
+        // Horner form of Σ (−u)ᵏ/k!, k = 0..7 (multiplications only: no divisions).
+        const C: [f64; 8] = [
+            1.0,
+            -1.0,
+            1.0 / 2.0,
+            -1.0 / 6.0,
+            1.0 / 24.0,
+            -1.0 / 120.0,
+            1.0 / 720.0,
+            -1.0 / 5040.0,
+        ];
+        C.iter().rev().fold(0.0, |p, &c| p * u + c)
+    } else {
+        (-u).exp()
     }
 }
 
@@ -188,6 +212,21 @@ mod tests {
         assert_eq!(fast_tanh(0.0), 0.0);
         assert_eq!(fast_tanh(f64::INFINITY), 1.0);
         assert_eq!(fast_tanh(-800.0), -1.0);
+    }
+
+    #[test]
+    fn exp_neg_matches_libm_to_two_ulp() {
+        // Dense below the switch at 1/64 (the polynomial), and across it.
+        for k in 0..=20_000 {
+            let u = k as f64 * (1.0 / 64.0) / 19_000.0;
+            let (a, b) = (exp_neg(u), (-u).exp());
+            assert!(
+                (a - b).abs() <= 2.0 * f64::EPSILON * b,
+                "u = {u}: {a} vs {b}"
+            );
+        }
+        assert_eq!(exp_neg(0.0), 1.0);
+        assert_eq!(exp_neg(800.0), 0.0);
     }
 
     #[test]
