@@ -148,6 +148,9 @@ pub enum HostError {
     /// An FMI call failed.
     #[error(transparent)]
     Call(#[from] CallError),
+    /// An SSP package could not be written or read.
+    #[error("SSP: {0}")]
+    Package(#[from] teleop_ssp::SspError),
 }
 
 impl HostError {

@@ -10,7 +10,9 @@
 //!   reference, steps, FMU states, directional derivatives), freeing on drop;
 //! - [`controller`]: [`FmuController`], the FMU as a `teleop_sim` sampled controller;
 //! - [`continuous`]: a master that solves the acceleration–force algebraic loop with the
-//!   FMU's directional derivatives (continuous mode through the FMU).
+//!   FMU's directional derivatives (continuous mode through the FMU);
+//! - [`system`]: the three-FMU system (controller, master and slave sites) of a scenario as
+//!   an SSP 1.0 package.
 //!
 //! `unsafe` code is confined to [`library`], [`logging`] and [`instance`] (the FFI), each
 //! block with a `// SAFETY:` comment.
@@ -38,6 +40,7 @@ pub mod error;
 pub mod instance;
 pub mod library;
 pub mod logging;
+pub mod system;
 
 pub use continuous::{DirectionalMaster, DirectionalRun};
 pub use controller::FmuController;
