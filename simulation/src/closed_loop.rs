@@ -17,6 +17,7 @@
 //! non-finite or exceeds the divergence limit; nothing non-finite is ever recorded.
 
 use crate::analytic_plant::{AffineResponse, AnalyticPlant, JointState, add_scaled};
+use crate::cosim::{Component, ControllerFeedthrough, ControllerInputs};
 use crate::integrator::{
     Integrator, MechanicalJacobian, StepControl, StepError, StiffSystem, ros34pw2_advance,
 };
@@ -264,26 +265,66 @@ pub trait SampledController {
     fn step(&mut self, t: f64, h: f64) -> Result<(), SimError>;
 }
 
-/// The native controller as a [`SampledController`].
+/// The native controller as a [`SampledController`] and as a co-simulation component
+/// ([`crate::cosim::ControllerComponent`]) with the FMU's semantics: until initialization ends
+/// its state follows the inputs (observers at zero, filters at the measurements), and
+/// [`Component::exit_initialization`] starts it there.
 #[derive(Debug, Clone)]
 pub struct NativeSampled {
     controller: NativeController,
+    /// The same laws without filters: the feedthrough before initialization ends, when the
+    /// filters pass their inputs through.
+    unfiltered: Option<NativeController>,
     state: ControllerState<2>,
     inputs: (Measurement<2>, Measurement<2>),
     evaluation: Option<teleop_core::Evaluation<2>>,
+    initialized: bool,
     time: f64,
 }
 
 impl NativeSampled {
-    /// Wraps a controller.
+    /// Wraps a controller, in initialization mode at time 0.
     pub fn new(controller: NativeController) -> Self {
+        let mut plain = *controller.config();
+        plain.filters.acceleration_hz = None;
+        plain.filters.force_hz = None;
         Self {
+            unfiltered: NativeController::new(plain).ok(),
             controller,
             state: ControllerState::initial(&Measurement::zeros(), &Measurement::zeros()),
             inputs: (Measurement::zeros(), Measurement::zeros()),
             evaluation: None,
+            initialized: false,
             time: 0.0,
         }
+    }
+
+    /// The same controller in initialization mode at `t0`.
+    pub fn starting_at(mut self, t0: f64) -> Self {
+        self.time = t0;
+        self
+    }
+
+    /// The evaluation at the current state and inputs (cached until either changes).
+    fn current(&mut self) -> Result<teleop_core::Evaluation<2>, SimError> {
+        if let Some(ev) = self.evaluation {
+            return Ok(ev);
+        }
+        let (m, s) = &self.inputs;
+        let state = if self.initialized {
+            self.state
+        } else {
+            ControllerState::initial(m, s)
+        };
+        let ev = self
+            .controller
+            .evaluate(&state, m, s)
+            .map_err(|source| SimError::Controller {
+                time: self.time,
+                source,
+            })?;
+        self.evaluation = Some(ev);
+        Ok(ev)
     }
 
     /// The controller state.
@@ -302,6 +343,7 @@ impl SampledController for NativeSampled {
         self.state = ControllerState::initial(master, slave);
         self.inputs = (*master, *slave);
         self.evaluation = None;
+        self.initialized = true;
         self.time = t0;
         Ok(())
     }
@@ -340,6 +382,75 @@ impl SampledController for NativeSampled {
                 .evaluate(&self.state, &m, &s)
                 .map_err(|source| SimError::Controller { time: t, source })?,
         };
+        self.state = self
+            .controller
+            .advance(&self.state, &m, &s, &ev, h)
+            .map_err(|source| SimError::Controller { time: t, source })?;
+        self.evaluation = None;
+        self.time = t + h;
+        Ok(())
+    }
+}
+
+impl Component for NativeSampled {
+    type Inputs = ControllerInputs;
+    type Outputs = ControllerOutputs;
+    type Feedthrough = ControllerFeedthrough;
+
+    fn set_inputs(&mut self, inputs: &ControllerInputs) -> Result<(), SimError> {
+        self.inputs = (inputs.master, inputs.slave);
+        self.evaluation = None;
+        Ok(())
+    }
+
+    fn outputs(&mut self) -> Result<ControllerOutputs, SimError> {
+        let o = self.current()?.output;
+        Ok(ControllerOutputs {
+            fm: o.fm,
+            fs: o.fs,
+            tau_m: o.tau_m,
+            tau_s: o.tau_s,
+            dhat_m: o.dhat_m,
+            dhat_s: o.dhat_s,
+        })
+    }
+
+    fn feedthrough(&mut self) -> Result<ControllerFeedthrough, SimError> {
+        let ev = self.current()?;
+        let ft = if self.initialized {
+            self.controller.feedthrough(&ev)
+        } else {
+            self.unfiltered
+                .as_ref()
+                .ok_or_else(|| {
+                    SimError::Settings("the controller without filters cannot be built".into())
+                })?
+                .feedthrough(&ev)
+        };
+        Ok(ControllerFeedthrough::from_blocks(
+            &ft,
+            &ev.nominal_master.jacobian,
+            &ev.nominal_slave.jacobian,
+        ))
+    }
+
+    fn exit_initialization(&mut self) -> Result<(), SimError> {
+        let (m, s) = &self.inputs;
+        self.state = ControllerState::initial(m, s);
+        // The evaluation in initialization mode was at this very state: it stays valid.
+        self.initialized = true;
+        Ok(())
+    }
+
+    fn step(&mut self, t: f64, h: f64) -> Result<(), SimError> {
+        if !self.initialized {
+            return Err(SimError::Settings(
+                "the controller is stepped before its initialization ended".into(),
+            ));
+        }
+        self.time = t;
+        let ev = self.current()?;
+        let (m, s) = self.inputs;
         self.state = self
             .controller
             .advance(&self.state, &m, &s, &ev, h)
@@ -394,7 +505,7 @@ pub struct Trajectory {
 }
 
 /// Checks every recorded value against the limit.
-fn check(sample: &Sample, limit: f64) -> Result<(), SimError> {
+pub(crate) fn check(sample: &Sample, limit: f64) -> Result<(), SimError> {
     for (name, v) in crate::record::COLUMNS.iter().zip(sample.values()) {
         if !v.is_finite() || v.abs() > limit {
             return Err(SimError::Diverged {

@@ -5,6 +5,8 @@
 //! - [`arm_site`]: one arm with its hand or environment, integrated on its own under a held
 //!   command;
 //! - [`integrator`]: the integrator choice and the ROS34PW2 Rosenbrock–W method;
+//! - [`cosim`]: the co-simulation master (controller and two sites; sampled, Jacobi and
+//!   exact couplings);
 //! - [`friction`]: the paper's Stribeck joint friction;
 //! - [`interaction`]: the human hand, the environment (spring–damper or walls) and exogenous
 //!   forces.
@@ -13,6 +15,7 @@
 pub mod analytic_plant;
 pub mod arm_site;
 pub mod closed_loop;
+pub mod cosim;
 pub mod friction;
 pub mod integrator;
 pub mod interaction;
