@@ -519,9 +519,13 @@ pub(crate) fn check(sample: &Sample, limit: f64) -> Result<(), SimError> {
     Ok(())
 }
 
-/// Runs the sampled loop on any plant with any sampled controller.
+/// Runs the sampled loop on any plant with any sampled controller: the co-simulation master
+/// ([`crate::cosim::run`]) with the sampled coupling over the plant's two sites
+/// ([`crate::cosim::PlantSites`]) and the controller ([`crate::cosim::SampledComponent`]).
 ///
-/// `progress` is called with the current time after each controller period.
+/// At each period `t_k` the controller reads the plant (its `x''` and forces realised over the
+/// previous period), and its command is held over `[t_k, t_k+1)` while the plant takes its
+/// substeps. `progress` is called with the current time after each controller period.
 pub fn run_sampled<P: Plant + ?Sized, C: SampledController + ?Sized>(
     plant: &mut P,
     controller: &mut C,
@@ -529,60 +533,35 @@ pub fn run_sampled<P: Plant + ?Sized, C: SampledController + ?Sized>(
     settings: &LoopSettings,
     progress: &mut dyn FnMut(f64),
 ) -> Result<Trajectory, SimError> {
-    let h = settings.controller_period;
+    use crate::cosim::{Components, CosimSettings, Coupling, PlantSites, SampledComponent};
     let SampledGrid {
         substeps,
         every,
         periods,
     } = settings.sampled_grid()?;
     let t0 = plant.time();
-    let first = plant.sensors();
-    controller.initialize(t0, &first.master.measurement(), &first.slave.measurement())?;
-    let mut traj = Trajectory {
-        samples: Vec::with_capacity(periods / every + 1),
-    };
-    let mut applied = ControllerOutputs {
-        fm: Vector2::zeros(),
-        fs: Vector2::zeros(),
-        tau_m: Vector2::zeros(),
-        tau_s: Vector2::zeros(),
-        dhat_m: Vector2::zeros(),
-        dhat_s: Vector2::zeros(),
-    };
-    for k in 0..=periods {
-        let t = t0 + k as f64 * h;
-        let sensors = plant.sensors();
-        let out =
-            controller.outputs(&sensors.master.measurement(), &sensors.slave.measurement())?;
-        if k % every == 0 {
-            // The disturbance is the one realised over the last period, by the previous command.
-            let (d_m, d_s) = nominal.lumped_disturbance(&sensors, &applied.fm, &applied.fs, t)?;
-            let sample = make_sample(t, &sensors, &out, d_m, d_s, plant.contact());
-            check(&sample, settings.divergence_limit)?;
-            traj.samples.push(sample);
-        } else {
-            for v in [out.fm, out.fs] {
-                if !v
-                    .iter()
-                    .all(|x| x.is_finite() && x.abs() <= settings.divergence_limit)
-                {
-                    let sample = make_sample(t, &sensors, &out, v, v, plant.contact());
-                    check(&sample, settings.divergence_limit)?;
-                }
-            }
-        }
-        if k == periods {
-            break;
-        }
-        plant.set_commands(&out.commands(settings.actuation));
-        applied = out;
-        controller.step(t, h)?;
-        for _ in 0..substeps {
-            plant.step(settings.step)?;
-        }
-        progress(t + h);
-    }
-    Ok(traj)
+    let shared = PlantSites::new(plant, settings.actuation, substeps, settings.step);
+    let [mut master, mut slave] = shared.sites();
+    let mut controller = SampledComponent::new(controller, t0);
+    let run = crate::cosim::run(
+        Components {
+            controller: &mut controller,
+            master: &mut master,
+            slave: &mut slave,
+        },
+        nominal,
+        &CosimSettings {
+            coupling: Coupling::Sampled,
+            actuation: settings.actuation,
+            start_time: t0,
+            period: settings.controller_period,
+            periods,
+            record_every: every,
+            divergence_limit: settings.divergence_limit,
+        },
+        progress,
+    )?;
+    Ok(run.trajectory)
 }
 
 /// A recorded sample from readings, controller outputs, disturbances and contact.

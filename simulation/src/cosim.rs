@@ -47,9 +47,10 @@
 //! hold): the result approaches continuous mode at first order in the period.
 
 use crate::closed_loop::{
-    Actuation, ControllerOutputs, NominalModels, SimError, Trajectory, check, make_sample,
+    Actuation, ControllerOutputs, NominalModels, SampledController, SimError, Trajectory, check,
+    make_sample,
 };
-use crate::plant::{ContactReport, Sensors, SideSensors};
+use crate::plant::{Command, Commands, ContactReport, Plant, Sensors, SideSensors};
 use nalgebra::{Matrix4, SMatrix, Vector2, Vector4};
 use teleop_core::Measurement;
 
@@ -604,6 +605,217 @@ where
         trajectory: traj,
         max_loop_residual: residual,
     })
+}
+
+/// A [`Plant`] (both arms integrated together) as the two site components of the sampled
+/// coupling: [`PlantSites::sites`] gives the master and the slave site, which share the plant.
+///
+/// The commands the two sites are given are applied to the plant together, once both are
+/// known (at the next read of an output or the next step), so that the plant sees the same
+/// calls as in the loop without this master. The plant advances by `substeps` steps of
+/// `step` when the first of the two sites is stepped over a period. Its readings are those
+/// of [`Plant::sensors`] (`x''` and the forces realised by the last step), so there is no
+/// feedthrough: [`Component::feedthrough`] is refused (the exact coupling of a native plant
+/// is continuous mode).
+pub struct PlantSites<'p, P: Plant + ?Sized> {
+    plant: std::cell::RefCell<&'p mut P>,
+    actuation: Actuation,
+    commands: std::cell::Cell<Commands>,
+    dirty: std::cell::Cell<bool>,
+    periods: std::cell::Cell<usize>,
+    substeps: usize,
+    step: f64,
+}
+
+/// One side of a [`PlantSites`].
+pub struct PlantSite<'s, 'p, P: Plant + ?Sized> {
+    shared: &'s PlantSites<'p, P>,
+    side: usize,
+    periods: usize,
+}
+
+impl<'p, P: Plant + ?Sized> PlantSites<'p, P> {
+    /// Shares `plant`, whose commands are `actuation`'s, advanced by `substeps` steps of
+    /// `step` (s) per communication step. The plant's commands are zero until set.
+    pub fn new(plant: &'p mut P, actuation: Actuation, substeps: usize, step: f64) -> Self {
+        Self {
+            plant: std::cell::RefCell::new(plant),
+            actuation,
+            commands: std::cell::Cell::new(Commands {
+                master: Command::CartesianForce(Vector2::zeros()),
+                slave: Command::CartesianForce(Vector2::zeros()),
+            }),
+            dirty: std::cell::Cell::new(false),
+            periods: std::cell::Cell::new(0),
+            substeps,
+            step,
+        }
+    }
+
+    /// The master and the slave site.
+    pub fn sites(&self) -> [PlantSite<'_, 'p, P>; 2] {
+        [0, 1].map(|side| PlantSite {
+            shared: self,
+            side,
+            periods: 0,
+        })
+    }
+
+    /// Applies the commands set since the last flush.
+    fn flush(&self) {
+        if self.dirty.replace(false) {
+            self.plant.borrow_mut().set_commands(&self.commands.get());
+        }
+    }
+}
+
+impl<P: Plant + ?Sized> Component for PlantSite<'_, '_, P> {
+    type Inputs = SiteInputs;
+    type Outputs = SiteOutputs;
+    type Feedthrough = SiteFeedthrough;
+
+    fn set_inputs(&mut self, inputs: &SiteInputs) -> Result<(), SimError> {
+        let command = match self.shared.actuation {
+            Actuation::Cartesian => Command::CartesianForce(inputs.f),
+            Actuation::JointTorque => Command::JointTorque(inputs.tau),
+        };
+        let mut c = self.shared.commands.get();
+        if self.side == 0 {
+            c.master = command;
+        } else {
+            c.slave = command;
+        }
+        self.shared.commands.set(c);
+        self.shared.dirty.set(true);
+        Ok(())
+    }
+
+    fn outputs(&mut self) -> Result<SiteOutputs, SimError> {
+        self.shared.flush();
+        let plant = self.shared.plant.borrow();
+        let sensors = plant.sensors();
+        Ok(if self.side == 0 {
+            SiteOutputs {
+                sensors: sensors.master,
+                contact: ContactReport::default(),
+            }
+        } else {
+            SiteOutputs {
+                sensors: sensors.slave,
+                contact: plant.contact(),
+            }
+        })
+    }
+
+    fn feedthrough(&mut self) -> Result<SiteFeedthrough, SimError> {
+        Err(SimError::Settings(
+            "a native plant's readings do not feed through its commands (x'' is the one \
+             realised by the last step): the exact coupling of the native plant is continuous \
+             mode"
+                .into(),
+        ))
+    }
+
+    fn exit_initialization(&mut self) -> Result<(), SimError> {
+        Ok(())
+    }
+
+    fn step(&mut self, _t: f64, _h: f64) -> Result<(), SimError> {
+        self.periods += 1;
+        let shared = self.shared;
+        if shared.periods.get() < self.periods {
+            shared.flush();
+            let mut plant = shared.plant.borrow_mut();
+            for _ in 0..shared.substeps {
+                plant.step(shared.step)?;
+            }
+            shared.periods.set(self.periods);
+        }
+        Ok(())
+    }
+}
+
+/// A [`SampledController`] (the native controller or the FMU) as the controller component of
+/// the sampled and Jacobi couplings.
+///
+/// In initialization mode the controller is initialized at the inputs whenever its outputs
+/// are read (observers at zero, filters at the measurements), and again when initialization
+/// ends if the inputs changed since; it has no feedthrough derivatives (the exact coupling
+/// uses [`crate::closed_loop::NativeSampled`]'s or the FMU's).
+pub struct SampledComponent<'c, C: SampledController + ?Sized> {
+    controller: &'c mut C,
+    t0: f64,
+    inputs: ControllerInputs,
+    /// The inputs the controller was last initialized at (None: not yet).
+    initialized_at: Option<ControllerInputs>,
+    running: bool,
+}
+
+impl<'c, C: SampledController + ?Sized> SampledComponent<'c, C> {
+    /// Wraps `controller`, in initialization mode at `t0`.
+    pub fn new(controller: &'c mut C, t0: f64) -> Self {
+        Self {
+            controller,
+            t0,
+            inputs: ControllerInputs {
+                master: Measurement::zeros(),
+                slave: Measurement::zeros(),
+            },
+            initialized_at: None,
+            running: false,
+        }
+    }
+
+    fn initialize(&mut self) -> Result<(), SimError> {
+        if self.initialized_at != Some(self.inputs) {
+            let i = self.inputs;
+            self.controller.initialize(self.t0, &i.master, &i.slave)?;
+            self.initialized_at = Some(i);
+        }
+        Ok(())
+    }
+}
+
+impl<C: SampledController + ?Sized> Component for SampledComponent<'_, C> {
+    type Inputs = ControllerInputs;
+    type Outputs = ControllerOutputs;
+    type Feedthrough = ControllerFeedthrough;
+
+    fn set_inputs(&mut self, inputs: &ControllerInputs) -> Result<(), SimError> {
+        self.inputs = *inputs;
+        Ok(())
+    }
+
+    fn outputs(&mut self) -> Result<ControllerOutputs, SimError> {
+        if !self.running {
+            self.initialize()?;
+        }
+        let i = self.inputs;
+        self.controller.outputs(&i.master, &i.slave)
+    }
+
+    fn feedthrough(&mut self) -> Result<ControllerFeedthrough, SimError> {
+        Err(SimError::Settings(
+            "a sampled controller has no feedthrough derivatives here: the exact coupling \
+             needs the controller component of the native controller or of the FMU"
+                .into(),
+        ))
+    }
+
+    fn exit_initialization(&mut self) -> Result<(), SimError> {
+        self.initialize()?;
+        self.running = true;
+        Ok(())
+    }
+
+    fn step(&mut self, t: f64, h: f64) -> Result<(), SimError> {
+        if !self.running {
+            return Err(SimError::Settings(
+                "the controller is stepped before its initialization ended".into(),
+            ));
+        }
+        self.controller.step(t, h)
+    }
 }
 
 #[cfg(test)]
