@@ -1,5 +1,6 @@
 //! The analytic plant: the two-link arms' equations of motion integrated with fixed-step RK4
-//! or the ROS34PW2 W-method ([`crate::integrator`], each arm as an [`ArmSite`]).
+//! or the ROS34PW2 W-method ([`crate::integrator`]), each arm stepped as its own
+//! [`ArmSite`] (the two are decoupled under held commands; see [`crate::site`]).
 //!
 //! Per arm, in joint space (notes §5), with a point mass `m_a` (hand or environment mass)
 //! attached at the end effector as inertia only (it has no weight, as in `Z = m s² + b s + k`):
@@ -199,12 +200,12 @@ impl AnalyticPlant {
             Side::Master => ArmSite {
                 arm: &self.master,
                 interaction: Interaction::Hand(&self.hand),
-                command: self.commands.master,
+                command: self.commands.master.into(),
             },
             Side::Slave => ArmSite {
                 arm: &self.slave,
                 interaction: Interaction::Environment(&self.environment),
-                command: self.commands.slave,
+                command: self.commands.slave.into(),
             },
         }
     }
@@ -328,20 +329,6 @@ impl AnalyticPlant {
             },
         }
     }
-
-    /// `(q', q'')` of both arms under the held commands.
-    fn derivative(&self, state: &[JointState; 2], t: f64) -> Result<[JointState; 2], PlantError> {
-        Ok(self.rate_from(state, &self.responses(state, t)?))
-    }
-
-    /// `(q', q'')` from already evaluated responses.
-    fn rate_from(&self, state: &[JointState; 2], resp: &[AffineResponse; 2]) -> [JointState; 2] {
-        let cmds = [self.commands.master, self.commands.slave];
-        std::array::from_fn(|i| JointState {
-            q: state[i].qd,
-            qd: resp[i].qdd(&resp[i].torque(&cmds[i])),
-        })
-    }
 }
 
 /// `s + k·d` for a pair of joint states.
@@ -369,48 +356,32 @@ impl Plant for AnalyticPlant {
         if !(dt.is_finite() && dt > 0.0) {
             return Err(PlantError::StepSize(dt));
         }
-        if self.integrator.is_rosenbrock() {
-            // Each site on its own: the arms are decoupled under held commands.
-            let t = self.time;
-            let mut next = self.state;
-            let mut resp = self.resp;
-            let mut h = self.next_step;
-            for (i, side) in [Side::Master, Side::Slave].into_iter().enumerate() {
-                (next[i], resp[i]) = self
-                    .site(side)
-                    .step(
-                        self.integrator,
-                        &self.state[i],
-                        &self.resp[i],
-                        t,
-                        dt,
-                        &mut h[i],
-                    )
-                    .map_err(|source| PlantError::Arm {
-                        side: side.name(),
-                        time: t + dt,
-                        source,
-                    })?;
-            }
-            self.state = next;
-            self.resp = resp;
-            self.next_step = h;
-            self.time = t + dt;
-            return Ok(());
+        // Each site on its own: the arms are decoupled under held commands (per arm, RK4 takes
+        // the same stages as on both arms at once, so the bits are those of a joint RK4).
+        let t = self.time;
+        let mut next = self.state;
+        let mut resp = self.resp;
+        let mut h = self.next_step;
+        for (i, side) in [Side::Master, Side::Slave].into_iter().enumerate() {
+            (next[i], resp[i]) = self
+                .site(side)
+                .step(
+                    self.integrator,
+                    &self.state[i],
+                    &self.resp[i],
+                    t,
+                    dt,
+                    &mut h[i],
+                )
+                .map_err(|f| PlantError::Arm {
+                    side: side.name(),
+                    time: f.time,
+                    source: f.source,
+                })?;
         }
-        // Classic RK4 with the commands held.
-        let (s, t) = (self.state, self.time);
-        let k1 = self.rate_from(&s, &self.resp);
-        let k2 = self.derivative(&add_scaled(&s, &k1, dt / 2.0), t + dt / 2.0)?;
-        let k3 = self.derivative(&add_scaled(&s, &k2, dt / 2.0), t + dt / 2.0)?;
-        let k4 = self.derivative(&add_scaled(&s, &k3, dt), t + dt)?;
-        let next: [JointState; 2] = std::array::from_fn(|i| JointState {
-            q: s[i].q + (k1[i].q + k2[i].q * 2.0 + k3[i].q * 2.0 + k4[i].q) * (dt / 6.0),
-            qd: s[i].qd + (k1[i].qd + k2[i].qd * 2.0 + k3[i].qd * 2.0 + k4[i].qd) * (dt / 6.0),
-        });
-        // Evaluating the responses here also rejects a singular or non-finite new state now.
-        self.resp = self.responses(&next, t + dt)?;
         self.state = next;
+        self.resp = resp;
+        self.next_step = h;
         self.time = t + dt;
         Ok(())
     }

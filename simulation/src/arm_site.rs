@@ -19,7 +19,8 @@ use crate::integrator::{
     Integrator, MechanicalJacobian, StepControl, StepError, StiffSystem, ros34pw2_advance,
 };
 use crate::interaction::{Environment, Hand};
-use crate::plant::{Command, SideSensors};
+use crate::plant::SideSensors;
+use crate::site::SiteCommand;
 use nalgebra::{Matrix2, Vector2, Vector4};
 use teleop_core::ArmError;
 
@@ -87,7 +88,16 @@ pub struct ArmSite<'a> {
     /// Hand or environment.
     pub interaction: Interaction<'a>,
     /// The command held over the step.
-    pub command: Command,
+    pub command: SiteCommand,
+}
+
+/// Why [`ArmSite::step`] failed, and at which evaluation time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepFailure {
+    /// The model's error.
+    pub source: ArmError,
+    /// The time of the evaluation that failed (s): an RK4 stage's, or the interval's end.
+    pub time: f64,
 }
 
 /// `[q, q̇]` as one vector.
@@ -114,12 +124,12 @@ impl ArmSite<'_> {
 
     /// Joint accelerations under the held command.
     pub fn qdd(&self, resp: &AffineResponse) -> Vector2<f64> {
-        resp.qdd(&resp.torque(&self.command))
+        resp.qdd(&self.command.torque(&resp.jacobian))
     }
 
     /// The sensors at `state` with its response (acceleration under the held command).
     pub fn sensors(&self, state: &JointState, resp: &AffineResponse, t: f64) -> SideSensors {
-        let xdd = resp.xdd(&resp.torque(&self.command));
+        let xdd = resp.xdd(&self.command.torque(&resp.jacobian));
         SideSensors {
             q: state.q,
             qd: state.qd,
@@ -152,7 +162,8 @@ impl ArmSite<'_> {
         t: f64,
         dt: f64,
         next_step: &mut f64,
-    ) -> Result<(JointState, AffineResponse), ArmError> {
+    ) -> Result<(JointState, AffineResponse), StepFailure> {
+        let at_time = |time: f64| move |source: ArmError| StepFailure { source, time };
         let next = match integrator {
             Integrator::Rk4 => {
                 let rate = |s: &JointState, r: &AffineResponse| JointState {
@@ -163,13 +174,14 @@ impl ArmSite<'_> {
                     q: s.q + d.q * k,
                     qd: s.qd + d.qd * k,
                 };
+                let half = t + dt / 2.0;
                 let k1 = rate(state, resp);
                 let s2 = at(state, &k1, dt / 2.0);
-                let k2 = rate(&s2, &self.response(&s2, t + dt / 2.0)?);
+                let k2 = rate(&s2, &self.response(&s2, half).map_err(at_time(half))?);
                 let s3 = at(state, &k2, dt / 2.0);
-                let k3 = rate(&s3, &self.response(&s3, t + dt / 2.0)?);
+                let k3 = rate(&s3, &self.response(&s3, half).map_err(at_time(half))?);
                 let s4 = at(state, &k3, dt);
-                let k4 = rate(&s4, &self.response(&s4, t + dt)?);
+                let k4 = rate(&s4, &self.response(&s4, t + dt).map_err(at_time(t + dt))?);
                 JointState {
                     q: state.q + (k1.q + k2.q * 2.0 + k3.q * 2.0 + k4.q) * (dt / 6.0),
                     qd: state.qd + (k1.qd + k2.qd * 2.0 + k3.qd * 2.0 + k4.qd) * (dt / 6.0),
@@ -196,16 +208,16 @@ impl ArmSite<'_> {
                         *next_step = a.next_step;
                         unpack(&a.y)
                     }
-                    Err(StepError::System(e)) => return Err(e),
+                    Err(StepError::System(e)) => return Err(at_time(t + dt)(e)),
                     // I − γ h W is singular only for a non-positive-definite inertia; the error
                     // control gives up only on a state the model cannot evaluate.
                     Err(StepError::Singular) | Err(StepError::StepSizeUnderflow { .. }) => {
-                        return Err(ArmError::NonFinite);
+                        return Err(at_time(t + dt)(ArmError::NonFinite));
                     }
                 }
             }
         };
-        let r = self.response(&next, t + dt)?;
+        let r = self.response(&next, t + dt).map_err(at_time(t + dt))?;
         Ok((next, r))
     }
 }
@@ -299,7 +311,10 @@ mod tests {
         let site = ArmSite {
             arm: &arm,
             interaction: Interaction::Environment(&env),
-            command: Command::CartesianForce(Vector2::new(3.0, -2.0)),
+            command: SiteCommand {
+                f: Vector2::new(3.0, -2.0),
+                tau: Vector2::zeros(),
+            },
         };
         let s = JointState {
             q: arm.spec.initial_q,
@@ -338,7 +353,10 @@ mod tests {
         let site = ArmSite {
             arm: &arm,
             interaction: Interaction::Environment(&env),
-            command: Command::CartesianForce(Vector2::new(8.0, 20.0)),
+            command: SiteCommand {
+                f: Vector2::new(8.0, 20.0),
+                tau: Vector2::zeros(),
+            },
         };
         let run = |integ: Integrator, dt: f64| {
             let n = (1.0 / dt).round() as usize;

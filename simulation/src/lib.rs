@@ -2,8 +2,12 @@
 //!
 //! - [`plant`]: the plant interface every plant implements, and the plant's specification;
 //! - [`analytic_plant`]: the arms' analytic equations of motion (RK4 or the stiff W-method);
-//! - [`arm_site`]: one arm with its hand or environment, integrated on its own under a held
-//!   command;
+//! - [`site`]: the site abstraction — one arm with its hand (master) or environment (slave),
+//!   typed command and outputs, its own integrator and internal step, the affine response of
+//!   its outputs to its command, snapshots — and [`site::SitePair`], two sites as a plant;
+//! - [`analytic_site`]: the analytic site (RK4 or the W-method);
+//! - [`arm_site`]: one arm with its hand or environment as an ODE under a held command (the
+//!   arithmetic both the analytic plant and the analytic site step with);
 //! - [`integrator`]: the integrator choice and the ROS34PW2 Rosenbrock–W method;
 //! - [`friction`]: the paper's Stribeck joint friction;
 //! - [`interaction`]: the human hand, the environment (spring–damper or walls) and exogenous
@@ -11,6 +15,7 @@
 #![forbid(unsafe_code)]
 
 pub mod analytic_plant;
+pub mod analytic_site;
 pub mod arm_site;
 pub mod closed_loop;
 pub mod friction;
@@ -20,4 +25,5 @@ pub mod plant;
 pub mod record;
 pub mod run;
 pub mod scenario;
+pub mod site;
 pub mod summary;
