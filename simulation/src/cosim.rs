@@ -51,6 +51,7 @@ use crate::closed_loop::{
     make_sample,
 };
 use crate::plant::{Command, Commands, ContactReport, Plant, Sensors, SideSensors};
+use crate::site::{Site, SiteCommand};
 use nalgebra::{Matrix4, SMatrix, Vector2, Vector4};
 use teleop_core::Measurement;
 
@@ -732,6 +733,64 @@ impl<P: Plant + ?Sized> Component for PlantSite<'_, '_, P> {
             shared.periods.set(self.periods);
         }
         Ok(())
+    }
+}
+
+/// A [`Site`] (one arm with its hand or environment, integrated on its own) as a site
+/// component: the command is the site's, its readings feed through the command with the
+/// site's exact affine response ([`Site::feedthrough`]), and a step is [`Site::step`].
+pub struct NativeSite<S: Site> {
+    site: S,
+}
+
+impl<S: Site> NativeSite<S> {
+    /// Wraps `site` (its time is the run's start time).
+    pub fn new(site: S) -> Self {
+        Self { site }
+    }
+
+    /// The site.
+    pub fn site(&self) -> &S {
+        &self.site
+    }
+}
+
+impl<S: Site> Component for NativeSite<S> {
+    type Inputs = SiteInputs;
+    type Outputs = SiteOutputs;
+    type Feedthrough = SiteFeedthrough;
+
+    fn set_inputs(&mut self, inputs: &SiteInputs) -> Result<(), SimError> {
+        self.site.set_command(&SiteCommand {
+            f: inputs.f,
+            tau: inputs.tau,
+        });
+        Ok(())
+    }
+
+    fn outputs(&mut self) -> Result<SiteOutputs, SimError> {
+        Ok(SiteOutputs {
+            sensors: self.site.sensors(),
+            contact: self.site.contact(),
+        })
+    }
+
+    fn feedthrough(&mut self) -> Result<SiteFeedthrough, SimError> {
+        let d = self.site.feedthrough();
+        let mut m = Matrix4::zeros();
+        m.fixed_view_mut::<2, 2>(0, 0).copy_from(&d.xdd_f);
+        m.fixed_view_mut::<2, 2>(0, 2).copy_from(&d.xdd_tau);
+        m.fixed_view_mut::<2, 2>(2, 0).copy_from(&d.force_f);
+        m.fixed_view_mut::<2, 2>(2, 2).copy_from(&d.force_tau);
+        Ok(SiteFeedthrough(m))
+    }
+
+    fn exit_initialization(&mut self) -> Result<(), SimError> {
+        Ok(())
+    }
+
+    fn step(&mut self, _t: f64, h: f64) -> Result<(), SimError> {
+        Ok(self.site.step(h)?)
     }
 }
 
