@@ -138,12 +138,12 @@ pub fn parameters(config: &Config) -> Result<NamedParameters, HostError> {
 /// [`SampledController::step`] is `fmi2DoStep`. A second `initialize` resets the instance.
 pub struct FmuController {
     fmu: Fmu,
-    instance: Instance,
-    real_params: (Vec<u32>, Vec<f64>),
-    bool_params: (Vec<u32>, Vec<bool>),
-    inputs: Vec<u32>,
-    outputs: Vec<u32>,
-    initialized: bool,
+    pub(crate) instance: Instance,
+    pub(crate) real_params: (Vec<u32>, Vec<f64>),
+    pub(crate) bool_params: (Vec<u32>, Vec<bool>),
+    pub(crate) inputs: Vec<u32>,
+    pub(crate) outputs: Vec<u32>,
+    pub(crate) initialized: bool,
     time: f64,
 }
 

@@ -9,6 +9,8 @@
 //! - [`instance`]: the safe [`Fmu`] / [`Instance`] API (life cycle, get/set by value
 //!   reference, steps, FMU states, directional derivatives), freeing on drop;
 //! - [`controller`]: [`FmuController`], the FMU as a `teleop_sim` sampled controller;
+//! - [`components`]: the FMUs as components of the co-simulation master
+//!   (`teleop_sim::cosim`);
 //! - [`continuous`]: a master that solves the acceleration–force algebraic loop with the
 //!   FMU's directional derivatives (continuous mode through the FMU);
 //! - [`system`]: the three-FMU system (controller, master and slave sites) of a scenario as
@@ -33,6 +35,7 @@
 #![deny(unsafe_op_in_unsafe_fn)]
 
 pub mod archive;
+pub mod components;
 pub mod continuous;
 pub mod controller;
 pub mod description;

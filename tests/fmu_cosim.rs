@@ -1,0 +1,135 @@
+//! The controller FMU as a component of the co-simulation master: with the same sites, the
+//! exact coupling (loop solved from `fmi2GetDirectionalDerivative`) and the sampled coupling
+//! give the native controller component's trajectories. Both implement the same laws in f64
+//! (the FMU wraps the same core), so they differ only by round-off: forces of O(10 N) to a few
+//! ulps, carried through 1 s of a stable loop, stay far below the 1e-9 bound.
+
+#[path = "fmu_support.rs"]
+mod support;
+
+use fmu_host::FmuController;
+use fmu_host::components::FmuControllerComponent;
+use teleop_sim::closed_loop::{NativeSampled, Trajectory};
+use teleop_sim::cosim::{
+    Component, Components, ControllerFeedthrough, CosimSettings, Coupling, NativeSite, run,
+};
+use teleop_sim::plant::Side;
+use teleop_sim::run::{native_controller, nominal_models};
+use teleop_sim::scenario::Scenario;
+
+const PAPER: &str = include_str!("../scenarios/paper.toml");
+
+fn paper(filters: &str) -> Scenario {
+    let text = PAPER.replace("duration = 10.0", "duration = 1.0").replace(
+        "[controller.filters]",
+        &format!("[controller.filters]\n{filters}\n"),
+    );
+    Scenario::parse(&text).unwrap()
+}
+
+fn cosim<C>(s: &Scenario, controller: &mut C, coupling: Coupling) -> (Trajectory, f64)
+where
+    C: teleop_sim::cosim::ControllerComponent,
+{
+    let mut master = NativeSite::new(s.analytic_site(Side::Master).unwrap());
+    let mut slave = NativeSite::new(s.analytic_site(Side::Slave).unwrap());
+    let h = 1e-3;
+    let r = run(
+        Components {
+            controller,
+            master: &mut master,
+            slave: &mut slave,
+        },
+        &nominal_models(s),
+        &CosimSettings {
+            coupling,
+            actuation: s.settings.actuation,
+            start_time: 0.0,
+            period: h,
+            periods: 1000,
+            record_every: 1,
+            divergence_limit: s.settings.divergence_limit,
+        },
+        &mut |_| {},
+    )
+    .unwrap();
+    (r.trajectory, r.max_loop_residual)
+}
+
+fn fmu(s: &Scenario) -> FmuControllerComponent {
+    let c = FmuController::from_scenario(support::packaged(), s).unwrap();
+    FmuControllerComponent::new(c, 0.0).unwrap()
+}
+
+fn worst(a: &Trajectory, b: &Trajectory) -> f64 {
+    assert_eq!(a.samples.len(), 1001);
+    assert_eq!(a.samples.len(), b.samples.len());
+    a.samples
+        .iter()
+        .zip(&b.samples)
+        .flat_map(|(x, y)| {
+            x.values()
+                .into_iter()
+                .zip(y.values())
+                .map(|(u, v)| (u - v).abs() / u.abs().max(1.0))
+                .collect::<Vec<_>>()
+        })
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn exact_coupling_through_the_fmu_equals_the_native_controller_component() {
+    // The paper's controller without filters: the exact coupling has no loop delay, so it is
+    // stable at 1 kHz where the sampled coupling is not.
+    let s = paper("");
+    let mut native = NativeSampled::new(native_controller(&s).unwrap());
+    let (a, ra) = cosim(&s, &mut native, Coupling::Exact);
+    let mut f = fmu(&s);
+    let (b, rb) = cosim(&s, &mut f, Coupling::Exact);
+    let d = worst(&a, &b);
+    eprintln!("exact coupling, FMU vs native controller: max relative difference {d:.2e}");
+    assert!(d < 1e-9, "{d:e}");
+    assert!(ra < 1e-9 && rb < 1e-9, "loop residuals {ra:e}, {rb:e}");
+}
+
+#[test]
+fn sampled_coupling_through_the_fmu_equals_the_native_controller_component() {
+    // 10 Hz zoh_state filters: the FMU's only form, stable at 1 kHz.
+    let s = paper("acceleration_hz = 10.0\nforce_hz = 10.0\nform = \"zoh_state\"");
+    let mut native = NativeSampled::new(native_controller(&s).unwrap());
+    let (a, _) = cosim(&s, &mut native, Coupling::Sampled);
+    let mut f = fmu(&s);
+    let (b, _) = cosim(&s, &mut f, Coupling::Sampled);
+    let d = worst(&a, &b);
+    eprintln!("sampled coupling, FMU vs native controller: max relative difference {d:.2e}");
+    assert!(d < 1e-9, "{d:e}");
+}
+
+#[test]
+fn the_fmus_feedthrough_is_the_native_controllers() {
+    // In initialization mode and after, at the paper's first measurements with filters off.
+    let s = paper("");
+    let mut native = NativeSampled::new(native_controller(&s).unwrap());
+    let mut f = fmu(&s);
+    let mut site = NativeSite::new(s.analytic_site(Side::Master).unwrap());
+    let mut other = NativeSite::new(s.analytic_site(Side::Slave).unwrap());
+    let inputs = teleop_sim::cosim::ControllerInputs::from_sensors(
+        &site.outputs().unwrap().sensors,
+        &other.outputs().unwrap().sensors,
+    );
+    for c in [
+        &mut native as &mut dyn teleop_sim::cosim::ControllerComponent,
+        &mut f,
+    ] {
+        c.set_inputs(&inputs).unwrap();
+    }
+    let (a, b) = (native.feedthrough().unwrap(), f.feedthrough().unwrap());
+    let ControllerFeedthrough(a) = a;
+    let ControllerFeedthrough(b) = b;
+    // Entries are O(1..10) (forces per acceleration: masses in kg; per force: gains).
+    assert!((a - b).amax() < 1e-12 * a.amax().max(1.0), "{a}\n{b}");
+    assert!(
+        a.amax() > 0.1,
+        "a feedthrough that is all zero tests nothing: {a}"
+    );
+}
