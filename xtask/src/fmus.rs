@@ -19,19 +19,48 @@ pub struct FmuSpec {
 }
 
 /// The workspace's FMUs.
-pub const FMUS: &[FmuSpec] = &[FmuSpec {
-    package: "fmu-dob-teleop",
-    identifier: "dob_teleop",
-    description: controller_fmu::description,
-    about: "At each communication point the host sets the measured joint and Cartesian motion \
+pub const FMUS: &[FmuSpec] = &[
+    FmuSpec {
+        package: "fmu-dob-teleop",
+        identifier: "dob_teleop",
+        description: controller_fmu::description,
+        about: "At each communication point the host sets the measured joint and Cartesian motion \
             and forces of both arms; the FMU returns the Cartesian force commands, the joint \
             torques and the disturbance estimates, and integrates the observer states exactly \
             over the step with the inputs held.",
-    usage: "Run alone, the FMU keeps its inputs at their start values (both arms at rest in \
+        usage: "Run alone, the FMU keeps its inputs at their start values (both arms at rest in \
             the paper's initial poses), so the outputs show the controller's response to frozen \
             measurements; for closed-loop runs connect a plant to the inputs (e.g. the \
             project's teleop command with its rapier2d plant).",
-}];
+    },
+    FmuSpec {
+        package: "fmu-master-site",
+        identifier: "master_site",
+        description: plant_fmu::master_description,
+        about: "The master arm with the operator's hand (impedance and exogenous force fh*) on \
+                the analytic equations of motion. At each communication point the host sets the \
+                Cartesian force f and joint torques tau (applied as J^T f + tau through the true \
+                Jacobian); the FMU integrates the arm exactly for the held inputs with its own \
+                integrator and returns q, qd, x, xd, xdd and the hand force fh.",
+        usage: "Connect controller.master.f[i] -> f[i] (cartesian_force actuation) or \
+                controller.master.tau[i] -> tau[i] (joint_torque), and q, qd, x, xd, xdd, fh \
+                back to the controller's master inputs. Parameters default to the paper \
+                scenario (scenarios/paper.toml).",
+    },
+    FmuSpec {
+        package: "fmu-slave-site",
+        identifier: "slave_site",
+        description: plant_fmu::slave_description,
+        about: "The slave arm with its environment (spring-damper, compliant wall or free \
+                space) on the analytic equations of motion. At each communication point the \
+                host sets f and tau (applied as J^T f + tau); the FMU integrates the arm exactly \
+                for the held inputs and returns q, qd, x, xd, xdd, the environment force fe and \
+                the contact force and penetration.",
+        usage: "Connect controller.slave.f[i] -> f[i] or controller.slave.tau[i] -> tau[i], and \
+                q, qd, x, xd, xdd, fe back to the controller's slave inputs. Parameters default \
+                to the paper scenario (scenarios/paper.toml).",
+    },
+];
 
 #[cfg(test)]
 mod tests {

@@ -1,0 +1,382 @@
+//! The analytic site as an [`fmi2_export::Model`]: [`MasterSiteModel`] (FMU `master_site`)
+//! and [`SlaveSiteModel`] (FMU `slave_site`).
+//!
+//! - The parameters are `fixed`: the site is (re)built from them when one changes, lazily,
+//!   before any output is read and at `fmi2ExitInitializationMode` (which refuses values that
+//!   define no site, naming the variable).
+//! - Inputs `f`, `tau` are the command held over the next step (`τ = Jᵀ f + tau`).
+//! - `fmi2DoStep(h)` integrates the site over `h` with its own integrator in internal steps
+//!   of `integrator.step`; a step that is not a whole multiple ends with one shorter substep
+//!   of the remainder ([`teleop_sim::site::substep_plan`]), so any step size is exact up to
+//!   the integrator's error.
+//! - Outputs are those of the current state; `x''`, `fh`/`fe` and `contact.force` are those
+//!   under the command held now (direct feedthrough, exact directional derivatives from the
+//!   affine response [`teleop_sim::site::SiteFeedthrough`]).
+
+use crate::build::{ParameterValues, analytic_site};
+use crate::start_values::Backend;
+use crate::table::{Binding, InputId, OutputId, Table, build};
+use fmi2_export::{Environment, Experiment, Log, Model, ModelError, Step};
+use modeldesc::ModelDescription;
+use nalgebra::Vector2;
+use std::marker::PhantomData;
+use std::sync::LazyLock;
+use teleop_sim::analytic_plant::JointState;
+use teleop_sim::analytic_site::AnalyticSite;
+use teleop_sim::plant::Side;
+use teleop_sim::site::{Site, SiteCommand, SiteSnapshot};
+
+/// Which site an FMU simulates.
+pub trait SiteKind: Send + Sync + 'static {
+    /// The arm.
+    const SIDE: Side;
+    /// The FMU's table.
+    fn table() -> &'static Table;
+}
+
+/// The master site with the operator's hand.
+#[derive(Debug, Clone, Copy)]
+pub struct Master;
+/// The slave site with its environment.
+#[derive(Debug, Clone, Copy)]
+pub struct Slave;
+
+static MASTER_TABLE: LazyLock<Table> = LazyLock::new(|| build(Side::Master, Backend::Analytic));
+static SLAVE_TABLE: LazyLock<Table> = LazyLock::new(|| build(Side::Slave, Backend::Analytic));
+
+impl SiteKind for Master {
+    const SIDE: Side = Side::Master;
+    fn table() -> &'static Table {
+        &MASTER_TABLE
+    }
+}
+
+impl SiteKind for Slave {
+    const SIDE: Side = Side::Slave;
+    fn table() -> &'static Table {
+        &SLAVE_TABLE
+    }
+}
+
+/// The `master_site` model.
+pub type MasterSiteModel = SiteModel<Master>;
+/// The `slave_site` model.
+pub type SlaveSiteModel = SiteModel<Slave>;
+
+/// One instance of an analytic site FMU.
+#[derive(Debug, Clone)]
+pub struct SiteModel<K> {
+    table: &'static Table,
+    values: ParameterValues,
+    command: SiteCommand,
+    start_time: f64,
+    site: Result<AnalyticSite, String>,
+    /// A parameter or the start time changed since the site was built.
+    dirty: bool,
+    kind: PhantomData<K>,
+}
+
+/// The dynamic part of an FMU state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Dynamics {
+    /// Joint positions and velocities.
+    pub joints: JointState,
+    /// The site's time (s).
+    pub time: f64,
+    /// The W-method's step proposal (s).
+    pub next_step: f64,
+}
+
+/// What `fmi2GetFMUstate` copies.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SiteState {
+    /// Parameter values.
+    pub values: ParameterValues,
+    /// Held command.
+    pub command: SiteCommand,
+    /// Start time of the experiment (s).
+    pub start_time: f64,
+    /// The site's dynamic state; `None` when the parameters define no site.
+    pub dynamics: Option<Dynamics>,
+}
+
+impl<K: SiteKind> Default for SiteModel<K> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<K: SiteKind> SiteModel<K> {
+    /// An instance with every variable at its start value.
+    pub fn new() -> Self {
+        let table = K::table();
+        let values = ParameterValues::start(table);
+        Self {
+            site: analytic_site(table, &values, 0.0),
+            table,
+            values,
+            command: SiteCommand::ZERO,
+            start_time: 0.0,
+            dirty: false,
+            kind: PhantomData,
+        }
+    }
+
+    /// The table.
+    pub fn table(&self) -> &'static Table {
+        self.table
+    }
+
+    /// The site the parameters define (built now if they changed).
+    pub fn site(&mut self) -> Result<&AnalyticSite, ModelError> {
+        self.ensure();
+        self.site.as_ref().map_err(|m| ModelError::new(m.clone()))
+    }
+
+    fn ensure(&mut self) {
+        if self.dirty {
+            self.site = analytic_site(self.table, &self.values, self.start_time);
+            if let Ok(s) = &mut self.site {
+                s.set_command(&self.command);
+            }
+            self.dirty = false;
+        }
+    }
+
+    fn output(site: &AnalyticSite, id: OutputId, cache: &mut Option<Cache>) -> f64 {
+        let c = cache.get_or_insert_with(|| Cache::of(site));
+        match id {
+            OutputId::Q(i) => c.sensors.q[i],
+            OutputId::Qd(i) => c.sensors.qd[i],
+            OutputId::X(i) => c.sensors.x[i],
+            OutputId::Xd(i) => c.sensors.xd[i],
+            OutputId::Xdd(i) => c.sensors.xdd[i],
+            OutputId::Force(i) => c.sensors.force[i],
+            OutputId::ContactForce(i) => c.contact.force[i],
+            OutputId::Penetration => c.contact.penetration,
+            OutputId::Friction(i) => c.friction[i],
+            OutputId::Exogenous(i) => c.exogenous[i],
+            OutputId::Energy => site.energy(),
+        }
+    }
+}
+
+/// The outputs of one state, evaluated once per `fmi2GetReal`.
+struct Cache {
+    sensors: teleop_sim::plant::SideSensors,
+    contact: teleop_sim::plant::ContactReport,
+    friction: Vector2<f64>,
+    exogenous: Vector2<f64>,
+}
+
+impl Cache {
+    fn of(site: &AnalyticSite) -> Self {
+        let sensors = site.sensors();
+        Self {
+            contact: site.interaction().contact(&sensors),
+            sensors,
+            friction: site.friction_torque(),
+            exogenous: site.exogenous_force(),
+        }
+    }
+}
+
+fn set_input(command: &mut SiteCommand, id: InputId, v: f64) {
+    match id {
+        InputId::F(i) => command.f[i] = v,
+        InputId::Tau(i) => command.tau[i] = v,
+    }
+}
+
+fn input(command: &SiteCommand, id: InputId) -> f64 {
+    match id {
+        InputId::F(i) => command.f[i],
+        InputId::Tau(i) => command.tau[i],
+    }
+}
+
+impl<K: SiteKind> Model for SiteModel<K> {
+    type State = SiteState;
+
+    fn description() -> &'static ModelDescription {
+        &K::table().description
+    }
+
+    fn instantiate(_env: &Environment) -> Result<Self, ModelError> {
+        Ok(Self::new())
+    }
+
+    fn setup_experiment(&mut self, e: &Experiment, _log: &mut Log) -> Result<(), ModelError> {
+        self.start_time = e.start_time;
+        self.dirty = true;
+        Ok(())
+    }
+
+    fn exit_initialization_mode(&mut self, _log: &mut Log) -> Result<(), ModelError> {
+        self.site().map(|_| ())
+    }
+
+    fn do_step(&mut self, step: &Step, _log: &mut Log) -> Result<(), ModelError> {
+        self.ensure();
+        let site = self.site.as_mut().map_err(|m| ModelError::new(m.clone()))?;
+        site.step(step.size)
+            .map_err(|e| ModelError::new(e.to_string()))
+    }
+
+    fn get_real(
+        &mut self,
+        vars: &[usize],
+        values: &mut [f64],
+        _log: &mut Log,
+    ) -> Result<(), ModelError> {
+        self.ensure();
+        let mut cache = None;
+        for (&k, out) in vars.iter().zip(values.iter_mut()) {
+            *out = match self.table.bindings[k] {
+                Binding::Input(id) => input(&self.command, id),
+                Binding::Real(p) => self.values.reals[p],
+                Binding::Output(id) => match &self.site {
+                    Ok(site) => Self::output(site, id, &mut cache),
+                    Err(m) => return Err(ModelError::new(m.clone())),
+                },
+                Binding::Int(_) => return Err(ModelError::new("not a Real variable")),
+            };
+        }
+        Ok(())
+    }
+
+    fn set_real(
+        &mut self,
+        vars: &[usize],
+        values: &[f64],
+        _log: &mut Log,
+    ) -> Result<(), ModelError> {
+        for (&k, &v) in vars.iter().zip(values) {
+            match self.table.bindings[k] {
+                Binding::Input(id) => set_input(&mut self.command, id, v),
+                Binding::Real(p) => {
+                    self.values.reals[p] = v;
+                    self.dirty = true;
+                }
+                _ => return Err(ModelError::new("not a settable Real variable")),
+            }
+        }
+        if let Ok(site) = &mut self.site {
+            site.set_command(&self.command);
+        }
+        Ok(())
+    }
+
+    fn get_integer(
+        &mut self,
+        vars: &[usize],
+        values: &mut [i32],
+        _log: &mut Log,
+    ) -> Result<(), ModelError> {
+        for (&k, out) in vars.iter().zip(values.iter_mut()) {
+            match self.table.bindings[k] {
+                Binding::Int(p) => *out = self.values.ints[p],
+                _ => return Err(ModelError::new("not an Integer variable")),
+            }
+        }
+        Ok(())
+    }
+
+    fn set_integer(
+        &mut self,
+        vars: &[usize],
+        values: &[i32],
+        _log: &mut Log,
+    ) -> Result<(), ModelError> {
+        for (&k, &v) in vars.iter().zip(values) {
+            match self.table.bindings[k] {
+                Binding::Int(p) => {
+                    self.values.ints[p] = v;
+                    self.dirty = true;
+                }
+                _ => return Err(ModelError::new("not an Integer variable")),
+            }
+        }
+        Ok(())
+    }
+
+    fn directional_derivative(
+        &mut self,
+        unknowns: &[usize],
+        knowns: &[usize],
+        seed: &[f64],
+        out: &mut [f64],
+        _log: &mut Log,
+    ) -> Result<(), ModelError> {
+        self.ensure();
+        let site = self.site.as_ref().map_err(|m| ModelError::new(m.clone()))?;
+        let ft = site.feedthrough();
+        for (&u, o) in unknowns.iter().zip(out.iter_mut()) {
+            let Binding::Output(id) = self.table.bindings[u] else {
+                return Err(ModelError::new("an unknown is not an output"));
+            };
+            let mut acc = 0.0;
+            for (&k, &s) in knowns.iter().zip(seed) {
+                let Binding::Input(input) = self.table.bindings[k] else {
+                    return Err(ModelError::new("a known is not an input"));
+                };
+                let (f_block, tau_block, row) = match id {
+                    OutputId::Xdd(i) => (&ft.xdd_f, &ft.xdd_tau, i),
+                    OutputId::Force(i) => (&ft.force_f, &ft.force_tau, i),
+                    OutputId::ContactForce(i) => (&ft.contact_f, &ft.contact_tau, i),
+                    _ => continue,
+                };
+                acc += s * match input {
+                    InputId::F(j) => f_block[(row, j)],
+                    InputId::Tau(j) => tau_block[(row, j)],
+                };
+            }
+            *o = acc;
+        }
+        Ok(())
+    }
+
+    fn get_state(&mut self) -> Result<SiteState, ModelError> {
+        self.ensure();
+        Ok(SiteState {
+            values: self.values.clone(),
+            command: self.command,
+            start_time: self.start_time,
+            dynamics: self.site.as_ref().ok().map(|s| {
+                let snap = s.snapshot();
+                Dynamics {
+                    joints: snap.joints,
+                    time: snap.time,
+                    next_step: snap.next_step,
+                }
+            }),
+        })
+    }
+
+    fn set_state(&mut self, s: &SiteState, _log: &mut Log) -> Result<(), ModelError> {
+        let mut site = if s.values == self.values && s.start_time == self.start_time {
+            self.ensure();
+            self.site.clone()
+        } else {
+            analytic_site(self.table, &s.values, s.start_time)
+        };
+        if let (Ok(site), Some(d)) = (&mut site, s.dynamics) {
+            site.restore_evaluated(d.joints, d.time, s.command, d.next_step)
+                .map_err(|e| ModelError::new(format!("FMU state: {e}")))?;
+        }
+        self.values = s.values.clone();
+        self.command = s.command;
+        self.start_time = s.start_time;
+        self.site = site;
+        self.dirty = false;
+        Ok(())
+    }
+
+    fn encode_state(s: &SiteState, out: &mut Vec<u8>) {
+        crate::state::encode(s, out);
+    }
+
+    fn decode_state(bytes: &[u8]) -> Result<SiteState, ModelError> {
+        crate::state::decode(K::table(), bytes).map_err(ModelError::new)
+    }
+}
