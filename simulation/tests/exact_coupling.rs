@@ -91,3 +91,62 @@ fn exact_coupling_approaches_continuous_mode_at_first_order() {
         );
     }
 }
+
+/// The sampled coupling on two native sites is the sampled loop on the analytic plant (which
+/// `run_sampled` runs through [`teleop_sim::cosim::PlantSites`]), bit for bit.
+#[test]
+fn sampled_coupling_on_sites_equals_the_sampled_loop_on_the_plant() {
+    let text = PAPER
+        .replace("duration = 10.0", "duration = 1.0")
+        .replace("mode = \"continuous\"", "mode = \"sampled\"")
+        .replace(
+            "[controller.filters]",
+            "[controller.filters]\nacceleration_hz = 10.0\nforce_hz = 10.0\nform = \"zoh_state\"\n",
+        );
+    let s = Scenario::parse(&text).unwrap();
+    let mut plant = s.analytic_plant().unwrap();
+    let mut c = NativeSampled::new(native_controller(&s).unwrap());
+    let a = teleop_sim::closed_loop::run_sampled(
+        &mut plant,
+        &mut c,
+        &nominal_models(&s),
+        &s.settings,
+        &mut |_| {},
+    )
+    .unwrap();
+    let mut controller = NativeSampled::new(native_controller(&s).unwrap());
+    let mut master = NativeSite::new(s.analytic_site(Side::Master).unwrap());
+    let mut slave = NativeSite::new(s.analytic_site(Side::Slave).unwrap());
+    let b = run(
+        Components {
+            controller: &mut controller,
+            master: &mut master,
+            slave: &mut slave,
+        },
+        &nominal_models(&s),
+        &CosimSettings {
+            coupling: Coupling::Sampled,
+            actuation: s.settings.actuation,
+            start_time: 0.0,
+            period: 1e-3,
+            periods: 1000,
+            record_every: 1,
+            divergence_limit: 1e6,
+        },
+        &mut |_| {},
+    )
+    .unwrap()
+    .trajectory;
+    // The analytic plant steps its arms as the sites do: the same bits.
+    assert_eq!(a.samples.len(), b.samples.len());
+    for (x, y) in a.samples.iter().zip(&b.samples) {
+        assert!(
+            x.values()
+                .iter()
+                .zip(y.values())
+                .all(|(u, v)| u.to_bits() == v.to_bits()),
+            "t = {}",
+            x.time
+        );
+    }
+}

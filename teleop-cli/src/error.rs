@@ -50,6 +50,9 @@ pub enum CliError {
         /// What went wrong.
         message: String,
     },
+    /// The SSP package could not be exported.
+    #[error("export-ssp: {0}")]
+    Export(String),
     /// A command-line value is out of range.
     #[error("--{option}: {message}")]
     Option {

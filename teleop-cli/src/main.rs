@@ -4,11 +4,14 @@
 //! - `teleop paper --out DIR`: the paper's Section IV with and without observers, compared;
 //! - `teleop stability-map --out DIR`: the sampled controller's stability by period and
 //!   filter cutoff;
-//! - `teleop sweep SWEEP.toml --out DIR`: a robustness sweep on every core.
+//! - `teleop sweep SWEEP.toml --out DIR`: a robustness sweep on every core;
+//! - `teleop export-ssp SCENARIO --out FILE.ssp`: the scenario's three-FMU system as an SSP
+//!   1.0 package for FMI hosts.
 #![forbid(unsafe_code)]
 
 mod dispatch;
 mod error;
+mod export;
 mod figures;
 mod outputs;
 mod paper;
@@ -161,6 +164,28 @@ enum Command {
         #[arg(long, short, value_name = "DIR")]
         out: PathBuf,
     },
+    /// Export the scenario's system (controller, master site, slave site FMUs) as an SSP 1.0
+    /// package for FMI hosts.
+    #[command(
+        long_about = "Export the scenario as an SSP 1.0 package FILE.ssp: SystemStructure.ssd \
+        (the three FMUs, typed connectors, the connections with the sites' sensors listed \
+        before the controller's commands, the DefaultExperiment with the scenario's duration \
+        and the controller period as the step, libcosim's osp:FixedStepAlgorithm), one .ssv \
+        parameter set per FMU named \"scenario\" with the scenario's start values, and the \
+        FMUs under resources/ (read from FMU_DIR: dob_teleop.fmu, master_site.fmu, \
+        slave_site.fmu; `cargo xtask package` builds them). README \"In FMI hosts\" shows \
+        how fmpy, Ecos and libcosim run it."
+    )]
+    ExportSsp {
+        /// Scenario file (TOML).
+        scenario: PathBuf,
+        /// The package to write.
+        #[arg(long, short, value_name = "FILE.ssp")]
+        out: PathBuf,
+        /// Where the packaged FMUs are [default: the workspace's target/fmu].
+        #[arg(long, value_name = "FMU_DIR")]
+        fmu_dir: Option<PathBuf>,
+    },
 }
 
 fn execute(cli: Cli) -> Result<(), CliError> {
@@ -214,6 +239,21 @@ fn execute(cli: Cli) -> Result<(), CliError> {
             );
         }
         Command::Sweep { sweep, out } => println!("{}", sweep::run(&sweep, &out)?),
+        Command::ExportSsp {
+            scenario,
+            out,
+            fmu_dir,
+        } => {
+            let s = outputs::load(&scenario)?;
+            let dir = fmu_dir.unwrap_or_else(|| {
+                fmu_host::default_fmu_path()
+                    .parent()
+                    .map(std::path::Path::to_path_buf)
+                    .unwrap_or_default()
+            });
+            export::export_ssp(&s, &dir, &out)?;
+            println!("wrote {}", out.display());
+        }
     }
     Ok(())
 }

@@ -1,0 +1,53 @@
+//! `teleop export-ssp`: a scenario's three-FMU system as an SSP 1.0 package, with the start
+//! values of the controller (`fmu_host::controller::parameters`) and of the site FMUs
+//! (`plant_fmu::start_values`) from the one mapping each FMU has.
+
+use crate::error::CliError;
+use fmu_host::system::{SiteParameters, SystemFmus, export};
+use modeldesc::variable::Start;
+use plant_fmu::Backend;
+use std::path::Path;
+use teleop_sim::plant::Side;
+use teleop_sim::scenario::{PlantKind, Scenario};
+use teleop_ssp::{Parameter, ParameterValue};
+
+/// The site FMUs' start values for a scenario as SSP parameters (an Enumeration is set as
+/// its Integer value, as FMI 2.0 does).
+pub fn site_parameters(s: &Scenario) -> Result<SiteParameters, CliError> {
+    let backend = match s.file.simulation.plant {
+        PlantKind::Analytic => Backend::Analytic,
+        PlantKind::Rapier => {
+            return Err(CliError::Scenario(
+                "simulation.plant = \"rapier\": the rapier site FMUs (master_site_rapier, \
+                 slave_site_rapier) are not built yet; only the analytic sites are"
+                    .into(),
+            ));
+        }
+    };
+    let side = |side: Side| -> Result<Vec<Parameter>, CliError> {
+        Ok(plant_fmu::start_values(s, side, backend)
+            .map_err(CliError::Scenario)?
+            .into_iter()
+            .map(|(name, start)| Parameter {
+                name,
+                value: match start {
+                    Start::Real(v) => ParameterValue::Real(v),
+                    Start::Integer(v) | Start::Enumeration(v) => ParameterValue::Integer(v),
+                    Start::Boolean(v) => ParameterValue::Boolean(v),
+                    Start::String(v) => ParameterValue::String(v),
+                },
+            })
+            .collect())
+    };
+    Ok(SiteParameters {
+        master: side(Side::Master)?,
+        slave: side(Side::Slave)?,
+    })
+}
+
+/// Writes the package of `s` to `out`, reading the FMUs from `fmu_dir`.
+pub fn export_ssp(s: &Scenario, fmu_dir: &Path, out: &Path) -> Result<(), CliError> {
+    let sites = site_parameters(s)?;
+    let fmus = SystemFmus::packaged(fmu_dir, s.file.simulation.plant);
+    export(s, &sites, &fmus, out).map_err(|e| CliError::Export(e.to_string()))
+}
