@@ -1,13 +1,19 @@
 //! The FMUs as components of the co-simulation master ([`teleop_sim::cosim`]): the controller
-//! FMU with its directional derivatives (the exact coupling on FMUs).
+//! FMU and the site FMUs, with their directional derivatives (the exact coupling on FMUs).
 #![deny(unsafe_code)]
 
 use crate::controller::{FmuController, input_values};
 use crate::description::ScalarType;
 use crate::error::HostError;
-use nalgebra::{SMatrix, Vector2};
+use crate::instance::{Fmu, Instance, InstanceOptions};
+use nalgebra::{Matrix4, SMatrix, Vector2};
+use std::path::Path;
 use teleop_sim::closed_loop::{ControllerOutputs, SimError};
-use teleop_sim::cosim::{Component, ControllerFeedthrough, ControllerInputs};
+use teleop_sim::cosim::{
+    Component, ControllerFeedthrough, ControllerInputs, SiteFeedthrough, SiteInputs, SiteOutputs,
+};
+use teleop_sim::plant::{ContactReport, Side, SideSensors};
+use teleop_ssp::{Parameter, ParameterValue};
 
 /// The controller FMU as a controller component: built in initialization mode
 /// (`fmi2SetupExperiment`, `fmi2EnterInitializationMode`, the scenario's parameters), inputs
@@ -139,6 +145,178 @@ impl Component for FmuControllerComponent {
         }
         let err = self.sim();
         self.controller.instance.do_step(t, h).map_err(err)?;
+        self.time = t + h;
+        Ok(())
+    }
+}
+
+/// A site FMU (`master_site`, `slave_site`) as a site component: built in initialization mode
+/// with its parameter values set by name; inputs `f[1..2]`, `tau[1..2]`; outputs `q`, `qd`,
+/// `x`, `xd`, `xdd` and `fh` (master) or `fe` (slave), and on the slave `contact.force[1..2]`,
+/// `contact.penetration`; the feedthrough of `xdd` and the force on `f`, `tau` from
+/// `fmi2GetDirectionalDerivative`.
+#[derive(Debug)]
+pub struct FmuSite {
+    _fmu: Fmu,
+    instance: Instance,
+    /// `f[1..2]`, `tau[1..2]`.
+    inputs: [u32; 4],
+    /// The sensors in [`SideSensors`] order, then the contact (slave).
+    outputs: Vec<u32>,
+    /// `xdd[1..2]` and the force `[1..2]`.
+    feedthrough: [u32; 4],
+    slave: bool,
+    running: bool,
+    time: f64,
+}
+
+impl FmuSite {
+    /// Opens the site FMU at `path` for `side`, instantiates it as `name`, sets it up at `t0`
+    /// and enters initialization mode with `parameters` set.
+    pub fn new(
+        path: &Path,
+        side: Side,
+        name: &str,
+        parameters: &[Parameter],
+        t0: f64,
+    ) -> Result<Self, HostError> {
+        let fmu = Fmu::open(path)?;
+        let slave = side == Side::Slave;
+        let d = fmu.description();
+        let vr = |n: &str| d.vr_of(n, ScalarType::Real);
+        let inputs = [vr("f[1]")?, vr("f[2]")?, vr("tau[1]")?, vr("tau[2]")?];
+        let names = crate::system::site_output_names(usize::from(slave));
+        let outputs = names.iter().map(|n| vr(n)).collect::<Result<Vec<_>, _>>()?;
+        let force = if slave { "fe" } else { "fh" };
+        let feedthrough = [
+            vr("xdd[1]")?,
+            vr("xdd[2]")?,
+            vr(&format!("{force}[1]"))?,
+            vr(&format!("{force}[2]"))?,
+        ];
+        let mut instance = fmu.instantiate(&InstanceOptions::new(name))?;
+        instance.setup_experiment(t0, None)?;
+        instance.enter_initialization_mode()?;
+        for p in parameters {
+            let v = d.variable(&p.name)?;
+            let r = v.value_reference;
+            match (&p.value, v.kind) {
+                (ParameterValue::Real(x), ScalarType::Real) => instance.set_real(&[r], &[*x])?,
+                (ParameterValue::Integer(x), ScalarType::Integer | ScalarType::Enumeration) => {
+                    instance.set_integer(&[r], &[*x])?
+                }
+                (ParameterValue::Boolean(x), ScalarType::Boolean) => {
+                    instance.set_boolean(&[r], &[*x])?
+                }
+                (ParameterValue::String(x), ScalarType::String) => {
+                    instance.set_string(&[r], &[x.as_str()])?
+                }
+                (value, kind) => {
+                    return Err(HostError::Argument {
+                        function: "FmuSite",
+                        what: format!(
+                            "parameter {}: a {} value for a {kind:?} variable",
+                            p.name,
+                            value.type_name()
+                        ),
+                    });
+                }
+            };
+        }
+        Ok(Self {
+            _fmu: fmu,
+            instance,
+            inputs,
+            outputs,
+            feedthrough,
+            slave,
+            running: false,
+            time: t0,
+        })
+    }
+
+    fn sim(&self) -> impl Fn(HostError) -> SimError + use<> {
+        let time = self.time;
+        move |e| SimError::External {
+            time,
+            message: e.to_string(),
+        }
+    }
+}
+
+impl Component for FmuSite {
+    type Inputs = SiteInputs;
+    type Outputs = SiteOutputs;
+    type Feedthrough = SiteFeedthrough;
+
+    fn set_inputs(&mut self, inputs: &SiteInputs) -> Result<(), SimError> {
+        let err = self.sim();
+        let v = [inputs.f[0], inputs.f[1], inputs.tau[0], inputs.tau[1]];
+        self.instance.set_real(&self.inputs, &v).map_err(err)?;
+        Ok(())
+    }
+
+    fn outputs(&mut self) -> Result<SiteOutputs, SimError> {
+        let err = self.sim();
+        let mut o = [0.0; 15];
+        let n = self.outputs.len();
+        self.instance
+            .get_real(&self.outputs, &mut o[..n])
+            .map_err(err)?;
+        let v = |k: usize| Vector2::new(o[2 * k], o[2 * k + 1]);
+        Ok(SiteOutputs {
+            sensors: SideSensors {
+                q: v(0),
+                qd: v(1),
+                x: v(2),
+                xd: v(3),
+                xdd: v(4),
+                force: v(5),
+            },
+            contact: if self.slave {
+                ContactReport {
+                    force: v(6),
+                    penetration: o[14],
+                }
+            } else {
+                ContactReport::default()
+            },
+        })
+    }
+
+    fn feedthrough(&mut self) -> Result<SiteFeedthrough, SimError> {
+        let err = self.sim();
+        let mut d = Matrix4::zeros();
+        let mut column = [0.0; 4];
+        for j in 0..4 {
+            let mut seed = [0.0; 4];
+            seed[j] = 1.0;
+            self.instance
+                .get_directional_derivative(&self.feedthrough, &self.inputs, &seed, &mut column)
+                .map_err(&err)?;
+            for (i, v) in column.iter().enumerate() {
+                d[(i, j)] = *v;
+            }
+        }
+        Ok(SiteFeedthrough(d))
+    }
+
+    fn exit_initialization(&mut self) -> Result<(), SimError> {
+        let err = self.sim();
+        self.instance.exit_initialization_mode().map_err(err)?;
+        self.running = true;
+        Ok(())
+    }
+
+    fn step(&mut self, t: f64, h: f64) -> Result<(), SimError> {
+        self.time = t;
+        if !self.running {
+            return Err(SimError::Settings(
+                "a site FMU is stepped before its initialization ended".into(),
+            ));
+        }
+        let err = self.sim();
+        self.instance.do_step(t, h).map_err(err)?;
         self.time = t + h;
         Ok(())
     }

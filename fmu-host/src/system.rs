@@ -273,3 +273,60 @@ pub fn export(
     })
     .map_err(HostError::from)
 }
+
+/// Runs the scenario's three FMUs (the files of `fmus`, the controller's parameters from the
+/// scenario, the sites' `sites`: the values [`export`] writes into the package) in the
+/// project's co-simulation master with `coupling`, for the scenario's duration at its
+/// controller period, recording at its output interval.
+pub fn run_fmus(
+    scenario: &Scenario,
+    sites: &SiteParameters,
+    fmus: &SystemFmus,
+    coupling: teleop_sim::cosim::Coupling,
+    progress: &mut dyn FnMut(f64),
+) -> Result<teleop_sim::cosim::CosimRun, HostError> {
+    use crate::components::{FmuControllerComponent, FmuSite};
+    use teleop_sim::cosim::{Components, CosimSettings};
+    use teleop_sim::plant::Side;
+    let s = &scenario.settings;
+    let h = s.controller_period;
+    let ratio = |what: &str, x: f64| -> Result<usize, HostError> {
+        let n = (x / h).round();
+        if n >= 1.0 && (n * h - x).abs() <= 1e-9 * x.abs().max(h) {
+            Ok(n as usize)
+        } else {
+            Err(HostError::Argument {
+                function: "run_fmus",
+                what: format!("{what} {x} s is not a multiple of the controller period {h} s"),
+            })
+        }
+    };
+    let periods = ratio("simulation.duration", s.duration)?;
+    let record_every = ratio("simulation.output_interval", s.output_interval)?;
+    let controller = crate::FmuController::from_scenario(&fmus.controller, scenario)?;
+    let mut controller = FmuControllerComponent::new(controller, 0.0)?;
+    let mut master = FmuSite::new(&fmus.master, Side::Master, MASTER, &sites.master, 0.0)?;
+    let mut slave = FmuSite::new(&fmus.slave, Side::Slave, SLAVE, &sites.slave, 0.0)?;
+    teleop_sim::cosim::run(
+        Components {
+            controller: &mut controller,
+            master: &mut master,
+            slave: &mut slave,
+        },
+        &teleop_sim::run::nominal_models(scenario),
+        &CosimSettings {
+            coupling,
+            actuation: s.actuation,
+            start_time: 0.0,
+            period: h,
+            periods,
+            record_every,
+            divergence_limit: s.divergence_limit,
+        },
+        progress,
+    )
+    .map_err(|e| HostError::Argument {
+        function: "run_fmus",
+        what: e.to_string(),
+    })
+}

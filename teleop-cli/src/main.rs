@@ -176,6 +176,23 @@ enum Command {
         slave_site.fmu; `cargo xtask package` builds them). README \"In FMI hosts\" shows \
         how fmpy, Ecos and libcosim run it."
     )]
+    /// Run the scenario's three FMUs (controller, master site, slave site) in the project's
+    /// co-simulation master with a host's coupling; writes DIR/trajectory.csv.
+    RunFmus {
+        /// Scenario file (TOML).
+        scenario: PathBuf,
+        /// How the FMUs exchange values: sampled (fmpy's container, the native sampled loop),
+        /// ecos, libcosim (Jacobi with their initialization sweeps), jacobi-N (N input updates
+        /// in initialization mode), exact (the loop solved).
+        #[arg(long, default_value = "sampled", value_parser = parse_coupling)]
+        coupling: teleop_sim::cosim::Coupling,
+        /// Output directory: trajectory.csv.
+        #[arg(long, short, value_name = "DIR")]
+        out: PathBuf,
+        /// Where the packaged FMUs are [default: the workspace's target/fmu].
+        #[arg(long, value_name = "FMU_DIR")]
+        fmu_dir: Option<PathBuf>,
+    },
     ExportSsp {
         /// Scenario file (TOML).
         scenario: PathBuf,
@@ -239,23 +256,55 @@ fn execute(cli: Cli) -> Result<(), CliError> {
             );
         }
         Command::Sweep { sweep, out } => println!("{}", sweep::run(&sweep, &out)?),
+        Command::RunFmus {
+            scenario,
+            coupling,
+            out,
+            fmu_dir,
+        } => {
+            let s = outputs::load(&scenario)?;
+            let dir = fmu_dir.unwrap_or_else(default_fmu_dir);
+            let path = export::run_fmus(&s, &dir, coupling, &out)?;
+            println!("wrote {}", path.display());
+        }
         Command::ExportSsp {
             scenario,
             out,
             fmu_dir,
         } => {
             let s = outputs::load(&scenario)?;
-            let dir = fmu_dir.unwrap_or_else(|| {
-                fmu_host::default_fmu_path()
-                    .parent()
-                    .map(std::path::Path::to_path_buf)
-                    .unwrap_or_default()
-            });
+            let dir = fmu_dir.unwrap_or_else(default_fmu_dir);
             export::export_ssp(&s, &dir, &out)?;
             println!("wrote {}", out.display());
         }
     }
     Ok(())
+}
+
+/// The workspace's `target/fmu` (or `$CARGO_TARGET_DIR/fmu`).
+fn default_fmu_dir() -> PathBuf {
+    fmu_host::default_fmu_path()
+        .parent()
+        .map(std::path::Path::to_path_buf)
+        .unwrap_or_default()
+}
+
+/// A coupling by name.
+fn parse_coupling(text: &str) -> Result<teleop_sim::cosim::Coupling, String> {
+    use teleop_sim::cosim::Coupling;
+    match text {
+        "sampled" => Ok(Coupling::Sampled),
+        "ecos" => Ok(Coupling::ECOS),
+        "libcosim" => Ok(Coupling::LIBCOSIM),
+        "exact" => Ok(Coupling::Exact),
+        other => match other.strip_prefix("jacobi-").map(str::parse) {
+            Some(Ok(init_updates)) => Ok(Coupling::Jacobi { init_updates }),
+            _ => Err(format!(
+                "unknown coupling {other:?} (sampled, ecos, libcosim, exact or jacobi-N: \
+                 Jacobi with N input updates in initialization mode)"
+            )),
+        },
+    }
 }
 
 /// A filter form as named in scenario files.
