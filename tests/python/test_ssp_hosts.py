@@ -129,3 +129,26 @@ def test_the_papers_conclusion_holds_in_the_host(host, cases, tmp_path, monkeypa
         f"min |dx| without {offsets['without']:.3e} m"
     )
     assert 10 * errors["with"] <= offsets["without"]
+
+
+def test_the_exported_package_is_valid_ssp_1_0(cases):
+    """SystemStructure.ssd and every .ssv of the exported packages (with the site FMUs' real
+    parameter sets) against fmpy's SSP 1.0 XSDs."""
+    import zipfile
+
+    import fmpy.ssp
+    from lxml import etree
+
+    schema = pathlib.Path(fmpy.ssp.__file__).parent / "schema"
+    ssd = etree.XMLSchema(etree.parse(str(schema / "SystemStructureDescription.xsd")))
+    ssv = etree.XMLSchema(etree.parse(str(schema / "SystemStructureParameterValues.xsd")))
+    for _, ssp, _ in cases.values():
+        with zipfile.ZipFile(ssp) as z:
+            names = z.namelist()
+            ssd.assertValid(etree.fromstring(z.read("SystemStructure.ssd")))
+            sets = sorted(n for n in names if n.endswith(".ssv"))
+            assert sets == ["resources/controller.ssv", "resources/master.ssv", "resources/slave.ssv"]
+            for n in sets:
+                ssv.assertValid(etree.fromstring(z.read(n)))
+            fmus = {"resources/dob_teleop.fmu", "resources/master_site.fmu", "resources/slave_site.fmu"}
+            assert fmus <= set(names)
