@@ -133,3 +133,56 @@ fn the_fmus_feedthrough_is_the_native_controllers() {
         "a feedthrough that is all zero tests nothing: {a}"
     );
 }
+
+/// The site FMUs' parameter values for a scenario (their own mapping), as `teleop
+/// export-ssp` writes them.
+fn site_parameters(s: &Scenario) -> fmu_host::system::SiteParameters {
+    use modeldesc::Start;
+    use teleop_ssp::{Parameter, ParameterValue};
+    let side = |side| {
+        plant_fmu::start_values(s, side, plant_fmu::Backend::Analytic)
+            .unwrap()
+            .into_iter()
+            .map(|(name, start)| Parameter {
+                name,
+                value: match start {
+                    Start::Real(v) => ParameterValue::Real(v),
+                    Start::Integer(v) | Start::Enumeration(v) => ParameterValue::Integer(v),
+                    Start::Boolean(v) => ParameterValue::Boolean(v),
+                    Start::String(v) => ParameterValue::String(v),
+                },
+            })
+            .collect()
+    };
+    fmu_host::system::SiteParameters {
+        master: side(Side::Master),
+        slave: side(Side::Slave),
+    }
+}
+
+#[test]
+fn the_three_fmus_in_the_master_equal_the_native_components() {
+    // The exact coupling (the loop solved from all three FMUs' directional derivatives: what
+    // the DirectionalMaster did with the controller FMU alone) and the sampled coupling.
+    let dir = support::packaged().parent().unwrap().to_path_buf();
+    let fmus =
+        fmu_host::system::SystemFmus::packaged(&dir, teleop_sim::scenario::PlantKind::Analytic);
+    for (filters, coupling) in [
+        ("", Coupling::Exact),
+        (
+            "acceleration_hz = 10.0\nforce_hz = 10.0\nform = \"zoh_state\"",
+            Coupling::Sampled,
+        ),
+    ] {
+        let s = paper(filters);
+        let mut native = NativeSampled::new(native_controller(&s).unwrap());
+        let (a, _) = cosim(&s, &mut native, coupling);
+        let run =
+            fmu_host::system::run_fmus(&s, &site_parameters(&s), &fmus, coupling, &mut |_| {})
+                .unwrap();
+        let d = worst(&a, &run.trajectory);
+        eprintln!("{coupling:?}: three FMUs vs native components, max relative difference {d:.2e}");
+        assert!(d < 1e-9, "{coupling:?}: {d:e}");
+        assert!(run.max_loop_residual < 1e-9, "{:e}", run.max_loop_residual);
+    }
+}
