@@ -9,8 +9,12 @@
 //! - [`instance`]: the safe [`Fmu`] / [`Instance`] API (life cycle, get/set by value
 //!   reference, steps, FMU states, directional derivatives), freeing on drop;
 //! - [`controller`]: [`FmuController`], the FMU as a `teleop_sim` sampled controller;
+//! - [`components`]: the FMUs as components of the co-simulation master
+//!   (`teleop_sim::cosim`);
 //! - [`continuous`]: a master that solves the acceleration–force algebraic loop with the
-//!   FMU's directional derivatives (continuous mode through the FMU).
+//!   FMU's directional derivatives (continuous mode through the FMU);
+//! - [`system`]: the three-FMU system (controller, master and slave sites) of a scenario as
+//!   an SSP 1.0 package.
 //!
 //! `unsafe` code is confined to [`library`], [`logging`] and [`instance`] (the FFI), each
 //! block with a `// SAFETY:` comment.
@@ -31,6 +35,7 @@
 #![deny(unsafe_op_in_unsafe_fn)]
 
 pub mod archive;
+pub mod components;
 pub mod continuous;
 pub mod controller;
 pub mod description;
@@ -38,6 +43,7 @@ pub mod error;
 pub mod instance;
 pub mod library;
 pub mod logging;
+pub mod system;
 
 pub use continuous::{DirectionalMaster, DirectionalRun};
 pub use controller::FmuController;
