@@ -8,7 +8,8 @@
 //! - `fmi2DoStep(h)` integrates the site over `h` with its own integrator in internal steps
 //!   of `integrator.step`; a step that is not a whole multiple ends with one shorter substep
 //!   of the remainder ([`teleop_sim::site::substep_plan`]), so any step size is exact up to
-//!   the integrator's error.
+//!   the integrator's error; one step of more than [`MAX_SUBSTEPS`] internal steps is refused
+//!   (`fmi2Error` naming `integrator.step`).
 //! - Outputs are those of the current state; `x''`, `fh`/`fe` and `contact.force` are those
 //!   under the command held now (direct feedthrough, exact directional derivatives from the
 //!   affine response [`teleop_sim::site::SiteFeedthrough`]).
@@ -24,7 +25,11 @@ use std::sync::LazyLock;
 use teleop_sim::analytic_plant::JointState;
 use teleop_sim::analytic_site::AnalyticSite;
 use teleop_sim::plant::Side;
-use teleop_sim::site::{Site, SiteCommand, SiteSnapshot};
+use teleop_sim::site::{Site, SiteCommand, SiteSnapshot, substep_plan};
+
+/// Most internal steps one `fmi2DoStep` takes (100 s at the paper's 1e-4 s): a larger
+/// communication step, or a tiny `integrator.step`, is refused instead of running for hours.
+pub const MAX_SUBSTEPS: usize = 1_000_000;
 
 /// Which site an FMU simulates.
 pub trait SiteKind: Send + Sync + 'static {
@@ -219,6 +224,17 @@ impl<K: SiteKind> Model for SiteModel<K> {
     fn do_step(&mut self, step: &Step, _log: &mut Log) -> Result<(), ModelError> {
         self.ensure();
         let site = self.site.as_mut().map_err(|m| ModelError::new(m.clone()))?;
+        let plan = substep_plan(step.size, site.step_size())
+            .map_err(|e| ModelError::new(e.to_string()))?;
+        if plan.full >= MAX_SUBSTEPS {
+            return Err(ModelError::new(format!(
+                "communication step {} s is {} internal steps of integrator.step = {} s; at most \
+                 {MAX_SUBSTEPS} per fmi2DoStep",
+                step.size,
+                plan.full,
+                site.step_size()
+            )));
+        }
         site.step(step.size)
             .map_err(|e| ModelError::new(e.to_string()))
     }

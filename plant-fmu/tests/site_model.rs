@@ -6,7 +6,6 @@
 
 use fmi2_export::{Environment, Instance, Model, Status};
 use nalgebra::Vector2;
-use plant_fmu::table::Table;
 use plant_fmu::{Backend, MasterSiteModel, SlaveSiteModel, start_values};
 use std::collections::BTreeSet;
 use teleop_sim::plant::Side;
@@ -327,5 +326,25 @@ fn a_step_that_is_not_a_multiple_ends_with_a_shorter_substep() {
     assert_eq!(q, [s.q[0], s.q[1], s.qd[0], s.qd[1]]);
 }
 
-#[allow(dead_code)]
-fn _table_type(_: &Table) {}
+/// A communication step of more than `MAX_SUBSTEPS` internal steps is refused at once (the
+/// fuzzer's `fmi2DoStep(h = 1e300)` ran for ever), naming `integrator.step`.
+#[test]
+fn a_step_of_too_many_internal_steps_is_refused() {
+    for h in [1e300, 1e-4 * plant_fmu::model::MAX_SUBSTEPS as f64 * 1.5] {
+        let mut fmu = instance::<MasterSiteModel>();
+        init(&mut fmu);
+        fmu.take_messages();
+        assert_eq!(fmu.do_step(0.0, h, false), Status::Error);
+        let text: String = fmu.take_messages().into_iter().map(|m| m.text).collect();
+        assert!(text.contains("integrator.step"), "{text}");
+    }
+    let mut fmu = instance::<MasterSiteModel>();
+    assert_eq!(fmu.setup_experiment(None, 0.0, None), Status::Ok);
+    assert_eq!(
+        fmu.set_real(&[vr::<MasterSiteModel>("integrator.step")], &[1e-300]),
+        Status::Ok
+    );
+    assert_eq!(fmu.enter_initialization_mode(), Status::Ok);
+    assert_eq!(fmu.exit_initialization_mode(), Status::Ok);
+    assert_eq!(fmu.do_step(0.0, 1e-3, false), Status::Error);
+}
