@@ -11,6 +11,7 @@
 //! - [`defaults`]: the paper's Section IV values behind the start values;
 //! - [`parameters`]: the typed parameters and the controller they define;
 //! - [`model`]: [`ControllerModel`], the [`fmi2_export::Model`] implementation;
+//! - [`start_values`]: the one mapping from a native configuration to the parameters;
 //! - [`state`]: the FMU-state payload;
 //! - [`directional`]: `∂outputs/∂inputs` along a seed.
 //!
@@ -39,6 +40,7 @@ pub mod defaults;
 pub mod directional;
 pub mod model;
 pub mod parameters;
+pub mod start_values;
 pub mod state;
 pub mod structure;
 pub mod table;

@@ -56,76 +56,30 @@ pub fn input_values(master: &Measurement<2>, slave: &Measurement<2>) -> [f64; 24
 /// Real and Boolean parameter values by variable name.
 pub type NamedParameters = (Vec<(String, f64)>, Vec<(String, bool)>);
 
-/// The FMU parameters (by variable name) that reproduce a native controller configuration.
-///
-/// Gravity and the singularity tolerance are one parameter each in the FMU, so both nominal
-/// arms must agree on them. `theorem.violationIsWarning` is set: the native controller
-/// accepts gains that violate Theorems 1–2 (it reports them), and so must its stand-in.
+/// The FMU parameters (by variable name) that reproduce a native controller configuration:
+/// [`controller_fmu::start_values::start_values`] (the one mapping), split by type.
 pub fn parameters(config: &Config) -> Result<NamedParameters, HostError> {
-    let (m, s) = (&config.master, &config.slave);
-    for (what, a, b) in [
-        ("gravity", m.gravity, s.gravity),
-        (
-            "singularity_tolerance",
-            m.singularity_tolerance,
-            s.singularity_tolerance,
-        ),
-    ] {
-        if a != b {
-            return Err(HostError::Argument {
-                function: "FmuController",
-                what: format!(
-                    "the FMU has one {what} for both nominal arms; master {a} != slave {b}"
-                ),
-            });
-        }
-    }
-    // The FMU has no filter-form parameter yet: its filters are the zoh_state form.
-    let f = &config.filters;
-    if matches!(f.form, teleop_core::FilterForm::Digital { .. })
-        && (f.acceleration_hz.is_some() || f.force_hz.is_some())
-    {
-        return Err(HostError::Argument {
+    let values =
+        controller_fmu::start_values::start_values(config).map_err(|what| HostError::Argument {
             function: "FmuController",
-            what: "the FMU's filters have the zoh_state form only; it cannot run the digital \
-                   form"
-                .into(),
-        });
-    }
-    let mut reals = Vec::new();
-    for (name, matrix) in config.gains.matrices() {
-        for i in 0..2 {
-            for j in 0..2 {
-                reals.push((format!("gains.{name}[{},{}]", i + 1, j + 1), matrix[(i, j)]));
+            what,
+        })?;
+    let (mut reals, mut booleans) = (Vec::new(), Vec::new());
+    for (name, v) in values {
+        match v {
+            modeldesc::Start::Real(x) => reals.push((name, x)),
+            modeldesc::Start::Boolean(b) => booleans.push((name, b)),
+            other => {
+                return Err(HostError::Argument {
+                    function: "FmuController",
+                    what: format!(
+                        "{name}: the host sets no {:?} parameters",
+                        other.scalar_type()
+                    ),
+                });
             }
         }
     }
-    reals.push(("gains.gamma".into(), config.gains.gamma));
-    for (side, arm) in [("master", m), ("slave", s)] {
-        let p = &arm.params;
-        for (field, v) in [("m1", p.m1), ("m2", p.m2), ("l1", p.l1), ("l2", p.l2)] {
-            reals.push((format!("{side}.nominal.{field}"), v));
-        }
-    }
-    reals.push(("gravity".into(), m.gravity));
-    reals.push(("singularityTolerance".into(), m.singularity_tolerance));
-    // The FMU's cutoff 0 means "off", the native `None`.
-    reals.push((
-        "filter.accelerationCutoff".into(),
-        config.filters.acceleration_hz.unwrap_or(0.0),
-    ));
-    reals.push((
-        "filter.forceCutoff".into(),
-        config.filters.force_hz.unwrap_or(0.0),
-    ));
-    let booleans = vec![
-        ("observer.enabled".into(), config.switches.observer),
-        (
-            "accelerationTerms".into(),
-            config.switches.acceleration_terms,
-        ),
-        ("theorem.violationIsWarning".into(), true),
-    ];
     Ok((reals, booleans))
 }
 
