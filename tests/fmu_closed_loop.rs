@@ -17,15 +17,18 @@ fn fmu_path() -> std::path::PathBuf {
     support::packaged().clone()
 }
 
-/// The paper scenario, sampled at 1 ms with 20 Hz filters (stable, notes §4), `duration` s.
-fn sampled_paper(duration: f64) -> Scenario {
+/// The paper scenario, sampled at 1 ms with 20 Hz filters (stable, notes §4), `duration` s,
+/// with extra `[controller.filters]` keys (none: the sampled default form, `digital` at the
+/// controller period; `form = "zoh_state"`).
+fn sampled_paper_with(duration: f64, filter_keys: &str) -> Scenario {
     let text = PAPER
         .replace("mode = \"continuous\"", "mode = \"sampled\"")
         .replace("duration = 10.0", &format!("duration = {duration}"))
         .replace(
             "[controller.filters]",
-            // The FMU's filters have the zoh_state form only (no form parameter yet).
-            "[controller.filters]\nacceleration_hz = 20.0\nforce_hz = 20.0\nform = \"zoh_state\"\n",
+            &format!(
+                "[controller.filters]\nacceleration_hz = 20.0\nforce_hz = 20.0\n{filter_keys}\n"
+            ),
         );
     Scenario::parse(&text).unwrap()
 }
@@ -51,7 +54,22 @@ fn max_abs_difference(a: &Trajectory, b: &Trajectory) -> (f64, &'static str) {
 
 #[test]
 fn sampled_mode_through_the_fmu_equals_the_native_sampled_controller() {
-    let s = sampled_paper(3.0);
+    // Both filter forms: the FMU's filter.form / filter.samplePeriod come from the scenario.
+    for keys in ["", "form = \"zoh_state\""] {
+        let s = sampled_paper_with(3.0, keys);
+        assert_eq!(
+            matches!(
+                s.controller.filters.form,
+                teleop_core::FilterForm::Digital { .. }
+            ),
+            keys.is_empty()
+        );
+        sampled_run_matches(&s);
+    }
+}
+
+fn sampled_run_matches(s: &Scenario) {
+    let s = s.clone();
     let mut plant = AnalyticPlant::new(&s.plant).unwrap();
     let mut native = NativeSampled::new(native_controller(&s).unwrap());
     let reference = run_sampled(
@@ -76,8 +94,9 @@ fn sampled_mode_through_the_fmu_equals_the_native_sampled_controller() {
     // brief's bound) leaves room only for a different evaluation order.
     let (worst, column) = max_abs_difference(&reference, &through_fmu);
     assert!(
-        worst <= 1e-12,
-        "max relative difference {worst:e} in {column}"
+        worst == 0.0,
+        "{:?}: max relative difference {worst:e} in {column}",
+        s.controller.filters.form
     );
     // The run moved: the master travelled and the observers estimated something.
     let last = reference.samples.last().unwrap();

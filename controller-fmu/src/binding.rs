@@ -335,6 +335,10 @@ pub enum Binding {
     Switch(SwitchId),
     /// A filter cutoff (Hz, `0` = off).
     FilterCutoff(FilterId),
+    /// The filters' form (Enumeration `FilterForm`: 1 = `zoh_state`, 2 = `digital`).
+    FilterForm,
+    /// The digital form's sample period (s).
+    FilterPeriod,
     /// A quantity derived from the gains.
     Calculated(CalcId),
 }

@@ -107,10 +107,16 @@ fn affine_part(
         dhat_s: Vector::zeros(),
         dx: ddx,
         dxd: ddxd,
+        // The filtered forces move by the digital form's α times the input (zoh_state: 0).
         df: if force_passes {
             sm.force - ss.force
         } else {
-            Vector::zeros()
+            match (filtered.form, filtered.force_hz) {
+                (teleop_core::FilterForm::Digital { period }, Some(fc)) => {
+                    (sm.force - ss.force) * teleop_core::filter::zoh_blend(fc, period)
+                }
+                _ => Vector::zeros(),
+            }
         },
     })
 }

@@ -107,6 +107,9 @@ impl Snapshot {
                     }
                 }
                 (Some(Start::Boolean(x)), Binding::Switch(id)) => *s.params.switch_mut(id) = *x,
+                (Some(Start::Enumeration(x)), Binding::FilterForm) => {
+                    s.params.digital_filters = *x == crate::table::FILTER_FORM_DIGITAL
+                }
                 _ => {}
             }
         }
@@ -292,6 +295,9 @@ fn calculated(r: &TheoremReport<2>, id: CalcId) -> Option<f64> {
 impl Model for ControllerModel {
     type State = Snapshot;
 
+    /// 2: the filter form and sample period joined the payload.
+    const STATE_VERSION: u16 = 2;
+
     fn description() -> &'static ModelDescription {
         &TABLE.description
     }
@@ -454,6 +460,46 @@ impl Model for ControllerModel {
                 }
             };
         }
+        Ok(())
+    }
+
+    fn get_integer(
+        &mut self,
+        vars: &[usize],
+        values: &mut [i32],
+        _log: &mut Log,
+    ) -> Result<(), ModelError> {
+        for (&i, out) in vars.iter().zip(values.iter_mut()) {
+            *out = match self.table.bindings[i] {
+                Binding::FilterForm if self.s.params.digital_filters => {
+                    crate::table::FILTER_FORM_DIGITAL
+                }
+                Binding::FilterForm => crate::table::FILTER_FORM_ZOH_STATE,
+                other => {
+                    return Err(ModelError::fatal(format!(
+                        "{other:?} is not an Integer binding"
+                    )));
+                }
+            };
+        }
+        Ok(())
+    }
+
+    /// `filter.form` (fixed: before initialization only, checked by the layer, which also
+    /// refuses a value that is not an item).
+    fn set_integer(
+        &mut self,
+        vars: &[usize],
+        values: &[i32],
+        _log: &mut Log,
+    ) -> Result<(), ModelError> {
+        for (&i, &v) in vars.iter().zip(values) {
+            if let Binding::FilterForm = self.table.bindings[i] {
+                self.s.params.digital_filters = v == crate::table::FILTER_FORM_DIGITAL;
+            }
+        }
+        self.controller = self.s.params.build();
+        self.evaluation = None;
         Ok(())
     }
 

@@ -28,6 +28,10 @@ pub struct Parameters {
     pub acceleration_cutoff_hz: f64,
     /// Force filter cutoff (Hz); `0` is off.
     pub force_cutoff_hz: f64,
+    /// The filters take the `digital` form (`filter.form = digital`), else `zoh_state`.
+    pub digital_filters: bool,
+    /// The digital form's sample period `filter.samplePeriod` (s).
+    pub sample_period: f64,
     /// Theorem violations at initialization are a warning (`true`) or an error (`false`).
     pub violation_is_warning: bool,
 }
@@ -77,6 +81,8 @@ impl Parameters {
             switches: Switches::default(),
             acceleration_cutoff_hz: 0.0,
             force_cutoff_hz: 0.0,
+            digital_filters: false,
+            sample_period: 0.0,
             violation_is_warning: false,
         }
     }
@@ -90,6 +96,11 @@ impl Parameters {
         let mut f = FilterCutoffs::default();
         f.acceleration_hz = on(self.acceleration_cutoff_hz);
         f.force_hz = on(self.force_cutoff_hz);
+        if self.digital_filters {
+            f.form = teleop_core::FilterForm::Digital {
+                period: self.sample_period,
+            };
+        }
         f
     }
 
@@ -142,7 +153,9 @@ impl Parameters {
             Binding::SingularityTolerance => &mut self.singularity_tolerance,
             Binding::FilterCutoff(FilterId::Acceleration) => &mut self.acceleration_cutoff_hz,
             Binding::FilterCutoff(FilterId::Force) => &mut self.force_cutoff_hz,
-            Binding::Input { .. }
+            Binding::FilterPeriod => &mut self.sample_period,
+            Binding::FilterForm
+            | Binding::Input { .. }
             | Binding::Output { .. }
             | Binding::Switch(_)
             | Binding::Calculated(_) => return None,

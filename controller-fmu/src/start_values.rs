@@ -12,9 +12,9 @@ pub type Config = ControllerConfig<2, TwoLinkArm, TwoLinkArm>;
 ///
 /// Gravity and the singularity tolerance are one parameter each in the FMU, so both nominal
 /// arms must agree on them. `theorem.violationIsWarning` is set: the native controller accepts
-/// gains that violate Theorems 1–2 (it reports them), and so must its stand-in. The FMU's
-/// filters are the `zoh_state` form: a configuration with active filters of the `digital`
-/// form is refused. Errors name the configuration field.
+/// gains that violate Theorems 1–2 (it reports them), and so must its stand-in. The filter
+/// form is passed as `filter.form` with the digital form's period as `filter.samplePeriod`
+/// (the FMU's default period when the form is `zoh_state`). Errors name the field.
 pub fn start_values(config: &Config) -> Result<Vec<(String, Start)>, String> {
     let (m, s) = (&config.master, &config.slave);
     for (what, a, b) in [
@@ -32,13 +32,6 @@ pub fn start_values(config: &Config) -> Result<Vec<(String, Start)>, String> {
         }
     }
     let f = &config.filters;
-    if matches!(f.form, FilterForm::Digital { .. })
-        && (f.acceleration_hz.is_some() || f.force_hz.is_some())
-    {
-        return Err(
-            "the FMU's filters have the zoh_state form only; it cannot run the digital form".into(),
-        );
-    }
     let mut out: Vec<(String, Start)> = Vec::new();
     let mut real = |name: String, v: f64| out.push((name, Start::Real(v)));
     for (name, matrix) in config.gains.matrices() {
@@ -63,6 +56,12 @@ pub fn start_values(config: &Config) -> Result<Vec<(String, Start)>, String> {
         f.acceleration_hz.unwrap_or(0.0),
     );
     real("filter.forceCutoff".into(), f.force_hz.unwrap_or(0.0));
+    let (form, period) = match f.form {
+        FilterForm::ZohState => (crate::table::FILTER_FORM_ZOH_STATE, 1e-3),
+        FilterForm::Digital { period } => (crate::table::FILTER_FORM_DIGITAL, period),
+    };
+    real("filter.samplePeriod".into(), period);
+    out.push(("filter.form".into(), Start::Enumeration(form)));
     for (name, v) in [
         ("observer.enabled", config.switches.observer),
         ("accelerationTerms", config.switches.acceleration_terms),
@@ -122,13 +121,17 @@ mod tests {
     }
 
     #[test]
-    fn what_the_fmu_cannot_represent_is_refused() {
+    fn what_the_fmu_cannot_represent_is_refused_and_the_filter_form_passes() {
         let mut c = config();
         c.slave.gravity = 9.8;
         assert!(start_values(&c).unwrap_err().contains("gravity"));
+        // The digital form passes through with its period.
         let mut c = config();
         c.filters.force_hz = Some(20.0);
-        c.filters.form = FilterForm::Digital { period: 1e-3 };
-        assert!(start_values(&c).unwrap_err().contains("digital"));
+        c.filters.form = FilterForm::Digital { period: 2e-3 };
+        let v = start_values(&c).unwrap();
+        let get = |n: &str| v.iter().find(|(m, _)| m == n).unwrap().1.clone();
+        assert_eq!(get("filter.form"), Start::Enumeration(2));
+        assert_eq!(get("filter.samplePeriod"), Start::Real(2e-3));
     }
 }

@@ -5,8 +5,8 @@
 //! bit-exact; flags one byte, 0 or 1): the gain matrices `Kmv, Kmp, Ksv, Ksp, Cmf, Csf, Lm,
 //! Ls` (4 reals each, column-major), `γ`; nominal master `m1, m2, l1, l2`, nominal slave
 //! likewise; gravity, singularity tolerance; the flags `observer.enabled`,
-//! `accelerationTerms`, `theorem.violationIsWarning`; the acceleration and force cutoffs;
-//! master inputs `q, qd, x, xd, xdd, fh`, slave inputs `q, qd, x, xd, xdd, fe` (2 reals each);
+//! `accelerationTerms`, `theorem.violationIsWarning`; the acceleration and force cutoffs; the
+//! flag `filter.form` (1: digital) and `filter.samplePeriod`; master inputs `q, qd, x, xd, xdd, fh`, slave inputs `q, qd, x, xd, xdd, fe` (2 reals each);
 //! the controller state `d̂m, d̂s, acc_m, acc_s, fh, fe`; the flags `initialized` and
 //! `gainsChanged`. One private function (`visit`) lists the fields for both directions, so
 //! writer and reader cannot disagree on the order. Decoding checks the length and every flag
@@ -135,6 +135,8 @@ fn visit(s: &mut Snapshot, f: &mut impl Fields) {
     f.flag("theorem.violationIsWarning", &mut p.violation_is_warning);
     f.real("filter.accelerationCutoff", &mut p.acceleration_cutoff_hz);
     f.real("filter.forceCutoff", &mut p.force_cutoff_hz);
+    f.flag("filter.form", &mut p.digital_filters);
+    f.real("filter.samplePeriod", &mut p.sample_period);
     for v in s.inputs.iter_mut() {
         f.real("inputs", v);
     }
@@ -262,9 +264,9 @@ mod tests {
     #[test]
     fn layout_is_as_documented() {
         // 8 gain matrices of 4 reals + γ + 8 nominal + g + tol + 3 flags + 2 cutoffs
-        // + 24 inputs + 12 states, then 2 flags.
-        let reals = 8 * 4 + 1 + 8 + 2 + 2 + 24 + 12;
-        assert_eq!(payload_len(), reals * 8 + 3 + 2);
+        // + the form flag and the sample period + 24 inputs + 12 states, then 2 flags.
+        let reals = 8 * 4 + 1 + 8 + 2 + 2 + 1 + 24 + 12;
+        assert_eq!(payload_len(), reals * 8 + 3 + 1 + 2);
         let mut bytes = Vec::new();
         sample().encode(&mut bytes);
         // The first flag (observer.enabled) follows 43 reals: false in the sample.
@@ -278,7 +280,7 @@ mod tests {
         assert!(
             Snapshot::decode(&bytes[1..])
                 .unwrap_err()
-                .contains("has 652 bytes, this FMU's has 653")
+                .contains("has 661 bytes, this FMU's has 662")
         );
     }
 }

@@ -298,6 +298,19 @@ mod tests {
                 cfg.filters.acceleration_hz = off_if_zero(real())
             }
             Binding::FilterCutoff(FilterId::Force) => cfg.filters.force_hz = off_if_zero(real()),
+            Binding::FilterForm => {
+                let digital = matches!(value, StartValue::Enumeration(2));
+                cfg.filters.form = if digital {
+                    teleop_core::FilterForm::Digital { period: 1e-3 }
+                } else {
+                    teleop_core::FilterForm::ZohState
+                };
+            }
+            Binding::FilterPeriod => {
+                if let teleop_core::FilterForm::Digital { period } = &mut cfg.filters.form {
+                    *period = real();
+                }
+            }
             other => panic!("{other:?} is not a parameter"),
         }
     }
@@ -586,6 +599,8 @@ mod tests {
             let changed = match p.start.clone().unwrap() {
                 StartValue::Real(v) => StartValue::Real(v + 0.1 * v.abs().max(1.0)),
                 StartValue::Boolean(b) => StartValue::Boolean(!b),
+                // The other item of the two-item FilterForm.
+                StartValue::Enumeration(v) => StartValue::Enumeration(3 - v),
                 other => panic!("{other:?}"),
             };
             apply(&mut cfg, binding_of(p), changed);

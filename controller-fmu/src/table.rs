@@ -38,6 +38,13 @@ pub const PARAMETER_VR_BASE: u32 = 200;
 /// First value reference of the calculated parameters.
 pub const CALCULATED_VR_BASE: u32 = 400;
 
+/// The enumeration type of `filter.form`.
+pub const FILTER_FORM_TYPE: &str = "FilterForm";
+/// `filter.form = zoh_state`.
+pub const FILTER_FORM_ZOH_STATE: i32 = 1;
+/// `filter.form = digital`.
+pub const FILTER_FORM_DIGITAL: i32 = 2;
+
 /// Number of joints and of Cartesian axes.
 pub const DIM: usize = 2;
 
@@ -109,7 +116,23 @@ pub static TABLE: LazyLock<Table> = LazyLock::new(|| {
         naming: NamingConvention::Structured,
         capabilities: CAPABILITIES,
         units: units(),
-        enumerations: Vec::new(),
+        enumerations: vec![modeldesc::EnumerationType {
+            name: FILTER_FORM_TYPE.into(),
+            description: "Discrete form of the first-order low-pass filters".into(),
+            items: vec![
+                modeldesc::EnumerationItem {
+                    name: "zoh_state".into(),
+                    value: FILTER_FORM_ZOH_STATE,
+                    description: "The continuous filter's state, advanced exactly over each step"
+                        .into(),
+                },
+                modeldesc::EnumerationItem {
+                    name: "digital".into(),
+                    value: FILTER_FORM_DIGITAL,
+                    description: "The digital low-pass including the current sample (alpha)".into(),
+                },
+            ],
+        }],
         log_categories: fmi2_export::logging::categories(),
         default_experiment: Some(DEFAULT_EXPERIMENT),
         variables,
@@ -496,6 +519,35 @@ fn build() -> Vec<(Variable, Binding)> {
         if let Some((v, _)) = out.last_mut() {
             v.min = Some(0.0);
         }
+    }
+    // The form of both filters. Default zoh_state: an FMU is stepped at whatever size its
+    // master chooses, and zoh_state is exact at any step; digital is tied to its period (a
+    // scenario's sampled default), which the host then passes with the form.
+    param(
+        &mut out,
+        "filter.form".into(),
+        V::Fixed,
+        Start::Enumeration(FILTER_FORM_ZOH_STATE),
+        None,
+        "Form of both filters: zoh_state (continuous filter state, exact at any step) or \
+         digital (y_k = y_(k-1) + alpha (u_k - y_(k-1)), every fmi2DoStep of filter.samplePeriod)",
+        Binding::FilterForm,
+    );
+    if let Some((v, _)) = out.last_mut() {
+        v.declared_type = Some(FILTER_FORM_TYPE.into());
+    }
+    param(
+        &mut out,
+        "filter.samplePeriod".into(),
+        V::Fixed,
+        Start::Real(1e-3),
+        Some("s"),
+        "Sample period of the digital form (alpha = 1 - exp(-2 pi fc h)); every \
+         communication step must have this length while a filter is on",
+        Binding::FilterPeriod,
+    );
+    if let Some((v, _)) = out.last_mut() {
+        v.min = Some(0.0);
     }
 
     // Calculated parameters: tunable because the gains are, initial = calculated.

@@ -133,6 +133,7 @@ fn element_order_follows_the_fmi2_xsd() {
         [
             "CoSimulation",
             "UnitDefinitions",
+            "TypeDefinitions",
             "LogCategories",
             "DefaultExperiment",
             "ModelVariables",
@@ -150,7 +151,7 @@ fn element_order_follows_the_fmi2_xsd() {
     for sv in &root.child("ModelVariables").unwrap().children {
         assert_eq!(sv.name, "ScalarVariable");
         assert_eq!(sv.children.len(), 1, "exactly one type element");
-        assert!(["Real", "Boolean"].contains(&sv.children[0].name.as_str()));
+        assert!(["Real", "Boolean", "Enumeration"].contains(&sv.children[0].name.as_str()));
     }
     for u in &root.child("UnitDefinitions").unwrap().children {
         assert_eq!(u.name, "Unit");
@@ -319,6 +320,23 @@ fn variables_round_trip_through_fmi_schema() {
                     Some(other) => panic!("{}: {other:?}", v.name),
                 };
                 assert_eq!(b.start, expect, "{}", v.name);
+            }
+            // fmi-schema 0.8 keeps no attributes of <Enumeration>: read them with quick-xml.
+            (ScalarVariableElement::Enumeration, ScalarKind::Enumeration, start) => {
+                let root = tree(&xml());
+                let sv = root
+                    .child("ModelVariables")
+                    .unwrap()
+                    .children
+                    .iter()
+                    .find(|e| e.attr("name") == Some(v.name.as_str()))
+                    .unwrap();
+                let e = &sv.children[0];
+                assert_eq!(e.attr("declaredType"), v.declared_type.as_deref());
+                let Some(StartValue::Enumeration(s)) = start else {
+                    panic!("{}: {start:?}", v.name)
+                };
+                assert_eq!(e.attr("start"), Some(s.to_string().as_str()), "{}", v.name);
             }
             (e, k, _) => panic!("{}: element {e:?} for kind {k:?}", v.name),
         }

@@ -53,8 +53,8 @@ pub fn input_values(master: &Measurement<2>, slave: &Measurement<2>) -> [f64; 24
     v
 }
 
-/// Real and Boolean parameter values by variable name.
-pub type NamedParameters = (Vec<(String, f64)>, Vec<(String, bool)>);
+/// Real, Boolean and Enumeration (item value) parameter values by variable name.
+pub type NamedParameters = (Vec<(String, f64)>, Vec<(String, bool)>, Vec<(String, i32)>);
 
 /// The FMU parameters (by variable name) that reproduce a native controller configuration:
 /// [`controller_fmu::start_values::start_values`] (the one mapping), split by type.
@@ -64,11 +64,12 @@ pub fn parameters(config: &Config) -> Result<NamedParameters, HostError> {
             function: "FmuController",
             what,
         })?;
-    let (mut reals, mut booleans) = (Vec::new(), Vec::new());
+    let (mut reals, mut booleans, mut enums) = (Vec::new(), Vec::new(), Vec::new());
     for (name, v) in values {
         match v {
             modeldesc::Start::Real(x) => reals.push((name, x)),
             modeldesc::Start::Boolean(b) => booleans.push((name, b)),
+            modeldesc::Start::Enumeration(v) => enums.push((name, v)),
             other => {
                 return Err(HostError::Argument {
                     function: "FmuController",
@@ -80,7 +81,7 @@ pub fn parameters(config: &Config) -> Result<NamedParameters, HostError> {
             }
         }
     }
-    Ok((reals, booleans))
+    Ok((reals, booleans, enums))
 }
 
 /// The packaged FMU driven as a sampled controller.
@@ -95,6 +96,7 @@ pub struct FmuController {
     instance: Instance,
     real_params: (Vec<u32>, Vec<f64>),
     bool_params: (Vec<u32>, Vec<bool>),
+    enum_params: (Vec<u32>, Vec<i32>),
     inputs: Vec<u32>,
     outputs: Vec<u32>,
     initialized: bool,
@@ -123,7 +125,7 @@ impl FmuController {
     /// Instantiates `fmu` (instance name `name`) for `config`.
     pub fn new(fmu: Fmu, config: &Config, name: &str) -> Result<Self, HostError> {
         let d = fmu.description();
-        let (reals, booleans) = parameters(config)?;
+        let (reals, booleans, enums) = parameters(config)?;
         let real_params = reals
             .iter()
             .map(|(n, v)| Ok((d.vr_of(n, ScalarType::Real)?, *v)))
@@ -133,6 +135,12 @@ impl FmuController {
         let bool_params = booleans
             .iter()
             .map(|(n, v)| Ok((d.vr_of(n, ScalarType::Boolean)?, *v)))
+            .collect::<Result<Vec<_>, HostError>>()?
+            .into_iter()
+            .unzip();
+        let enum_params = enums
+            .iter()
+            .map(|(n, v)| Ok((d.vr_of(n, ScalarType::Enumeration)?, *v)))
             .collect::<Result<Vec<_>, HostError>>()?
             .into_iter()
             .unzip();
@@ -150,6 +158,7 @@ impl FmuController {
             instance,
             real_params,
             bool_params,
+            enum_params,
             inputs,
             outputs,
             initialized: false,
@@ -188,6 +197,7 @@ impl FmuController {
         inst.enter_initialization_mode()?;
         inst.set_real(&self.real_params.0, &self.real_params.1)?;
         inst.set_boolean(&self.bool_params.0, &self.bool_params.1)?;
+        inst.set_integer(&self.enum_params.0, &self.enum_params.1)?;
         inst.set_real(&self.inputs, &input_values(master, slave))?;
         inst.exit_initialization_mode()?;
         self.initialized = true;

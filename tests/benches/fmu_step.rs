@@ -11,7 +11,10 @@
 //! `FMU_STEP_BASELINE` may name another build of `dob_teleop.fmu` (e.g. an older one) to measure
 //! the same step on in the same run.
 //!
-//! `cargo bench -p teleop-tests --bench fmu_step` (packages the FMU from the current sources
+//! The plant site FMUs `master_site` and `slave_site` are measured in the same run (set `f`,
+//! `tau`, `fmi2DoStep(1 ms)`, get every output), with the controller FMU as the reference.
+//!
+//! `cargo bench -p teleop-tests --bench fmu_step` (packages the FMUs from the current sources
 //! first).
 
 #[path = "../fmu_support.rs"]
@@ -197,6 +200,35 @@ fn benches(c: &mut Criterion) {
                 })
             },
         );
+    }
+
+    // The plant site FMUs (packaged next to dob_teleop.fmu): set f and tau, doStep(1 ms) =
+    // 10 RK4 internal steps of the paper's 1e-4 s, get every output. Value references as
+    // documented in plant-fmu's table: inputs 0-3, outputs 100-116 (+ 150-152 on the slave).
+    for (id, extra) in [("master_site", 0u32), ("slave_site", 3)] {
+        let site = Raw::open(&path.with_file_name(format!("{id}.fmu")));
+        let ins = [0u32, 1, 2, 3];
+        let outs: Vec<u32> = (100..=116).chain(150..150 + extra).collect();
+        let mut yo = vec![0.0; outs.len()];
+        // One checked step first: the benchmark's steps only debug-assert.
+        site.step(&ins, &[1.0, -2.0, 0.1, 0.0], 0.0, 1e-3, &outs, &mut yo);
+        assert!(site.sink.is_empty(), "{id}: {:?}", site.sink.messages());
+        let (mut k, mut t) = (0u64, 1e-3);
+        group.bench_function(
+            format!(
+                "FMU {id}: set 4, doStep (10 RK4 substeps), get {}",
+                outs.len()
+            ),
+            |b| {
+                b.iter(|| {
+                    k += 1;
+                    let w = 1e-3 * (k % 17) as f64;
+                    site.step(&ins, &[1.0 + w, -2.0, 0.1, w], t, 1e-3, &outs, &mut yo);
+                    t += 1e-3;
+                })
+            },
+        );
+        assert!(site.sink.is_empty(), "{id}: {:?}", site.sink.messages());
     }
 
     let ctl = controller();

@@ -18,14 +18,15 @@ fn binding(name: &str) -> Binding {
 #[test]
 fn counts_per_group_match_the_brief() {
     // 2 sides × 6 signals × 2 components; 9 outputs × 2; 8 gains × 4 + γ + 8 nominal
-    // + gravity + tolerance + 3 switches + 2 filters; Kv, Kp (4 each) + κ1, κ2, rate, holds.
+    // + gravity + tolerance + 3 switches + 2 filter cutoffs + filter form and period; Kv, Kp
+    // (4 each) + κ1, κ2, rate, holds.
     let count = |c: Causality| variables().iter().filter(|v| v.causality == c).count();
     assert_eq!(count(Causality::Input), 24);
     assert_eq!(count(Causality::Output), 18);
-    assert_eq!(count(Causality::Parameter), 32 + 1 + 8 + 2 + 3 + 2);
+    assert_eq!(count(Causality::Parameter), 32 + 1 + 8 + 2 + 3 + 2 + 2);
     assert_eq!(count(Causality::CalculatedParameter), 12);
-    assert_eq!(variables().len(), 102);
-    assert_eq!(TABLE.bindings.len(), 102);
+    assert_eq!(variables().len(), 104);
+    assert_eq!(TABLE.bindings.len(), 104);
 }
 
 #[test]
@@ -49,7 +50,7 @@ fn value_references_are_grouped_dense_and_ascending() {
         let expected: Vec<u32> = (base..base + group.len() as u32).collect();
         assert_eq!(group, expected, "{c:?} dense from {base}");
     }
-    for vr in [24, 99, 118, 199, 248, 399, 412, 10_000, u32::MAX] {
+    for vr in [24, 99, 118, 199, 250, 399, 412, 10_000, u32::MAX] {
         assert_eq!(TABLE.description.by_vr(vr), None, "vr {vr}");
     }
 }
@@ -78,6 +79,7 @@ fn bindings_match_names_and_vr_helpers() {
             Binding::Switch(_) | Binding::Calculated(CalcId::ConditionsHold) => {
                 assert_eq!(v.kind, ScalarType::Boolean, "{}", v.name)
             }
+            Binding::FilterForm => assert_eq!(v.kind, ScalarType::Enumeration, "{}", v.name),
             _ => assert_eq!(v.kind, ScalarType::Real, "{}", v.name),
         }
     }
