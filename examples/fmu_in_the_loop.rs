@@ -15,7 +15,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .replace("duration = 10.0", "duration = 3.0")
         .replace(
             "[controller.filters]",
-            // The FMU's filters have the zoh_state form only (no form parameter yet).
+            // zoh_state here; the FMU runs the digital form too (its filter.form parameter).
             "[controller.filters]\nacceleration_hz = 20.0\nforce_hz = 20.0\nform = \"zoh_state\"\n",
         );
     let s = Scenario::parse(&text)?;

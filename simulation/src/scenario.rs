@@ -781,22 +781,6 @@ impl ScenarioFile {
             }
             (Some(form), _) => form,
         };
-        let filtered = c.filters.acceleration_hz.is_some() || c.filters.force_hz.is_some();
-        if form == FilterFormName::Digital && filtered && sim.controller == ControllerKind::Fmu {
-            return Err(bad(
-                "controller.filters.form",
-                format!(
-                    "the FMU's filters have the zoh_state form only (no form parameter yet), \
-                     and the {} form is {}: set form = \"zoh_state\" with controller = \"fmu\"",
-                    "digital",
-                    if c.filters.form.is_some() {
-                        "given"
-                    } else {
-                        "the sampled-mode default"
-                    }
-                ),
-            ));
-        }
         let filters = FilterCutoffs {
             acceleration_hz: c.filters.acceleration_hz,
             force_hz: c.filters.force_hz,
@@ -935,7 +919,7 @@ mod tests {
     }
 
     #[test]
-    fn digital_form_is_rejected_where_it_cannot_run() {
+    fn digital_form_is_rejected_where_it_cannot_run_and_accepted_by_the_fmu() {
         // Continuous mode has no sample period.
         let text = PAPER.replace(
             "[controller.filters]",
@@ -944,17 +928,13 @@ mod tests {
         let e = Scenario::parse(&text).unwrap_err();
         assert!(e.starts_with("controller.filters.form"), "{e}");
         assert!(e.contains("continuous mode has no period"), "{e}");
-        // The FMU has no digital form, given or by default.
-        for extra in ["form = \"digital\"", ""] {
+        // The controller FMU runs both forms (its filter.form parameter): accepted with
+        // controller = "fmu", given or by default.
+        for extra in ["form = \"digital\"", "", "form = \"zoh_state\""] {
             let text = sampled_with_filters(1e-3, extra)
                 .replace("controller = \"native\"", "controller = \"fmu\"");
-            let e = Scenario::parse(&text).unwrap_err();
-            assert!(e.starts_with("controller.filters.form"), "{e}");
-            assert!(e.contains("set form = \"zoh_state\""), "{e}");
+            assert!(Scenario::parse(&text).is_ok(), "{extra}");
         }
-        let text = sampled_with_filters(1e-3, "form = \"zoh_state\"")
-            .replace("controller = \"native\"", "controller = \"fmu\"");
-        assert!(Scenario::parse(&text).is_ok());
         // An unknown form is named.
         let e = Scenario::parse(&sampled_with_filters(1e-3, "form = \"bilinear\"")).unwrap_err();
         assert!(e.contains("bilinear") && e.contains("digital"), "{e}");
