@@ -53,6 +53,7 @@ impl FmuControllerComponent {
         c.instance.enter_initialization_mode()?;
         c.instance.set_real(&c.real_params.0, &c.real_params.1)?;
         c.instance.set_boolean(&c.bool_params.0, &c.bool_params.1)?;
+        c.instance.set_integer(&c.enum_params.0, &c.enum_params.1)?;
         c.initialized = true;
         Ok(Self {
             controller,

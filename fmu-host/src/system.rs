@@ -73,7 +73,7 @@ pub fn command_name(actuation: Actuation) -> &'static str {
 
 /// The controller FMU's parameter values that reproduce a configuration, as SSP parameters.
 pub fn controller_parameters(config: &Config) -> Result<Vec<Parameter>, HostError> {
-    let (reals, booleans) = parameters(config)?;
+    let (reals, booleans, enumerations) = parameters(config)?;
     Ok(reals
         .into_iter()
         .map(|(name, v)| Parameter {
@@ -83,6 +83,11 @@ pub fn controller_parameters(config: &Config) -> Result<Vec<Parameter>, HostErro
         .chain(booleans.into_iter().map(|(name, v)| Parameter {
             name,
             value: ParameterValue::Boolean(v),
+        }))
+        // SSP 1.0 writes an Enumeration's value as its integer (as for the sites' kinds).
+        .chain(enumerations.into_iter().map(|(name, v)| Parameter {
+            name,
+            value: ParameterValue::Integer(v),
         }))
         .collect())
 }

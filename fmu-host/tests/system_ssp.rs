@@ -236,11 +236,28 @@ fn the_connections_follow_the_actuation() {
 }
 
 #[test]
-fn a_scenario_the_controller_fmu_cannot_run_is_refused_naming_why() {
-    // contact-rigid samples with 20 Hz filters in the digital form.
+fn the_digital_filter_form_reaches_the_controller_parameter_set() {
+    // contact-rigid samples at 1 kHz with 20 Hz filters in the digital form (its TOML says
+    // `form = "digital"`); the controller FMU's `filter.form` Enumeration numbers its items
+    // zoh_state = 1, digital = 2 (README table), and the period is the controller's 1 ms.
     let sc = scenario("contact-rigid.toml", &[]);
-    let e = system_structure(&sc, &sites()).unwrap_err().to_string();
-    assert!(e.contains("zoh_state"), "{e}");
+    let s = system_structure(&sc, &sites()).unwrap();
+    let controller = s
+        .components
+        .iter()
+        .find(|c| c.name == "controller")
+        .expect("a controller component");
+    let set = controller.parameters.as_ref().expect("its parameter set");
+    let value = |name: &str| {
+        set.parameters
+            .iter()
+            .find(|p| p.name == name)
+            .unwrap_or_else(|| panic!("{name} not in the controller's parameter set"))
+            .value
+            .clone()
+    };
+    assert_eq!(value("filter.form"), ParameterValue::Integer(2));
+    assert_eq!(value("filter.samplePeriod"), ParameterValue::Real(1e-3));
 }
 
 #[test]
