@@ -1,15 +1,18 @@
 //! The teleop command line: run scenarios, reproduce the paper's study.
 //!
-//! - `teleop run SCENARIO --out DIR`: one scenario → CSV, `summary.json`, PNG figures;
+//! - `teleop run SCENARIO --out DIR`: one scenario → CSV, `summary.json`, PNG figures
+//!   (`--animate`: also `arms.gif`, the arms in motion);
 //! - `teleop paper --out DIR`: the paper's Section IV with and without observers, compared;
 //! - `teleop stability-map --out DIR`: the sampled controller's stability by period and
 //!   filter cutoff;
 //! - `teleop sweep SWEEP.toml --out DIR`: a robustness sweep on every core.
 #![forbid(unsafe_code)]
 
+mod animation;
 mod dispatch;
 mod error;
 mod figures;
+mod gif_file;
 mod outputs;
 mod paper;
 mod progress;
@@ -59,6 +62,17 @@ enum Command {
         \n  disturbance_master.png  d and dHat per axis (cf. Fig. 5)\
         \n  disturbance_slave.png   d and dHat per axis (cf. Fig. 6)\
         \n  contact.png             with a wall: contact force vs hand force, penetration\
+        \n  arms.gif                with --animate: the arms in motion (see below)\
+        \n  arms.png                with --still SECONDS: one frame of that animation\
+        \n\nThe animation shows the master (left) and the slave (right) in two panels of the \
+        same metric scale (axes in metres): links as thick lines, joints as circles, the base, \
+        the end-effector trail, the hand spring from its rest point to the master's end \
+        effector, the environment's spring anchor or wall, and as arrows at the end effectors \
+        the hand force f_h on the master and the environment's force −f_e on the slave (the \
+        scale is stated in each panel), with the simulated time in the title. Frame k shows \
+        t = k·speed/fps; joint angles and forces there are interpolated linearly between the \
+        recorded samples. Frames are ⌊fps·duration/speed⌋ + 1, each 100/fps centiseconds \
+        (rounded so that the total is exact to 1 cs).\
         \n\nPrints a summary table. A run that diverges prints the time and the signal and exits \
         with status 3 without writing any file (the simulation keeps no partial trajectory).")]
     Run {
@@ -67,6 +81,50 @@ enum Command {
         /// Output directory (created if missing; files in it are overwritten).
         #[arg(long, short, value_name = "DIR")]
         out: PathBuf,
+        /// Also write arms.gif: the master and slave arms in motion, side by side.
+        #[arg(long)]
+        animate: bool,
+        /// Frames per second of arms.gif (at most 50: GIF delays are whole centiseconds).
+        #[arg(
+            long,
+            default_value_t = 25.0,
+            requires = "animate",
+            allow_hyphen_values = true
+        )]
+        fps: f64,
+        /// Playback speed: simulated seconds per second of arms.gif (1 = real time, 0.25 =
+        /// four times slower, 2 = twice as fast).
+        #[arg(
+            long,
+            default_value_t = 1.0,
+            requires = "animate",
+            conflicts_with = "animate_duration",
+            allow_hyphen_values = true
+        )]
+        speed: f64,
+        /// Length of arms.gif in seconds instead of a speed: the whole run is played in
+        /// SECONDS (speed = run duration / SECONDS).
+        #[arg(
+            long,
+            value_name = "SECONDS",
+            requires = "animate",
+            allow_hyphen_values = true
+        )]
+        animate_duration: Option<f64>,
+        /// Size of arms.gif and arms.png in pixels, WIDTHxHEIGHT (two panels side by side).
+        #[arg(long, value_name = "WxH", default_value = "800x400", value_parser = parse_size)]
+        animate_size: (u32, u32),
+        /// Length of the end-effector trail in simulated seconds (0: no trail).
+        #[arg(
+            long,
+            value_name = "SECONDS",
+            default_value_t = 1.0,
+            allow_hyphen_values = true
+        )]
+        trail: f64,
+        /// Also write arms.png: the animation's frame at simulated time SECONDS.
+        #[arg(long, value_name = "SECONDS", allow_hyphen_values = true)]
+        still: Option<f64>,
     },
     /// Reproduce the paper's study: paper.toml and paper-no-dob.toml side by side.
     #[command(
@@ -165,16 +223,52 @@ enum Command {
 
 fn execute(cli: Cli) -> Result<(), CliError> {
     match cli.command {
-        Command::Run { scenario, out } => {
+        Command::Run {
+            scenario,
+            out,
+            animate,
+            fps,
+            speed,
+            animate_duration,
+            animate_size,
+            trail,
+            still,
+        } => {
             let s = outputs::load(&scenario)?;
+            let speed = match animate_duration {
+                None => speed,
+                Some(d) if d.is_finite() && d > 0.0 => s.settings.duration / d,
+                Some(d) => {
+                    return Err(CliError::Option {
+                        option: "animate-duration",
+                        message: format!("{d} s must be positive and finite"),
+                    });
+                }
+            };
+            let arms = outputs::ArmsOutput {
+                animate,
+                still,
+                options: animation::AnimationOptions {
+                    fps,
+                    speed,
+                    width: animate_size.0,
+                    height: animate_size.1,
+                    trail,
+                },
+            };
+            // Before the run: a bad option should not cost a simulation.
+            arms.validate(&s)?;
             let bar = progress::simulated_time(s.settings.duration, &s.file.name);
-            let summary = outputs::run_to_dir(&s, &out, &bar)?;
+            let mut arms_line = String::new();
+            let summary = outputs::run_to_dir_then(&s, &out, &bar, |traj| {
+                arms_line = arms.write(&out, &s, traj)?;
+                Ok(())
+            })?;
             print!("{}", report::run_table(&summary));
-            println!(
-                "wrote {} in {}",
-                outputs::files_written(&s).join(", "),
-                out.display()
-            );
+            print!("{arms_line}");
+            let mut files = outputs::files_written(&s);
+            files.extend(arms.files());
+            println!("wrote {} in {}", files.join(", "), out.display());
         }
         Command::Paper { out, scenarios } => {
             let dir = scenarios.unwrap_or_else(paper::default_scenarios_dir);
@@ -216,6 +310,16 @@ fn execute(cli: Cli) -> Result<(), CliError> {
         Command::Sweep { sweep, out } => println!("{}", sweep::run(&sweep, &out)?),
     }
     Ok(())
+}
+
+/// `WIDTHxHEIGHT` in pixels.
+fn parse_size(text: &str) -> Result<(u32, u32), String> {
+    let bad = || format!("{text:?} is not WIDTHxHEIGHT in pixels, e.g. 800x400");
+    let (w, h) = text.split_once(['x', 'X']).ok_or_else(bad)?;
+    Ok((
+        w.trim().parse().map_err(|_| bad())?,
+        h.trim().parse().map_err(|_| bad())?,
+    ))
 }
 
 /// A filter form as named in scenario files.

@@ -1,15 +1,21 @@
-//! One run written to a directory: `trajectory.csv`, `summary.json` and the figures.
+//! One run written to a directory: `trajectory.csv`, `summary.json`, the figures and, on
+//! request, the arms' animation.
 
+use crate::animation::{
+    Animation, AnimationError, AnimationOptions, ArmGeometry, ArmTrack, ForceTrack, Scene, WallLine,
+};
 use crate::dispatch::simulate;
 use crate::error::CliError;
 use crate::figures;
+use crate::gif_file::GifWriter;
 use crate::progress::millis;
 use indicatif::ProgressBar;
 use std::fs::File;
-use std::io::BufWriter;
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use teleop_core::TheoremReport;
+use teleop_sim::closed_loop::Trajectory;
 use teleop_sim::record::write_csv;
 use teleop_sim::scenario::Scenario;
 use teleop_sim::summary::Summary;
@@ -56,6 +62,17 @@ pub fn load(path: &Path) -> Result<Scenario, CliError> {
 /// A run that stops early (divergence, singular pose) writes nothing: the simulation returns
 /// no partial trajectory, so the error (time and signal) is the whole result.
 pub fn run_to_dir(scenario: &Scenario, dir: &Path, bar: &ProgressBar) -> Result<Summary, CliError> {
+    run_to_dir_then(scenario, dir, bar, |_| Ok(()))
+}
+
+/// [`run_to_dir`], then `more` with the trajectory (e.g. the animation) once the files are
+/// written.
+pub fn run_to_dir_then(
+    scenario: &Scenario,
+    dir: &Path,
+    bar: &ProgressBar,
+    more: impl FnOnce(&Trajectory) -> Result<(), CliError>,
+) -> Result<Summary, CliError> {
     let started = Instant::now();
     let result = simulate(scenario, &mut |t| bar.set_position(millis(t)));
     let wall = started.elapsed().as_secs_f64();
@@ -78,7 +95,197 @@ pub fn run_to_dir(scenario: &Scenario, dir: &Path, bar: &ProgressBar) -> Result<
     if has_wall(scenario) {
         figures::draw_contact(dir, &scenario.file.name, &traj)?;
     }
+    more(&traj)?;
     Ok(summary)
+}
+
+/// `arms.gif`, written by `teleop run --animate`.
+pub const ANIMATION_FILE: &str = "arms.gif";
+/// `arms.png`, one frame, written by `teleop run --still SECONDS`.
+pub const STILL_FILE: &str = "arms.png";
+
+/// The arms of a two-link scenario's run as an animation scene: bases at the origin, the true
+/// link lengths, the recorded joint angles; the hand force `fh` on the master with the hand
+/// spring from its rest point (and the operator's exogenous force when the scenario has one);
+/// on the slave the force the environment exerts, `−fe`, with the environment's spring anchor
+/// or wall.
+pub fn animation_scene(scenario: &Scenario, traj: &Trajectory) -> Result<Scene, CliError> {
+    use teleop_sim::interaction::{Environment, ForceProfile};
+    let p = &scenario.plant;
+    let geometry = |arm: &teleop_sim::plant::ArmSpec| {
+        ArmGeometry::new([0.0, 0.0], vec![arm.params.l1, arm.params.l2]).map_err(animation_error)
+    };
+    let s = &traj.samples;
+    let times: Vec<f64> = s.iter().map(|x| x.time).collect();
+    let track =
+        |label: &str, f: &dyn Fn(&teleop_sim::closed_loop::Sample) -> [f64; 2]| ForceTrack {
+            label: label.into(),
+            values: s.iter().map(f).collect(),
+        };
+    let profile = |label: &str, profile: &ForceProfile, sign: f64| {
+        (*profile != ForceProfile::Zero).then(|| ForceTrack {
+            label: label.into(),
+            values: times
+                .iter()
+                .map(|&t| (profile.at(t) * sign).into())
+                .collect(),
+        })
+    };
+    let (anchor, wall, env_extra) = match &p.environment {
+        Environment::SpringDamper {
+            rest, exogenous, ..
+        } => (
+            Some((*rest).into()),
+            None,
+            profile("−f_e*: exogenous, on slave", exogenous, -1.0),
+        ),
+        Environment::CompliantWall(w) | Environment::RigidWall(w) => (
+            None,
+            Some(WallLine {
+                point: w.point.into(),
+                normal: w.normal.into(),
+            }),
+            None,
+        ),
+        Environment::Free => (None, None, None),
+    };
+    Ok(Scene {
+        title: scenario.file.name.clone(),
+        times: times.clone(),
+        master: ArmTrack {
+            label: "master".into(),
+            geometry: geometry(&p.master)?,
+            q: s.iter().map(|x| x.master.q.as_slice().to_vec()).collect(),
+            force: track("f_h: hand on master", &|x| x.master.force.into()),
+            extra_force: profile("f_h*: operator's exogenous force", &p.hand.exogenous, 1.0),
+            spring_anchor: Some(p.hand.rest.into()),
+            wall: None,
+        },
+        slave: ArmTrack {
+            label: "slave".into(),
+            geometry: geometry(&p.slave)?,
+            q: s.iter().map(|x| x.slave.q.as_slice().to_vec()).collect(),
+            force: track("−f_e: environment on slave", &|x| x.contact.force.into()),
+            extra_force: env_extra,
+            spring_anchor: anchor,
+            wall,
+        },
+    })
+}
+
+/// What `teleop run` draws of the arms besides the usual outputs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArmsOutput {
+    /// Write [`ANIMATION_FILE`].
+    pub animate: bool,
+    /// Write [`STILL_FILE`] at this simulated time (s).
+    pub still: Option<f64>,
+    /// Frame rate, speed, size, trail.
+    pub options: AnimationOptions,
+}
+
+impl ArmsOutput {
+    /// Checks the options and the still's time against the scenario's duration.
+    pub fn validate(&self, scenario: &Scenario) -> Result<(), CliError> {
+        self.options.validate().map_err(animation_error)?;
+        if let Some(t) = self.still {
+            let d = scenario.settings.duration;
+            if !(t.is_finite() && (0.0..=d).contains(&t)) {
+                return Err(CliError::Option {
+                    option: "still",
+                    message: format!("{t} s must be within the run, 0 to {d} s"),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The files these outputs add.
+    pub fn files(&self) -> Vec<&'static str> {
+        let mut f = Vec::new();
+        if self.animate {
+            f.push(ANIMATION_FILE);
+        }
+        if self.still.is_some() {
+            f.push(STILL_FILE);
+        }
+        f
+    }
+
+    /// Draws the requested files of `traj` into `dir`, with a progress bar while encoding;
+    /// returns a line for the user (frames, playback time, arrow scale), empty if nothing was
+    /// requested.
+    pub fn write(
+        &self,
+        dir: &Path,
+        scenario: &Scenario,
+        traj: &Trajectory,
+    ) -> Result<String, CliError> {
+        if !self.animate && self.still.is_none() {
+            return Ok(String::new());
+        }
+        let scene = animation_scene(scenario, traj)?;
+        let animation = Animation::new(&scene, self.options).map_err(animation_error)?;
+        let mut rgb = vec![255u8; animation.frame_bytes()];
+        let size = (self.options.width, self.options.height);
+        if let Some(t) = self.still {
+            let path = dir.join(STILL_FILE);
+            animation.render_at(t, &mut rgb).map_err(animation_error)?;
+            write_png(&path, size, &rgb)?;
+        }
+        if self.animate {
+            let path = dir.join(ANIMATION_FILE);
+            let n = animation.frame_count();
+            let file = File::create(&path).map_err(CliError::io(&path))?;
+            let colours = crate::animation::colours::ALL.map(|c| [c.0, c.1, c.2]);
+            let mut gif = GifWriter::new(BufWriter::new(file), size, self.options.fps, n, &colours)
+                .map_err(CliError::io(&path))?;
+            let bar = crate::progress::frames(n as u64, ANIMATION_FILE);
+            for k in 0..n {
+                animation.render(k, &mut rgb).map_err(animation_error)?;
+                gif.push(&rgb).map_err(CliError::io(&path))?;
+                bar.inc(1);
+            }
+            gif.finish()
+                .and_then(|mut w| w.flush())
+                .map_err(CliError::io(&path))?;
+            bar.finish();
+        }
+        let scale = animation
+            .force_scale()
+            .map_or_else(|| "no force".into(), |s| s.legend());
+        Ok(format!(
+            "arms: {} frames at {} fps ({:.2} s of playback at speed {}), {scale}\n",
+            animation.frame_count(),
+            self.options.fps,
+            animation.frame_count() as f64 / self.options.fps,
+            self.options.speed
+        ))
+    }
+}
+
+/// An RGB buffer as a PNG.
+fn write_png(path: &Path, (w, h): (u32, u32), rgb: &[u8]) -> Result<(), CliError> {
+    use plotters::prelude::{BitMapBackend, DrawingBackend};
+    let fail = |message: String| CliError::Figure {
+        path: path.to_path_buf(),
+        message,
+    };
+    let mut png = BitMapBackend::new(path, (w, h));
+    png.blit_bitmap((0, 0), (w, h), rgb)
+        .map_err(|e| fail(e.to_string()))?;
+    png.present().map_err(|e| fail(e.to_string()))
+}
+
+/// An animation error as the CLI's: a bad option keeps its name.
+fn animation_error(e: AnimationError) -> CliError {
+    match e {
+        AnimationError::Option { option, message } => CliError::Option { option, message },
+        other => CliError::Figure {
+            path: PathBuf::from(ANIMATION_FILE),
+            message: other.to_string(),
+        },
+    }
 }
 
 /// Writes `value` as pretty JSON.
@@ -91,4 +298,75 @@ pub fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<(), CliE
 /// Writes a text file.
 pub fn write_text(path: PathBuf, text: &str) -> Result<(), CliError> {
     std::fs::write(&path, text).map_err(CliError::io(path))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use teleop_sim::scenario::Scenario;
+
+    fn short(text: &str, duration: &str) -> Scenario {
+        let text = text
+            .replacen("duration = 10.0", &format!("duration = {duration}"), 1)
+            .replacen("settle_time = 5.0", "settle_time = 0.01", 1);
+        Scenario::parse(&text).unwrap()
+    }
+
+    #[test]
+    fn the_scene_puts_each_tip_where_the_plant_recorded_it() {
+        // The plant computes x with its own two-link model; the scene's forward kinematics
+        // from the recorded q and the true lengths must agree to rounding (1e-12 m).
+        let s = short(include_str!("../../scenarios/paper.toml"), "0.05");
+        let traj = simulate(&s, &mut |_| {}).unwrap();
+        let scene = animation_scene(&s, &traj).unwrap();
+        scene.check().unwrap();
+        for (k, sample) in traj.samples.iter().enumerate() {
+            for (arm, x) in [
+                (&scene.master, sample.master.x),
+                (&scene.slave, sample.slave.x),
+            ] {
+                let tip = arm.geometry.tip(&arm.q[k]);
+                assert!(
+                    (tip[0] - x[0]).abs() < 1e-12 && (tip[1] - x[1]).abs() < 1e-12,
+                    "{} at sample {k}: {tip:?} vs {x:?}",
+                    arm.label
+                );
+            }
+        }
+        // Both springs rest at the initial tips (scenario: rest = "initial"), computed by the
+        // scenario loader with its own kinematics: equal to the last bit or so (1e-15 m).
+        let x0 = traj.samples[0];
+        for (anchor, x) in [
+            (scene.master.spring_anchor, x0.master.x),
+            (scene.slave.spring_anchor, x0.slave.x),
+        ] {
+            let a = anchor.expect("a spring");
+            assert!(
+                (a[0] - x[0]).abs() < 1e-15 && (a[1] - x[1]).abs() < 1e-15,
+                "{a:?} {x:?}"
+            );
+        }
+        assert!(scene.slave.wall.is_none() && scene.master.extra_force.is_none());
+    }
+
+    #[test]
+    fn a_wall_scenario_has_its_wall_and_the_exogenous_push() {
+        let s = short(
+            include_str!("../../scenarios/contact-compliant.toml"),
+            "0.05",
+        );
+        let traj = simulate(&s, &mut |_| {}).unwrap();
+        let scene = animation_scene(&s, &traj).unwrap();
+        // contact-compliant.toml: point = [0.6, 0.5], normal = [-1, 0]; the operator's
+        // exogenous force is a ramp.
+        assert_eq!(
+            scene.slave.wall,
+            Some(WallLine {
+                point: [0.6, 0.5],
+                normal: [-1.0, 0.0]
+            })
+        );
+        assert!(scene.slave.spring_anchor.is_none());
+        assert!(scene.master.extra_force.is_some());
+    }
 }

@@ -139,6 +139,8 @@ fn run_writes_csv_summary_and_figures() {
     ]);
     assert!(o.status.success(), "{}", text(&o.stderr));
     assert!(text(&o.stdout).contains("decay rate of ‖Δx‖"));
+    // Without --animate / --still, no animation.
+    assert!(!out.join("arms.gif").exists() && !out.join("arms.png").exists());
     // 0.5 s at output_interval 1 ms: 501 samples, one header line.
     let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
     let rows = teleop_sim::record::read_csv(&csv).unwrap();
@@ -208,6 +210,120 @@ fn run_writes_csv_summary_and_figures() {
     assert!(!out.join("contact.png").exists());
 }
 
+/// The end-effector dot's colour in arms.gif (used for nothing else).
+const TIP: [u8; 3] = [230, 0, 126];
+
+#[test]
+fn animate_writes_arms_gif_with_the_frames_fps_and_speed_ask_for() {
+    let tmp = TempDir::new("animate");
+    let scenario = write(&tmp.0, "short.toml", &short(PAPER));
+    let out = tmp.0.join("out");
+    let o = teleop(&[
+        "run".as_ref(),
+        scenario.as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+        "--animate".as_ref(),
+        "--fps".as_ref(),
+        "20".as_ref(),
+        "--speed".as_ref(),
+        "0.5".as_ref(),
+        "--animate-size".as_ref(),
+        "640x320".as_ref(),
+        "--still".as_ref(),
+        "0.25".as_ref(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let stdout = text(&o.stdout);
+    assert!(
+        stdout.contains("arms.gif") && stdout.contains("arms.png"),
+        "{stdout}"
+    );
+    let mut options = gif::DecodeOptions::new();
+    options.set_color_output(gif::ColorOutput::RGBA);
+    let mut d = options
+        .read_info(std::fs::File::open(out.join("arms.gif")).unwrap())
+        .unwrap();
+    assert_eq!((d.width(), d.height()), (640, 320));
+    let mut delays = Vec::new();
+    let mut first = None;
+    while let Some(f) = d.read_next_frame().unwrap() {
+        if first.is_none() {
+            assert_eq!((f.left, f.top, f.width, f.height), (0, 0, 640, 320));
+            first = Some(f.buffer.to_vec());
+        }
+        delays.push(f.delay);
+    }
+    // 0.5 s simulated at half speed is 1 s of playback: 20 fps × 1 s frames after the first
+    // (both ends shown), each 100/20 = 5 cs.
+    assert_eq!(delays.len(), 21);
+    assert!(delays.iter().all(|&d| d == 5), "{delays:?}");
+    // The end-effector dot is in both panels (left: master, right: slave).
+    let first = first.unwrap();
+    let tips = |x0: usize, x1: usize| {
+        (0..320usize)
+            .flat_map(|y| (x0..x1).map(move |x| (x, y)))
+            .filter(|&(x, y)| first[4 * (y * 640 + x)..4 * (y * 640 + x) + 3] == TIP)
+            .count()
+    };
+    // A filled dot of radius 5 px covers ≈ π·5² ≈ 78 px, part of it antialiased.
+    assert!(
+        tips(0, 320) > 30 && tips(320, 640) > 30,
+        "{} {}",
+        tips(0, 320),
+        tips(320, 640)
+    );
+    let still = Image::read(&out.join("arms.png"));
+    assert_eq!((still.width, still.height), (640, 320));
+    assert!(still.count(TIP) > 30);
+}
+
+#[test]
+fn bad_animation_options_are_named_before_the_run() {
+    let tmp = TempDir::new("animate-bad");
+    let scenario = write(&tmp.0, "short.toml", &short(PAPER));
+    let out = tmp.0.join("out");
+    for (extra, name) in [
+        (&["--animate", "--fps", "0"][..], "--fps"),
+        (&["--animate", "--fps", "nan"][..], "--fps"),
+        (&["--animate", "--speed=-1"][..], "--speed"),
+        (&["--animate", "--speed", "inf"][..], "--speed"),
+        (
+            &["--animate", "--animate-duration", "0"][..],
+            "--animate-duration",
+        ),
+        (
+            &["--animate", "--animate-size", "12x5"][..],
+            "--animate-size",
+        ),
+        (&["--animate", "--trail=-1"][..], "--trail"),
+        (&["--still", "99"][..], "--still"),
+    ] {
+        let mut args: Vec<&std::ffi::OsStr> = vec![
+            "run".as_ref(),
+            scenario.as_os_str(),
+            "--out".as_ref(),
+            out.as_os_str(),
+        ];
+        args.extend(extra.iter().map(|a| std::ffi::OsStr::new(*a)));
+        let o = teleop(&args);
+        let err = text(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{extra:?}: {err}");
+        assert!(err.contains(name), "{extra:?}: {err}");
+        assert!(!out.exists(), "{extra:?}: ran anyway");
+    }
+    // Animation options without --animate are a command-line error (status 2).
+    let o = teleop(&[
+        "run".as_ref(),
+        scenario.as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+        "--fps".as_ref(),
+        "10".as_ref(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
+}
+
 #[test]
 fn a_wall_scenario_also_draws_the_contact_figure() {
     let tmp = TempDir::new("contact");
@@ -221,9 +337,27 @@ fn a_wall_scenario_also_draws_the_contact_figure() {
         scenario.as_os_str(),
         "--out".as_ref(),
         out.as_os_str(),
+        "--still".as_ref(),
+        "0.3".as_ref(),
     ]);
     assert!(o.status.success(), "{}", text(&o.stderr));
     assert!(text(&o.stdout).contains("contact.png"));
+    // The still of the arms draws the wall (brown, with hatching) in the slave's panel only.
+    const WALL: [u8; 3] = [110, 80, 50];
+    let still = Image::read(&out.join("arms.png"));
+    let wall_in = |x0: usize, x1: usize| {
+        (0..still.height)
+            .flat_map(|y| (x0..x1).map(move |x| (x, y)))
+            .filter(|&(x, y)| still.at(x, y) == WALL)
+            .count()
+    };
+    let half = still.width / 2;
+    assert!(
+        wall_in(half, still.width) > 100,
+        "{}",
+        wall_in(half, still.width)
+    );
+    assert_eq!(wall_in(0, half), 0);
     // Three panels (force per axis, penetration): the hand force (blue), the contact force
     // (orange) and the penetration (green) are drawn.
     let img = Image::read(&out.join("contact.png"));
