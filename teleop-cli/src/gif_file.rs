@@ -247,6 +247,46 @@ mod tests {
     }
 
     #[test]
+    fn decoded_frames_composited_give_back_every_frame() {
+        // Frames of a moving square; the decoder's view of frame k (every sub-frame pasted
+        // onto the canvas in turn, disposal "keep") must equal frame k exactly, since every
+        // colour drawn is in the palette.
+        let (w, h) = (40usize, 30usize);
+        let base = [[255, 255, 255], [0, 90, 181], [230, 0, 126]];
+        let frame = |k: usize| {
+            let mut rgb = vec![255u8; w * h * 3];
+            for y in 5..12 {
+                for x in (3 + 2 * k)..(10 + 2 * k) {
+                    rgb[3 * (y * w + x)..3 * (y * w + x) + 3].copy_from_slice(&base[1 + k % 2]);
+                }
+            }
+            rgb
+        };
+        let n = 6;
+        let mut out = GifWriter::new(Vec::new(), (w as u32, h as u32), 20.0, n, &base).unwrap();
+        for k in 0..n {
+            out.push(&frame(k)).unwrap();
+        }
+        let bytes = out.finish().unwrap();
+        let mut options = gif::DecodeOptions::new();
+        options.set_color_output(gif::ColorOutput::RGBA);
+        let mut d = options.read_info(bytes.as_slice()).unwrap();
+        let mut canvas = vec![0u8; w * h * 3];
+        let mut k = 0;
+        while let Some(f) = d.read_next_frame().unwrap() {
+            assert_eq!(f.delay, 5);
+            let (l, t, fw) = (f.left as usize, f.top as usize, f.width as usize);
+            for (i, px) in f.buffer.chunks_exact(4).enumerate() {
+                let (x, y) = (l + i % fw, t + i / fw);
+                canvas[3 * (y * w + x)..3 * (y * w + x) + 3].copy_from_slice(&px[..3]);
+            }
+            assert!(canvas == frame(k), "frame {k} differs after decoding");
+            k += 1;
+        }
+        assert_eq!(k, n);
+    }
+
+    #[test]
     fn the_changed_rectangle_is_tight() {
         let (w, h) = (6, 5);
         let a = vec![0u8; w * h];
