@@ -68,7 +68,8 @@ enum Command {
         same metric scale (axes in metres): links as thick lines, joints as circles, the base, \
         the end-effector trail, the hand spring from its rest point to the master's end \
         effector, the environment's spring anchor or wall, and as arrows at the end effectors \
-        the hand force f_h on the master and the environment's force −f_e on the slave (the \
+        the hand force f_h on the master, the environment's force −f_e on the slave and the \
+        operator's exogenous force f_h* if the scenario has one (the \
         scale is stated in each panel), with the simulated time in the title. Frame k shows \
         t = k·speed/fps; joint angles and forces there are interpolated linearly between the \
         recorded samples. Frames are ⌊fps·duration/speed⌋ + 1, each 100/fps centiseconds \

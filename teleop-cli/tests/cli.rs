@@ -123,7 +123,21 @@ fn help_explains_every_command() {
         assert!(out.contains(word), "{word} missing from:\n{out}");
     }
     let o = teleop(&["run".as_ref(), "--help".as_ref()]);
-    assert!(text(&o.stdout).contains("summary.json"));
+    let out = text(&o.stdout);
+    assert!(out.contains("summary.json"));
+    for word in [
+        "arms.gif",
+        "--animate",
+        "--fps",
+        "--speed",
+        "--animate-duration",
+        "--animate-size",
+        "--trail",
+        "--still",
+        "interpolated linearly",
+    ] {
+        assert!(out.contains(word), "{word} missing from run --help:\n{out}");
+    }
 }
 
 #[test]
