@@ -1079,6 +1079,36 @@ mod tests {
     }
 
     #[test]
+    fn master_and_slave_may_have_different_link_counts() {
+        // One link against five: the five-link arm's joint angles are (0.1 rad + 10°, 10°,
+        // 10°, 10°, 10°), so link k points at 0.1 rad + 10° k and the tip is at
+        // Σ 0.2 (cos, sin)(0.1 + 10° k), k = 1..5.
+        let d = std::f64::consts::PI / 180.0;
+        let one = ArmGeometry::new([0.0, 0.0], vec![0.8]).unwrap();
+        let five = ArmGeometry::new([0.0, 0.0], vec![0.2; 5]).unwrap();
+        let sc = scene(
+            one,
+            five,
+            |t| vec![0.5 * t],
+            |_| {
+                let mut q = vec![10.0 * d; 5];
+                q[0] = 0.1 + 10.0 * d;
+                q
+            },
+            1.0,
+        );
+        let a = Animation::new(&sc, AnimationOptions::default()).unwrap();
+        let mut rgb = vec![0; a.frame_bytes()];
+        a.render(25, &mut rgb).unwrap(); // t = 1 s
+        assert_tip_at(&rgb, &a, 0, (0.8 * 0.5f64.cos(), 0.8 * 0.5f64.sin()));
+        let (x, y) = (1..=5).fold((0.0, 0.0), |(x, y), k| {
+            let th = 0.1 + 10.0 * d * k as f64;
+            (x + 0.2 * th.cos(), y + 0.2 * th.sin())
+        });
+        assert_tip_at(&rgb, &a, 1, (x, y));
+    }
+
+    #[test]
     fn both_panels_share_one_scale_equal_along_x_and_y() {
         let g = || ArmGeometry::new([0.0, 0.0], vec![0.5, 0.5]).unwrap();
         let sc = scene(g(), g(), |t| vec![t, 1.0], |_| vec![0.0, 1.5], 1.0);
@@ -1171,7 +1201,8 @@ mod tests {
         for (largest, target) in [(37.0, 0.2), (0.8, 0.15), (1234.0, 0.3)] {
             let s = ForceScale::for_largest(largest, target).unwrap();
             let drawn = largest * s.metres_per_newton();
-            // 1-2-5 rounding of the force (≤ ×2.5) and of the length (≤ ×√2.5 each way).
+            // The force's 1-2-5 rounding cancels (the length is scaled by it); the length's
+            // 1-2-5 rounding to the nearest on a log scale is off by at most √10/2 ≈ 1.58.
             assert!(
                 drawn > target / 1.6 && drawn < target * 1.6,
                 "{s:?}: {drawn}"
