@@ -11,7 +11,8 @@ use fmu_host::FmuController;
 use fmu_host::components::FmuControllerComponent;
 use teleop_sim::closed_loop::{NativeSampled, Trajectory};
 use teleop_sim::cosim::{
-    Component, Components, ControllerFeedthrough, CosimSettings, Coupling, NativeSite, run,
+    Component, Components, ControllerFeedthrough, ControllerInputs, CosimSettings, Coupling,
+    NativeSite, run,
 };
 use teleop_sim::plant::Side;
 use teleop_sim::run::{native_controller, nominal_models};
@@ -103,6 +104,34 @@ fn sampled_coupling_through_the_fmu_equals_the_native_controller_component() {
     let d = worst(&a, &b);
     eprintln!("sampled coupling, FMU vs native controller: max relative difference {d:.2e}");
     assert!(d < 1e-9, "{d:e}");
+}
+
+#[test]
+fn jacobi_couplings_through_the_fmu_equal_the_native_controller_started_at_rest() {
+    // The Jacobi couplings read the controller before setting any input: the FMU answers at
+    // its input start values (the paper's pose at rest), the native controller at the inputs
+    // it was given, here `ControllerInputs::at_rest` of the same sites (what `teleop
+    // stability-map --coupling` runs). 10 Hz zoh_state filters: stable in both couplings.
+    let s = paper("acceleration_hz = 10.0\nforce_hz = 10.0\nform = \"zoh_state\"");
+    let sensors = |side| {
+        NativeSite::new(s.analytic_site(side).unwrap())
+            .outputs()
+            .unwrap()
+            .sensors
+    };
+    let start = ControllerInputs::at_rest(&sensors(Side::Master), &sensors(Side::Slave));
+    for coupling in [Coupling::ECOS, Coupling::LIBCOSIM] {
+        let mut native = NativeSampled::new(native_controller(&s).unwrap());
+        native.set_inputs(&start).unwrap();
+        let (a, _) = cosim(&s, &mut native, coupling);
+        let mut f = fmu(&s);
+        let (b, _) = cosim(&s, &mut f, coupling);
+        let d = worst(&a, &b);
+        eprintln!(
+            "{coupling:?}, FMU vs native controller at rest: max relative difference {d:.2e}"
+        );
+        assert!(d < 1e-9, "{coupling:?}: {d:e}");
+    }
 }
 
 #[test]

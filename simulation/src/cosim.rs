@@ -97,6 +97,24 @@ impl ControllerInputs {
             slave: slave.measurement(),
         }
     }
+
+    /// The inputs the controller FMU starts with (its input start values) for arms whose
+    /// sensors read `master` and `slave`: their pose (`q`, `x`) at rest, with no velocity,
+    /// acceleration or force. A master that reads the controller before setting any input
+    /// (the Jacobi couplings' first sweep) then gets the FMU's commands; from zero inputs the
+    /// pose would be singular (`|sin q2| = 0`).
+    pub fn at_rest(master: &SideSensors, slave: &SideSensors) -> Self {
+        let pose = |s: &SideSensors| {
+            let mut m = Measurement::zeros();
+            m.q = s.q;
+            m.x = s.x;
+            m
+        };
+        Self {
+            master: pose(master),
+            slave: pose(slave),
+        }
+    }
 }
 
 /// `∂(commands)/∂(feedthrough measurements)` of the controller.

@@ -160,7 +160,12 @@ enum Command {
         ‖Δx‖ < TOLERANCE for t ≥ AFTER), unsettled (bounded, larger error) or diverged (with \
         its time). The plant substep is the largest period/n ≤ 1e-4 s. Writes \
         DIR/stability.csv, DIR/stability.md (a table per form, with the base scenario's own run \
-        as a reference) and DIR/stability.png (a grid per form coloured by outcome)."
+        as a reference) and DIR/stability.png (a grid per form coloured by outcome).\n\
+        \nWith --coupling, the runs are the co-simulation master with each coupling named (the \
+        hosts' couplings: sampled = fmpy's container and the native loop, ecos and libcosim = \
+        Jacobi with one more period of delay, exact = the loop solved) over the native \
+        controller and analytic sites, which the FMUs equal: one table per coupling and form, \
+        and a coupling column in stability.csv."
     )]
     StabilityMap {
         /// Output directory.
@@ -184,6 +189,11 @@ enum Command {
             value_parser = parse_form
         )]
         forms: Vec<FilterFormName>,
+        /// Couplings of the co-simulation master, comma-separated: sampled (alias native),
+        /// ecos, libcosim, jacobi-N, exact (one set of tables each) [default: none, the
+        /// scenario's own sampled loop].
+        #[arg(long = "coupling", value_delimiter = ',', value_parser = parse_map_coupling)]
+        couplings: Vec<teleop_sim::cosim::Coupling>,
         /// Duration of each run (s).
         #[arg(long, default_value_t = 3.0)]
         duration: f64,
@@ -327,6 +337,7 @@ fn execute(cli: Cli) -> Result<(), CliError> {
             periods,
             cutoffs,
             forms,
+            couplings,
             duration,
             after,
             tolerance,
@@ -339,6 +350,7 @@ fn execute(cli: Cli) -> Result<(), CliError> {
                 periods,
                 cutoffs,
                 forms,
+                couplings,
                 duration,
                 after,
                 tolerance,
@@ -382,6 +394,15 @@ fn default_fmu_dir() -> PathBuf {
         .parent()
         .map(std::path::Path::to_path_buf)
         .unwrap_or_default()
+}
+
+/// A coupling of `stability-map --coupling`: those of [`parse_coupling`], and `native` for
+/// `sampled` (the native sampled loop's coupling).
+fn parse_map_coupling(text: &str) -> Result<teleop_sim::cosim::Coupling, String> {
+    match text {
+        "native" => Ok(teleop_sim::cosim::Coupling::Sampled),
+        other => parse_coupling(other).map_err(|e| e.replace("(sampled,", "(sampled or native,")),
+    }
 }
 
 /// A coupling by name.
@@ -453,6 +474,7 @@ mod tests {
                 cutoffs,
                 forms,
                 duration,
+                couplings,
                 ..
             } => {
                 assert_eq!(periods, vec![0.25e-3, 0.5e-3, 1e-3, 2e-3]);
@@ -462,6 +484,7 @@ mod tests {
                     vec![FilterFormName::ZohState, FilterFormName::Digital]
                 );
                 assert_eq!(duration, 3.0);
+                assert!(couplings.is_empty(), "{couplings:?}");
             }
             c => panic!("{c:?}"),
         }
@@ -495,6 +518,38 @@ mod tests {
         match cli.command {
             Command::StabilityMap { forms, .. } => assert_eq!(forms, vec![FilterFormName::Digital]),
             c => panic!("{c:?}"),
+        }
+    }
+
+    #[test]
+    fn map_couplings_are_parsed_by_name() {
+        use teleop_sim::cosim::Coupling;
+        let parse = |list: &str| {
+            Cli::try_parse_from(["teleop", "stability-map", "--out", "x", "--coupling", list])
+        };
+        match parse("native,ecos,libcosim,jacobi-1,exact,sampled")
+            .unwrap()
+            .command
+        {
+            Command::StabilityMap { couplings, .. } => assert_eq!(
+                couplings,
+                vec![
+                    Coupling::Sampled,
+                    Coupling::Jacobi { init_updates: 2 },
+                    Coupling::Jacobi { init_updates: 3 },
+                    Coupling::Jacobi { init_updates: 1 },
+                    Coupling::Exact,
+                    Coupling::Sampled,
+                ]
+            ),
+            c => panic!("{c:?}"),
+        }
+        for bad in ["gauss-seidel", "jacobi-x", "jacobi"] {
+            let e = parse(bad).unwrap_err().to_string();
+            assert!(
+                e.contains(bad) && e.contains("sampled or native, ecos, libcosim, exact"),
+                "{bad}: {e}"
+            );
         }
     }
 }

@@ -16,6 +16,18 @@
 //! - **diverged**: the run stopped (a signal exceeded the divergence limit or became
 //!   non-finite, or an arm reached a singular pose), at the reported time.
 //!
+//! **Per coupling** (`--coupling`, issue 8 item 5). Without it each run is the scenario's own
+//! sampled loop (`teleop run`). With it, each run is the co-simulation master
+//! ([`teleop_sim::cosim::run`]) with that coupling over the native components: the native
+//! controller ([`NativeSampled`]) and the two analytic sites ([`NativeSite`]). These are the
+//! dynamics FMI hosts run: the controller FMU and the site FMUs equal these components in the
+//! same master to round-off, in every coupling (`tests/fmu_cosim.rs`: max relative
+//! difference < 1e-9 over 1 s), and each host equals the master in its coupling (README "In
+//! FMI hosts"); running the components natively spares loading three FMUs per cell. The
+//! controller's inputs start at the controller FMU's input start values (the initial pose at
+//! rest, no acceleration or force: [`ControllerInputs::at_rest`]), so that the Jacobi couplings' first
+//! sweep reads the commands the FMU would give instead of those of a zero pose (singular).
+//!
 //! Why the window starts at 2 s by default: the exact continuous-time run of the paper scenario
 //! still has `max ‖Δx‖ = 0.055 m` over `t ≥ 1 s` (the transient is not over), so a 1 s window
 //! with a 0.05 m tolerance would call even the ideal controller unsettled; over `t ≥ 2 s` the
@@ -31,9 +43,12 @@ use std::fmt::Write;
 use std::path::Path;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
-use teleop_sim::closed_loop::{SimError, Trajectory};
+use teleop_sim::closed_loop::{NativeSampled, SimError, Trajectory};
+use teleop_sim::cosim::{Component, ControllerInputs, Coupling, NativeSite};
 use teleop_sim::plant::PlantError;
-use teleop_sim::scenario::{FilterFormName, FiltersSection, ModeName, Scenario, ScenarioFile};
+use teleop_sim::scenario::{
+    ControllerKind, FilterFormName, FiltersSection, ModeName, PlantKind, Scenario, ScenarioFile,
+};
 
 /// Largest plant substep of the sampled runs (s).
 pub const MAX_PLANT_STEP: f64 = 1e-4;
@@ -45,8 +60,11 @@ pub struct MapSettings {
     pub periods: Vec<f64>,
     /// Filter cutoffs (Hz), applied to accelerations and forces; "no filter" is always added.
     pub cutoffs: Vec<f64>,
-    /// Filter forms, one table each.
+    /// Filter forms, one table each (per coupling).
     pub forms: Vec<FilterFormName>,
+    /// Couplings of the co-simulation master, one set of tables each; empty: the scenario's
+    /// own sampled loop (`teleop run`), one table per form.
+    pub couplings: Vec<Coupling>,
     /// Duration of each run (s).
     pub duration: f64,
     /// Start of the window where the error must be small (s).
@@ -96,22 +114,37 @@ impl MapSettings {
             .collect()
     }
 
-    /// Every run of the map: per period the unfiltered run once, then each form × cutoff.
+    /// The couplings of the map's tables: `None` (the scenario's own loop) without
+    /// `couplings`.
+    pub fn coupling_rows(&self) -> Vec<Option<Coupling>> {
+        if self.couplings.is_empty() {
+            vec![None]
+        } else {
+            self.couplings.iter().copied().map(Some).collect()
+        }
+    }
+
+    /// Every run of the map: per coupling and period the unfiltered run once, then each
+    /// form × cutoff.
     pub fn jobs(&self) -> Vec<Job> {
         let mut jobs = Vec::new();
-        for &period in &self.periods {
-            jobs.push(Job {
-                period,
-                cutoff: None,
-                form: None,
-            });
-            for &form in &self.forms {
-                for &c in &self.cutoffs {
-                    jobs.push(Job {
-                        period,
-                        cutoff: Some(c),
-                        form: Some(form),
-                    });
+        for coupling in self.coupling_rows() {
+            for &period in &self.periods {
+                jobs.push(Job {
+                    coupling,
+                    period,
+                    cutoff: None,
+                    form: None,
+                });
+                for &form in &self.forms {
+                    for &c in &self.cutoffs {
+                        jobs.push(Job {
+                            coupling,
+                            period,
+                            cutoff: Some(c),
+                            form: Some(form),
+                        });
+                    }
                 }
             }
         }
@@ -122,12 +155,82 @@ impl MapSettings {
 /// One run of the map.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Job {
+    /// Coupling of the co-simulation master; `None`: the scenario's own loop.
+    pub coupling: Option<Coupling>,
     /// Controller period (s).
     pub period: f64,
     /// Cutoff (Hz); `None` = no filter.
     pub cutoff: Option<f64>,
     /// Filter form; `None` without filters.
     pub form: Option<FilterFormName>,
+}
+
+/// The `--coupling` name of a coupling: `sampled`, `ecos` (Jacobi, 2 initialization
+/// updates), `libcosim` (Jacobi, 3), `jacobi-N` (another N), `exact`.
+pub fn coupling_name(coupling: Coupling) -> String {
+    match coupling {
+        Coupling::Sampled => "sampled".into(),
+        c if c == Coupling::ECOS => "ecos".into(),
+        c if c == Coupling::LIBCOSIM => "libcosim".into(),
+        Coupling::Jacobi { init_updates } => format!("jacobi-{init_updates}"),
+        Coupling::Exact => "exact".into(),
+    }
+}
+
+/// What a coupling does, for the tables' headings.
+fn coupling_description(coupling: Coupling) -> String {
+    match coupling {
+        Coupling::Sampled => "the controller reads the sites' outputs at t_k and its command is \
+                              applied over [t_k, t_k+1): the native sampled loop and fmpy's \
+                              container FMU"
+            .into(),
+        Coupling::Jacobi { init_updates } => format!(
+            "Jacobi: the sites apply the command read at t_k before the new inputs were set, \
+             one more period of delay on x'', fh, fe ({init_updates} input updates in \
+             initialization mode{})",
+            match init_updates {
+                2 => ": Ecos",
+                3 => ": libcosim",
+                _ => "",
+            }
+        ),
+        Coupling::Exact => "the acceleration/force loop solved at every communication point \
+                            from the components' directional derivatives (this project's \
+                            master only)"
+            .into(),
+    }
+}
+
+/// One run of `s` in the co-simulation master with `coupling` over the native controller and
+/// the analytic sites (module docs).
+pub fn simulate_coupled(s: &Scenario, coupling: Coupling) -> Result<Trajectory, SimError> {
+    use teleop_sim::cosim::{Components, CosimSettings};
+    use teleop_sim::plant::Side;
+    let grid = s.settings.sampled_grid()?;
+    let mut controller = NativeSampled::new(teleop_sim::run::native_controller(s)?);
+    let mut master = NativeSite::new(s.analytic_site(Side::Master)?);
+    let mut slave = NativeSite::new(s.analytic_site(Side::Slave)?);
+    let start = ControllerInputs::at_rest(&master.outputs()?.sensors, &slave.outputs()?.sensors);
+    controller.set_inputs(&start)?;
+    let run = teleop_sim::cosim::run(
+        Components {
+            controller: &mut controller,
+            master: &mut master,
+            slave: &mut slave,
+        },
+        &teleop_sim::run::nominal_models(s),
+        &CosimSettings {
+            coupling,
+            actuation: s.settings.actuation,
+            start_time: 0.0,
+            period: s.settings.controller_period,
+            periods: grid.periods,
+            record_every: grid.every,
+            divergence_limit: s.settings.divergence_limit,
+        },
+        &mut |_| {},
+    )?;
+    Ok(run.trajectory)
 }
 
 /// The scenario-file name of a form.
@@ -257,6 +360,8 @@ pub fn classify(
 /// One cell of the map.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Cell {
+    /// Coupling; `None`: the scenario's own loop.
+    pub coupling: Option<Coupling>,
     /// Controller period (s).
     pub period: f64,
     /// Cutoff (Hz); `None` = no filter.
@@ -269,15 +374,42 @@ pub struct Cell {
     pub outcome: Outcome,
 }
 
-/// The cell of `period` and column `cutoff` in the table of `form`.
+/// The cell of `period` and column `cutoff` in the table of `coupling` and `form`.
 pub fn find(
     cells: &[Cell],
+    coupling: Option<Coupling>,
     period: f64,
     cutoff: Option<f64>,
     form: FilterFormName,
 ) -> Option<&Cell> {
     cells.iter().find(|x| {
-        x.period == period && x.cutoff == cutoff && (cutoff.is_none() || x.form == Some(form))
+        x.coupling == coupling
+            && x.period == period
+            && x.cutoff == cutoff
+            && (cutoff.is_none() || x.form == Some(form))
+    })
+}
+
+/// Refuses a base scenario the coupled runs cannot take: they run the native controller on
+/// the analytic sites.
+fn check_coupled_base(base: &ScenarioFile, settings: &MapSettings) -> Result<(), CliError> {
+    if settings.couplings.is_empty() {
+        return Ok(());
+    }
+    let what = if base.simulation.plant != PlantKind::Analytic {
+        "simulation.plant is not \"analytic\""
+    } else if base.simulation.controller != ControllerKind::Native {
+        "simulation.controller is not \"native\""
+    } else {
+        return Ok(());
+    };
+    Err(CliError::Option {
+        option: "coupling",
+        message: format!(
+            "the coupled runs use the native controller on the analytic sites (the FMUs equal \
+             them), but in scenario {} {what}",
+            base.name
+        ),
     })
 }
 
@@ -288,6 +420,7 @@ pub fn run_map(
     bar: &indicatif::ProgressBar,
 ) -> Result<Vec<Cell>, CliError> {
     settings.validate()?;
+    check_coupled_base(base, settings)?;
     let jobs = settings.jobs();
     // Build every variant first so that a bad value fails before any run.
     let scenarios = jobs
@@ -305,11 +438,18 @@ pub fn run_map(
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     let Some(s) = scenarios.get(i) else { break };
                     let Job {
+                        coupling,
                         period,
                         cutoff,
                         form,
                     } = jobs[i];
-                    let result = crate::dispatch::simulate(s, &mut |_| {});
+                    let result = match coupling {
+                        None => crate::dispatch::simulate(s, &mut |_| {}),
+                        Some(c) => simulate_coupled(s, c).map_err(|source| CliError::Simulation {
+                            scenario: s.file.name.clone(),
+                            source,
+                        }),
+                    };
                     let cell = match result {
                         Ok(traj) => Ok(Ok(traj)),
                         Err(CliError::Simulation { source, .. }) => Ok(Err(source)),
@@ -324,6 +464,7 @@ pub fn run_map(
                         })
                     })
                     .map(|outcome| Cell {
+                        coupling,
                         period,
                         cutoff,
                         form,
@@ -331,7 +472,8 @@ pub fn run_map(
                         outcome,
                     });
                     bar.set_message(format!(
-                        "period {period} s, cutoff {}{}",
+                        "{}period {period} s, cutoff {}{}",
+                        coupling.map_or(String::new(), |c| format!("{}, ", coupling_name(c))),
                         cutoff.map_or("none".into(), |c| format!("{c} Hz")),
                         form.map_or(String::new(), |f| format!(", {}", form_name(f)))
                     ));
@@ -354,12 +496,17 @@ fn cutoff_name(c: Option<f64>) -> String {
     c.map_or("none".into(), |c| format!("{c} Hz"))
 }
 
-/// `stability.csv`: one row per run.
+/// `stability.csv`: one row per run; a first column `coupling` when the map has couplings.
 pub fn csv(cells: &[Cell]) -> String {
-    let mut out = String::from(
+    let coupled = cells.iter().any(|c| c.coupling.is_some());
+    let mut out = String::from(if coupled { "coupling," } else { "" });
+    out.push_str(
         "period_s,cutoff_hz,form,plant_step_s,outcome,max_dx_after_m,diverged_at_s,cause\n",
     );
     for c in cells {
+        if coupled {
+            let _ = write!(out, "{},", c.coupling.map_or(String::new(), coupling_name));
+        }
         let cutoff = c.cutoff.map_or(String::new(), |v| format!("{v:?}"));
         let form = c.form.map_or("", form_name);
         let (max_dx, at, cause) = match &c.outcome {
@@ -397,7 +544,16 @@ fn form_description(form: FilterFormName) -> &'static str {
     }
 }
 
-/// `stability.md`: a period × cutoff table per filter form.
+/// The map's tables: (coupling, form) pairs, coupling-major.
+fn tables(settings: &MapSettings) -> Vec<(Option<Coupling>, FilterFormName)> {
+    settings
+        .coupling_rows()
+        .into_iter()
+        .flat_map(|c| settings.forms.iter().map(move |&f| (c, f)))
+        .collect()
+}
+
+/// `stability.md`: a period × cutoff table per filter form (per coupling, if any).
 pub fn markdown(cells: &[Cell], settings: &MapSettings, scenario: &str) -> String {
     let cols = settings.columns();
     let mut out = format!(
@@ -405,16 +561,36 @@ pub fn markdown(cells: &[Cell], settings: &MapSettings, scenario: &str) -> Strin
          Each cell: one {} s run in sampled mode, the same first-order low-pass cutoff on the \
          measured accelerations and forces. *stable*: no divergence and max ‖Δx‖ < {} m for \
          t ≥ {} s (value shown); *unsettled*: bounded but above that; *diverged*: the run \
-         stopped at the time shown. The unfiltered column is one run, shown in every table.\n",
-        settings.duration, settings.tolerance, settings.after
+         stopped at the time shown. The unfiltered column is one run, shown in every table{}.\n",
+        settings.duration,
+        settings.tolerance,
+        settings.after,
+        if settings.couplings.is_empty() {
+            ""
+        } else {
+            " of its coupling. Each run is the co-simulation master with the coupling named over \
+             the native controller and the analytic sites (the FMUs equal them)"
+        }
     );
-    for &form in &settings.forms {
-        let _ = write!(
-            out,
-            "\n## form = \"{}\"\n\n{}.\n\n| period \\ cutoff |",
-            form_name(form),
-            form_description(form)
-        );
+    for (coupling, form) in tables(settings) {
+        if let Some(c) = coupling {
+            let _ = write!(
+                out,
+                "\n## coupling = \"{}\", form = \"{}\"\n\nCoupling: {}. Form: {}.\n\n\
+                 | period \\ cutoff |",
+                coupling_name(c),
+                form_name(form),
+                coupling_description(c),
+                form_description(form)
+            );
+        } else {
+            let _ = write!(
+                out,
+                "\n## form = \"{}\"\n\n{}.\n\n| period \\ cutoff |",
+                form_name(form),
+                form_description(form)
+            );
+        }
         for c in &cols {
             let _ = write!(out, " {} |", cutoff_name(*c));
         }
@@ -424,7 +600,7 @@ pub fn markdown(cells: &[Cell], settings: &MapSettings, scenario: &str) -> Strin
         for &p in &settings.periods {
             let _ = write!(out, "| {} ms |", p * 1e3);
             for &c in &cols {
-                match find(cells, p, c, form) {
+                match find(cells, coupling, p, c, form) {
                     Some(x) => {
                         let _ = write!(out, " {} ({}) |", x.outcome.label(), x.outcome.detail());
                     }
@@ -460,7 +636,8 @@ pub fn draw(path: &Path, cells: &[Cell], settings: &MapSettings) -> Result<(), C
     let (left, title) = (170i32, 60i32);
     // Each form's block: its heading and axis labels (110 px), then the grid.
     let block = 110 + ch * rows.len() as i32 + 20;
-    let forms = settings.forms.len().max(1) as i32;
+    let blocks = tables(settings);
+    let forms = blocks.len().max(1) as i32;
     let width = (left + cw * cols.len() as i32 + 30).max(700);
     let height = (title + block * forms + 110) as u32;
     let root = BitMapBackend::new(path, (width as u32, height)).into_drawing_area();
@@ -478,10 +655,17 @@ pub fn draw(path: &Path, cells: &[Cell], settings: &MapSettings) -> Result<(), C
         centred(24),
     ))
     .map_err(e)?;
-    for (b, form) in settings.forms.iter().enumerate() {
+    for (b, (coupling, form)) in blocks.iter().enumerate() {
         let top = title + block * b as i32 + 110;
         root.draw(&Text::new(
-            format!("filter form \"{}\"", form_name(*form)),
+            match coupling {
+                None => format!("filter form \"{}\"", form_name(*form)),
+                Some(c) => format!(
+                    "coupling \"{}\", filter form \"{}\"",
+                    coupling_name(*c),
+                    form_name(*form)
+                ),
+            },
             (width / 2, top - 85),
             centred(20),
         ))
@@ -517,7 +701,7 @@ pub fn draw(path: &Path, cells: &[Cell], settings: &MapSettings) -> Result<(), C
             for (j, &c) in cols.iter().enumerate() {
                 let x0 = left + cw * j as i32;
                 let rect = [(x0, y0), (x0 + cw, y0 + ch)];
-                match find(cells, p, c, *form) {
+                match find(cells, *coupling, p, c, *form) {
                     Some(cell) => {
                         root.draw(&Rectangle::new(rect, colour(&cell.outcome).filled()))
                             .map_err(e)?;
@@ -750,11 +934,13 @@ mod tests {
             periods: vec![1e-3],
             cutoffs: vec![50.0],
             forms: vec![FilterFormName::ZohState, FilterFormName::Digital],
+            couplings: vec![],
             duration: 3.0,
             after: 2.0,
             tolerance: 0.05,
         };
         let cell = |cutoff, form, outcome| Cell {
+            coupling: None,
             period: 1e-3,
             cutoff,
             form,
@@ -801,6 +987,7 @@ mod tests {
             periods: vec![1e-3],
             cutoffs: vec![20.0],
             forms: vec![FilterFormName::ZohState, FilterFormName::Digital],
+            couplings: vec![],
             duration: 3.0,
             after: 1.0,
             tolerance: 0.05,
@@ -825,6 +1012,179 @@ mod tests {
                 .unwrap_err()
                 .to_string()
                 .starts_with("--periods")
+        );
+    }
+
+    #[test]
+    fn coupled_maps_have_a_table_per_coupling_and_form() {
+        let settings = MapSettings {
+            periods: vec![1e-3],
+            cutoffs: vec![50.0],
+            forms: vec![FilterFormName::Digital],
+            couplings: vec![Coupling::Sampled, Coupling::ECOS],
+            duration: 3.0,
+            after: 2.0,
+            tolerance: 0.05,
+        };
+        // Per coupling: the unfiltered run, then the one filtered run.
+        let jobs = settings.jobs();
+        assert_eq!(jobs.len(), 4);
+        assert_eq!(jobs[2].coupling, Some(Coupling::ECOS));
+        assert_eq!((jobs[2].cutoff, jobs[3].cutoff), (None, Some(50.0)));
+        let cell = |coupling, cutoff, outcome| Cell {
+            coupling: Some(coupling),
+            period: 1e-3,
+            cutoff,
+            form: cutoff.map(|_| FilterFormName::Digital),
+            step: 1e-4,
+            outcome,
+        };
+        let diverged = |time| Outcome::Diverged {
+            time,
+            cause: "x".into(),
+        };
+        let cells = [
+            cell(Coupling::Sampled, None, diverged(0.007)),
+            cell(
+                Coupling::Sampled,
+                Some(50.0),
+                Outcome::Stable { max_dx: 5.4e-3 },
+            ),
+            cell(Coupling::ECOS, None, diverged(0.004)),
+            cell(Coupling::ECOS, Some(50.0), diverged(0.09)),
+        ];
+        let md = markdown(&cells, &settings, "paper");
+        let sampled = md
+            .find("## coupling = \"sampled\", form = \"digital\"")
+            .unwrap();
+        let ecos = md
+            .find("## coupling = \"ecos\", form = \"digital\"")
+            .unwrap();
+        assert!(
+            md[sampled..ecos].contains("| 1 ms | diverged (t = 0.007 s) | stable (5.4e-3 m) |")
+        );
+        assert!(md[ecos..].contains("| 1 ms | diverged (t = 0.004 s) | diverged (t = 0.090 s) |"));
+        assert!(md[ecos..].contains("2 input updates in initialization mode: Ecos"));
+        let csv = csv(&cells);
+        assert!(
+            csv.starts_with("coupling,period_s,cutoff_hz,form,"),
+            "{csv}"
+        );
+        assert!(
+            csv.contains("\necos,0.001,50.0,digital,0.0001,diverged,"),
+            "{csv}"
+        );
+        assert_eq!(
+            coupling_name(Coupling::Jacobi { init_updates: 5 }),
+            "jacobi-5"
+        );
+        assert_eq!(coupling_name(Coupling::LIBCOSIM), "libcosim");
+    }
+
+    #[test]
+    fn coupled_runs_start_from_the_controller_fmus_input_start_values() {
+        // The FMU's start values come from its own table (the paper's Section IV pose at
+        // rest); the map's from the analytic sites of paper.toml: both the forward kinematics
+        // of the same joint angles, equal to round-off (1e-15 m on 1 m arms).
+        use controller_fmu::binding::Side as FmuSide;
+        use controller_fmu::defaults;
+        use teleop_sim::plant::Side;
+        let s = paper();
+        let sensors = |side| {
+            NativeSite::new(s.analytic_site(side).unwrap())
+                .outputs()
+                .unwrap()
+                .sensors
+        };
+        let start = ControllerInputs::at_rest(&sensors(Side::Master), &sensors(Side::Slave));
+        for (m, q, x) in [
+            (
+                &start.master,
+                defaults::INITIAL_Q_MASTER,
+                defaults::initial_x(FmuSide::Master),
+            ),
+            (
+                &start.slave,
+                defaults::INITIAL_Q_SLAVE,
+                defaults::initial_x(FmuSide::Slave),
+            ),
+        ] {
+            for i in 0..2 {
+                assert!((m.q[i] - q[i]).abs() < 1e-15, "{m:?}");
+                assert!((m.x[i] - x[i]).abs() < 1e-15, "{m:?}");
+            }
+            assert_eq!((m.qd.amax(), m.xd.amax()), (0.0, 0.0));
+            assert_eq!((m.xdd.amax(), m.force.amax()), (0.0, 0.0));
+        }
+    }
+
+    fn coupled_cell(coupling: Coupling, cutoff: f64, form: FilterFormName) -> Outcome {
+        let s = variant(&paper().file, 1e-3, Some(cutoff), Some(form), 3.0).unwrap();
+        classify(simulate_coupled(&s, coupling), 2.0, 0.05).unwrap()
+    }
+
+    #[test]
+    fn a_slow_filter_is_stable_in_every_coupling() {
+        // At 2 Hz and 1 ms, α = 1 − e^{−2π·2·1e-3} = 0.0125: near the Nyquist rate, where one
+        // or two periods of delay turn the loop around, the filter passes α / (2 − α) = 0.6 %
+        // of the acceleration/force loop, whose gain (spectral radius 3.1, README) it brings
+        // to 0.02 ≪ 1, whatever the coupling's delay; at low frequencies the loop is the
+        // continuous one, which is stable. Every coupling, both forms, must settle.
+        for coupling in [
+            Coupling::Sampled,
+            Coupling::ECOS,
+            Coupling::LIBCOSIM,
+            Coupling::Exact,
+        ] {
+            for form in [FilterFormName::ZohState, FilterFormName::Digital] {
+                let o = coupled_cell(coupling, 2.0, form);
+                assert_eq!(o.label(), "stable", "{coupling:?} {form:?}: {o:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_jacobi_delay_moves_the_digital_boundary_below_the_zoh_state_one() {
+        // Jacobi: the command applied from t_k is the controller's output at its new state but
+        // at the inputs of t_{k−1}. For the digital filter that state already holds the
+        // sample u_{k−1} (z_k = (1−α) z_{k−1} + α u_{k−1}), and the output adds it again:
+        // (1−α) z_k + α u_{k−1} = (1−α)² z_{k−1} + α (2−α) u_{k−1}. The newest sample is one
+        // period old, as in the sampled loop's zoh_state form (which reads z_k: weight α), and
+        // weighted about twice as much: at least as unstable as zoh_state at the same cutoff,
+        // roughly zoh_state at twice the cutoff. The sampled loop's zoh_state form diverges at
+        // 1 ms from 50 Hz (an independent loop in simulation/tests/sampled_filters.rs: 0.093
+        // s), so the digital form in Ecos' and libcosim's coupling must diverge at 50 Hz and
+        // at 30 Hz (like zoh_state at 60 Hz), while in the sampled coupling it is stable at
+        // 50 Hz (the same independent loop).
+        let form = FilterFormName::Digital;
+        let sampled = coupled_cell(Coupling::Sampled, 50.0, form);
+        assert_eq!(sampled.label(), "stable", "{sampled:?}");
+        for coupling in [Coupling::ECOS, Coupling::LIBCOSIM] {
+            for cutoff in [30.0, 50.0] {
+                let o = coupled_cell(coupling, cutoff, form);
+                assert_eq!(o.label(), "diverged", "{coupling:?} {cutoff} Hz: {o:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn coupled_maps_refuse_plants_they_cannot_run() {
+        let mut base = paper().file;
+        base.simulation.plant = PlantKind::Rapier;
+        let settings = MapSettings {
+            periods: vec![1e-3],
+            cutoffs: vec![],
+            forms: vec![FilterFormName::Digital],
+            couplings: vec![Coupling::ECOS],
+            duration: 3.0,
+            after: 2.0,
+            tolerance: 0.05,
+        };
+        let bar = indicatif::ProgressBar::hidden();
+        let e = run_map(&base, &settings, &bar).unwrap_err().to_string();
+        assert!(
+            e.starts_with("--coupling") && e.contains("simulation.plant"),
+            "{e}"
         );
     }
 }
