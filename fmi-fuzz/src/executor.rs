@@ -10,7 +10,7 @@ use crate::action::*;
 use crate::callbacks::{self, Environment, fz_count_nonfinite, fz_count_not_boolean};
 use crate::check::{self, StatusContext, Transition};
 use crate::finding::{Finding, invariant as inv};
-use crate::fmu::{FmuFile, Functions, Library};
+use crate::fmu::{FmuFile, Functions, Library, load_library};
 use crate::memory::Buffer;
 use crate::oracle::{self, Func, Life, status as st};
 use crate::rng::Rng;
@@ -296,7 +296,7 @@ macro_rules! f {
 impl<'f> Executor<'f> {
     /// Loads the FMU's library.
     pub fn new(fmu: &'f FmuFile) -> Result<Self, crate::error::FuzzError> {
-        let library = Library::load(&fmu.library_path)?;
+        let library = load_library(&fmu.library_path)?;
         Ok(Self {
             fmu,
             fns: *library.functions(),

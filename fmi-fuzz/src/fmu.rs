@@ -3,129 +3,30 @@
 //! with every FMI 2.0 common and co-simulation function resolved.
 
 use crate::error::FuzzError;
-use fmi2_sys::*;
 use fmu_host::{ModelDescription, ScalarType, archive};
 use quick_xml::events::Event;
 use std::path::{Path, PathBuf};
 
-macro_rules! functions {
-    ($($name:ident: $ty:ident,)*) => {
-        /// Every FMI 2.0 common and co-simulation function of a loaded library, resolved and
-        /// non-null, as the `fmi2-sys` typedefs (so a signature mismatch is a compile error).
-        #[allow(non_snake_case)]
-        #[derive(Debug, Clone, Copy)]
-        pub struct Functions {
-            $(
-                #[doc = concat!("`", stringify!($name), "`.")]
-                pub $name: $ty,
-            )*
-        }
+/// The library loader is the host's (`fmu_host::library`): the fuzzer loads with
+/// [`Library::load_resident`] so that valgrind can still name the FMU's code at exit.
+pub use fmu_host::library::{Functions, Library};
 
-        /// The names resolved by [`Library::load`], in declaration order.
-        pub const RESOLVED: &[&str] = &[$(stringify!($name)),*];
-
-        impl Functions {
-            fn resolve(lib: &libloading::Library, path: &Path) -> Result<Self, FuzzError> {
-                Ok(Self {
-                    $(
-                        $name: {
-                            // SAFETY: the symbol is looked up under its FMI 2.0 name, whose
-                            // signature the standard fixes to exactly the typedef `$ty`.
-                            let f = unsafe { lib.get::<$ty>(stringify!($name)) }
-                                .ok()
-                                .and_then(|s| *s);
-                            if f.is_none() {
-                                return Err(FuzzError::MissingFunction {
-                                    library: path.display().to_string(),
-                                    function: stringify!($name),
-                                });
-                            }
-                            f
-                        },
-                    )*
-                })
-            }
-        }
-    };
-}
-
-functions! {
-    fmi2GetTypesPlatform: fmi2GetTypesPlatformTYPE,
-    fmi2GetVersion: fmi2GetVersionTYPE,
-    fmi2SetDebugLogging: fmi2SetDebugLoggingTYPE,
-    fmi2Instantiate: fmi2InstantiateTYPE,
-    fmi2FreeInstance: fmi2FreeInstanceTYPE,
-    fmi2SetupExperiment: fmi2SetupExperimentTYPE,
-    fmi2EnterInitializationMode: fmi2EnterInitializationModeTYPE,
-    fmi2ExitInitializationMode: fmi2ExitInitializationModeTYPE,
-    fmi2Terminate: fmi2TerminateTYPE,
-    fmi2Reset: fmi2ResetTYPE,
-    fmi2GetReal: fmi2GetRealTYPE,
-    fmi2GetInteger: fmi2GetIntegerTYPE,
-    fmi2GetBoolean: fmi2GetBooleanTYPE,
-    fmi2GetString: fmi2GetStringTYPE,
-    fmi2SetReal: fmi2SetRealTYPE,
-    fmi2SetInteger: fmi2SetIntegerTYPE,
-    fmi2SetBoolean: fmi2SetBooleanTYPE,
-    fmi2SetString: fmi2SetStringTYPE,
-    fmi2GetFMUstate: fmi2GetFMUstateTYPE,
-    fmi2SetFMUstate: fmi2SetFMUstateTYPE,
-    fmi2FreeFMUstate: fmi2FreeFMUstateTYPE,
-    fmi2SerializedFMUstateSize: fmi2SerializedFMUstateSizeTYPE,
-    fmi2SerializeFMUstate: fmi2SerializeFMUstateTYPE,
-    fmi2DeSerializeFMUstate: fmi2DeSerializeFMUstateTYPE,
-    fmi2GetDirectionalDerivative: fmi2GetDirectionalDerivativeTYPE,
-    fmi2SetRealInputDerivatives: fmi2SetRealInputDerivativesTYPE,
-    fmi2GetRealOutputDerivatives: fmi2GetRealOutputDerivativesTYPE,
-    fmi2DoStep: fmi2DoStepTYPE,
-    fmi2CancelStep: fmi2CancelStepTYPE,
-    fmi2GetStatus: fmi2GetStatusTYPE,
-    fmi2GetRealStatus: fmi2GetRealStatusTYPE,
-    fmi2GetIntegerStatus: fmi2GetIntegerStatusTYPE,
-    fmi2GetBooleanStatus: fmi2GetBooleanStatusTYPE,
-    fmi2GetStringStatus: fmi2GetStringStatusTYPE,
-}
-
-/// A loaded FMU library. The function pointers stay valid as long as this value lives.
-#[derive(Debug)]
-pub struct Library {
-    functions: Functions,
-    // Dropped last: unloading invalidates every function pointer above.
-    _lib: libloading::Library,
-}
-
-/// glibc's `RTLD_NODELETE` (`<dlfcn.h>`: `0x01000`): `dlclose` keeps the library mapped.
-const RTLD_NODELETE: std::ffi::c_int = 0x01000;
-
-impl Library {
-    /// `dlopen`s `path` (`RTLD_NOW | RTLD_LOCAL | RTLD_NODELETE`) and resolves every FMI
-    /// function, or names the first one missing.
-    ///
-    /// `RTLD_NODELETE` keeps the code and data of the FMU mapped after the last close, so that
-    /// valgrind's leak check at exit still sees memory the FMU's globals point to (as still
-    /// reachable, not as lost) and can name the FMU's functions on the stacks it prints.
-    pub fn load(path: &Path) -> Result<Self, FuzzError> {
-        use libloading::os::unix;
-        let flags = unix::RTLD_NOW | unix::RTLD_LOCAL | RTLD_NODELETE;
-        // SAFETY: loading runs the library's initialisers; an FMU binary is code the host
-        // executes anyway (FMI's trust model).
-        let lib =
-            unsafe { unix::Library::open(Some(path), flags) }.map_err(|e| FuzzError::Load {
-                library: path.display().to_string(),
-                message: e.to_string(),
-            })?;
-        let lib = libloading::Library::from(lib);
-        let functions = Functions::resolve(&lib, path)?;
-        Ok(Self {
-            functions,
-            _lib: lib,
-        })
-    }
-
-    /// The resolved functions.
-    pub fn functions(&self) -> &Functions {
-        &self.functions
-    }
+/// [`Library::load_resident`] with the host's error as the fuzzer's.
+pub fn load_library(path: &Path) -> Result<Library, FuzzError> {
+    Library::load_resident(path).map_err(|e| match e {
+        fmu_host::HostError::MissingFunction { path, function } => FuzzError::MissingFunction {
+            library: path,
+            function,
+        },
+        fmu_host::HostError::Load { path, message } => FuzzError::Load {
+            library: path,
+            message,
+        },
+        other => FuzzError::Load {
+            library: path.display().to_string(),
+            message: other.to_string(),
+        },
+    })
 }
 
 /// The `<CoSimulation>` capability flags that decide what the fuzzer expects.
@@ -374,15 +275,6 @@ mod tests {
             extra_description(&xml.replace(r#"<ModelExchange modelIdentifier="m"/>"#, "")).unwrap();
         assert_eq!(cats.len(), 2);
         assert!(!me);
-    }
-
-    #[test]
-    fn the_loader_resolves_exactly_the_standard_cosimulation_set() {
-        let mut ours: Vec<&str> = RESOLVED.to_vec();
-        let mut standard: Vec<&str> = fmi2_sys::COSIMULATION_FUNCTIONS.to_vec();
-        ours.sort_unstable();
-        standard.sort_unstable();
-        assert_eq!(ours, standard);
     }
 
     #[test]

@@ -850,41 +850,24 @@ impl Generator {
     }
 }
 
-/// The functions that take an instance (all but `fmi2GetTypesPlatform`, `fmi2GetVersion`,
-/// `fmi2Instantiate`).
-const INSTANCE_FUNCTIONS: [Func; 31] = [
-    Func::SetDebugLogging,
-    Func::FreeInstance,
-    Func::SetupExperiment,
-    Func::EnterInitializationMode,
-    Func::ExitInitializationMode,
-    Func::Terminate,
-    Func::Reset,
-    Func::GetReal,
-    Func::GetInteger,
-    Func::GetBoolean,
-    Func::GetString,
-    Func::SetReal,
-    Func::SetInteger,
-    Func::SetBoolean,
-    Func::SetString,
-    Func::GetFMUstate,
-    Func::SetFMUstate,
-    Func::FreeFMUstate,
-    Func::SerializedFMUstateSize,
-    Func::SerializeFMUstate,
-    Func::DeSerializeFMUstate,
-    Func::GetDirectionalDerivative,
-    Func::SetRealInputDerivatives,
-    Func::GetRealOutputDerivatives,
-    Func::DoStep,
-    Func::CancelStep,
-    Func::GetStatus,
-    Func::GetRealStatus,
-    Func::GetIntegerStatus,
-    Func::GetBooleanStatus,
-    Func::GetStringStatus,
-];
+/// The functions that take an instance: [`Func::ALL`] without `fmi2GetTypesPlatform`,
+/// `fmi2GetVersion` and `fmi2Instantiate`, in the same order.
+const INSTANCE_FUNCTIONS: [Func; 31] = {
+    let mut out = [Func::SetDebugLogging; 31];
+    let (mut i, mut k) = (0, 0);
+    while i < Func::ALL.len() {
+        match Func::ALL[i] {
+            Func::GetTypesPlatform | Func::GetVersion | Func::Instantiate => {}
+            f => {
+                out[k] = f;
+                k += 1;
+            }
+        }
+        i += 1;
+    }
+    assert!(k == 31, "every function but three takes an instance");
+    out
+};
 
 /// Relative frequency of a function among progress calls.
 fn weight(f: Func) -> f64 {

@@ -98,6 +98,9 @@ pub struct Library {
     _lib: libloading::Library,
 }
 
+/// glibc's `RTLD_NODELETE` (`<dlfcn.h>`: `0x01000`): `dlclose` keeps the library mapped.
+const RTLD_NODELETE: std::ffi::c_int = 0x01000;
+
 impl Library {
     /// `dlopen`s `path` and resolves every FMI function.
     pub fn load(path: &Path) -> Result<Self, HostError> {
@@ -107,6 +110,26 @@ impl Library {
             path: path.display().to_string(),
             message: e.to_string(),
         })?;
+        Self::resolved(lib, path)
+    }
+
+    /// [`Self::load`] with `RTLD_NOW | RTLD_LOCAL | RTLD_NODELETE`: the code and data of the
+    /// FMU stay mapped after the last close, so that valgrind's leak check at exit still sees
+    /// memory the FMU's globals point to (as still reachable, not as lost) and can name the
+    /// FMU's functions on the stacks it prints (the fuzzer's memcheck).
+    pub fn load_resident(path: &Path) -> Result<Self, HostError> {
+        use libloading::os::unix;
+        let flags = unix::RTLD_NOW | unix::RTLD_LOCAL | RTLD_NODELETE;
+        // SAFETY: as in `load`: an FMU binary is code the host executes anyway.
+        let lib =
+            unsafe { unix::Library::open(Some(path), flags) }.map_err(|e| HostError::Load {
+                path: path.display().to_string(),
+                message: e.to_string(),
+            })?;
+        Self::resolved(libloading::Library::from(lib), path)
+    }
+
+    fn resolved(lib: libloading::Library, path: &Path) -> Result<Self, HostError> {
         let functions = Functions::resolve(&lib, path)?;
         Ok(Self {
             functions,

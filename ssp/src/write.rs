@@ -27,20 +27,10 @@ pub fn ssv_path(component: &str) -> String {
     format!("resources/{component}.ssv")
 }
 
-/// `text` escaped for an attribute value or element content.
+/// `text` escaped for an attribute value or element content. (`quick_xml::escape::escape`: the
+/// five predefined entities `&amp; &lt; &gt; &quot; &apos;`).
 pub fn escape(text: &str) -> String {
-    let mut out = String::with_capacity(text.len());
-    for c in text.chars() {
-        match c {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            '\'' => out.push_str("&apos;"),
-            c => out.push(c),
-        }
-    }
-    out
+    quick_xml::escape::escape(text).into_owned()
 }
 
 /// An XML comment, refused if its text cannot be one (`--`, a trailing `-`).
