@@ -8,7 +8,9 @@ use teleop_core::{CartesianArm, TwoLinkParams};
 use teleop_sim::analytic_site::AnalyticSite;
 use teleop_sim::friction::{JointFriction, StribeckFriction};
 use teleop_sim::integrator::Integrator;
-use teleop_sim::interaction::{Environment, ForceProfile, Hand, Impedance, Wall};
+use teleop_sim::interaction::{
+    Environment, ForceProfile, Hand, Impedance, RotationalImpedance, Wall,
+};
 use teleop_sim::plant::{ArmSpec, Side};
 use teleop_sim::site::{SiteInteraction, SiteSpec};
 
@@ -181,6 +183,7 @@ pub fn site_spec(table: &Table, values: &ParameterValues) -> Result<SiteSpec, St
             impedance: r.impedance("hand")?,
             rest: r.rest("hand", x0)?,
             exogenous: r.profile("hand.exogenous")?,
+            rotation: RotationalImpedance::NONE,
         }),
         Side::Slave => {
             SiteInteraction::Environment(match r.item("environment.kind", "EnvironmentKind")? {
@@ -188,6 +191,7 @@ pub fn site_spec(table: &Table, values: &ParameterValues) -> Result<SiteSpec, St
                     impedance: r.impedance("environment")?,
                     rest: r.rest("environment", x0)?,
                     exogenous: r.profile("environment.exogenous")?,
+                    rotation: RotationalImpedance::NONE,
                 },
                 kind @ ("compliant_wall" | "rigid_wall") => {
                     let normal = r.xy("environment.wall.normal");

@@ -168,6 +168,7 @@ pub fn start_values(
                     impedance,
                     rest,
                     exogenous,
+                    ..
                 } => (
                     "spring_damper",
                     impedance.mass,

@@ -34,6 +34,7 @@ fn spec() -> PlantSpec {
             impedance: Impedance::PAPER_HAND,
             rest: Vector2::new(-0.05, 0.38),
             exogenous: ForceProfile::Zero,
+            rotation: teleop_sim::interaction::RotationalImpedance::NONE,
         },
         environment: Environment::Free,
     }

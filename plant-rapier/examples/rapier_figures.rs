@@ -39,6 +39,7 @@ fn paper_spec(friction: JointFriction) -> PlantSpec {
             },
             rest: Vector2::zeros(),
             exogenous: ForceProfile::Zero,
+            rotation: teleop_sim::interaction::RotationalImpedance::NONE,
         },
         environment: Environment::Free,
     }

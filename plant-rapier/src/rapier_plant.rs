@@ -141,6 +141,7 @@ pub fn validate_spec(spec: &PlantSpec) -> Result<(), BuildError> {
             impedance,
             rest,
             exogenous,
+            ..
         } => {
             impedance.validate().map_err(BuildError::Environment)?;
             exogenous
@@ -602,6 +603,7 @@ mod tests {
             impedance: Impedance::PAPER_HAND,
             rest: Vector2::new(0.1, 0.5),
             exogenous: ForceProfile::Constant { value: [3.0, -2.0] },
+            rotation: teleop_sim::interaction::RotationalImpedance::NONE,
         };
         spec.environment = Environment::SpringDamper {
             impedance: Impedance {
@@ -611,6 +613,7 @@ mod tests {
             },
             rest: Vector2::new(0.45, 0.55),
             exogenous: ForceProfile::Constant { value: [1.0, 0.5] },
+            rotation: teleop_sim::interaction::RotationalImpedance::NONE,
         };
         spec
     }
@@ -932,6 +935,7 @@ mod tests {
             },
             rest: Vector2::zeros(),
             exogenous: ForceProfile::Zero,
+            rotation: teleop_sim::interaction::RotationalImpedance::NONE,
         };
         match build(&|s| s.environment = env.clone()) {
             Some(BuildError::Environment(m)) => assert!(m.contains("mass"), "{m}"),

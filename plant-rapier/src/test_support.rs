@@ -36,6 +36,7 @@ pub fn paper_spec(friction: JointFriction) -> PlantSpec {
             },
             rest: Vector2::zeros(),
             exogenous: ForceProfile::Zero,
+            rotation: teleop_sim::interaction::RotationalImpedance::NONE,
         },
         environment: Environment::Free,
     }

@@ -1,4 +1,5 @@
-//! The analytic plant: the two-link arms' equations of motion integrated with fixed-step RK4
+//! The analytic plant: the arms' equations of motion (any number of joints `N`, any
+//! [`crate::arm_model::TrueArm`]) integrated with fixed-step RK4
 //! or the ROS34PW2 W-method ([`crate::integrator`]), each arm stepped as its own
 //! [`ArmSite`] (the two are decoupled under held commands; see [`crate::site`]).
 //!
@@ -11,61 +12,78 @@
 //! command (`Jᵀ f` for a Cartesian command, through the **true** Jacobian). The end-effector
 //! acceleration is affine in the command, `x'' = P u + c`, which [`crate::closed_loop`] uses to
 //! solve the algebraic loop exactly in continuous mode.
+//!
+//! For `N = 3` the attached mass is a point mass on the translational axes: `m_a Jₚᵀ Jₚ` with
+//! `Jₚ` the `(x, y)` rows of `J` (no rotational inertia on `φ`).
 
-use crate::arm_site::{ArmSite, Interaction};
+use crate::arm_model::{ArmParameters, TrueArm};
+use crate::arm_site::{ArmSite, Interaction, rosenbrock_supports};
 use crate::integrator::Integrator;
-use crate::interaction::{Environment, Hand};
+use crate::interaction::{Environment, Hand, embed, planar, translational};
 use crate::plant::{
     ArmSpec, Command, Commands, ContactReport, Plant, PlantError, PlantSpec, Sensors, Side,
     SideSensors,
 };
-use nalgebra::{Matrix2, Vector2};
-use teleop_core::{CartesianArm, TwoLinkArm};
+use teleop_core::{CartesianArm, Matrix, TwoLinkParams, Vector};
 
 /// Joint state of one arm.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct JointState {
+pub struct JointState<const N: usize = 2> {
     /// Joint positions (rad).
-    pub q: Vector2<f64>,
+    pub q: Vector<N>,
     /// Joint velocities (rad/s).
-    pub qd: Vector2<f64>,
+    pub qd: Vector<N>,
 }
 
 /// The arm's acceleration as an affine function of its command at one state.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AffineResponse {
+pub struct AffineResponse<const N: usize = 2> {
     /// True Jacobian.
-    pub jacobian: Matrix2<f64>,
+    pub jacobian: Matrix<N>,
     /// `A = M + m_a JᵀJ`, inverted.
-    pub inertia_inv: Matrix2<f64>,
+    pub inertia_inv: Matrix<N>,
     /// `b = Jᵀ f_ext − V − G − m_a Jᵀ J' q' − τ_friction`.
-    pub bias: Vector2<f64>,
+    pub bias: Vector<N>,
     /// `J' q'`.
-    pub jdot_qd: Vector2<f64>,
+    pub jdot_qd: Vector<N>,
     /// End-effector position.
-    pub x: Vector2<f64>,
+    pub x: Vector<N>,
     /// End-effector velocity.
-    pub xd: Vector2<f64>,
+    pub xd: Vector<N>,
 }
 
-impl AffineResponse {
+impl AffineResponse<2> {
     /// All zero (a placeholder before the first evaluation).
     pub const ZERO: Self = Self {
-        jacobian: Matrix2::new(0.0, 0.0, 0.0, 0.0),
-        inertia_inv: Matrix2::new(0.0, 0.0, 0.0, 0.0),
-        bias: Vector2::new(0.0, 0.0),
-        jdot_qd: Vector2::new(0.0, 0.0),
-        x: Vector2::new(0.0, 0.0),
-        xd: Vector2::new(0.0, 0.0),
+        jacobian: nalgebra::Matrix2::new(0.0, 0.0, 0.0, 0.0),
+        inertia_inv: nalgebra::Matrix2::new(0.0, 0.0, 0.0, 0.0),
+        bias: nalgebra::Vector2::new(0.0, 0.0),
+        jdot_qd: nalgebra::Vector2::new(0.0, 0.0),
+        x: nalgebra::Vector2::new(0.0, 0.0),
+        xd: nalgebra::Vector2::new(0.0, 0.0),
     };
+}
+
+impl<const N: usize> AffineResponse<N> {
+    /// All zero ([`AffineResponse::ZERO`] for any `N`).
+    pub fn zero() -> Self {
+        Self {
+            jacobian: Matrix::<N>::zeros(),
+            inertia_inv: Matrix::<N>::zeros(),
+            bias: Vector::<N>::zeros(),
+            jdot_qd: Vector::<N>::zeros(),
+            x: Vector::<N>::zeros(),
+            xd: Vector::<N>::zeros(),
+        }
+    }
 
     /// Joint accelerations for joint torques `tau`.
-    pub fn qdd(&self, tau: &Vector2<f64>) -> Vector2<f64> {
+    pub fn qdd(&self, tau: &Vector<N>) -> Vector<N> {
         self.inertia_inv * (tau + self.bias)
     }
 
     /// Joint torques of a command.
-    pub fn torque(&self, cmd: &Command) -> Vector2<f64> {
+    pub fn torque(&self, cmd: &Command<N>) -> Vector<N> {
         match cmd {
             Command::CartesianForce(f) => self.jacobian.transpose() * f,
             Command::JointTorque(t) => *t,
@@ -73,62 +91,81 @@ impl AffineResponse {
     }
 
     /// End-effector acceleration for joint torques `tau`.
-    pub fn xdd(&self, tau: &Vector2<f64>) -> Vector2<f64> {
+    pub fn xdd(&self, tau: &Vector<N>) -> Vector<N> {
         self.jacobian * self.qdd(tau) + self.jdot_qd
     }
 }
 
 /// One arm of the analytic plant.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AnalyticArm {
+pub struct AnalyticArm<const N: usize = 2, P: ArmParameters<N> = TwoLinkParams> {
     /// The true model (with payload).
-    pub model: TwoLinkArm,
+    pub model: P::Model,
     /// Its specification.
-    pub spec: ArmSpec,
+    pub spec: ArmSpec<N, P>,
 }
 
-impl AnalyticArm {
+/// `Jᵀ Jₚ`, with `Jₚ` the translational rows of `J`: the Gram matrix of a point mass at the
+/// end effector (`JᵀJ` for `N = 2`).
+#[inline]
+fn point_mass_gram<const N: usize>(j: &Matrix<N>) -> Matrix<N> {
+    let mut jp = *j;
+    for r in 2..N {
+        jp.row_mut(r).fill(0.0);
+    }
+    j.transpose() * jp
+}
+
+impl<const N: usize, P: ArmParameters<N>> AnalyticArm<N, P> {
+    /// The arm of a specification under gravity `g`.
+    pub fn new(spec: &ArmSpec<N, P>, gravity: f64) -> Self {
+        Self {
+            model: spec.arm(gravity),
+            spec: *spec,
+        }
+    }
+
     /// The affine acceleration response at `state`, with `attached_mass` at the end effector
     /// and the external force `f_ext(x, x')` (without its inertial part).
     pub fn response(
         &self,
-        state: &JointState,
+        state: &JointState<N>,
         attached_mass: f64,
-        f_ext: impl Fn(&Vector2<f64>, &Vector2<f64>) -> Vector2<f64>,
-    ) -> Result<AffineResponse, teleop_core::ArmError> {
+        f_ext: impl Fn(&Vector<N>, &Vector<N>) -> Vector<N>,
+    ) -> Result<AffineResponse<N>, teleop_core::ArmError> {
         let q = &state.q;
         self.response_with_trig(
             state,
-            &[q[0].sin_cos(), q[1].sin_cos()],
+            &std::array::from_fn(|i| q[i].sin_cos()),
             attached_mass,
             f_ext,
         )
     }
 
     /// [`Self::response`] with the sines and cosines of the joint angles given,
-    /// `trig = [(sin q1, cos q1), (sin q2, cos q2)]` ([`TwoLinkArm::joint_terms_from_trig`]).
+    /// `trig[i] = (sin qᵢ, cos qᵢ)` ([`TrueArm::joint_terms_with_trig`]).
     pub(crate) fn response_with_trig(
         &self,
-        state: &JointState,
-        trig: &[(f64, f64); 2],
+        state: &JointState<N>,
+        trig: &[(f64, f64); N],
         attached_mass: f64,
-        f_ext: impl Fn(&Vector2<f64>, &Vector2<f64>) -> Vector2<f64>,
-    ) -> Result<AffineResponse, teleop_core::ArmError> {
+        f_ext: impl Fn(&Vector<N>, &Vector<N>) -> Vector<N>,
+    ) -> Result<AffineResponse<N>, teleop_core::ArmError> {
         let (q, qd) = (&state.q, &state.qd);
         if !(q.iter().chain(qd.iter()).all(|v| v.is_finite())) {
             return Err(teleop_core::ArmError::NonFinite);
         }
-        let t = self.model.joint_terms_from_trig(trig, qd);
+        let t = self.model.joint_terms_with_trig(q, trig, qd);
         let j = t.jacobian;
         let jdot_qd = t.jdot_qd;
         let x = t.x;
         let xd = j * qd;
-        let a = t.inertia + j.transpose() * j * attached_mass;
+        let a = t.inertia + point_mass_gram(&j) * attached_mass;
         let inertia_inv = a
             .try_inverse()
             .ok_or(teleop_core::ArmError::InertiaNotPositiveDefinite)?;
         let bias = j.transpose()
-            * (f_ext(&x, &xd) + self.spec.disturbance - jdot_qd * attached_mass)
+            * (f_ext(&x, &xd) + self.spec.disturbance - translational(&jdot_qd) * attached_mass)
             - t.coriolis
             - t.gravity
             - self.spec.friction.torque(qd);
@@ -143,32 +180,32 @@ impl AnalyticArm {
     }
 }
 
-/// The analytic master–slave plant.
+/// The analytic master–slave plant with `N` joints per arm.
 #[derive(Debug, Clone)]
-pub struct AnalyticPlant {
+pub struct AnalyticPlant<const N: usize = 2, P: ArmParameters<N> = TwoLinkParams> {
     /// Master arm.
-    pub master: AnalyticArm,
+    pub master: AnalyticArm<N, P>,
     /// Slave arm.
-    pub slave: AnalyticArm,
+    pub slave: AnalyticArm<N, P>,
     /// Hand on the master.
-    pub hand: Hand,
+    pub hand: Hand<N>,
     /// Environment at the slave.
-    pub environment: Environment,
-    state: [JointState; 2],
+    pub environment: Environment<N>,
+    state: [JointState<N>; 2],
     time: f64,
-    commands: Commands,
+    commands: Commands<N>,
     /// Both arms' responses at `(state, time)` (they do not depend on the commands): the next
     /// step's first RK4 stage and the sensors, computed once at the end of each step.
-    resp: [AffineResponse; 2],
+    resp: [AffineResponse<N>; 2],
     /// How [`Plant::step`] integrates.
     integrator: Integrator,
     /// Each site's W-method step proposal for the next call (NaN: start with the step).
     next_step: [f64; 2],
 }
 
-impl AnalyticPlant {
+impl<const N: usize, P: ArmParameters<N>> AnalyticPlant<N, P> {
     /// Builds the plant at its initial state (at rest, zero commands).
-    pub fn new(spec: &PlantSpec) -> Result<Self, PlantError> {
+    pub fn new(spec: &PlantSpec<N, P>) -> Result<Self, PlantError> {
         if matches!(spec.environment, Environment::RigidWall(_)) {
             return Err(PlantError::Unsupported(
                 "the analytic plant has no contact solver: use a compliant_wall environment or \
@@ -176,13 +213,10 @@ impl AnalyticPlant {
                     .into(),
             ));
         }
-        let arm = |s: &ArmSpec| AnalyticArm {
-            model: s.arm(spec.gravity),
-            spec: *s,
-        };
-        let rest = |s: &ArmSpec| JointState {
+        let arm = |s: &ArmSpec<N, P>| AnalyticArm::new(s, spec.gravity);
+        let rest = |s: &ArmSpec<N, P>| JointState {
             q: s.initial_q,
-            qd: Vector2::zeros(),
+            qd: Vector::<N>::zeros(),
         };
         let mut plant = Self {
             master: arm(&spec.master),
@@ -191,8 +225,8 @@ impl AnalyticPlant {
             environment: spec.environment.clone(),
             state: [rest(&spec.master), rest(&spec.slave)],
             time: 0.0,
-            commands: Commands::ZERO,
-            resp: [AffineResponse::ZERO; 2],
+            commands: Commands::zero(),
+            resp: [AffineResponse::zero(); 2],
             integrator: Integrator::Rk4,
             next_step: [f64::NAN; 2],
         };
@@ -200,10 +234,16 @@ impl AnalyticPlant {
         Ok(plant)
     }
 
-    /// The same plant stepped by `integrator` (RK4 by default).
-    pub fn with_integrator(mut self, integrator: Integrator) -> Self {
+    /// The same plant stepped by `integrator` (RK4 by default). The W-method needs
+    /// `N ≤ 4` ([`rosenbrock_supports`]).
+    pub fn with_integrator(mut self, integrator: Integrator) -> Result<Self, PlantError> {
+        if integrator.is_rosenbrock() && !rosenbrock_supports(N) {
+            return Err(PlantError::Unsupported(format!(
+                "the rosenbrock integrator supports 1 to 4 joints, not {N}"
+            )));
+        }
         self.integrator = integrator;
-        self
+        Ok(self)
     }
 
     /// The integrator [`Plant::step`] uses.
@@ -213,7 +253,7 @@ impl AnalyticPlant {
 
     /// The master with the hand, or the slave with the environment, under the held command:
     /// the system each arm's step integrates (the two are decoupled given the commands).
-    pub fn site(&self, side: Side) -> ArmSite<'_> {
+    pub fn site(&self, side: Side) -> ArmSite<'_, N, P> {
         match side {
             Side::Master => ArmSite {
                 arm: &self.master,
@@ -229,7 +269,7 @@ impl AnalyticPlant {
     }
 
     /// Joint states `[master, slave]`.
-    pub fn joint_states(&self) -> [JointState; 2] {
+    pub fn joint_states(&self) -> [JointState<N>; 2] {
         self.state
     }
 
@@ -237,7 +277,7 @@ impl AnalyticPlant {
     pub fn set_joint_states(
         &mut self,
         time: f64,
-        state: [JointState; 2],
+        state: [JointState<N>; 2],
     ) -> Result<(), PlantError> {
         self.resp = self.responses(&state, time)?;
         self.time = time;
@@ -248,9 +288,9 @@ impl AnalyticPlant {
     /// Both arms' affine responses at `state` and time `t`.
     pub fn responses(
         &self,
-        state: &[JointState; 2],
+        state: &[JointState<N>; 2],
         t: f64,
-    ) -> Result<[AffineResponse; 2], PlantError> {
+    ) -> Result<[AffineResponse<N>; 2], PlantError> {
         let m = self
             .master
             .response(&state[0], self.hand.impedance.mass, |x, xd| {
@@ -278,11 +318,11 @@ impl AnalyticPlant {
     /// Sensor readings for given responses and applied joint torques.
     pub fn sensors_from(
         &self,
-        state: &[JointState; 2],
-        resp: &[AffineResponse; 2],
-        tau: &[Vector2<f64>; 2],
+        state: &[JointState<N>; 2],
+        resp: &[AffineResponse<N>; 2],
+        tau: &[Vector<N>; 2],
         t: f64,
-    ) -> Sensors {
+    ) -> Sensors<N> {
         let xdd_m = resp[0].xdd(&tau[0]);
         let xdd_s = resp[1].xdd(&tau[1]);
         Sensors {
@@ -309,16 +349,16 @@ impl AnalyticPlant {
     /// parts (the base point of the continuous-mode loop solve).
     pub fn sensors_at_zero_acceleration(
         &self,
-        state: &[JointState; 2],
-        resp: &[AffineResponse; 2],
+        state: &[JointState<N>; 2],
+        resp: &[AffineResponse<N>; 2],
         t: f64,
-    ) -> Sensors {
-        let side = |i: usize, force: Vector2<f64>| SideSensors {
+    ) -> Sensors<N> {
+        let side = |i: usize, force: Vector<N>| SideSensors {
             q: state[i].q,
             qd: state[i].qd,
             x: resp[i].x,
             xd: resp[i].xd,
-            xdd: Vector2::zeros(),
+            xdd: Vector::<N>::zeros(),
             force,
         };
         Sensors {
@@ -335,12 +375,15 @@ impl AnalyticPlant {
     }
 
     /// Contact force on the slave's end effector and wall penetration for given readings.
-    pub fn contact_at(&self, s: &SideSensors) -> ContactReport {
+    pub fn contact_at(&self, s: &SideSensors<N>) -> ContactReport<N> {
         match &self.environment {
-            Environment::CompliantWall(w) => ContactReport {
-                force: w.contact_force(&s.x, &s.xd),
-                penetration: w.penetration(&s.x, &s.xd).0.max(0.0),
-            },
+            Environment::CompliantWall(w) => {
+                let (x, xd) = (planar(&s.x), planar(&s.xd));
+                ContactReport {
+                    force: embed(&w.contact_force(&x, &xd)),
+                    penetration: w.penetration(&x, &xd).0.max(0.0),
+                }
+            }
             _ => ContactReport {
                 force: -s.force,
                 penetration: 0.0,
@@ -350,14 +393,18 @@ impl AnalyticPlant {
 }
 
 /// `s + k·d` for a pair of joint states.
-pub fn add_scaled(s: &[JointState; 2], d: &[JointState; 2], k: f64) -> [JointState; 2] {
+pub fn add_scaled<const N: usize>(
+    s: &[JointState<N>; 2],
+    d: &[JointState<N>; 2],
+    k: f64,
+) -> [JointState<N>; 2] {
     std::array::from_fn(|i| JointState {
         q: s[i].q + d[i].q * k,
         qd: s[i].qd + d[i].qd * k,
     })
 }
 
-impl Plant for AnalyticPlant {
+impl<const N: usize, P: ArmParameters<N>> Plant<N> for AnalyticPlant<N, P> {
     fn name(&self) -> &'static str {
         "analytic"
     }
@@ -366,7 +413,7 @@ impl Plant for AnalyticPlant {
         self.time
     }
 
-    fn set_commands(&mut self, commands: &Commands) {
+    fn set_commands(&mut self, commands: &Commands<N>) {
         self.commands = *commands;
     }
 
@@ -404,7 +451,7 @@ impl Plant for AnalyticPlant {
         Ok(())
     }
 
-    fn sensors(&self) -> Sensors {
+    fn sensors(&self) -> Sensors<N> {
         let tau = [
             self.resp[0].torque(&self.commands.master),
             self.resp[1].torque(&self.commands.slave),
@@ -412,7 +459,7 @@ impl Plant for AnalyticPlant {
         self.sensors_from(&self.state, &self.resp, &tau, self.time)
     }
 
-    fn contact(&self) -> ContactReport {
+    fn contact(&self) -> ContactReport<N> {
         self.contact_at(&self.sensors().slave)
     }
 
@@ -427,6 +474,8 @@ mod tests {
     use super::*;
     use crate::friction::{JointFriction, StribeckFriction};
     use crate::interaction::{ForceProfile, Impedance};
+    #[allow(unused_imports)]
+    use nalgebra::{Matrix2, Vector2};
     use teleop_core::TwoLinkParams;
 
     fn free_spec() -> PlantSpec {
@@ -457,6 +506,7 @@ mod tests {
                 },
                 rest: Vector2::zeros(),
                 exogenous: ForceProfile::Zero,
+                rotation: crate::interaction::RotationalImpedance::NONE,
             },
             environment: Environment::Free,
         }

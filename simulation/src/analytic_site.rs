@@ -10,54 +10,58 @@
 //! [`crate::site::SitePair`] of two analytic sites gives the analytic plant's bits.
 
 use crate::analytic_plant::{AffineResponse, AnalyticArm, JointState};
-use crate::arm_site::ArmSite;
+use crate::arm_model::ArmParameters;
+use crate::arm_site::{ArmSite, rosenbrock_supports};
 use crate::integrator::Integrator;
 use crate::interaction::Environment;
 use crate::plant::{ContactReport, PlantError, Side, SideSensors};
 use crate::site::{Site, SiteCommand, SiteFeedthrough, SiteInteraction, SiteSnapshot, SiteSpec};
-use nalgebra::{Matrix2, Vector2};
-use teleop_core::CartesianArm;
+use teleop_core::{CartesianArm, Matrix, TwoLinkParams, Vector};
 
 /// One arm with its hand or environment, on the analytic equations of motion.
 #[derive(Debug, Clone, PartialEq)]
-pub struct AnalyticSite {
-    arm: AnalyticArm,
-    interaction: SiteInteraction,
+pub struct AnalyticSite<const N: usize = 2, P: ArmParameters<N> = TwoLinkParams> {
+    arm: AnalyticArm<N, P>,
+    interaction: SiteInteraction<N>,
     integrator: Integrator,
     step: f64,
-    state: JointState,
+    state: JointState<N>,
     /// The response at `(state, time)` (it does not depend on the command): the next step's
     /// first stage and the outputs.
-    resp: AffineResponse,
+    resp: AffineResponse<N>,
     time: f64,
-    command: SiteCommand,
+    command: SiteCommand<N>,
     /// The W-method's step proposal for the next interval.
     next_step: f64,
 }
 
 /// The dynamic state of an [`AnalyticSite`] (its parameters stay with the site).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AnalyticSiteState {
+pub struct AnalyticSiteState<const N: usize = 2> {
     /// Joint positions and velocities.
-    pub joints: JointState,
+    pub joints: JointState<N>,
     /// Time (s).
     pub time: f64,
     /// The command held.
-    pub command: SiteCommand,
+    pub command: SiteCommand<N>,
     /// The W-method's step proposal for the next interval (s).
     pub next_step: f64,
     /// The response at `(joints, time)`.
-    pub response: AffineResponse,
+    pub response: AffineResponse<N>,
 }
 
-impl AnalyticSite {
+impl<const N: usize, P: ArmParameters<N>> AnalyticSite<N, P> {
     /// The site at rest in its initial pose at time 0 with no command, integrated by
     /// `integrator` in internal steps of `step`.
     ///
     /// Refuses a rigid wall (the analytic model has no contact solver), a `step` that is not
     /// positive and finite, a W-method tolerance that is not, and an initial state the model
     /// cannot evaluate.
-    pub fn new(spec: &SiteSpec, integrator: Integrator, step: f64) -> Result<Self, PlantError> {
+    pub fn new(
+        spec: &SiteSpec<N, P>,
+        integrator: Integrator,
+        step: f64,
+    ) -> Result<Self, PlantError> {
         if matches!(
             spec.interaction,
             SiteInteraction::Environment(Environment::RigidWall(_))
@@ -78,13 +82,15 @@ impl AnalyticSite {
                 "W-method tolerance {tolerance} must be positive and finite"
             )));
         }
-        let arm = AnalyticArm {
-            model: spec.arm.arm(spec.gravity),
-            spec: spec.arm,
-        };
+        if integrator.is_rosenbrock() && !rosenbrock_supports(N) {
+            return Err(PlantError::Unsupported(format!(
+                "the rosenbrock integrator supports 1 to 4 joints, not {N}"
+            )));
+        }
+        let arm = AnalyticArm::new(&spec.arm, spec.gravity);
         let state = JointState {
             q: spec.arm.initial_q,
-            qd: Vector2::zeros(),
+            qd: Vector::<N>::zeros(),
         };
         let mut site = Self {
             arm,
@@ -92,9 +98,9 @@ impl AnalyticSite {
             integrator,
             step,
             state,
-            resp: AffineResponse::ZERO,
+            resp: AffineResponse::zero(),
             time: 0.0,
-            command: SiteCommand::ZERO,
+            command: SiteCommand::zero(),
             next_step: step,
         };
         site.resp = site.response_at(&state, 0.0)?;
@@ -107,7 +113,7 @@ impl AnalyticSite {
         Ok(self)
     }
 
-    fn view(&self) -> ArmSite<'_> {
+    fn view(&self) -> ArmSite<'_, N, P> {
         ArmSite {
             arm: &self.arm,
             interaction: self.interaction.as_interaction(),
@@ -115,7 +121,7 @@ impl AnalyticSite {
         }
     }
 
-    fn response_at(&self, state: &JointState, t: f64) -> Result<AffineResponse, PlantError> {
+    fn response_at(&self, state: &JointState<N>, t: f64) -> Result<AffineResponse<N>, PlantError> {
         self.view()
             .response(state, t)
             .map_err(|source| PlantError::Arm {
@@ -126,12 +132,12 @@ impl AnalyticSite {
     }
 
     /// The arm (true model and specification).
-    pub fn arm(&self) -> &AnalyticArm {
+    pub fn arm(&self) -> &AnalyticArm<N, P> {
         &self.arm
     }
 
     /// The hand or environment.
-    pub fn interaction(&self) -> &SiteInteraction {
+    pub fn interaction(&self) -> &SiteInteraction<N> {
         &self.interaction
     }
 
@@ -141,17 +147,17 @@ impl AnalyticSite {
     }
 
     /// Joint positions and velocities.
-    pub fn joint_state(&self) -> JointState {
+    pub fn joint_state(&self) -> JointState<N> {
         self.state
     }
 
     /// The affine response at the current state.
-    pub fn response(&self) -> &AffineResponse {
+    pub fn response(&self) -> &AffineResponse<N> {
         &self.resp
     }
 
     /// Moves the site to `state` at time `t` (outputs re-evaluated there).
-    pub fn set_joint_state(&mut self, t: f64, state: JointState) -> Result<(), PlantError> {
+    pub fn set_joint_state(&mut self, t: f64, state: JointState<N>) -> Result<(), PlantError> {
         self.resp = self.response_at(&state, t)?;
         self.state = state;
         self.time = t;
@@ -159,7 +165,7 @@ impl AnalyticSite {
     }
 }
 
-impl Site for AnalyticSite {
+impl<const N: usize, P: ArmParameters<N>> Site<N> for AnalyticSite<N, P> {
     fn side(&self) -> Side {
         self.interaction.side()
     }
@@ -176,11 +182,11 @@ impl Site for AnalyticSite {
         self.step
     }
 
-    fn command(&self) -> SiteCommand {
+    fn command(&self) -> SiteCommand<N> {
         self.command
     }
 
-    fn set_command(&mut self, command: &SiteCommand) {
+    fn set_command(&mut self, command: &SiteCommand<N>) {
         self.command = *command;
     }
 
@@ -211,19 +217,19 @@ impl Site for AnalyticSite {
         Ok(())
     }
 
-    fn sensors(&self) -> SideSensors {
+    fn sensors(&self) -> SideSensors<N> {
         self.view().sensors(&self.state, &self.resp, self.time)
     }
 
-    fn contact(&self) -> ContactReport {
+    fn contact(&self) -> ContactReport<N> {
         self.interaction.contact(&self.sensors())
     }
 
-    fn friction_torque(&self) -> Vector2<f64> {
+    fn friction_torque(&self) -> Vector<N> {
         self.arm.spec.friction.torque(&self.state.qd)
     }
 
-    fn exogenous_force(&self) -> Vector2<f64> {
+    fn exogenous_force(&self) -> Vector<N> {
         self.interaction.exogenous_force(self.time)
     }
 
@@ -231,23 +237,31 @@ impl Site for AnalyticSite {
         self.arm.model.energy(&self.state.q, &self.state.qd)
     }
 
-    fn feedthrough(&self) -> SiteFeedthrough {
+    fn feedthrough(&self) -> SiteFeedthrough<N> {
         affine_feedthrough(&self.resp, &self.interaction)
     }
 }
 
 /// The exact blocks of [`SiteFeedthrough`] from an affine response: `∂x''/∂tau = J A⁻¹`,
 /// `∂x''/∂f = J A⁻¹ Jᵀ`, the measured force `gain · ∂x''` with the interaction's
-/// [`SiteInteraction::force_acceleration_gain`], and the contact force `−∂fe` where it is `−fe`.
-pub fn affine_feedthrough(resp: &AffineResponse, interaction: &SiteInteraction) -> SiteFeedthrough {
+/// [`SiteInteraction::force_acceleration_gain`] on the translational rows (a point mass: no
+/// inertia on `φ`), and the contact force `−∂fe` where it is `−fe`.
+pub fn affine_feedthrough<const N: usize>(
+    resp: &AffineResponse<N>,
+    interaction: &SiteInteraction<N>,
+) -> SiteFeedthrough<N> {
     let xdd_tau = resp.jacobian * resp.inertia_inv;
     let xdd_f = xdd_tau * resp.jacobian.transpose();
     let gain = interaction.force_acceleration_gain();
-    let (force_f, force_tau) = (xdd_f * gain, xdd_tau * gain);
+    let (mut force_f, mut force_tau) = (xdd_f * gain, xdd_tau * gain);
+    for r in 2..N {
+        force_f.row_mut(r).fill(0.0);
+        force_tau.row_mut(r).fill(0.0);
+    }
     let (contact_f, contact_tau) = if interaction.contact_is_minus_force() {
         (-force_f, -force_tau)
     } else {
-        (Matrix2::zeros(), Matrix2::zeros())
+        (Matrix::<N>::zeros(), Matrix::<N>::zeros())
     };
     SiteFeedthrough {
         xdd_f,
@@ -259,10 +273,10 @@ pub fn affine_feedthrough(resp: &AffineResponse, interaction: &SiteInteraction) 
     }
 }
 
-impl SiteSnapshot for AnalyticSite {
-    type Snapshot = AnalyticSiteState;
+impl<const N: usize, P: ArmParameters<N>> SiteSnapshot for AnalyticSite<N, P> {
+    type Snapshot = AnalyticSiteState<N>;
 
-    fn snapshot(&self) -> AnalyticSiteState {
+    fn snapshot(&self) -> AnalyticSiteState<N> {
         AnalyticSiteState {
             joints: self.state,
             time: self.time,
@@ -272,7 +286,7 @@ impl SiteSnapshot for AnalyticSite {
         }
     }
 
-    fn restore(&mut self, s: &AnalyticSiteState) {
+    fn restore(&mut self, s: &AnalyticSiteState<N>) {
         self.state = s.joints;
         self.time = s.time;
         self.command = s.command;
@@ -281,15 +295,15 @@ impl SiteSnapshot for AnalyticSite {
     }
 }
 
-impl AnalyticSite {
+impl<const N: usize, P: ArmParameters<N>> AnalyticSite<N, P> {
     /// Restores a dynamic state given without its response (e.g. decoded from bytes): the
     /// response is evaluated at `(joints, time)`, and a state the model cannot evaluate is
     /// refused with the site unchanged.
     pub fn restore_evaluated(
         &mut self,
-        joints: JointState,
+        joints: JointState<N>,
         time: f64,
-        command: SiteCommand,
+        command: SiteCommand<N>,
         next_step: f64,
     ) -> Result<(), PlantError> {
         if !(next_step.is_finite() && next_step > 0.0) {
@@ -337,6 +351,8 @@ mod tests {
     use crate::plant::{Command, Commands, Plant};
     use crate::run::{native_controller, nominal_models};
     use crate::scenario::Scenario;
+    #[allow(unused_imports)]
+    use nalgebra::{Matrix2, Vector2};
 
     const PAPER: &str = include_str!("../../scenarios/paper.toml");
 

@@ -15,25 +15,26 @@
 //! slow time scale; a W-method keeps its order without them.
 
 use crate::analytic_plant::{AffineResponse, AnalyticArm, JointState};
+use crate::arm_model::ArmParameters;
 use crate::integrator::{
     Integrator, MechanicalJacobian, StepControl, StepError, StiffSystem, ros34pw2_advance,
 };
 use crate::interaction::{Environment, Hand};
 use crate::plant::SideSensors;
 use crate::site::SiteCommand;
-use nalgebra::{Matrix2, Vector2, Vector4};
-use teleop_core::ArmError;
+use nalgebra::SVector;
+use teleop_core::{ArmError, Matrix, TwoLinkParams, Vector};
 
 /// What acts on the arm's end effector besides its command.
 #[derive(Debug, Clone, Copy)]
-pub enum Interaction<'a> {
+pub enum Interaction<'a, const N: usize = 2> {
     /// The operator's hand on the master (`fh` is the force on the arm).
-    Hand(&'a Hand),
+    Hand(&'a Hand<N>),
     /// The environment at the slave (the arm feels `−fe`).
-    Environment(&'a Environment),
+    Environment(&'a Environment<N>),
 }
 
-impl Interaction<'_> {
+impl<const N: usize> Interaction<'_, N> {
     /// Mass attached at the end effector as inertia only (kg).
     pub fn attached_mass(&self) -> f64 {
         match self {
@@ -43,7 +44,7 @@ impl Interaction<'_> {
     }
 
     /// The force on the end effector without the attached mass's inertia (N).
-    pub fn force_on_arm(&self, t: f64, x: &Vector2<f64>, xd: &Vector2<f64>) -> Vector2<f64> {
+    pub fn force_on_arm(&self, t: f64, x: &Vector<N>, xd: &Vector<N>) -> Vector<N> {
         match self {
             Self::Hand(h) => h.force_without_inertia(t, x, xd),
             Self::Environment(e) => -e.force_without_inertia(t, x, xd),
@@ -54,10 +55,10 @@ impl Interaction<'_> {
     pub fn measured_force(
         &self,
         t: f64,
-        x: &Vector2<f64>,
-        xd: &Vector2<f64>,
-        xdd: &Vector2<f64>,
-    ) -> Vector2<f64> {
+        x: &Vector<N>,
+        xd: &Vector<N>,
+        xdd: &Vector<N>,
+    ) -> Vector<N> {
         match self {
             Self::Hand(h) => h.force(t, x, xd, xdd),
             Self::Environment(e) => e.force(t, x, xd, xdd),
@@ -65,16 +66,9 @@ impl Interaction<'_> {
     }
 
     /// `(K, B)` with `∂F/∂x = −K`, `∂F/∂ẋ = −B` for the force on the arm `F`.
-    pub fn stiffness_damping(
-        &self,
-        x: &Vector2<f64>,
-        xd: &Vector2<f64>,
-    ) -> (Matrix2<f64>, Matrix2<f64>) {
+    pub fn stiffness_damping(&self, x: &Vector<N>, xd: &Vector<N>) -> (Matrix<N>, Matrix<N>) {
         match self {
-            Self::Hand(h) => (
-                Matrix2::identity() * h.impedance.stiffness,
-                Matrix2::identity() * h.impedance.damping,
-            ),
+            Self::Hand(h) => h.stiffness_damping(),
             Self::Environment(e) => e.linearization(x, xd),
         }
     }
@@ -82,13 +76,13 @@ impl Interaction<'_> {
 
 /// One arm, its interaction and its held command: an ODE in `[q, q̇]`.
 #[derive(Debug, Clone, Copy)]
-pub struct ArmSite<'a> {
+pub struct ArmSite<'a, const N: usize = 2, P: ArmParameters<N> = TwoLinkParams> {
     /// The arm's true model and specification.
-    pub arm: &'a AnalyticArm,
+    pub arm: &'a AnalyticArm<N, P>,
     /// Hand or environment.
-    pub interaction: Interaction<'a>,
+    pub interaction: Interaction<'a, N>,
     /// The command held over the step.
-    pub command: SiteCommand,
+    pub command: SiteCommand<N>,
 }
 
 /// Why [`ArmSite::step`] failed, and at which evaluation time.
@@ -100,22 +94,35 @@ pub struct StepFailure {
     pub time: f64,
 }
 
-/// `[q, q̇]` as one vector.
-pub fn pack(s: &JointState) -> Vector4<f64> {
-    Vector4::new(s.q[0], s.q[1], s.qd[0], s.qd[1])
+/// `[q, q̇]` as one vector (`D = 2N`).
+pub fn pack<const N: usize, const D: usize>(s: &JointState<N>) -> SVector<f64, D> {
+    debug_assert_eq!(D, 2 * N);
+    SVector::<f64, D>::from_fn(|i, _| if i < N { s.q[i] } else { s.qd[i - N] })
 }
 
-/// The joint state of a packed vector.
-pub fn unpack(y: &Vector4<f64>) -> JointState {
+/// The joint state of a packed vector (`D = 2N`).
+pub fn unpack<const N: usize, const D: usize>(y: &SVector<f64, D>) -> JointState<N> {
+    debug_assert_eq!(D, 2 * N);
     JointState {
-        q: Vector2::new(y[0], y[1]),
-        qd: Vector2::new(y[2], y[3]),
+        q: Vector::<N>::from_fn(|i, _| y[i]),
+        qd: Vector::<N>::from_fn(|i, _| y[N + i]),
     }
 }
 
-impl ArmSite<'_> {
+/// `[q̇, q̈]` as one vector (`D = 2N`).
+fn pack_rate<const N: usize, const D: usize>(qd: &Vector<N>, qdd: &Vector<N>) -> SVector<f64, D> {
+    SVector::<f64, D>::from_fn(|i, _| if i < N { qd[i] } else { qdd[i - N] })
+}
+
+/// Whether the W-method supports `N` joints: its packed state `[q, q̇]` has `2N` entries, a
+/// size stable Rust cannot compute from `N`, so [`ArmSite::step`] lists the sizes.
+pub const fn rosenbrock_supports(n: usize) -> bool {
+    n >= 1 && n <= 4
+}
+
+impl<const N: usize, P: ArmParameters<N>> ArmSite<'_, N, P> {
     /// The arm's affine acceleration response at `state`, time `t`.
-    pub fn response(&self, state: &JointState, t: f64) -> Result<AffineResponse, ArmError> {
+    pub fn response(&self, state: &JointState<N>, t: f64) -> Result<AffineResponse<N>, ArmError> {
         self.arm
             .response(state, self.interaction.attached_mass(), |x, xd| {
                 self.interaction.force_on_arm(t, x, xd)
@@ -125,10 +132,10 @@ impl ArmSite<'_> {
     /// [`Self::response`] with the joint angles' sines and cosines from `base`.
     fn response_near(
         &self,
-        state: &JointState,
+        state: &JointState<N>,
         t: f64,
-        base: &TrigBase,
-    ) -> Result<AffineResponse, ArmError> {
+        base: &TrigBase<N>,
+    ) -> Result<AffineResponse<N>, ArmError> {
         self.arm.response_with_trig(
             state,
             &base.near(&state.q),
@@ -138,12 +145,17 @@ impl ArmSite<'_> {
     }
 
     /// Joint accelerations under the held command.
-    pub fn qdd(&self, resp: &AffineResponse) -> Vector2<f64> {
+    pub fn qdd(&self, resp: &AffineResponse<N>) -> Vector<N> {
         resp.qdd(&self.command.torque(&resp.jacobian))
     }
 
     /// The sensors at `state` with its response (acceleration under the held command).
-    pub fn sensors(&self, state: &JointState, resp: &AffineResponse, t: f64) -> SideSensors {
+    pub fn sensors(
+        &self,
+        state: &JointState<N>,
+        resp: &AffineResponse<N>,
+        t: f64,
+    ) -> SideSensors<N> {
         let xdd = resp.xdd(&self.command.torque(&resp.jacobian));
         SideSensors {
             q: state.q,
@@ -156,10 +168,14 @@ impl ArmSite<'_> {
     }
 
     /// The W-method's Jacobian approximation at `state` (see the module docs).
-    pub fn jacobian(&self, state: &JointState, resp: &AffineResponse) -> MechanicalJacobian<2> {
+    pub fn jacobian(
+        &self,
+        state: &JointState<N>,
+        resp: &AffineResponse<N>,
+    ) -> MechanicalJacobian<N> {
         let j = resp.jacobian;
         let (k, b) = self.interaction.stiffness_damping(&resp.x, &resp.xd);
-        let d = Matrix2::from_diagonal(&self.arm.spec.friction.slope(&state.qd));
+        let d = Matrix::<N>::from_diagonal(&self.arm.spec.friction.slope(&state.qd));
         MechanicalJacobian {
             wvp: -(resp.inertia_inv * (j.transpose() * k * j)),
             wvv: -(resp.inertia_inv * (d + j.transpose() * b * j)),
@@ -172,23 +188,23 @@ impl ArmSite<'_> {
     pub fn step(
         &self,
         integrator: Integrator,
-        state: &JointState,
-        resp: &AffineResponse,
+        state: &JointState<N>,
+        resp: &AffineResponse<N>,
         t: f64,
         dt: f64,
         next_step: &mut f64,
-    ) -> Result<(JointState, AffineResponse), StepFailure> {
+    ) -> Result<(JointState<N>, AffineResponse<N>), StepFailure> {
         let at_time = |time: f64| move |source: ArmError| StepFailure { source, time };
         // The W-method's stage points and end point are within |q̇| dt of the start: their
         // sines and cosines follow from the start's by angle addition (`TrigBase`).
         let mut base = None;
         let next = match integrator {
             Integrator::Rk4 => {
-                let rate = |s: &JointState, r: &AffineResponse| JointState {
+                let rate = |s: &JointState<N>, r: &AffineResponse<N>| JointState {
                     q: s.qd,
                     qd: self.qdd(r),
                 };
-                let at = |s: &JointState, d: &JointState, k: f64| JointState {
+                let at = |s: &JointState<N>, d: &JointState<N>, k: f64| JointState {
                     q: s.q + d.q * k,
                     qd: s.qd + d.qd * k,
                 };
@@ -206,37 +222,16 @@ impl ArmSite<'_> {
                 }
             }
             Integrator::Rosenbrock { tolerance } => {
-                let y = pack(state);
-                let q = self.qdd(resp);
-                let f0 = Vector4::new(state.qd[0], state.qd[1], q[0], q[1]);
-                let w = self.jacobian(state, resp);
                 let b = TrigBase::at(&state.q);
                 base = Some(b);
-                let mut sys = Stages {
-                    site: *self,
-                    base: b,
-                };
-                let control = StepControl {
-                    relative: 0.0,
-                    min_step: dt * 1e-9,
-                };
-                let h = if next_step.is_finite() && *next_step > 0.0 {
-                    *next_step
-                } else {
-                    dt
-                };
-                let absolute = site_tolerances(tolerance);
-                match ros34pw2_advance(&mut sys, t, t + dt, &y, &f0, &w, h, &absolute, &control) {
-                    Ok(a) => {
-                        *next_step = a.next_step;
-                        unpack(&a.y)
-                    }
-                    Err(StepError::System(e)) => return Err(at_time(t + dt)(e)),
-                    // I − γ h W is singular only for a non-positive-definite inertia; the error
-                    // control gives up only on a state the model cannot evaluate.
-                    Err(StepError::Singular) | Err(StepError::StepSizeUnderflow { .. }) => {
-                        return Err(at_time(t + dt)(ArmError::NonFinite));
-                    }
+                let args = (state, resp, b, t, dt, tolerance);
+                match N {
+                    1 => self.rosenbrock::<2>(args, next_step)?,
+                    2 => self.rosenbrock::<4>(args, next_step)?,
+                    3 => self.rosenbrock::<6>(args, next_step)?,
+                    4 => self.rosenbrock::<8>(args, next_step)?,
+                    // Refused when the site or plant is built (`rosenbrock_supports`).
+                    _ => return Err(at_time(t + dt)(ArmError::NonFinite)),
                 }
             }
         };
@@ -249,27 +244,76 @@ impl ArmSite<'_> {
     }
 }
 
+impl<const N: usize, P: ArmParameters<N>> ArmSite<'_, N, P> {
+    /// One W-method interval over the packed state of size `D = 2N`.
+    #[allow(clippy::type_complexity)]
+    fn rosenbrock<const D: usize>(
+        &self,
+        (state, resp, base, t, dt, tolerance): (
+            &JointState<N>,
+            &AffineResponse<N>,
+            TrigBase<N>,
+            f64,
+            f64,
+            f64,
+        ),
+        next_step: &mut f64,
+    ) -> Result<JointState<N>, StepFailure> {
+        let fail = |source: ArmError| StepFailure {
+            source,
+            time: t + dt,
+        };
+        let y = pack::<N, D>(state);
+        let f0 = pack_rate::<N, D>(&state.qd, &self.qdd(resp));
+        let w = self.jacobian(state, resp);
+        let mut sys = Stages { site: *self, base };
+        let control = StepControl {
+            relative: 0.0,
+            min_step: dt * 1e-9,
+        };
+        let h = if next_step.is_finite() && *next_step > 0.0 {
+            *next_step
+        } else {
+            dt
+        };
+        let absolute = site_tolerances::<D>(tolerance);
+        match ros34pw2_advance(&mut sys, t, t + dt, &y, &f0, &w, h, &absolute, &control) {
+            Ok(a) => {
+                *next_step = a.next_step;
+                Ok(unpack::<N, D>(&a.y))
+            }
+            Err(StepError::System(e)) => Err(fail(e)),
+            // I − γ h W is singular only for a non-positive-definite inertia; the error
+            // control gives up only on a state the model cannot evaluate.
+            Err(StepError::Singular) | Err(StepError::StepSizeUnderflow { .. }) => {
+                Err(fail(ArmError::NonFinite))
+            }
+        }
+    }
+}
+
 /// Absolute local-error tolerances of `[q, q̇]` for a tolerance `tol`: `tol` rad on the
 /// angles and `0.2 tol` rad/s on the velocities. The velocities are the tighter ones because
 /// the slave's environment turns them into force (`be = 800 N·s/m`) and, in the stick phase,
 /// the friction slope `Fs/ε` into torque; the factor was chosen on the sampled paper scenario
 /// (`simulation/examples/integrator_accuracy.rs`).
-pub fn site_tolerances(tol: f64) -> Vector4<f64> {
-    Vector4::new(tol, tol, 0.2 * tol, 0.2 * tol)
+pub fn site_tolerances<const D: usize>(tol: f64) -> SVector<f64, D> {
+    SVector::<f64, D>::from_fn(|i, _| if i < D / 2 { tol } else { 0.2 * tol })
 }
 
-impl StiffSystem<4> for ArmSite<'_> {
-    type Jacobian = MechanicalJacobian<2>;
+/// The site's ODE over the packed state `[q, q̇]` of size `D = 2N`.
+impl<const N: usize, const D: usize, P: ArmParameters<N>> StiffSystem<D> for ArmSite<'_, N, P> {
+    type Jacobian = MechanicalJacobian<N>;
     type Error = ArmError;
 
-    fn rate(&mut self, t: f64, y: &Vector4<f64>) -> Result<Vector4<f64>, ArmError> {
-        let s = unpack(y);
+    fn rate(&mut self, t: f64, y: &SVector<f64, D>) -> Result<SVector<f64, D>, ArmError> {
+        let s = unpack::<N, D>(y);
         let q = self.qdd(&self.response(&s, t)?);
-        Ok(Vector4::new(y[2], y[3], q[0], q[1]))
+        Ok(pack_rate(&s.qd, &q))
     }
 
-    fn jacobian(&mut self, t: f64, y: &Vector4<f64>) -> Result<MechanicalJacobian<2>, ArmError> {
-        let s = unpack(y);
+    fn jacobian(&mut self, t: f64, y: &SVector<f64, D>) -> Result<MechanicalJacobian<N>, ArmError> {
+        let s = unpack::<N, D>(y);
         let r = self.response(&s, t)?;
         Ok(ArmSite::jacobian(self, &s, &r))
     }
@@ -277,15 +321,12 @@ impl StiffSystem<4> for ArmSite<'_> {
     fn rate_and_jacobian(
         &mut self,
         t: f64,
-        y: &Vector4<f64>,
-    ) -> Result<(Vector4<f64>, MechanicalJacobian<2>), ArmError> {
-        let s = unpack(y);
+        y: &SVector<f64, D>,
+    ) -> Result<(SVector<f64, D>, MechanicalJacobian<N>), ArmError> {
+        let s = unpack::<N, D>(y);
         let r = self.response(&s, t)?;
         let q = self.qdd(&r);
-        Ok((
-            Vector4::new(y[2], y[3], q[0], q[1]),
-            ArmSite::jacobian(self, &s, &r),
-        ))
+        Ok((pack_rate(&s.qd, &q), ArmSite::jacobian(self, &s, &r)))
     }
 }
 
@@ -297,25 +338,25 @@ impl StiffSystem<4> for ArmSite<'_> {
 /// (≈ 1e-16), so the result equals `sin_cos(a + δ)` to a few ulp at a fifth of its cost;
 /// farther away, `sin_cos` itself.
 #[derive(Debug, Clone, Copy)]
-struct TrigBase {
-    q: Vector2<f64>,
-    trig: [(f64, f64); 2],
+struct TrigBase<const N: usize> {
+    q: Vector<N>,
+    trig: [(f64, f64); N],
 }
 
-impl TrigBase {
+impl<const N: usize> TrigBase<N> {
     /// Largest angle offset served by angle addition (rad).
     const REACH: f64 = 1.0 / 32.0;
 
-    fn at(q: &Vector2<f64>) -> Self {
+    fn at(q: &Vector<N>) -> Self {
         Self {
             q: *q,
-            trig: [q[0].sin_cos(), q[1].sin_cos()],
+            trig: std::array::from_fn(|i| q[i].sin_cos()),
         }
     }
 
-    /// `[sin_cos(q[0]), sin_cos(q[1])]` to a few ulp.
+    /// `[sin_cos(q[0]), …]` to a few ulp.
     #[inline]
-    fn near(&self, q: &Vector2<f64>) -> [(f64, f64); 2] {
+    fn near(&self, q: &Vector<N>) -> [(f64, f64); N] {
         let shift = |i: usize| {
             let d = q[i] - self.q[i];
             // NaN is not within reach and takes sin_cos (the response then refuses it).
@@ -330,29 +371,29 @@ impl TrigBase {
             let (s, c) = self.trig[i];
             (s * cd + c * sd, c * cd - s * sd)
         };
-        [shift(0), shift(1)]
+        std::array::from_fn(shift)
     }
 }
 
 /// One W-method interval of a site: the site's ODE with the stage points' sines and cosines
 /// from the interval's start ([`TrigBase`]).
-struct Stages<'a> {
-    site: ArmSite<'a>,
-    base: TrigBase,
+struct Stages<'a, const N: usize, P: ArmParameters<N>> {
+    site: ArmSite<'a, N, P>,
+    base: TrigBase<N>,
 }
 
-impl StiffSystem<4> for Stages<'_> {
-    type Jacobian = MechanicalJacobian<2>;
+impl<const N: usize, const D: usize, P: ArmParameters<N>> StiffSystem<D> for Stages<'_, N, P> {
+    type Jacobian = MechanicalJacobian<N>;
     type Error = ArmError;
 
-    fn rate(&mut self, t: f64, y: &Vector4<f64>) -> Result<Vector4<f64>, ArmError> {
-        let s = unpack(y);
+    fn rate(&mut self, t: f64, y: &SVector<f64, D>) -> Result<SVector<f64, D>, ArmError> {
+        let s = unpack::<N, D>(y);
         let q = self.site.qdd(&self.site.response_near(&s, t, &self.base)?);
-        Ok(Vector4::new(y[2], y[3], q[0], q[1]))
+        Ok(pack_rate(&s.qd, &q))
     }
 
-    fn jacobian(&mut self, t: f64, y: &Vector4<f64>) -> Result<MechanicalJacobian<2>, ArmError> {
-        let s = unpack(y);
+    fn jacobian(&mut self, t: f64, y: &SVector<f64, D>) -> Result<MechanicalJacobian<N>, ArmError> {
+        let s = unpack::<N, D>(y);
         let r = self.site.response_near(&s, t, &self.base)?;
         Ok(self.site.jacobian(&s, &r))
     }
@@ -360,15 +401,12 @@ impl StiffSystem<4> for Stages<'_> {
     fn rate_and_jacobian(
         &mut self,
         t: f64,
-        y: &Vector4<f64>,
-    ) -> Result<(Vector4<f64>, MechanicalJacobian<2>), ArmError> {
-        let s = unpack(y);
+        y: &SVector<f64, D>,
+    ) -> Result<(SVector<f64, D>, MechanicalJacobian<N>), ArmError> {
+        let s = unpack::<N, D>(y);
         let r = self.site.response_near(&s, t, &self.base)?;
         let q = self.site.qdd(&r);
-        Ok((
-            Vector4::new(y[2], y[3], q[0], q[1]),
-            self.site.jacobian(&s, &r),
-        ))
+        Ok((pack_rate(&s.qd, &q), self.site.jacobian(&s, &r)))
     }
 }
 
@@ -378,6 +416,8 @@ mod tests {
     use crate::friction::{JointFriction, StribeckFriction};
     use crate::interaction::{ForceProfile, Impedance};
     use crate::plant::ArmSpec;
+    #[allow(unused_imports)]
+    use nalgebra::{Matrix2, Vector2};
     use teleop_core::TwoLinkParams;
 
     fn slave_arm() -> AnalyticArm {
@@ -407,6 +447,7 @@ mod tests {
             impedance: Impedance::PAPER_ENVIRONMENT,
             rest: Vector2::new(0.45, 0.5),
             exogenous: ForceProfile::Zero,
+            rotation: crate::interaction::RotationalImpedance::NONE,
         }
     }
 
@@ -418,7 +459,7 @@ mod tests {
             let a = -7.0 + k as f64 * 0.0353;
             let base = TrigBase::at(&Vector2::new(a, -a * 0.7));
             for m in -40..=40 {
-                let d = m as f64 * (1.1 * TrigBase::REACH / 40.0);
+                let d = m as f64 * (1.1 * TrigBase::<2>::REACH / 40.0);
                 let q = Vector2::new(a + d, -a * 0.7 - d);
                 let got = base.near(&q);
                 for (i, (s, c)) in got.iter().enumerate() {
@@ -461,7 +502,7 @@ mod tests {
             // δ = 1e-9 rad/s ≪ ε: friction's curvature error δ² Fs/ε³ ~ 3.5e-9, round-off
             // 1e-16 · |q̈| / δ ~ 1e-5 against entries of 1e3–1e4.
             let d = 1e-9;
-            let mut yp = pack(&s);
+            let mut yp = pack::<2, 4>(&s);
             let mut ym = yp;
             yp[2 + k] += d;
             ym[2 + k] -= d;

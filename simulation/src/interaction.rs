@@ -10,8 +10,45 @@
 //!   `δ = n · (p0 − xs)` into the half-plane behind the wall point `p0` with outward normal `n`.
 //!
 //! Rest positions default to the initial end-effector positions (notes §5).
+//!
+//! The task space has `N` coordinates: `(x, y)` for two joints, `(x, y, φ)` for three
+//! ([`teleop_core::PlanarTaskSpace`]). The impedance [`Impedance`] acts on the translational
+//! axes `x, y`; on `φ` the hand and the spring–damper environment have a rotational stiffness
+//! and damping ([`RotationalImpedance`], N·m/rad and N·m·s/rad) and no inertia (the attached
+//! mass is a point mass). Walls and exogenous force profiles act on `x, y` only (zero torque
+//! on `φ`).
 
 use nalgebra::{Matrix2, Vector2};
+use teleop_core::{Matrix, Vector};
+
+/// `v` with its rotational components (index ≥ 2, the `φ` of a three-link task space) zeroed:
+/// what a point mass or a wall feels. The identity for `N = 2`.
+#[inline]
+pub fn translational<const N: usize>(v: &Vector<N>) -> Vector<N> {
+    let mut out = *v;
+    for i in 2..N {
+        out[i] = 0.0;
+    }
+    out
+}
+
+/// An `(x, y)` vector embedded in the `N`-dimensional task space (zero on `φ`).
+#[inline]
+pub fn embed<const N: usize>(v: &Vector2<f64>) -> Vector<N> {
+    Vector::<N>::from_fn(|i, _| if i < 2 { v[i] } else { 0.0 })
+}
+
+/// The `(x, y)` part of a task-space vector.
+#[inline]
+pub fn planar<const N: usize>(v: &Vector<N>) -> Vector2<f64> {
+    Vector2::new(v[0], v[1])
+}
+
+/// An `(x, y)` matrix embedded in the task space (zero rows and columns on `φ`).
+#[inline]
+pub fn embed_matrix<const N: usize>(m: &Matrix2<f64>) -> Matrix<N> {
+    Matrix::<N>::from_fn(|i, j| if i < 2 && j < 2 { m[(i, j)] } else { 0.0 })
+}
 use serde::{Deserialize, Serialize};
 
 /// A two-axis vector in scenario files: `[x, y]`.
@@ -59,11 +96,12 @@ pub enum ForceProfile {
 }
 
 impl ForceProfile {
-    /// The force at time `t`.
-    pub fn at(&self, t: f64) -> Vector2<f64> {
-        let v = |a: &Xy| Vector2::new(a[0], a[1]);
+    /// The force at time `t`, on the `x, y` axes of an `N`-dimensional task space (zero on
+    /// `φ`).
+    pub fn at<const N: usize>(&self, t: f64) -> Vector<N> {
+        let v = |a: &Xy| embed::<N>(&Vector2::new(a[0], a[1]));
         match self {
-            Self::Zero => Vector2::zeros(),
+            Self::Zero => Vector::<N>::zeros(),
             Self::Constant { value } => v(value),
             Self::Step {
                 time,
@@ -188,54 +226,127 @@ impl Impedance {
     }
 }
 
-/// The human operator's hand, attached to the master's end effector.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Hand {
-    /// Hand impedance `Zh`.
-    pub impedance: Impedance,
-    /// Spring rest position (m).
-    pub rest: Vector2<f64>,
-    /// Exogenous operator force `fh*(t)`.
-    pub exogenous: ForceProfile,
+/// A rotational spring–damper on the task space's angle `φ` (three links).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RotationalImpedance {
+    /// Rotational damping (N·m·s/rad).
+    pub damping: f64,
+    /// Rotational stiffness (N·m/rad).
+    pub stiffness: f64,
 }
 
-impl Hand {
-    /// The hand force without its inertial part: `fh*(t) − bh x' − kh (x − rest)`.
-    /// The plant adds `−mh x''` as inertia (a point mass at the end effector, no weight).
-    pub fn force_without_inertia(
-        &self,
-        t: f64,
-        x: &Vector2<f64>,
-        xd: &Vector2<f64>,
-    ) -> Vector2<f64> {
-        self.exogenous.at(t)
-            - xd * self.impedance.damping
-            - (x - self.rest) * self.impedance.stiffness
+impl RotationalImpedance {
+    /// No rotational spring or damper (and the only value used with two links).
+    pub const NONE: Self = Self {
+        damping: 0.0,
+        stiffness: 0.0,
+    };
+
+    /// Checks that both are finite and non-negative, naming the field.
+    pub fn validate(&self) -> Result<(), String> {
+        for (n, v) in [("damping", self.damping), ("stiffness", self.stiffness)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("{n} = {v} must be finite and ≥ 0"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The per-axis damping and stiffness of `(Impedance, RotationalImpedance)` in the task
+/// space: `b`, `k` on `x, y`, the rotational ones on `φ`.
+fn axis_gains<const N: usize>(
+    imp: &Impedance,
+    rot: &RotationalImpedance,
+) -> (Vector<N>, Vector<N>) {
+    let pick = |t: f64, r: f64| Vector::<N>::from_fn(|i, _| if i < 2 { t } else { r });
+    (
+        pick(imp.damping, rot.damping),
+        pick(imp.stiffness, rot.stiffness),
+    )
+}
+
+/// `−b ẋ − k (x − rest)` per axis, written for `N = 2` exactly as the scalar form
+/// `−ẋ b − (x − rest) k` (the same bits as before the task space was generic).
+#[inline]
+fn spring_damper<const N: usize>(
+    imp: &Impedance,
+    rot: &RotationalImpedance,
+    x: &Vector<N>,
+    xd: &Vector<N>,
+    rest: &Vector<N>,
+) -> (Vector<N>, Vector<N>) {
+    let mut damp = xd * imp.damping;
+    let mut spring = (x - rest) * imp.stiffness;
+    for i in 2..N {
+        damp[i] = xd[i] * rot.damping;
+        spring[i] = (x[i] - rest[i]) * rot.stiffness;
+    }
+    (damp, spring)
+}
+
+/// The human operator's hand, attached to the master's end effector, in an `N`-dimensional
+/// task space (default: the two-link `(x, y)`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Hand<const N: usize = 2> {
+    /// Hand impedance `Zh` on the translational axes.
+    pub impedance: Impedance,
+    /// Spring rest position (m; for `N = 3` the rest angle of `φ`, rad, last).
+    pub rest: Vector<N>,
+    /// Exogenous operator force `fh*(t)`.
+    pub exogenous: ForceProfile,
+    /// Rotational stiffness and damping on `φ` (three links; [`RotationalImpedance::NONE`]
+    /// for two).
+    pub rotation: RotationalImpedance,
+}
+
+impl<const N: usize> Hand<N> {
+    /// The hand force without its inertial part: `fh*(t) − bh x' − kh (x − rest)` (on `φ`
+    /// with the rotational `bφ`, `kφ`). The plant adds `−mh x''` as inertia (a point mass at
+    /// the end effector, no weight, no rotational inertia).
+    pub fn force_without_inertia(&self, t: f64, x: &Vector<N>, xd: &Vector<N>) -> Vector<N> {
+        let (damp, spring) = spring_damper(&self.impedance, &self.rotation, x, xd, &self.rest);
+        self.exogenous.at::<N>(t) - damp - spring
     }
 
     /// The measured hand force `fh` given the end-effector acceleration.
-    pub fn force(
-        &self,
-        t: f64,
-        x: &Vector2<f64>,
-        xd: &Vector2<f64>,
-        xdd: &Vector2<f64>,
-    ) -> Vector2<f64> {
-        self.force_without_inertia(t, x, xd) - xdd * self.impedance.mass
+    pub fn force(&self, t: f64, x: &Vector<N>, xd: &Vector<N>, xdd: &Vector<N>) -> Vector<N> {
+        self.force_without_inertia(t, x, xd) - translational(xdd) * self.impedance.mass
+    }
+
+    /// `(K, B)` of the hand's spring and damper per task axis (diagonal).
+    pub fn stiffness_damping(&self) -> (Matrix<N>, Matrix<N>) {
+        let (b, k) = axis_gains::<N>(&self.impedance, &self.rotation);
+        (
+            Matrix::<N>::from_diagonal(&k),
+            Matrix::<N>::from_diagonal(&b),
+        )
+    }
+
+    /// Checks the impedances, naming the field.
+    pub fn validate(&self) -> Result<(), String> {
+        self.impedance.validate()?;
+        self.rotation
+            .validate()
+            .map_err(|e| format!("rotation.{e}"))
     }
 }
 
-/// What the slave touches.
+/// What the slave touches, in an `N`-dimensional task space (default: two links).
 #[derive(Debug, Clone, PartialEq)]
-pub enum Environment {
+pub enum Environment<const N: usize = 2> {
     /// The paper's linear environment attached to the slave's end effector.
     SpringDamper {
-        /// Environment impedance `Ze`.
+        /// Environment impedance `Ze` on the translational axes.
         impedance: Impedance,
-        /// Spring rest position (m).
-        rest: Vector2<f64>,
+        /// Spring rest position (m; for `N = 3` the rest angle of `φ`, rad, last).
+        rest: Vector<N>,
         /// Exogenous environment force `fe*(t)`.
         exogenous: ForceProfile,
+        /// Rotational stiffness and damping on `φ` ([`RotationalImpedance::NONE`] for two
+        /// links).
+        rotation: RotationalImpedance,
     },
     /// A compliant half-plane wall: penalty force from penetration (any plant).
     CompliantWall(Wall),
@@ -275,7 +386,7 @@ impl Wall {
     }
 }
 
-impl Environment {
+impl<const N: usize> Environment<N> {
     /// Mass the environment adds at the slave's end effector (kg), inertia only.
     pub fn attached_mass(&self) -> f64 {
         match self {
@@ -285,59 +396,59 @@ impl Environment {
     }
 
     /// `fe` without its inertial part (for the rigid wall: zero, the engine supplies it).
-    pub fn force_without_inertia(
-        &self,
-        t: f64,
-        x: &Vector2<f64>,
-        xd: &Vector2<f64>,
-    ) -> Vector2<f64> {
+    /// Walls act on `x, y` only.
+    pub fn force_without_inertia(&self, t: f64, x: &Vector<N>, xd: &Vector<N>) -> Vector<N> {
         match self {
             Self::SpringDamper {
                 impedance,
                 rest,
                 exogenous,
-            } => exogenous.at(t) + xd * impedance.damping + (x - rest) * impedance.stiffness,
+                rotation,
+            } => {
+                let (damp, spring) = spring_damper(impedance, rotation, x, xd, rest);
+                exogenous.at::<N>(t) + damp + spring
+            }
             // The slave pushes the wall with the opposite of the wall's reaction.
-            Self::CompliantWall(w) => -w.contact_force(x, xd),
-            Self::RigidWall(_) | Self::Free => Vector2::zeros(),
+            Self::CompliantWall(w) => embed(&-w.contact_force(&planar(x), &planar(xd))),
+            Self::RigidWall(_) | Self::Free => Vector::<N>::zeros(),
         }
     }
 
     /// `(∂fe⁰/∂x, ∂fe⁰/∂x')` of [`Self::force_without_inertia`] at `(x, x')`: `(ke I, be I)`
     /// for the spring–damper, `(k n nᵀ, b n nᵀ)` for a compliant wall while it pushes, zero
     /// otherwise. The stiff integrator's Jacobian uses them ([`crate::arm_site`]).
-    pub fn linearization(
-        &self,
-        x: &Vector2<f64>,
-        xd: &Vector2<f64>,
-    ) -> (Matrix2<f64>, Matrix2<f64>) {
+    pub fn linearization(&self, x: &Vector<N>, xd: &Vector<N>) -> (Matrix<N>, Matrix<N>) {
         match self {
-            Self::SpringDamper { impedance, .. } => (
-                Matrix2::identity() * impedance.stiffness,
-                Matrix2::identity() * impedance.damping,
-            ),
+            Self::SpringDamper {
+                impedance,
+                rotation,
+                ..
+            } => {
+                let (b, k) = axis_gains::<N>(impedance, rotation);
+                (
+                    Matrix::<N>::from_diagonal(&k),
+                    Matrix::<N>::from_diagonal(&b),
+                )
+            }
             Self::CompliantWall(w) => {
-                let (d, dd) = w.penetration(x, xd);
+                let (d, dd) = w.penetration(&planar(x), &planar(xd));
                 if d > 0.0 && w.stiffness * d + w.damping * dd > 0.0 {
                     let nn = w.normal * w.normal.transpose();
-                    (nn * w.stiffness, nn * w.damping)
+                    (
+                        embed_matrix(&(nn * w.stiffness)),
+                        embed_matrix(&(nn * w.damping)),
+                    )
                 } else {
-                    (Matrix2::zeros(), Matrix2::zeros())
+                    (Matrix::<N>::zeros(), Matrix::<N>::zeros())
                 }
             }
-            Self::RigidWall(_) | Self::Free => (Matrix2::zeros(), Matrix2::zeros()),
+            Self::RigidWall(_) | Self::Free => (Matrix::<N>::zeros(), Matrix::<N>::zeros()),
         }
     }
 
     /// The measured `fe` given the end-effector acceleration.
-    pub fn force(
-        &self,
-        t: f64,
-        x: &Vector2<f64>,
-        xd: &Vector2<f64>,
-        xdd: &Vector2<f64>,
-    ) -> Vector2<f64> {
-        self.force_without_inertia(t, x, xd) + xdd * self.attached_mass()
+    pub fn force(&self, t: f64, x: &Vector<N>, xd: &Vector<N>, xdd: &Vector<N>) -> Vector<N> {
+        self.force_without_inertia(t, x, xd) + translational(xdd) * self.attached_mass()
     }
 }
 
@@ -352,10 +463,12 @@ mod tests {
             values: vec![[0.0, 0.0], [10.0, -2.0], [10.0, 0.0]],
         };
         p.validate().unwrap();
-        assert_eq!(p.at(0.0), Vector2::zeros());
-        assert_eq!(p.at(1.5), Vector2::new(5.0, -1.0));
-        assert_eq!(p.at(3.0), Vector2::new(10.0, -1.0));
-        assert_eq!(p.at(9.0), Vector2::new(10.0, 0.0));
+        assert_eq!(p.at::<2>(0.0), Vector2::zeros());
+        assert_eq!(p.at::<2>(1.5), Vector2::new(5.0, -1.0));
+        assert_eq!(p.at::<2>(3.0), Vector2::new(10.0, -1.0));
+        assert_eq!(p.at::<2>(9.0), Vector2::new(10.0, 0.0));
+        // Three links: the profile acts on x, y; no torque on φ.
+        assert_eq!(p.at::<3>(1.5), Vector::<3>::new(5.0, -1.0, 0.0));
     }
 
     #[test]
@@ -364,6 +477,7 @@ mod tests {
             impedance: Impedance::PAPER_HAND,
             rest: Vector2::new(0.5, 0.5),
             exogenous: ForceProfile::Zero,
+            rotation: RotationalImpedance::NONE,
         };
         let f = h.force(
             0.0,

@@ -1,6 +1,8 @@
 //! Closed-loop simulation of the DOB 4-channel teleoperation system.
 //!
 //! - [`plant`]: the plant interface every plant implements, and the plant's specification;
+//! - [`arm_model`]: the true arm models for any number of joints (two-link closed form,
+//!   planar link lists);
 //! - [`analytic_plant`]: the arms' analytic equations of motion (RK4 or the stiff W-method);
 //! - [`site`]: the site abstraction — one arm with its hand (master) or environment (slave),
 //!   typed command and outputs, its own integrator and internal step, the affine response of
@@ -18,6 +20,7 @@
 
 pub mod analytic_plant;
 pub mod analytic_site;
+pub mod arm_model;
 pub mod arm_site;
 pub mod closed_loop;
 pub mod cosim;

@@ -4,9 +4,13 @@
 //! the master and the environment at the slave. The controller loop applies commands, steps the
 //! plant with the commands held, and reads sensors. The same loop, CLI and scenario files run on
 //! any plant.
+//!
+//! Every type is generic in the number of joints `N` (the task-space dimension, see
+//! [`crate::arm_model`]) and defaults to the paper's two links; the rapier plant and the
+//! co-simulation components are at `N = 2` only.
 
-use nalgebra::Vector2;
-use teleop_core::Measurement;
+use crate::arm_model::ArmParameters;
+use teleop_core::{Measurement, TwoLinkParams, Vector};
 
 /// Which arm.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -29,52 +33,63 @@ impl Side {
 
 /// How one arm is actuated.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Command {
-    /// A Cartesian force on the end effector (N), mapped by the plant through its **true**
-    /// Jacobian: `τ = Jᵀ f` (equations (1)–(2) take the force directly).
-    CartesianForce(Vector2<f64>),
+pub enum Command<const N: usize = 2> {
+    /// A Cartesian force on the end effector (N; for `N = 3` a torque on `φ`, N·m, last),
+    /// mapped by the plant through its **true** Jacobian: `τ = Jᵀ f` (equations (1)–(2) take
+    /// the force directly).
+    CartesianForce(Vector<N>),
     /// Joint torques (N·m), e.g. `Ĵᵀ f` through the controller's nominal Jacobian.
-    JointTorque(Vector2<f64>),
+    JointTorque(Vector<N>),
 }
 
 /// Commands for both arms, held until the next call of [`Plant::set_commands`].
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Commands {
+pub struct Commands<const N: usize = 2> {
     /// Master command.
-    pub master: Command,
+    pub master: Command<N>,
     /// Slave command.
-    pub slave: Command,
+    pub slave: Command<N>,
 }
 
-impl Commands {
+impl Commands<2> {
     /// Zero force on both arms.
     pub const ZERO: Self = Self {
-        master: Command::CartesianForce(Vector2::new(0.0, 0.0)),
-        slave: Command::CartesianForce(Vector2::new(0.0, 0.0)),
+        master: Command::CartesianForce(nalgebra::Vector2::new(0.0, 0.0)),
+        slave: Command::CartesianForce(nalgebra::Vector2::new(0.0, 0.0)),
     };
+}
+
+impl<const N: usize> Commands<N> {
+    /// Zero force on both arms ([`Commands::ZERO`] for any `N`).
+    pub fn zero() -> Self {
+        Self {
+            master: Command::CartesianForce(Vector::<N>::zeros()),
+            slave: Command::CartesianForce(Vector::<N>::zeros()),
+        }
+    }
 }
 
 /// What the sensors of one arm read.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SideSensors {
+pub struct SideSensors<const N: usize = 2> {
     /// Joint positions (rad).
-    pub q: Vector2<f64>,
+    pub q: Vector<N>,
     /// Joint velocities (rad/s).
-    pub qd: Vector2<f64>,
-    /// End-effector position (m).
-    pub x: Vector2<f64>,
+    pub qd: Vector<N>,
+    /// End-effector position (m; `φ` in rad).
+    pub x: Vector<N>,
     /// End-effector velocity (m/s).
-    pub xd: Vector2<f64>,
+    pub xd: Vector<N>,
     /// End-effector acceleration realised by the last step (m/s²).
-    pub xdd: Vector2<f64>,
+    pub xdd: Vector<N>,
     /// Interaction force: `fh` on the master, `fe` on the slave (N), see
     /// [`crate::interaction`] for signs.
-    pub force: Vector2<f64>,
+    pub force: Vector<N>,
 }
 
-impl SideSensors {
+impl<const N: usize> SideSensors<N> {
     /// The controller's view of these readings.
-    pub fn measurement(&self) -> Measurement<2> {
+    pub fn measurement(&self) -> Measurement<N> {
         Measurement {
             q: self.q,
             qd: self.qd,
@@ -88,20 +103,29 @@ impl SideSensors {
 
 /// Sensor readings of both arms at one instant.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Sensors {
+pub struct Sensors<const N: usize = 2> {
     /// Master readings.
-    pub master: SideSensors,
+    pub master: SideSensors<N>,
     /// Slave readings.
-    pub slave: SideSensors,
+    pub slave: SideSensors<N>,
 }
 
 /// Contact quantities for figures and summaries.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct ContactReport {
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactReport<const N: usize = 2> {
     /// Force the environment exerts on the slave's end effector (N), `−fe`.
-    pub force: Vector2<f64>,
+    pub force: Vector<N>,
     /// Penetration depth into the wall (m); 0 without a wall or out of contact.
     pub penetration: f64,
+}
+
+impl<const N: usize> Default for ContactReport<N> {
+    fn default() -> Self {
+        Self {
+            force: Vector::<N>::zeros(),
+            penetration: 0.0,
+        }
+    }
 }
 
 /// Why a plant step failed.
@@ -125,59 +149,60 @@ pub enum PlantError {
     StepSize(f64),
 }
 
-/// A simulated master–slave pair with hand and environment.
-pub trait Plant {
+/// A simulated master–slave pair with hand and environment, with `N` joints per arm.
+pub trait Plant<const N: usize = 2> {
     /// Short name for reports (`"analytic"`, `"rapier"`).
     fn name(&self) -> &'static str;
     /// Simulation time (s).
     fn time(&self) -> f64;
     /// Sets the commands held during the following steps.
-    fn set_commands(&mut self, commands: &Commands);
+    fn set_commands(&mut self, commands: &Commands<N>);
     /// Advances the plant by `dt` with the commands held.
     fn step(&mut self, dt: f64) -> Result<(), PlantError>;
     /// Current readings. `xdd` and the forces are those realised by the last step (at time
     /// zero: those of the initial state under the current commands).
-    fn sensors(&self) -> Sensors;
+    fn sensors(&self) -> Sensors<N>;
     /// Contact force and penetration at the slave.
-    fn contact(&self) -> ContactReport;
+    fn contact(&self) -> ContactReport<N>;
     /// Total mechanical energy of the arms (J), for integrator checks.
     fn energy(&self) -> f64;
 }
 
-/// The physical description of one arm.
+/// The physical description of one arm with `N` joints and parameters `P`
+/// ([`ArmParameters`]: the two-link point masses by default, or `[PlanarLink; N]`).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ArmSpec {
+pub struct ArmSpec<const N: usize = 2, P = TwoLinkParams> {
     /// True masses and lengths (without payload).
-    pub params: teleop_core::TwoLinkParams,
+    pub params: P,
     /// Extra point mass at the end effector (kg), unknown to the controller.
     pub payload: f64,
     /// Joint friction.
-    pub friction: crate::friction::StribeckFriction<2>,
+    pub friction: crate::friction::StribeckFriction<N>,
     /// Initial joint angles (rad); the arm starts at rest.
-    pub initial_q: Vector2<f64>,
+    pub initial_q: Vector<N>,
     /// A constant Cartesian force on the end effector that no sensor measures (N): the
     /// simplest lumped disturbance, for observer checks.
-    pub disturbance: Vector2<f64>,
+    pub disturbance: Vector<N>,
 }
 
-impl ArmSpec {
+impl<const N: usize, P: ArmParameters<N>> ArmSpec<N, P> {
     /// The true arm model including the payload.
-    pub fn arm(&self, gravity: f64) -> teleop_core::TwoLinkArm {
-        teleop_core::TwoLinkArm::new(self.params.with_payload(self.payload), gravity)
+    pub fn arm(&self, gravity: f64) -> P::Model {
+        self.params.model(self.payload, gravity)
     }
 }
 
 /// Everything a plant needs: both arms, gravity, hand and environment.
 #[derive(Debug, Clone, PartialEq)]
-pub struct PlantSpec {
+pub struct PlantSpec<const N: usize = 2, P = TwoLinkParams> {
     /// Gravity along −y (m/s²).
     pub gravity: f64,
     /// Master arm.
-    pub master: ArmSpec,
+    pub master: ArmSpec<N, P>,
     /// Slave arm.
-    pub slave: ArmSpec,
+    pub slave: ArmSpec<N, P>,
     /// Operator's hand on the master.
-    pub hand: crate::interaction::Hand,
+    pub hand: crate::interaction::Hand<N>,
     /// Environment at the slave.
-    pub environment: crate::interaction::Environment,
+    pub environment: crate::interaction::Environment<N>,
 }

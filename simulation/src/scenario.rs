@@ -9,7 +9,9 @@ use crate::analytic_plant::AnalyticPlant;
 use crate::closed_loop::{Actuation, LoopSettings, Mode};
 use crate::friction::{JointFriction, StribeckFriction};
 use crate::integrator::Integrator;
-use crate::interaction::{Environment, ForceProfile, Hand, Impedance, Wall, Xy};
+use crate::interaction::{
+    Environment, ForceProfile, Hand, Impedance, RotationalImpedance, Wall, Xy,
+};
 use crate::plant::{ArmSpec, PlantSpec};
 use nalgebra::{Matrix2, Vector2};
 use serde::{Deserialize, Serialize};
@@ -499,7 +501,7 @@ impl Scenario {
     /// The analytic plant of this scenario at its initial state, with the scenario's
     /// integrator.
     pub fn analytic_plant(&self) -> Result<AnalyticPlant, crate::plant::PlantError> {
-        AnalyticPlant::new(&self.plant).map(|p| p.with_integrator(self.settings.integrator))
+        AnalyticPlant::new(&self.plant).and_then(|p| p.with_integrator(self.settings.integrator))
     }
 }
 
@@ -686,6 +688,7 @@ impl ScenarioFile {
             impedance: hand_imp,
             rest: rest("hand.rest", &h.rest, x0m)?,
             exogenous: h.exogenous.clone(),
+            rotation: RotationalImpedance::NONE,
         };
         let environment = match &self.environment {
             EnvironmentSection::SpringDamper {
@@ -708,6 +711,7 @@ impl ScenarioFile {
                     impedance: imp,
                     rest: rest("environment.rest", r, x0s)?,
                     exogenous: exogenous.clone(),
+                    rotation: RotationalImpedance::NONE,
                 }
             }
             EnvironmentSection::CompliantWall {

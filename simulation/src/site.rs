@@ -15,13 +15,14 @@
 //! [`SitePair`] makes a [`Plant`] of a master and a slave site; the analytic plant steps its
 //! two [`crate::arm_site::ArmSite`]s the same way, so both give the same bits.
 
+use crate::arm_model::ArmParameters;
 use crate::arm_site::Interaction;
-use crate::interaction::{Environment, Hand};
+use crate::interaction::{Environment, Hand, embed, planar};
 use crate::plant::{
     ArmSpec, Command, Commands, ContactReport, Plant, PlantError, PlantSpec, Sensors, Side,
     SideSensors,
 };
-use nalgebra::{Matrix2, Vector2};
+use teleop_core::{Matrix, TwoLinkParams, Vector};
 
 /// What a site's actuators apply: `τ = Jᵀ f + tau`, with `J` the arm's **true** Jacobian.
 ///
@@ -29,36 +30,46 @@ use nalgebra::{Matrix2, Vector2};
 /// the `joint_torque` actuation sets `tau` (`Ĵᵀ f` through the nominal Jacobian); both may be
 /// non-zero at once (the plant FMUs have both inputs).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SiteCommand {
+pub struct SiteCommand<const N: usize = 2> {
     /// Cartesian force on the end effector (N), mapped through the true Jacobian.
-    pub f: Vector2<f64>,
+    pub f: Vector<N>,
     /// Joint torques applied directly (N·m).
-    pub tau: Vector2<f64>,
+    pub tau: Vector<N>,
 }
 
-impl SiteCommand {
+impl SiteCommand<2> {
     /// No force, no torque.
     pub const ZERO: Self = Self {
-        f: Vector2::new(0.0, 0.0),
-        tau: Vector2::new(0.0, 0.0),
+        f: nalgebra::Vector2::new(0.0, 0.0),
+        tau: nalgebra::Vector2::new(0.0, 0.0),
     };
+}
+
+impl<const N: usize> SiteCommand<N> {
+    /// No force, no torque ([`SiteCommand::ZERO`] for any `N`).
+    pub fn zero() -> Self {
+        Self {
+            f: Vector::<N>::zeros(),
+            tau: Vector::<N>::zeros(),
+        }
+    }
 
     /// The joint torques `Jᵀ f + tau` for the Jacobian `jacobian`.
     #[inline]
-    pub fn torque(&self, jacobian: &Matrix2<f64>) -> Vector2<f64> {
+    pub fn torque(&self, jacobian: &Matrix<N>) -> Vector<N> {
         jacobian.transpose() * self.f + self.tau
     }
 }
 
-impl From<Command> for SiteCommand {
-    fn from(c: Command) -> Self {
+impl<const N: usize> From<Command<N>> for SiteCommand<N> {
+    fn from(c: Command<N>) -> Self {
         match c {
             Command::CartesianForce(f) => Self {
                 f,
-                tau: Vector2::zeros(),
+                tau: Vector::<N>::zeros(),
             },
             Command::JointTorque(tau) => Self {
-                f: Vector2::zeros(),
+                f: Vector::<N>::zeros(),
                 tau,
             },
         }
@@ -69,46 +80,61 @@ impl From<Command> for SiteCommand {
 /// current state: `x''` is affine in `(f, tau)` (`x'' = J A⁻¹ (Jᵀ f + tau + b) + J' q'`), and so
 /// are the measured force (`fh = fh⁰ − mh x''`, `fe = fe⁰ + me x''`) and the contact force.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SiteFeedthrough {
+pub struct SiteFeedthrough<const N: usize = 2> {
     /// `∂x''/∂f = J A⁻¹ Jᵀ` (1/kg).
-    pub xdd_f: Matrix2<f64>,
+    pub xdd_f: Matrix<N>,
     /// `∂x''/∂tau = J A⁻¹` (1/(kg·m)).
-    pub xdd_tau: Matrix2<f64>,
+    pub xdd_tau: Matrix<N>,
     /// `∂force/∂f` of the measured `fh` (master) or `fe` (slave).
-    pub force_f: Matrix2<f64>,
+    pub force_f: Matrix<N>,
     /// `∂force/∂tau`.
-    pub force_tau: Matrix2<f64>,
+    pub force_tau: Matrix<N>,
     /// `∂(contact force)/∂f` of [`ContactReport::force`].
-    pub contact_f: Matrix2<f64>,
+    pub contact_f: Matrix<N>,
     /// `∂(contact force)/∂tau`.
-    pub contact_tau: Matrix2<f64>,
+    pub contact_tau: Matrix<N>,
 }
 
-impl SiteFeedthrough {
+impl SiteFeedthrough<2> {
     /// All blocks zero: outputs that do not depend on the current command (a realised
     /// acceleration, read after the step that produced it).
     pub const ZERO: Self = Self {
-        xdd_f: Matrix2::new(0.0, 0.0, 0.0, 0.0),
-        xdd_tau: Matrix2::new(0.0, 0.0, 0.0, 0.0),
-        force_f: Matrix2::new(0.0, 0.0, 0.0, 0.0),
-        force_tau: Matrix2::new(0.0, 0.0, 0.0, 0.0),
-        contact_f: Matrix2::new(0.0, 0.0, 0.0, 0.0),
-        contact_tau: Matrix2::new(0.0, 0.0, 0.0, 0.0),
+        xdd_f: nalgebra::Matrix2::new(0.0, 0.0, 0.0, 0.0),
+        xdd_tau: nalgebra::Matrix2::new(0.0, 0.0, 0.0, 0.0),
+        force_f: nalgebra::Matrix2::new(0.0, 0.0, 0.0, 0.0),
+        force_tau: nalgebra::Matrix2::new(0.0, 0.0, 0.0, 0.0),
+        contact_f: nalgebra::Matrix2::new(0.0, 0.0, 0.0, 0.0),
+        contact_tau: nalgebra::Matrix2::new(0.0, 0.0, 0.0, 0.0),
     };
+}
+
+impl<const N: usize> SiteFeedthrough<N> {
+    /// [`SiteFeedthrough::ZERO`] for any `N`.
+    pub fn zero() -> Self {
+        let z = Matrix::<N>::zeros();
+        Self {
+            xdd_f: z,
+            xdd_tau: z,
+            force_f: z,
+            force_tau: z,
+            contact_f: z,
+            contact_tau: z,
+        }
+    }
 }
 
 /// The hand (master) or the environment (slave) a site owns.
 #[derive(Debug, Clone, PartialEq)]
-pub enum SiteInteraction {
+pub enum SiteInteraction<const N: usize = 2> {
     /// The operator's hand on the master.
-    Hand(Hand),
+    Hand(Hand<N>),
     /// The environment at the slave.
-    Environment(Environment),
+    Environment(Environment<N>),
 }
 
-impl SiteInteraction {
+impl<const N: usize> SiteInteraction<N> {
     /// The borrowed view [`crate::arm_site::ArmSite`] integrates with.
-    pub fn as_interaction(&self) -> Interaction<'_> {
+    pub fn as_interaction(&self) -> Interaction<'_, N> {
         match self {
             Self::Hand(h) => Interaction::Hand(h),
             Self::Environment(e) => Interaction::Environment(e),
@@ -128,8 +154,9 @@ impl SiteInteraction {
         self.as_interaction().attached_mass()
     }
 
-    /// `∂(measured force)/∂x''`: `−mh I` for the hand (`fh = fh⁰ − mh x''`), `me I` for a
-    /// spring–damper environment (`fe = fe⁰ + me x''`), zero for walls and free space.
+    /// `∂(measured force)/∂x''` on the translational axes: `−mh` for the hand
+    /// (`fh = fh⁰ − mh x''`), `me` for a spring–damper environment (`fe = fe⁰ + me x''`), zero
+    /// for walls and free space (the attached mass is a point mass: nothing on `φ`).
     pub fn force_acceleration_gain(&self) -> f64 {
         match self {
             Self::Hand(h) => -h.impedance.mass,
@@ -138,24 +165,27 @@ impl SiteInteraction {
     }
 
     /// The exogenous force `fh*(t)` or `fe*(t)` (N); zero for walls and free space.
-    pub fn exogenous_force(&self, t: f64) -> Vector2<f64> {
+    pub fn exogenous_force(&self, t: f64) -> Vector<N> {
         match self {
-            Self::Hand(h) => h.exogenous.at(t),
-            Self::Environment(Environment::SpringDamper { exogenous, .. }) => exogenous.at(t),
-            Self::Environment(_) => Vector2::zeros(),
+            Self::Hand(h) => h.exogenous.at::<N>(t),
+            Self::Environment(Environment::SpringDamper { exogenous, .. }) => exogenous.at::<N>(t),
+            Self::Environment(_) => Vector::<N>::zeros(),
         }
     }
 
     /// Contact quantities for the given readings: for a compliant wall its penalty force and
     /// penetration; otherwise the force on the end effector, `−fe` (the master has none).
     /// A rigid wall's force comes from the contact solver, not from here.
-    pub fn contact(&self, s: &SideSensors) -> ContactReport {
+    pub fn contact(&self, s: &SideSensors<N>) -> ContactReport<N> {
         match self {
             Self::Hand(_) => ContactReport::default(),
-            Self::Environment(Environment::CompliantWall(w)) => ContactReport {
-                force: w.contact_force(&s.x, &s.xd),
-                penetration: w.penetration(&s.x, &s.xd).0.max(0.0),
-            },
+            Self::Environment(Environment::CompliantWall(w)) => {
+                let (x, xd) = (planar(&s.x), planar(&s.xd));
+                ContactReport {
+                    force: embed(&w.contact_force(&x, &xd)),
+                    penetration: w.penetration(&x, &xd).0.max(0.0),
+                }
+            }
             Self::Environment(_) => ContactReport {
                 force: -s.force,
                 penetration: 0.0,
@@ -175,18 +205,18 @@ impl SiteInteraction {
 
 /// Everything one site needs: its arm, gravity, and its hand or environment.
 #[derive(Debug, Clone, PartialEq)]
-pub struct SiteSpec {
+pub struct SiteSpec<const N: usize = 2, P = TwoLinkParams> {
     /// Gravity along −y (m/s²).
     pub gravity: f64,
     /// The arm.
-    pub arm: ArmSpec,
+    pub arm: ArmSpec<N, P>,
     /// Hand (master) or environment (slave).
-    pub interaction: SiteInteraction,
+    pub interaction: SiteInteraction<N>,
 }
 
-impl SiteSpec {
+impl<const N: usize, P: ArmParameters<N>> SiteSpec<N, P> {
     /// The site of `side` in a plant specification.
-    pub fn of(plant: &PlantSpec, side: Side) -> Self {
+    pub fn of(plant: &PlantSpec<N, P>, side: Side) -> Self {
         match side {
             Side::Master => Self {
                 gravity: plant.gravity,
@@ -253,7 +283,7 @@ pub fn substep_plan(dt: f64, h: f64) -> Result<SubstepPlan, PlantError> {
 /// Outputs are read between steps: `q`, `q'`, `x`, `x'` of the current state; `x''` and the
 /// measured force as the backend defines them (analytic: instantaneous, under the current
 /// command; rapier: realised by the last step), see [`Site::feedthrough`].
-pub trait Site {
+pub trait Site<const N: usize = 2> {
     /// Which arm.
     fn side(&self) -> Side;
     /// Short name of the backend (`"analytic"`, `"rapier"`).
@@ -263,9 +293,9 @@ pub trait Site {
     /// The internal step (s) [`Site::step`] splits a step into.
     fn step_size(&self) -> f64;
     /// The command held now.
-    fn command(&self) -> SiteCommand;
+    fn command(&self) -> SiteCommand<N>;
     /// Holds `command` from now on.
-    fn set_command(&mut self, command: &SiteCommand);
+    fn set_command(&mut self, command: &SiteCommand<N>);
     /// One internal step of exactly `dt` with the command held.
     fn advance(&mut self, dt: f64) -> Result<(), PlantError>;
     /// Advances by `dt` with the command held, in internal steps of [`Site::step_size`]
@@ -282,19 +312,19 @@ pub trait Site {
         Ok(())
     }
     /// Sensor readings now.
-    fn sensors(&self) -> SideSensors;
+    fn sensors(&self) -> SideSensors<N>;
     /// Contact force and penetration (zero for the master).
-    fn contact(&self) -> ContactReport;
+    fn contact(&self) -> ContactReport<N>;
     /// Joint friction torque at the current velocity (N·m; it opposes the motion).
-    fn friction_torque(&self) -> Vector2<f64>;
+    fn friction_torque(&self) -> Vector<N>;
     /// The exogenous force `fh*(t)` (master) or `fe*(t)` (slave) now (N).
-    fn exogenous_force(&self) -> Vector2<f64>;
+    fn exogenous_force(&self) -> Vector<N>;
     /// Mechanical energy of the arm with its payload (J).
     fn energy(&self) -> f64;
     /// The exact response of `x''`, the measured force and the contact force to the command,
     /// at the current state: [`SiteFeedthrough::ZERO`] when those outputs do not depend on the
     /// current command (rapier's realised acceleration).
-    fn feedthrough(&self) -> SiteFeedthrough;
+    fn feedthrough(&self) -> SiteFeedthrough<N>;
 }
 
 /// Saving and restoring a site's complete dynamic state.
@@ -317,7 +347,7 @@ pub struct SitePair<M, S> {
     pub slave: S,
 }
 
-impl<M: Site, S: Site> Plant for SitePair<M, S> {
+impl<const N: usize, M: Site<N>, S: Site<N>> Plant<N> for SitePair<M, S> {
     fn name(&self) -> &'static str {
         self.master.backend()
     }
@@ -326,7 +356,7 @@ impl<M: Site, S: Site> Plant for SitePair<M, S> {
         self.master.time()
     }
 
-    fn set_commands(&mut self, commands: &Commands) {
+    fn set_commands(&mut self, commands: &Commands<N>) {
         self.master.set_command(&commands.master.into());
         self.slave.set_command(&commands.slave.into());
     }
@@ -336,14 +366,14 @@ impl<M: Site, S: Site> Plant for SitePair<M, S> {
         self.slave.step(dt)
     }
 
-    fn sensors(&self) -> Sensors {
+    fn sensors(&self) -> Sensors<N> {
         Sensors {
             master: self.master.sensors(),
             slave: self.slave.sensors(),
         }
     }
 
-    fn contact(&self) -> ContactReport {
+    fn contact(&self) -> ContactReport<N> {
         self.slave.contact()
     }
 
@@ -355,6 +385,8 @@ impl<M: Site, S: Site> Plant for SitePair<M, S> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    #[allow(unused_imports)]
+    use nalgebra::{Matrix2, Vector2};
 
     #[test]
     fn whole_multiples_take_full_steps_and_a_remainder_one_shorter_step() {

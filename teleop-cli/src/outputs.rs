@@ -127,7 +127,7 @@ pub fn animation_scene(scenario: &Scenario, traj: &Trajectory) -> Result<Scene, 
             label: label.into(),
             values: times
                 .iter()
-                .map(|&t| (profile.at(t) * sign).into())
+                .map(|&t| (profile.at::<2>(t) * sign).into())
                 .collect(),
         })
     };
