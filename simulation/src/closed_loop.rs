@@ -13,18 +13,24 @@
 //!   them), its outputs are held (zero-order hold) while the plant integrates with substeps, and
 //!   the observers are advanced exactly over the period.
 //!
+//! Continuous mode is generic in the number of joints `N` (the loop solve is `2N × 2N`, sizes
+//! dispatched for `N = 2, 3`); sampled mode runs through [`crate::cosim`], which is at
+//! `N = 2`.
+//!
 //! A run stops with [`SimError::Diverged`] naming the time and signal when any signal becomes
 //! non-finite or exceeds the divergence limit; nothing non-finite is ever recorded.
 
 use crate::analytic_plant::{AffineResponse, AnalyticPlant, JointState, add_scaled};
+use crate::arm_model::ArmParameters;
 use crate::cosim::{Component, ControllerFeedthrough, ControllerInputs};
 use crate::integrator::{
     Integrator, MechanicalJacobian, StepControl, StepError, StiffSystem, ros34pw2_advance,
 };
 use crate::plant::{Command, Commands, ContactReport, Plant, PlantError, Sensors};
-use nalgebra::{Matrix2, Matrix4, SVector, Vector2, Vector4};
+use nalgebra::{SMatrix, SVector};
 use teleop_core::{
-    CartesianArm, ControllerError, ControllerState, DobController, Measurement, TwoLinkArm,
+    CartesianArm, ControllerError, ControllerState, DobController, Matrix, Measurement, TwoLinkArm,
+    Vector,
 };
 
 /// The native controller for the two-link arms.
@@ -115,40 +121,60 @@ impl LoopSettings {
 
 /// One recorded instant of one arm.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SideSample {
+pub struct SideSample<const N: usize = 2> {
     /// Joint positions (rad).
-    pub q: Vector2<f64>,
+    pub q: Vector<N>,
     /// End-effector position (m).
-    pub x: Vector2<f64>,
+    pub x: Vector<N>,
     /// Measured interaction force (`fh` or `fe`, N).
-    pub force: Vector2<f64>,
+    pub force: Vector<N>,
     /// Cartesian command (N).
-    pub f: Vector2<f64>,
+    pub f: Vector<N>,
     /// True lumped disturbance as the observer sees it (notes §5):
     /// `M̂x x'' + N̂x − fh − fm` (master), `M̂x x'' + N̂x + fe − fs` (slave), from the true
     /// acceleration and the command that produced it.
-    pub d: Vector2<f64>,
+    pub d: Vector<N>,
     /// Disturbance estimate (N).
-    pub dhat: Vector2<f64>,
+    pub dhat: Vector<N>,
 }
 
 /// One recorded instant.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Sample {
+pub struct Sample<const N: usize = 2> {
     /// Time (s).
     pub time: f64,
     /// Master.
-    pub master: SideSample,
+    pub master: SideSample<N>,
     /// Slave.
-    pub slave: SideSample,
+    pub slave: SideSample<N>,
     /// `xm − xs` (m).
-    pub dx: Vector2<f64>,
+    pub dx: Vector<N>,
     /// `x'm − x's` (m/s).
-    pub dxd: Vector2<f64>,
+    pub dxd: Vector<N>,
     /// `fh − fe` of the measured forces (N).
-    pub df: Vector2<f64>,
+    pub df: Vector<N>,
     /// Contact at the slave.
-    pub contact: ContactReport,
+    pub contact: ContactReport<N>,
+}
+
+impl<const N: usize> Sample<N> {
+    /// Every value, in the order of [`crate::record::columns`]`(N)`: time, per arm `q`, `x`,
+    /// the measured force, `f`, `d`, `d̂` (N each), then `Δx`, `Δf`, the contact force and
+    /// the penetration.
+    pub fn row(&self) -> Vec<f64> {
+        let mut out = Vec::with_capacity(2 + 15 * N);
+        out.push(self.time);
+        for v in [&self.master, &self.slave] {
+            for part in [&v.q, &v.x, &v.force, &v.f, &v.d, &v.dhat] {
+                out.extend_from_slice(part.as_slice());
+            }
+        }
+        for part in [&self.dx, &self.df, &self.contact.force] {
+            out.extend_from_slice(part.as_slice());
+        }
+        out.push(self.contact.penetration);
+        out
+    }
 }
 
 impl Sample {
@@ -214,24 +240,24 @@ pub enum SimError {
 
 /// What a sampled controller outputs.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ControllerOutputs {
+pub struct ControllerOutputs<const N: usize = 2> {
     /// Master Cartesian command (N).
-    pub fm: Vector2<f64>,
+    pub fm: Vector<N>,
     /// Slave Cartesian command (N).
-    pub fs: Vector2<f64>,
+    pub fs: Vector<N>,
     /// Master joint torques through the nominal Jacobian (N·m).
-    pub tau_m: Vector2<f64>,
+    pub tau_m: Vector<N>,
     /// Slave joint torques (N·m).
-    pub tau_s: Vector2<f64>,
+    pub tau_s: Vector<N>,
     /// Master disturbance estimate (N).
-    pub dhat_m: Vector2<f64>,
+    pub dhat_m: Vector<N>,
     /// Slave disturbance estimate (N).
-    pub dhat_s: Vector2<f64>,
+    pub dhat_s: Vector<N>,
 }
 
-impl ControllerOutputs {
+impl<const N: usize> ControllerOutputs<N> {
     /// The plant commands these outputs make under `actuation`.
-    pub fn commands(&self, actuation: Actuation) -> Commands {
+    pub fn commands(&self, actuation: Actuation) -> Commands<N> {
         match actuation {
             Actuation::Cartesian => Commands {
                 master: Command::CartesianForce(self.fm),
@@ -463,22 +489,22 @@ impl Component for NativeSampled {
 
 /// The nominal models the lumped disturbance is defined with (the controller's).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct NominalModels {
+pub struct NominalModels<const N: usize = 2, A = TwoLinkArm> {
     /// Nominal master.
-    pub master: TwoLinkArm,
+    pub master: A,
     /// Nominal slave.
-    pub slave: TwoLinkArm,
+    pub slave: A,
 }
 
-impl NominalModels {
+impl<const N: usize, A: CartesianArm<N>> NominalModels<N, A> {
     /// `(d_m, d_s)` from true accelerations, measured forces and applied Cartesian commands.
     pub fn lumped_disturbance(
         &self,
-        sensors: &Sensors,
-        fm: &Vector2<f64>,
-        fs: &Vector2<f64>,
+        sensors: &Sensors<N>,
+        fm: &Vector<N>,
+        fs: &Vector<N>,
         time: f64,
-    ) -> Result<(Vector2<f64>, Vector2<f64>), SimError> {
+    ) -> Result<(Vector<N>, Vector<N>), SimError> {
         let err = |source| SimError::Controller { time, source };
         let m = &sensors.master;
         let s = &sensors.slave;
@@ -498,15 +524,24 @@ impl NominalModels {
 }
 
 /// The samples of a run.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct Trajectory {
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trajectory<const N: usize = 2> {
     /// Samples in time order.
-    pub samples: Vec<Sample>,
+    pub samples: Vec<Sample<N>>,
+}
+
+impl<const N: usize> Default for Trajectory<N> {
+    fn default() -> Self {
+        Self {
+            samples: Vec::new(),
+        }
+    }
 }
 
 /// Checks every recorded value against the limit.
-pub(crate) fn check(sample: &Sample, limit: f64) -> Result<(), SimError> {
-    for (name, v) in crate::record::COLUMNS.iter().zip(sample.values()) {
+pub(crate) fn check<const N: usize>(sample: &Sample<N>, limit: f64) -> Result<(), SimError> {
+    let names = crate::record::columns(N).unwrap_or(&[]);
+    for (name, v) in names.iter().zip(sample.row()) {
         if !v.is_finite() || v.abs() > limit {
             return Err(SimError::Diverged {
                 time: sample.time,
@@ -565,14 +600,14 @@ pub fn run_sampled<P: Plant + ?Sized, C: SampledController + ?Sized>(
 }
 
 /// A recorded sample from readings, controller outputs, disturbances and contact.
-pub fn make_sample(
+pub fn make_sample<const N: usize>(
     t: f64,
-    sensors: &Sensors,
-    out: &ControllerOutputs,
-    d_m: Vector2<f64>,
-    d_s: Vector2<f64>,
-    contact: ContactReport,
-) -> Sample {
+    sensors: &Sensors<N>,
+    out: &ControllerOutputs<N>,
+    d_m: Vector<N>,
+    d_s: Vector<N>,
+    contact: ContactReport<N>,
+) -> Sample<N> {
     let (m, s) = (&sensors.master, &sensors.slave);
     Sample {
         time: t,
@@ -601,14 +636,14 @@ pub fn make_sample(
 
 /// The continuous-mode state: both arms and the controller.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LoopState {
+pub struct LoopState<const N: usize = 2> {
     /// Master and slave joint states.
-    pub joints: [JointState; 2],
+    pub joints: [JointState<N>; 2],
     /// Controller state.
-    pub ctrl: ControllerState<2>,
+    pub ctrl: ControllerState<N>,
 }
 
-impl LoopState {
+impl<const N: usize> LoopState<N> {
     /// `self + k·d`.
     pub fn add_scaled(&self, d: &Self, k: f64) -> Self {
         Self {
@@ -620,30 +655,69 @@ impl LoopState {
 
 /// Everything one continuous-mode evaluation produces.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Evaluated {
+pub struct Evaluated<const N: usize = 2> {
     /// Time derivative of the loop state.
-    pub rate: LoopState,
+    pub rate: LoopState<N>,
     /// Sensor readings consistent with the solved accelerations.
-    pub sensors: Sensors,
+    pub sensors: Sensors<N>,
     /// Controller output.
-    pub output: teleop_core::Output<2>,
+    pub output: teleop_core::Output<N>,
 }
 
-/// The linear coupling of the accelerations through controller and plant at one state.
+/// The linear coupling of the accelerations through controller and plant at one state, for
+/// `N` joints per arm (`M = 2N`: stable Rust cannot compute the size from `N`).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LoopCoupling {
+pub struct LoopCoupling<const N: usize = 2, const M: usize = 4> {
     /// `G` such that `(x''m, x''s) = G (x''m, x''s) + r`: the accelerations' effect on
     /// themselves through the controller's feedthrough (`x''` directly, and `fh`, `fe` through
     /// the hand and environment masses) and the plant's response `x'' = P f + c`.
-    pub gain: Matrix4<f64>,
+    pub gain: SMatrix<f64, M, M>,
     /// Master command-to-torque map `Kmᵀ` (`J` or the nominal `Ĵ`).
-    pub km: Matrix2<f64>,
+    pub km: Matrix<N>,
     /// Slave command-to-torque map.
-    pub ks: Matrix2<f64>,
+    pub ks: Matrix<N>,
     /// Master `P = J A⁻¹ Kᵀ`.
-    pub pm: Matrix2<f64>,
+    pub pm: Matrix<N>,
     /// Slave `P`.
-    pub ps: Matrix2<f64>,
+    pub ps: Matrix<N>,
+}
+
+/// The `2N × 2N` matrix of four `N × N` blocks `[[a, b], [c, d]]`.
+fn blocks<const N: usize, const M: usize>(
+    a: &Matrix<N>,
+    b: &Matrix<N>,
+    c: &Matrix<N>,
+    d: &Matrix<N>,
+) -> SMatrix<f64, M, M> {
+    debug_assert_eq!(M, 2 * N);
+    SMatrix::<f64, M, M>::from_fn(|i, j| match (i < N, j < N) {
+        (true, true) => a[(i, j)],
+        (true, false) => b[(i, j - N)],
+        (false, true) => c[(i - N, j)],
+        (false, false) => d[(i - N, j - N)],
+    })
+}
+
+/// `(u, v)` stacked.
+fn stack<const N: usize, const M: usize>(u: &Vector<N>, v: &Vector<N>) -> SVector<f64, M> {
+    SVector::<f64, M>::from_fn(|i, _| if i < N { u[i] } else { v[i - N] })
+}
+
+/// The point-mass projection `diag(1, 1, 0, …)` of the task space: the hand's and the
+/// environment's mass act on `x, y` only (the identity for `N = 2`).
+fn translational_projection<const N: usize>() -> Matrix<N> {
+    Matrix::<N>::from_fn(|i, j| if i == j && i < 2 { 1.0 } else { 0.0 })
+}
+
+/// `m` times the point-mass projection, written for `N = 2` as `m` itself (the same bits as
+/// the two-link code, where the projection is the identity).
+#[inline]
+fn project<const N: usize>(m: &Matrix<N>) -> Matrix<N> {
+    if N == 2 {
+        *m
+    } else {
+        m * translational_projection::<N>()
+    }
 }
 
 /// Builds [`LoopCoupling`] from the arms' responses and a controller evaluation.
@@ -652,17 +726,17 @@ pub struct LoopCoupling {
 /// sample's accelerations and forces iterates `a_k = G a_{k−1} + r` instead, which diverges
 /// when the spectral radius of `G` exceeds one (notes §4: for the master alone
 /// `G = −mh (Mx + mh)⁻¹ (M̂x Cmf − I)`).
-pub fn loop_coupling(
-    plant: &AnalyticPlant,
-    controller: &NativeController,
+pub fn loop_coupling<const N: usize, const M: usize, P: ArmParameters<N>, A: CartesianArm<N>>(
+    plant: &AnalyticPlant<N, P>,
+    controller: &DobController<N, A, A>,
     actuation: Actuation,
-    resp: &[AffineResponse; 2],
-    ev0: &teleop_core::Evaluation<2>,
-) -> LoopCoupling {
+    resp: &[AffineResponse<N>; 2],
+    ev0: &teleop_core::Evaluation<N>,
+) -> LoopCoupling<N, M> {
     let mh = plant.hand.impedance.mass;
     let me = plant.environment.attached_mass();
     let ft = controller.feedthrough(ev0);
-    let k_of = |r: &AffineResponse, nominal: &Matrix2<f64>| match actuation {
+    let k_of = |r: &AffineResponse<N>, nominal: &Matrix<N>| match actuation {
         Actuation::Cartesian => r.jacobian,
         Actuation::JointTorque => *nominal,
     };
@@ -671,15 +745,15 @@ pub fn loop_coupling(
     let pm = resp[0].jacobian * resp[0].inertia_inv * km.transpose();
     let ps = resp[1].jacobian * resp[1].inertia_inv * ks.transpose();
     // fm = fm0 + Fms a_s + Fmh (−mh a_m) + Fme (me a_s); fs = fs0 + Fsm a_m + Fsh (−mh a_m) + Fse (me a_s).
-    let mut gain = Matrix4::zeros();
-    gain.fixed_view_mut::<2, 2>(0, 0)
-        .copy_from(&(-(pm * ft.fm_fh) * mh));
-    gain.fixed_view_mut::<2, 2>(0, 2)
-        .copy_from(&(pm * (ft.fm_acc_s + ft.fm_fe * me)));
-    gain.fixed_view_mut::<2, 2>(2, 0)
-        .copy_from(&(ps * (ft.fs_acc_m - ft.fs_fh * mh)));
-    gain.fixed_view_mut::<2, 2>(2, 2)
-        .copy_from(&(ps * ft.fs_fe * me));
+    // The masses act on the translational axes only ([`project`]).
+    let (fm_fh, fm_fe) = (project(&ft.fm_fh), project(&ft.fm_fe));
+    let (fs_fh, fs_fe) = (project(&ft.fs_fh), project(&ft.fs_fe));
+    let gain = blocks::<N, M>(
+        &(-(pm * fm_fh) * mh),
+        &(pm * (ft.fm_acc_s + fm_fe * me)),
+        &(ps * (ft.fs_acc_m - fs_fh * mh)),
+        &(ps * fs_fe * me),
+    );
     LoopCoupling {
         gain,
         km,
@@ -704,7 +778,7 @@ pub fn delayed_loop_gain(
     let ev0 = controller
         .evaluate(&st, &s0.master.measurement(), &s0.slave.measurement())
         .map_err(|source| SimError::Controller { time: t, source })?;
-    let g = loop_coupling(plant, controller, actuation, &resp, &ev0).gain;
+    let g = loop_coupling::<2, 4, _, _>(plant, controller, actuation, &resp, &ev0).gain;
     Ok(g.complex_eigenvalues()
         .iter()
         .map(|z| z.norm())
@@ -713,26 +787,40 @@ pub fn delayed_loop_gain(
 
 /// Solves the algebraic loop at `y` and returns the state derivative and the signals
 /// (the closed-loop right-hand side of continuous mode).
-pub fn evaluate_continuous(
-    plant: &AnalyticPlant,
-    controller: &NativeController,
+pub fn evaluate_continuous<const N: usize, P: ArmParameters<N>, A: CartesianArm<N>>(
+    plant: &AnalyticPlant<N, P>,
+    controller: &DobController<N, A, A>,
     actuation: Actuation,
-    y: &LoopState,
+    y: &LoopState<N>,
     t: f64,
-) -> Result<Evaluated, SimError> {
-    solve_loop(plant, controller, actuation, y, t, false).map(|(e, _)| e)
+) -> Result<Evaluated<N>, SimError> {
+    match N {
+        2 => solve_loop::<N, 4, P, A>(plant, controller, actuation, y, t, false).map(|(e, _)| e),
+        3 => solve_loop::<N, 6, P, A>(plant, controller, actuation, y, t, false).map(|(e, _)| e),
+        _ => Err(unsupported_size(N)),
+    }
+}
+
+/// The error for a joint count continuous mode has no loop size for.
+fn unsupported_size(n: usize) -> SimError {
+    SimError::Settings(format!(
+        "continuous mode supports arms of 2 or 3 joints, not {n}"
+    ))
 }
 
 /// [`evaluate_continuous`] and, on request, the W-method's Jacobian approximation of the
 /// closed loop ([`loop_friction_jacobian`]).
-fn solve_loop(
-    plant: &AnalyticPlant,
-    controller: &NativeController,
+fn solve_loop<const N: usize, const M: usize, P: ArmParameters<N>, A: CartesianArm<N>>(
+    plant: &AnalyticPlant<N, P>,
+    controller: &DobController<N, A, A>,
     actuation: Actuation,
-    y: &LoopState,
+    y: &LoopState<N>,
     t: f64,
     want_jacobian: bool,
-) -> Result<(Evaluated, Option<MechanicalJacobian<4>>), SimError> {
+) -> Result<(Evaluated<N>, Option<MechanicalJacobian<M>>), SimError>
+where
+    nalgebra::Const<M>: nalgebra::DimMin<nalgebra::Const<M>, Output = nalgebra::Const<M>>,
+{
     let resp = plant.responses(&y.joints, t)?;
     let mh = plant.hand.impedance.mass;
     let me = plant.environment.attached_mass();
@@ -742,14 +830,14 @@ fn solve_loop(
     let s0 = zero_acc.slave.measurement();
     let ctrl_err = |source| SimError::Controller { time: t, source };
     let ev0 = controller.evaluate(&y.ctrl, &m0, &s0).map_err(ctrl_err)?;
-    let coupling = loop_coupling(plant, controller, actuation, &resp, &ev0);
+    let coupling = loop_coupling::<N, M, P, A>(plant, controller, actuation, &resp, &ev0);
     let (km, ks, pm, ps) = (coupling.km, coupling.ks, coupling.pm, coupling.ps);
-    let cm = resp[0].xdd(&Vector2::zeros());
-    let cs = resp[1].xdd(&Vector2::zeros());
-    let lu = (Matrix4::identity() - coupling.gain).lu();
+    let cm = resp[0].xdd(&Vector::<N>::zeros());
+    let cs = resp[1].xdd(&Vector::<N>::zeros());
+    let lu = (SMatrix::<f64, M, M>::identity() - coupling.gain).lu();
     let rm = pm * ev0.output.fm + cm;
     let rs = ps * ev0.output.fs + cs;
-    let rhs = Vector4::new(rm[0], rm[1], rs[0], rs[1]);
+    let rhs = stack::<N, M>(&rm, &rs);
     let singular = SimError::Diverged {
         time: t,
         signal: "algebraic loop matrix (singular)",
@@ -757,14 +845,14 @@ fn solve_loop(
         limit: 0.0,
     };
     let acc = lu.solve(&rhs).ok_or(singular.clone())?;
-    let a_m = Vector2::new(acc[0], acc[1]);
-    let a_s = Vector2::new(acc[2], acc[3]);
+    let a_m = Vector::<N>::from_fn(|i, _| acc[i]);
+    let a_s = Vector::<N>::from_fn(|i, _| acc[N + i]);
     let mut m1 = m0;
     m1.xdd = a_m;
-    m1.force = m0.force - a_m * mh;
+    m1.force = m0.force - crate::interaction::translational(&a_m) * mh;
     let mut s1 = s0;
     s1.xdd = a_s;
-    s1.force = s0.force + a_s * me;
+    s1.force = s0.force + crate::interaction::translational(&a_s) * me;
     let ev = controller.evaluate(&y.ctrl, &m1, &s1).map_err(ctrl_err)?;
     let tau = [km.transpose() * ev.output.fm, ks.transpose() * ev.output.fs];
     let ctrl_rate = controller
@@ -805,31 +893,30 @@ fn solve_loop(
 /// feedthrough with `fh = fh⁰ − mh a_m`, `fe = fe⁰ + me a_s`) and `G = P F` give
 /// `δa = (I − G)⁻¹ J A⁻¹ δb` and `δq̈ = A⁻¹ (Kᵀ F δa + δb)`, so
 /// `R = A⁻¹ + A⁻¹ Kᵀ F (I − G)⁻¹ J A⁻¹` (block-diagonal `A⁻¹`, `K`, `J` over the two arms).
-pub fn loop_bias_response(
-    resp: &[AffineResponse; 2],
-    coupling: &LoopCoupling,
-    ft: &teleop_core::Feedthrough<2>,
+pub fn loop_bias_response<const N: usize, const M: usize>(
+    resp: &[AffineResponse<N>; 2],
+    coupling: &LoopCoupling<N, M>,
+    ft: &teleop_core::Feedthrough<N>,
     mh: f64,
     me: f64,
-    lu: &nalgebra::LU<f64, nalgebra::U4, nalgebra::U4>,
-) -> Option<Matrix4<f64>> {
-    let blk = |a: &Matrix2<f64>, b: &Matrix2<f64>| {
-        let mut m = Matrix4::zeros();
-        m.fixed_view_mut::<2, 2>(0, 0).copy_from(a);
-        m.fixed_view_mut::<2, 2>(2, 2).copy_from(b);
-        m
-    };
+    lu: &nalgebra::LU<f64, nalgebra::Const<M>, nalgebra::Const<M>>,
+) -> Option<SMatrix<f64, M, M>>
+where
+    nalgebra::Const<M>: nalgebra::DimMin<nalgebra::Const<M>, Output = nalgebra::Const<M>>,
+{
+    let z = Matrix::<N>::zeros();
+    let blk = |a: &Matrix<N>, b: &Matrix<N>| blocks::<N, M>(a, &z, &z, b);
     let ainv = blk(&resp[0].inertia_inv, &resp[1].inertia_inv);
     let kt = blk(&coupling.km.transpose(), &coupling.ks.transpose());
     let jac = blk(&resp[0].jacobian, &resp[1].jacobian);
-    let mut f = Matrix4::zeros();
-    f.fixed_view_mut::<2, 2>(0, 0)
-        .copy_from(&(-(ft.fm_fh * mh)));
-    f.fixed_view_mut::<2, 2>(0, 2)
-        .copy_from(&(ft.fm_acc_s + ft.fm_fe * me));
-    f.fixed_view_mut::<2, 2>(2, 0)
-        .copy_from(&(ft.fs_acc_m - ft.fs_fh * mh));
-    f.fixed_view_mut::<2, 2>(2, 2).copy_from(&(ft.fs_fe * me));
+    let (fm_fh, fm_fe) = (project(&ft.fm_fh), project(&ft.fm_fe));
+    let (fs_fh, fs_fe) = (project(&ft.fs_fh), project(&ft.fs_fe));
+    let f = blocks::<N, M>(
+        &(-(fm_fh * mh)),
+        &(ft.fm_acc_s + fm_fe * me),
+        &(ft.fs_acc_m - fs_fh * mh),
+        &(fs_fe * me),
+    );
     let da = lu.solve(&(jac * ainv))?;
     Some(ainv + ainv * kt * f * da)
 }
@@ -840,47 +927,52 @@ pub fn loop_bias_response(
 /// controller's states and the slow terms (gains, hand and environment, which the laws
 /// largely cancel) are left to the method's explicit part.
 #[allow(clippy::too_many_arguments)]
-fn loop_friction_jacobian(
-    plant: &AnalyticPlant,
-    y: &LoopState,
-    resp: &[AffineResponse; 2],
-    coupling: &LoopCoupling,
-    ft: &teleop_core::Feedthrough<2>,
+fn loop_friction_jacobian<const N: usize, const M: usize, P: ArmParameters<N>>(
+    plant: &AnalyticPlant<N, P>,
+    y: &LoopState<N>,
+    resp: &[AffineResponse<N>; 2],
+    coupling: &LoopCoupling<N, M>,
+    ft: &teleop_core::Feedthrough<N>,
     mh: f64,
     me: f64,
-    lu: &nalgebra::LU<f64, nalgebra::U4, nalgebra::U4>,
-) -> Option<MechanicalJacobian<4>> {
+    lu: &nalgebra::LU<f64, nalgebra::Const<M>, nalgebra::Const<M>>,
+) -> Option<MechanicalJacobian<M>>
+where
+    nalgebra::Const<M>: nalgebra::DimMin<nalgebra::Const<M>, Output = nalgebra::Const<M>>,
+{
     let r = loop_bias_response(resp, coupling, ft, mh, me, lu)?;
     let sm = plant.master.spec.friction.slope(&y.joints[0].qd);
     let ss = plant.slave.spec.friction.slope(&y.joints[1].qd);
-    let d = Matrix4::from_diagonal(&Vector4::new(sm[0], sm[1], ss[0], ss[1]));
+    let d = SMatrix::<f64, M, M>::from_diagonal(&stack::<N, M>(&sm, &ss));
     Some(MechanicalJacobian {
-        wvp: Matrix4::zeros(),
+        wvp: SMatrix::<f64, M, M>::zeros(),
         wvv: -(r * d),
     })
 }
 
-/// Dimension of the continuous loop's state vector: both arms' `q`, `q̇` and the controller's
-/// twelve states.
+/// Dimension of the two-link continuous loop's state vector: both arms' `q`, `q̇` and the
+/// controller's twelve states (`10 N` for `N` joints).
 pub const LOOP_DIM: usize = 20;
 
-impl LoopState {
-    /// `[q_m, q_s, q̇_m, q̇_s, d̂m, d̂s, acc_m, acc_s, fh, fe]`.
-    pub fn to_vector(&self) -> SVector<f64, LOOP_DIM> {
-        let mut v = SVector::<f64, LOOP_DIM>::zeros();
+impl<const N: usize> LoopState<N> {
+    /// `[q_m, q_s, q̇_m, q̇_s, d̂m, d̂s, acc_m, acc_s, fh, fe]` (`L = 10 N` entries).
+    pub fn to_vector<const L: usize>(&self) -> SVector<f64, L> {
+        debug_assert_eq!(L, 10 * N);
+        let mut v = SVector::<f64, L>::zeros();
         let [m, s] = &self.joints;
         for (i, part) in [m.q, s.q, m.qd, s.qd].iter().enumerate() {
-            v.fixed_rows_mut::<2>(2 * i).copy_from(part);
+            v.fixed_rows_mut::<N>(N * i).copy_from(part);
         }
         for (i, part) in self.ctrl.parts().iter().enumerate() {
-            v.fixed_rows_mut::<2>(8 + 2 * i).copy_from(*part);
+            v.fixed_rows_mut::<N>(4 * N + N * i).copy_from(*part);
         }
         v
     }
 
     /// The inverse of [`Self::to_vector`].
-    pub fn from_vector(v: &SVector<f64, LOOP_DIM>) -> Self {
-        let p = |i: usize| Vector2::new(v[2 * i], v[2 * i + 1]);
+    pub fn from_vector<const L: usize>(v: &SVector<f64, L>) -> Self {
+        debug_assert_eq!(L, 10 * N);
+        let p = |i: usize| Vector::<N>::from_fn(|r, _| v[N * i + r]);
         let mut ctrl = ControllerState::initial(&Measurement::zeros(), &Measurement::zeros());
         for (i, part) in ctrl.parts_mut().into_iter().enumerate() {
             *part = p(4 + i);
@@ -900,58 +992,79 @@ impl LoopState {
 /// errors reach the forces without amplification. With the default `tol = 1e-6` the W-method
 /// takes about one step per millisecond on the paper scenario (tighter controller tolerances
 /// cost steps without changing the error signals, `simulation/examples/integrator_accuracy.rs`).
-pub fn loop_tolerances(tol: f64) -> SVector<f64, LOOP_DIM> {
-    SVector::<f64, LOOP_DIM>::from_fn(|i, _| if i < 8 { tol } else { 30.0 * tol })
+pub fn loop_tolerances<const L: usize>(tol: f64) -> SVector<f64, L> {
+    // The first 4N = 0.4 L entries are the joints'.
+    SVector::<f64, L>::from_fn(|i, _| if 10 * i < 4 * L { tol } else { 30.0 * tol })
 }
 
-/// The continuous closed loop as a [`StiffSystem`] for the W-method.
-struct ContinuousLoop<'a> {
-    plant: &'a AnalyticPlant,
-    controller: &'a NativeController,
+/// The continuous closed loop as a [`StiffSystem`] for the W-method (`M = 2N`, `L = 10N`).
+struct ContinuousLoop<'a, const N: usize, const M: usize, P: ArmParameters<N>, A> {
+    plant: &'a AnalyticPlant<N, P>,
+    controller: &'a DobController<N, A, A>,
     actuation: Actuation,
 }
 
-impl StiffSystem<LOOP_DIM> for ContinuousLoop<'_> {
-    type Jacobian = MechanicalJacobian<4>;
+impl<const N: usize, const M: usize, const L: usize, P: ArmParameters<N>, A: CartesianArm<N>>
+    StiffSystem<L> for ContinuousLoop<'_, N, M, P, A>
+where
+    nalgebra::Const<M>: nalgebra::DimMin<nalgebra::Const<M>, Output = nalgebra::Const<M>>,
+{
+    type Jacobian = MechanicalJacobian<M>;
     type Error = SimError;
 
-    fn rate(
-        &mut self,
-        t: f64,
-        y: &SVector<f64, LOOP_DIM>,
-    ) -> Result<SVector<f64, LOOP_DIM>, SimError> {
-        let y = LoopState::from_vector(y);
-        evaluate_continuous(self.plant, self.controller, self.actuation, &y, t)
-            .map(|e| e.rate.to_vector())
+    fn rate(&mut self, t: f64, y: &SVector<f64, L>) -> Result<SVector<f64, L>, SimError> {
+        let y = LoopState::<N>::from_vector(y);
+        solve_loop::<N, M, P, A>(self.plant, self.controller, self.actuation, &y, t, false)
+            .map(|(e, _)| e.rate.to_vector())
     }
 
-    fn jacobian(
-        &mut self,
-        t: f64,
-        y: &SVector<f64, LOOP_DIM>,
-    ) -> Result<MechanicalJacobian<4>, SimError> {
+    fn jacobian(&mut self, t: f64, y: &SVector<f64, L>) -> Result<MechanicalJacobian<M>, SimError> {
         Ok(self.rate_and_jacobian(t, y)?.1)
     }
 
     fn rate_and_jacobian(
         &mut self,
         t: f64,
-        y: &SVector<f64, LOOP_DIM>,
-    ) -> Result<(SVector<f64, LOOP_DIM>, MechanicalJacobian<4>), SimError> {
-        let y = LoopState::from_vector(y);
-        let (e, w) = solve_loop(self.plant, self.controller, self.actuation, &y, t, true)?;
+        y: &SVector<f64, L>,
+    ) -> Result<(SVector<f64, L>, MechanicalJacobian<M>), SimError> {
+        let y = LoopState::<N>::from_vector(y);
+        let (e, w) =
+            solve_loop::<N, M, P, A>(self.plant, self.controller, self.actuation, &y, t, true)?;
         Ok((e.rate.to_vector(), w.expect("requested")))
     }
 }
 
 /// Runs continuous mode on the analytic plant with the native controller, fixed steps of
-/// RK4 or of the ROS34PW2 W-method (`settings.integrator`).
-pub fn run_continuous(
-    plant: &mut AnalyticPlant,
-    controller: &NativeController,
+/// RK4 or of the ROS34PW2 W-method (`settings.integrator`), for arms of 2 or 3 joints.
+pub fn run_continuous<const N: usize, P: ArmParameters<N>, A: CartesianArm<N> + Copy>(
+    plant: &mut AnalyticPlant<N, P>,
+    controller: &DobController<N, A, A>,
     settings: &LoopSettings,
     progress: &mut dyn FnMut(f64),
-) -> Result<Trajectory, SimError> {
+) -> Result<Trajectory<N>, SimError> {
+    match N {
+        2 => run_continuous_sized::<N, 4, 20, P, A>(plant, controller, settings, progress),
+        3 => run_continuous_sized::<N, 6, 30, P, A>(plant, controller, settings, progress),
+        _ => Err(unsupported_size(N)),
+    }
+}
+
+/// [`run_continuous`] with the loop sizes `M = 2N`, `L = 10N` given.
+fn run_continuous_sized<
+    const N: usize,
+    const M: usize,
+    const L: usize,
+    P: ArmParameters<N>,
+    A: CartesianArm<N> + Copy,
+>(
+    plant: &mut AnalyticPlant<N, P>,
+    controller: &DobController<N, A, A>,
+    settings: &LoopSettings,
+    progress: &mut dyn FnMut(f64),
+) -> Result<Trajectory<N>, SimError>
+where
+    nalgebra::Const<M>: nalgebra::DimMin<nalgebra::Const<M>, Output = nalgebra::Const<M>>,
+{
     let dt = settings.step;
     if !(dt.is_finite() && dt > 0.0) {
         return Err(SimError::Settings(format!("step {dt} s must be positive")));
@@ -990,7 +1103,7 @@ pub fn run_continuous(
         Integrator::Rosenbrock { tolerance } => tolerance,
         Integrator::Rk4 => 0.0,
     };
-    let absolute = loop_tolerances(tolerance);
+    let absolute = loop_tolerances::<L>(tolerance);
     let control = StepControl {
         relative: 0.0,
         min_step: dt * 1e-9,
@@ -998,7 +1111,8 @@ pub fn run_continuous(
     let mut next_step = dt;
     for k in 0..=steps {
         let t = t0 + k as f64 * dt;
-        let (k1, w) = solve_loop(plant, controller, settings.actuation, &y, t, w_method)?;
+        let (k1, w) =
+            solve_loop::<N, M, P, A>(plant, controller, settings.actuation, &y, t, w_method)?;
         if k % every == 0 {
             let o = &k1.output;
             let (d_m, d_s) = nominal.lumped_disturbance(&k1.sensors, &o.fm, &o.fs, t)?;
@@ -1019,13 +1133,13 @@ pub fn run_continuous(
             break;
         }
         if let Some(w) = w {
-            let mut system = ContinuousLoop {
+            let mut system = ContinuousLoop::<N, M, P, A> {
                 plant,
                 controller,
                 actuation: settings.actuation,
             };
-            let yv = y.to_vector();
-            let f0 = k1.rate.to_vector();
+            let yv = y.to_vector::<L>();
+            let f0 = k1.rate.to_vector::<L>();
             let adv = ros34pw2_advance(
                 &mut system,
                 t,
@@ -1088,19 +1202,28 @@ pub fn run_continuous(
             .enumerate()
             .find(|(_, v)| !v.is_finite() || v.abs() > limit)
         {
-            const NAMES: [&str; 8] = [
+            const NAMES: [&str; 12] = [
                 "master.q[1]",
                 "master.q[2]",
+                "master.q[3]",
                 "master.qd[1]",
                 "master.qd[2]",
+                "master.qd[3]",
                 "slave.q[1]",
                 "slave.q[2]",
+                "slave.q[3]",
                 "slave.qd[1]",
                 "slave.qd[2]",
+                "slave.qd[3]",
             ];
+            // The i-th of [q_m, q̇_m, q_s, q̇_s] (N each) named for up to three joints.
+            let (block, joint) = (i / N, i % N);
             return Err(SimError::Diverged {
                 time: t + dt,
-                signal: NAMES[i],
+                signal: NAMES
+                    .get(3 * block + joint)
+                    .copied()
+                    .unwrap_or("joint state"),
                 value: *v,
                 limit,
             });
@@ -1117,6 +1240,8 @@ pub fn run_continuous(
 mod tests {
     use super::*;
     use crate::scenario::Scenario;
+    #[allow(unused_imports)]
+    use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
 
     /// The master block of the delayed loop's gain equals the scalar estimate of notes §4,
     /// `G_m = −mh (Mx + mh I)⁻¹ (M̂x Cmf − I)`, computed here from the true and nominal Cartesian
@@ -1152,7 +1277,7 @@ mod tests {
             let ev0 = c
                 .evaluate(&ControllerState::initial(&m0, &sl0), &m0, &sl0)
                 .unwrap();
-            let g = loop_coupling(&plant, &c, Actuation::Cartesian, &resp, &ev0).gain;
+            let g = loop_coupling::<2, 4, _, _>(&plant, &c, Actuation::Cartesian, &resp, &ev0).gain;
             let block: Matrix2<f64> = g.fixed_view::<2, 2>(0, 0).into_owned();
             // Same products in another order: round-off of entries of order 10.
             assert!(

@@ -1,0 +1,272 @@
+//! The continuous closed loop for arms of three links in the task space `(x, y, φ)`, and the
+//! generic loop against the two-link closed form.
+//!
+//! The three-link arms are of the paper's kind (links of 0.5, 0.5 and 0.2 m; masses of the
+//! paper's master and slave, as uniform rods) with nominal errors, the paper's Stribeck
+//! friction on every joint, the paper's hand and environment on `x, y` and a rotational
+//! spring–damper on `φ`; the gains are the paper's scalars times `I₃`.
+
+use nalgebra::{Vector2, Vector3};
+use teleop_core::{
+    CartesianArm, ControllerConfig, ControllerState, DobController, FilterCutoffs, Gains,
+    Measurement, PlanarArm, PlanarLink, Switches, TheoremReport,
+};
+use teleop_sim::analytic_plant::AnalyticPlant;
+use teleop_sim::closed_loop::{
+    Actuation, LoopSettings, LoopState, Mode, evaluate_continuous, run_continuous,
+};
+use teleop_sim::friction::{JointFriction, StribeckFriction};
+use teleop_sim::integrator::Integrator;
+use teleop_sim::interaction::{Environment, ForceProfile, Hand, Impedance, RotationalImpedance};
+use teleop_sim::plant::{ArmSpec, PlantSpec};
+use teleop_sim::scenario::Scenario;
+
+const G: f64 = 9.81;
+
+/// A wrist joint's friction: the paper's coefficients scaled by 1/10 (the wrist link is
+/// lighter; with the paper's `Fs/ε = 3500 N·m·s/rad` on its ≈ 0.02 kg·m² the stick regime
+/// would need steps below 1e-5 s).
+const WRIST: JointFriction = JointFriction {
+    coulomb: 0.049,
+    r#static: 0.35,
+    viscous: 0.015,
+    stribeck_velocity: 0.189,
+};
+
+fn rods(m: [f64; 3], l: [f64; 3]) -> [PlanarLink; 3] {
+    std::array::from_fn(|i| PlanarLink::uniform_rod(m[i], l[i]))
+}
+
+fn arm(links: [PlanarLink; 3], q_deg: [f64; 3]) -> ArmSpec<3, [PlanarLink; 3]> {
+    ArmSpec {
+        params: links,
+        payload: 0.0,
+        friction: StribeckFriction {
+            joints: [JointFriction::PAPER, JointFriction::PAPER, WRIST],
+            epsilon: 1e-3,
+        },
+        initial_q: Vector3::from_fn(|i, _| q_deg[i].to_radians()),
+        disturbance: Vector3::zeros(),
+    }
+}
+
+/// The three-link plant and the nominal models (true masses and lengths off by 5–25 %).
+fn three_link() -> (PlantSpec<3, [PlanarLink; 3]>, PlanarArm<3>, PlanarArm<3>) {
+    let l = [0.5, 0.5, 0.3];
+    let master = arm(rods([2.3, 2.3, 1.0], l), [30.0, 100.0, -60.0]);
+    let slave = arm(rods([1.5, 1.5, 0.8], l), [0.0, 90.0, -45.0]);
+    let x0 = |a: &ArmSpec<3, [PlanarLink; 3]>| a.arm(G).forward_kinematics(&a.initial_q);
+    let spec = PlantSpec {
+        gravity: G,
+        master,
+        slave,
+        hand: Hand {
+            impedance: Impedance::PAPER_HAND,
+            rest: x0(&master),
+            exogenous: ForceProfile::Zero,
+            rotation: RotationalImpedance {
+                damping: 0.5,
+                stiffness: 5.0,
+            },
+        },
+        environment: Environment::SpringDamper {
+            impedance: Impedance::PAPER_ENVIRONMENT,
+            rest: x0(&slave),
+            exogenous: ForceProfile::Zero,
+            rotation: RotationalImpedance {
+                damping: 20.0,
+                stiffness: 25.0,
+            },
+        },
+    };
+    let nominal_m = PlanarArm::new(rods([2.82, 2.36, 1.2], [0.55, 0.52, 0.33]), G);
+    let nominal_s = PlanarArm::new(rods([1.16, 1.29, 0.65], [0.45, 0.52, 0.28]), G);
+    (spec, nominal_m, nominal_s)
+}
+
+/// The paper's scalar gains times `I₃`.
+fn gains3() -> Gains<3> {
+    let p = Gains::<2>::paper();
+    let s = |m: &nalgebra::Matrix2<f64>| nalgebra::Matrix3::identity() * m[(0, 0)];
+    Gains {
+        kmv: s(&p.kmv),
+        kmp: s(&p.kmp),
+        ksv: s(&p.ksv),
+        ksp: s(&p.ksp),
+        cmf: s(&p.cmf),
+        csf: s(&p.csf),
+        lm: s(&p.lm),
+        ls: s(&p.ls),
+        gamma: p.gamma,
+    }
+}
+
+fn controller(observer: bool) -> DobController<3, PlanarArm<3>, PlanarArm<3>> {
+    let (_, m, s) = three_link();
+    DobController::new(ControllerConfig {
+        master: m,
+        slave: s,
+        gains: gains3(),
+        switches: Switches {
+            observer,
+            acceleration_terms: true,
+        },
+        filters: FilterCutoffs::default(),
+    })
+    .unwrap()
+}
+
+fn settings(duration: f64) -> LoopSettings {
+    LoopSettings {
+        mode: Mode::Continuous,
+        duration,
+        step: 1e-3,
+        controller_period: 1e-3,
+        output_interval: 1e-3,
+        actuation: Actuation::Cartesian,
+        divergence_limit: 1e6,
+        integrator: Integrator::Rosenbrock { tolerance: 1e-6 },
+    }
+}
+
+/// For `N = 3` the theorem report of the scalar gains is that of `N = 2`: `Kv = 10 I`,
+/// `Kp = 20 I` from (14)–(15) (`Cmf = Csf = I`: the means of the local gains) and
+/// `κ2/κ1 = min(9, 20, 20, 20)/max(1, 30) = 0.3` (README, departure 3), all conditions holding.
+#[test]
+fn theorem_report_for_three_links_is_that_of_the_scalar_gains() {
+    let r = TheoremReport::new(&gains3());
+    assert!(r.all_hold(), "{r}");
+    let d = gains3().derived().unwrap();
+    assert!((d.kv - nalgebra::Matrix3::identity() * 10.0).abs().max() < 1e-12);
+    assert!((d.kp - nalgebra::Matrix3::identity() * 20.0).abs().max() < 1e-12);
+    let text = format!("{r}");
+    let two = format!("{}", TheoremReport::new(&Gains::<2>::paper()));
+    // The same conditions with the same values: the report lists eigenvalue bounds only.
+    assert_eq!(text, two);
+}
+
+/// The solved loop is the algebraic loop's fixed point: with the solved accelerations and the
+/// forces they imply (`fh = fh⁰ − mh P a_m`, `fe = fe⁰ + me P a_s`, `P` the translational
+/// projection), the controller's commands drive the plant to exactly those accelerations
+/// (`x'' = J A⁻¹ Jᵀ f + c`, evaluated by the plant's own response). Checked at a moving state
+/// with non-zero observer states; the two sides are computed by different routes (one 6×6 LU
+/// vs. two forward evaluations), entries of order 1–100: agreement to 1e-9.
+#[test]
+fn three_link_loop_solve_is_the_fixed_point_of_controller_and_plant() {
+    let (spec, _, _) = three_link();
+    let plant = AnalyticPlant::new(&spec).unwrap();
+    let c = controller(true);
+    let mut joints = plant.joint_states();
+    joints[0].qd = Vector3::new(0.3, -0.5, 0.8);
+    joints[1].qd = Vector3::new(-0.2, 0.4, -0.6);
+    let mut ctrl = ControllerState::initial(&Measurement::zeros(), &Measurement::zeros());
+    ctrl.dhat_m = Vector3::new(1.0, -2.0, 0.3);
+    ctrl.dhat_s = Vector3::new(-0.5, 1.5, -0.2);
+    let y = LoopState { joints, ctrl };
+    let e = evaluate_continuous(&plant, &c, Actuation::Cartesian, &y, 0.2).unwrap();
+    let resp = plant.responses(&joints, 0.2).unwrap();
+    let tau = [
+        resp[0].jacobian.transpose() * e.output.fm,
+        resp[1].jacobian.transpose() * e.output.fs,
+    ];
+    let direct = plant.sensors_from(&joints, &resp, &tau, 0.2);
+    for (name, a, b) in [
+        ("master x''", e.sensors.master.xdd, direct.master.xdd),
+        ("slave x''", e.sensors.slave.xdd, direct.slave.xdd),
+        ("fh", e.sensors.master.force, direct.master.force),
+        ("fe", e.sensors.slave.force, direct.slave.force),
+    ] {
+        let scale = a.abs().max().max(1.0);
+        assert!(
+            (a - b).abs().max() < 1e-9 * scale,
+            "{name}: solved {a:?} vs direct {b:?}"
+        );
+    }
+    // The loop is not trivial here: the hand couples x''m into fh (mh = 11.6 kg) on x, y only.
+    assert!(e.sensors.master.xdd.abs().max() > 1e-3);
+    assert_eq!(e.sensors.master.force[2], direct.master.force[2]);
+}
+
+/// The generic loop with the planar point-mass arm (recursive algorithms) follows the two-link
+/// closed form on the paper scenario: the two models agree to round-off (≈ 1e-15 relative) at
+/// every evaluation; over 1 s of the loop (which contracts errors at ≥ 0.3 1/s, but whose
+/// friction switches at ε = 1e-3 rad/s amplify them, by far less than 1e4 here) the positions
+/// agree to 1e-12 m.
+#[test]
+fn planar_point_mass_arm_follows_the_two_link_closed_form() {
+    let s = Scenario::parse(include_str!("../../scenarios/paper.toml")).unwrap();
+    let mut st = s.settings;
+    st.duration = 1.0;
+    let controller = DobController::new(s.controller).unwrap();
+    let mut a = AnalyticPlant::new(&s.plant).unwrap();
+    let ta = run_continuous(&mut a, &controller, &st, &mut |_| {}).unwrap();
+    let to_links = |p: &teleop_core::TwoLinkParams| {
+        [
+            PlanarLink::point_mass(p.m1, p.l1),
+            PlanarLink::point_mass(p.m2, p.l2),
+        ]
+    };
+    let arm = |a: &ArmSpec| ArmSpec {
+        params: to_links(&a.params),
+        payload: a.payload,
+        friction: a.friction,
+        initial_q: a.initial_q,
+        disturbance: a.disturbance,
+    };
+    let planar: PlantSpec<2, [PlanarLink; 2]> = PlantSpec {
+        gravity: s.plant.gravity,
+        master: arm(&s.plant.master),
+        slave: arm(&s.plant.slave),
+        hand: s.plant.hand.clone(),
+        environment: s.plant.environment.clone(),
+    };
+    let mut b = AnalyticPlant::new(&planar).unwrap();
+    let tb = run_continuous(&mut b, &controller, &st, &mut |_| {}).unwrap();
+    assert_eq!(ta.samples.len(), tb.samples.len());
+    let worst = ta
+        .samples
+        .iter()
+        .zip(&tb.samples)
+        .map(|(p, q)| {
+            (p.master.x - q.master.x)
+                .norm()
+                .max((p.slave.x - q.slave.x).norm())
+        })
+        .fold(0.0, f64::max);
+    eprintln!("max |x_closed-form - x_planar| over 1 s: {worst:e} m");
+    assert!(worst < 1e-12, "{worst:e}");
+    let moved = (ta.samples.last().unwrap().master.x - ta.samples[0].master.x).norm();
+    assert!(moved > 1e-2, "the master must move: {moved}");
+}
+
+/// Continuous mode dispatches on `N = 3` (6×6 loop, 30 states for the W-method) and records
+/// the FMU-named columns of three links: `2 + 15·3 = 47` per row, `master.x[3]` the tip angle.
+/// The first row's tip is the closed-form forward kinematics `Σ lᵢ (cos θᵢ, sin θᵢ)`, `φ = θ₃`,
+/// computed here from the joint angles (round-off of a few sums of order 1: 1e-15).
+#[test]
+fn three_link_continuous_run_records_the_three_link_columns() {
+    let (spec, _, _) = three_link();
+    let mut plant = AnalyticPlant::new(&spec).unwrap();
+    let traj = run_continuous(&mut plant, &controller(true), &settings(0.02), &mut |_| {}).unwrap();
+    assert_eq!(traj.samples.len(), 21);
+    let mut csv = Vec::new();
+    teleop_sim::record::write_csv_n(&traj, &mut csv).unwrap();
+    let text = String::from_utf8(csv).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(header.len(), 47);
+    assert_eq!(header[6], "master.x[3]");
+    assert_eq!(header[46], "contact.penetration");
+    assert!(lines.all(|l| l.split(',').count() == 47));
+    let q = spec.master.initial_q;
+    let l = [0.5, 0.5, 0.3];
+    let mut theta = 0.0;
+    let mut tip = Vector2::zeros();
+    for i in 0..3 {
+        theta += q[i];
+        tip += Vector2::new(theta.cos(), theta.sin()) * l[i];
+    }
+    let x0 = traj.samples[0].master.x;
+    assert!((x0[0] - tip.x).abs() < 1e-15 && (x0[1] - tip.y).abs() < 1e-15);
+    assert!((x0[2] - theta).abs() < 1e-15);
+}
