@@ -416,6 +416,10 @@ impl Plant for AnalyticPlant {
         self.contact_at(&self.sensors().slave)
     }
 
+    fn contact_from(&self, sensors: &Sensors) -> ContactReport {
+        self.contact_at(&sensors.slave)
+    }
+
     fn energy(&self) -> f64 {
         let [m, s] = self.state;
         self.master.model.energy(&m.q, &m.qd) + self.slave.model.energy(&s.q, &s.qd)

@@ -24,7 +24,8 @@ use crate::integrator::{
 use crate::plant::{Command, Commands, ContactReport, Plant, PlantError, Sensors};
 use nalgebra::{Matrix2, Matrix4, SVector, Vector2, Vector4};
 use teleop_core::{
-    CartesianArm, ControllerError, ControllerState, DobController, Measurement, TwoLinkArm,
+    CartesianArm, ControllerError, ControllerState, DobController, Measurement, NominalTerms,
+    TwoLinkArm,
 };
 
 /// The native controller for the two-link arms.
@@ -263,6 +264,13 @@ pub trait SampledController {
     ) -> Result<ControllerOutputs, SimError>;
     /// Advances from `t` to `t + h` with the inputs last set held.
     fn step(&mut self, t: f64, h: f64) -> Result<(), SimError>;
+    /// The nominal models the last outputs were computed with (with the measurements they
+    /// belong to) and the arms they are of, if the controller exposes them: the recording
+    /// reuses them for the lumped disturbance ([`NominalModels::lumped_disturbance_reusing`]).
+    /// `None` by default (an FMU).
+    fn nominal_terms(&self) -> Option<(NominalModels, &NominalTerms<2>)> {
+        None
+    }
 }
 
 /// The native controller as a [`SampledController`] and as a co-simulation component
@@ -278,6 +286,8 @@ pub struct NativeSampled {
     state: ControllerState<2>,
     inputs: (Measurement<2>, Measurement<2>),
     evaluation: Option<teleop_core::Evaluation<2>>,
+    /// The nominal models of the last evaluation (they hold their measurements).
+    terms: Option<NominalTerms<2>>,
     initialized: bool,
     time: f64,
 }
@@ -294,6 +304,7 @@ impl NativeSampled {
             state: ControllerState::initial(&Measurement::zeros(), &Measurement::zeros()),
             inputs: (Measurement::zeros(), Measurement::zeros()),
             evaluation: None,
+            terms: None,
             initialized: false,
             time: 0.0,
         }
@@ -316,15 +327,31 @@ impl NativeSampled {
         } else {
             ControllerState::initial(m, s)
         };
-        let ev = self
+        let terms = self
             .controller
-            .evaluate(&state, m, s)
+            .nominal_terms(m, s)
             .map_err(|source| SimError::Controller {
                 time: self.time,
                 source,
             })?;
+        let ev = self.controller.evaluate_with(&terms, &state);
+        self.terms = Some(terms);
         self.evaluation = Some(ev);
         Ok(ev)
+    }
+
+    /// The nominal models of the last evaluation with the controller's arms.
+    fn last_terms(&self) -> Option<(NominalModels, &NominalTerms<2>)> {
+        let c = self.controller.config();
+        self.terms.as_ref().map(|t| {
+            (
+                NominalModels {
+                    master: c.master,
+                    slave: c.slave,
+                },
+                t,
+            )
+        })
     }
 
     /// The controller state.
@@ -354,15 +381,20 @@ impl SampledController for NativeSampled {
         slave: &Measurement<2>,
     ) -> Result<ControllerOutputs, SimError> {
         self.inputs = (*master, *slave);
+        // Built in place: the terms and the evaluation are a few hundred bytes each.
+        let terms =
+            self.terms.insert(
+                self.controller
+                    .nominal_terms(master, slave)
+                    .map_err(|source| SimError::Controller {
+                        time: self.time,
+                        source,
+                    })?,
+            );
         let ev = self
-            .controller
-            .evaluate(&self.state, master, slave)
-            .map_err(|source| SimError::Controller {
-                time: self.time,
-                source,
-            })?;
-        self.evaluation = Some(ev);
-        let o = ev.output;
+            .evaluation
+            .insert(self.controller.evaluate_with(terms, &self.state));
+        let o = &ev.output;
         Ok(ControllerOutputs {
             fm: o.fm,
             fs: o.fs,
@@ -375,20 +407,26 @@ impl SampledController for NativeSampled {
 
     fn step(&mut self, t: f64, h: f64) -> Result<(), SimError> {
         let (m, s) = self.inputs;
-        let ev = match self.evaluation {
-            Some(ev) => ev,
-            None => self
-                .controller
-                .evaluate(&self.state, &m, &s)
-                .map_err(|source| SimError::Controller { time: t, source })?,
-        };
+        if self.evaluation.is_none() {
+            self.evaluation = Some(
+                self.controller
+                    .evaluate(&self.state, &m, &s)
+                    .map_err(|source| SimError::Controller { time: t, source })?,
+            );
+        }
+        // Borrowed, not copied: an evaluation is a few hundred bytes.
+        let ev = self.evaluation.as_ref().expect("evaluated above");
         self.state = self
             .controller
-            .advance(&self.state, &m, &s, &ev, h)
+            .advance(&self.state, &m, &s, ev, h)
             .map_err(|source| SimError::Controller { time: t, source })?;
         self.evaluation = None;
         self.time = t + h;
         Ok(())
+    }
+
+    fn nominal_terms(&self) -> Option<(NominalModels, &NominalTerms<2>)> {
+        self.last_terms()
     }
 }
 
@@ -459,6 +497,10 @@ impl Component for NativeSampled {
         self.time = t + h;
         Ok(())
     }
+
+    fn nominal_terms(&self) -> Option<(NominalModels, &NominalTerms<2>)> {
+        self.last_terms()
+    }
 }
 
 /// The nominal models the lumped disturbance is defined with (the controller's).
@@ -494,6 +536,42 @@ impl NominalModels {
             nm.mx * m.xdd + nm.nx - m.force - fm,
             ns.mx * s.xdd + ns.nx + s.force - fs,
         ))
+    }
+
+    /// [`Self::lumped_disturbance`] with the nominal models of `reuse` (a controller's last
+    /// evaluation, [`SampledController::nominal_terms`]) when they are these models at these
+    /// very joint states (bit for bit), which saves evaluating them again; otherwise
+    /// evaluated here. Equal to [`Self::lumped_disturbance`] bit for bit either way.
+    pub fn lumped_disturbance_reusing(
+        &self,
+        sensors: &Sensors,
+        fm: &Vector2<f64>,
+        fs: &Vector2<f64>,
+        time: f64,
+        reuse: Option<(NominalModels, &NominalTerms<2>)>,
+    ) -> Result<(Vector2<f64>, Vector2<f64>), SimError> {
+        let same = |a: &Vector2<f64>, b: &Vector2<f64>| {
+            a.iter()
+                .zip(b.iter())
+                .all(|(x, y)| x.to_bits() == y.to_bits())
+        };
+        let (m, s) = (&sensors.master, &sensors.slave);
+        match reuse {
+            Some((arms, t))
+                if arms == *self
+                    && same(&t.master().q, &m.q)
+                    && same(&t.master().qd, &m.qd)
+                    && same(&t.slave().q, &s.q)
+                    && same(&t.slave().qd, &s.qd) =>
+            {
+                let (nm, ns) = (t.nominal_master(), t.nominal_slave());
+                Ok((
+                    nm.mx * m.xdd + nm.nx - m.force - fm,
+                    ns.mx * s.xdd + ns.nx + s.force - fs,
+                ))
+            }
+            _ => self.lumped_disturbance(sensors, fm, fs, time),
+        }
     }
 }
 

@@ -53,7 +53,7 @@ use crate::closed_loop::{
 use crate::plant::{Command, Commands, ContactReport, Plant, Sensors, SideSensors};
 use crate::site::{Site, SiteCommand};
 use nalgebra::{Matrix4, SMatrix, Vector2, Vector4};
-use teleop_core::Measurement;
+use teleop_core::{Measurement, NominalTerms};
 
 /// A component of the co-simulation: set inputs, get outputs, step; the directional
 /// derivatives of its feedthrough outputs with respect to its feedthrough inputs.
@@ -78,6 +78,11 @@ pub trait Component {
     fn exit_initialization(&mut self) -> Result<(), SimError>;
     /// Advances from `t` to `t + h` with the inputs held.
     fn step(&mut self, t: f64, h: f64) -> Result<(), SimError>;
+    /// A controller's nominal models of its last outputs
+    /// ([`SampledController::nominal_terms`]); `None` for sites and by default.
+    fn nominal_terms(&self) -> Option<(NominalModels, &NominalTerms<2>)> {
+        None
+    }
 }
 
 /// The controller's inputs: both arms' measurements.
@@ -600,8 +605,14 @@ where
         let sensors = read.sensors();
         let out = &read.controller;
         if k % settings.record_every == 0 {
-            let (d_m, d_s) =
-                nominal.lumped_disturbance(&sensors, &producing.fm, &producing.fs, t)?;
+            let reuse = m.c.controller.nominal_terms();
+            let (d_m, d_s) = nominal.lumped_disturbance_reusing(
+                &sensors,
+                &producing.fm,
+                &producing.fs,
+                t,
+                reuse,
+            )?;
             let sample = make_sample(t, &sensors, out, d_m, d_s, read.sites[1].contact);
             check(&sample, limit)?;
             traj.samples.push(sample);
@@ -644,6 +655,9 @@ pub struct PlantSites<'p, P: Plant + ?Sized> {
     periods: std::cell::Cell<usize>,
     substeps: usize,
     step: f64,
+    /// The plant's readings and contact since its last change (commands applied or a step):
+    /// both sites' outputs and the contact come from one evaluation per communication point.
+    readings: std::cell::Cell<Option<(Sensors, ContactReport)>>,
 }
 
 /// One side of a [`PlantSites`].
@@ -668,6 +682,7 @@ impl<'p, P: Plant + ?Sized> PlantSites<'p, P> {
             periods: std::cell::Cell::new(0),
             substeps,
             step,
+            readings: std::cell::Cell::new(None),
         }
     }
 
@@ -684,7 +699,21 @@ impl<'p, P: Plant + ?Sized> PlantSites<'p, P> {
     fn flush(&self) {
         if self.dirty.replace(false) {
             self.plant.borrow_mut().set_commands(&self.commands.get());
+            self.readings.set(None);
         }
+    }
+
+    /// The plant's readings and contact (computed once after each change).
+    fn readings(&self) -> (Sensors, ContactReport) {
+        self.flush();
+        if let Some(r) = self.readings.get() {
+            return r;
+        }
+        let plant = self.plant.borrow();
+        let sensors = plant.sensors();
+        let r = (sensors, plant.contact_from(&sensors));
+        self.readings.set(Some(r));
+        r
     }
 }
 
@@ -710,9 +739,7 @@ impl<P: Plant + ?Sized> Component for PlantSite<'_, '_, P> {
     }
 
     fn outputs(&mut self) -> Result<SiteOutputs, SimError> {
-        self.shared.flush();
-        let plant = self.shared.plant.borrow();
-        let sensors = plant.sensors();
+        let (sensors, contact) = self.shared.readings();
         Ok(if self.side == 0 {
             SiteOutputs {
                 sensors: sensors.master,
@@ -721,7 +748,7 @@ impl<P: Plant + ?Sized> Component for PlantSite<'_, '_, P> {
         } else {
             SiteOutputs {
                 sensors: sensors.slave,
-                contact: plant.contact(),
+                contact,
             }
         })
     }
@@ -745,6 +772,7 @@ impl<P: Plant + ?Sized> Component for PlantSite<'_, '_, P> {
         if shared.periods.get() < self.periods {
             shared.flush();
             let mut plant = shared.plant.borrow_mut();
+            shared.readings.set(None);
             for _ in 0..shared.substeps {
                 plant.step(shared.step)?;
             }
@@ -892,6 +920,10 @@ impl<C: SampledController + ?Sized> Component for SampledComponent<'_, C> {
             ));
         }
         self.controller.step(t, h)
+    }
+
+    fn nominal_terms(&self) -> Option<(NominalModels, &NominalTerms<2>)> {
+        self.controller.nominal_terms()
     }
 }
 

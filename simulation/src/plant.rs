@@ -140,6 +140,12 @@ pub trait Plant {
     fn sensors(&self) -> Sensors;
     /// Contact force and penetration at the slave.
     fn contact(&self) -> ContactReport;
+    /// [`Self::contact`] given the current readings `sensors` (= [`Self::sensors`]), for
+    /// plants that derive the contact from them without computing them again.
+    fn contact_from(&self, sensors: &Sensors) -> ContactReport {
+        let _ = sensors;
+        self.contact()
+    }
     /// Total mechanical energy of the arms (J), for integrator checks.
     fn energy(&self) -> f64;
 }
