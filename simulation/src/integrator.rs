@@ -223,7 +223,7 @@ pub fn ros34pw2_advance<const D: usize, S: StiffSystem<D>>(
         let factor = if err <= 0.011_390_625 {
             4.0
         } else {
-            (0.9 / err.cbrt()).clamp(0.2, 4.0)
+            (0.9 / cube_root(err)).clamp(0.2, 4.0)
         };
         if err <= 1.0 {
             let s = step.expect("an accepted step exists");
@@ -255,6 +255,24 @@ pub fn ros34pw2_advance<const D: usize, S: StiffSystem<D>>(
             h = (hs * factor).max(control.min_step);
         }
     }
+}
+
+/// `x^{1/3}` to a few ulp for the step-size factor: a first guess from the bits (the
+/// exponent divided by 3; relative error below 4 %) and four Newton steps on `y³ = x`, whose
+/// relative error squares each time (4e-2, 2e-3, 3e-6, 1e-11, 1e-22). A fifth of the
+/// instructions of `f64::cbrt` (compiler-builtins' correctly rounded one), which took 2 % of
+/// a sampled run. Zero, negative and non-finite `x` go to `f64::cbrt`.
+#[inline]
+fn cube_root(x: f64) -> f64 {
+    if !(x.is_finite() && x >= f64::MIN_POSITIVE) {
+        return x.cbrt();
+    }
+    // Kahan's constant: (1023 − 1023/3) << 52, adjusted for the mantissa's mean error.
+    let mut y = f64::from_bits(x.to_bits() / 3 + 0x2A9F_7625_3119_D328);
+    for _ in 0..4 {
+        y -= (y - x / (y * y)) * (1.0 / 3.0);
+    }
+    y
 }
 
 /// One ROS34PW2 step from `(t, y)` with `f0 = f(t, y)` and `w ≈ ∂f/∂y(t, y)` already known.
@@ -591,6 +609,26 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// Against `f64::cbrt` over the step controller's whole range (and far beyond): within
+    /// 4 ulp (the rounding of the last Newton step's three operations; 3 ulp seen).
+    #[test]
+    fn cube_root_matches_cbrt() {
+        let mut x = 1e-300;
+        while x < 1e300 {
+            let (a, b) = (cube_root(x), x.cbrt());
+            assert!(
+                (a - b).abs() <= 4.0 * f64::EPSILON * b,
+                "x = {x:e}: {a} vs {b}"
+            );
+            x *= 1.0123;
+        }
+        for x in [0.011_390_625, 0.729, 1.0, 8.0, 27.0] {
+            assert!((cube_root(x) - x.cbrt()).abs() <= 4.0 * f64::EPSILON * x.cbrt());
+        }
+        assert_eq!(cube_root(f64::INFINITY), f64::INFINITY);
+        assert_eq!(cube_root(0.0), 0.0);
     }
 
     #[test]
