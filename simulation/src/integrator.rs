@@ -290,22 +290,22 @@ pub fn ros34pw2_step<const D: usize, S: StiffSystem<D>>(
 ) -> Result<WStep<D>, StepError<S::Error>> {
     use ros34pw2::{ALPHA, B, B_HAT, C, GAMMA, GAMMA_LOWER};
     let lu = w.factor(GAMMA * h).ok_or(StepError::Singular)?;
-    let mut k = [SVector::<f64, D>::zeros(); 4];
-    for i in 0..4 {
-        let mut yi = *y;
-        let mut gk = SVector::<f64, D>::zeros();
-        for j in 0..i {
-            yi += k[j] * ALPHA[i][j];
-            gk += k[j] * GAMMA_LOWER[i][j];
-        }
-        let fi = if i == 0 {
-            *f0
-        } else {
-            system.rate(t + C[i] * h, &yi).map_err(StepError::System)?
-        };
-        let rhs = (fi + w.apply(&gk)) * h;
-        k[i] = lu.solve(&rhs);
-    }
+    // The stages written out: the first needs no `W Σ γᵢⱼ kⱼ` (an empty sum), and the last
+    // stage point is `y + k₃` (`α₄ = (0, 0, 1)`, stiffly accurate). The sums run in the
+    // order of the general form, so the bits are those of the loop over the tableau.
+    let mut rate =
+        |i: usize, yi: &SVector<f64, D>| system.rate(t + C[i] * h, yi).map_err(StepError::System);
+    let k0 = lu.solve(&(f0 * h));
+    let f1 = rate(1, &(y + k0 * ALPHA[1][0]))?;
+    let k1 = lu.solve(&((f1 + w.apply(&(k0 * GAMMA_LOWER[1][0]))) * h));
+    let f2 = rate(2, &(y + k0 * ALPHA[2][0] + k1 * ALPHA[2][1]))?;
+    let g2 = k0 * GAMMA_LOWER[2][0] + k1 * GAMMA_LOWER[2][1];
+    let k2 = lu.solve(&((f2 + w.apply(&g2)) * h));
+    debug_assert!(ALPHA[3] == [0.0, 0.0, 1.0]);
+    let f3 = rate(3, &(y + k2))?;
+    let g3 = k0 * GAMMA_LOWER[3][0] + k1 * GAMMA_LOWER[3][1] + k2 * GAMMA_LOWER[3][2];
+    let k3 = lu.solve(&((f3 + w.apply(&g3)) * h));
+    let k = [k0, k1, k2, k3];
     let mut next = *y;
     let mut err = SVector::<f64, D>::zeros();
     for i in 0..4 {
