@@ -463,6 +463,10 @@ impl<const N: usize, P: ArmParameters<N>> Plant<N> for AnalyticPlant<N, P> {
         self.contact_at(&self.sensors().slave)
     }
 
+    fn contact_from(&self, sensors: &Sensors<N>) -> ContactReport<N> {
+        self.contact_at(&sensors.slave)
+    }
+
     fn energy(&self) -> f64 {
         let [m, s] = self.state;
         self.master.model.energy(&m.q, &m.qd) + self.slave.model.energy(&s.q, &s.qd)

@@ -223,7 +223,7 @@ pub fn ros34pw2_advance<const D: usize, S: StiffSystem<D>>(
         let factor = if err <= 0.011_390_625 {
             4.0
         } else {
-            (0.9 / err.cbrt()).clamp(0.2, 4.0)
+            (0.9 / cube_root(err)).clamp(0.2, 4.0)
         };
         if err <= 1.0 {
             let s = step.expect("an accepted step exists");
@@ -257,6 +257,24 @@ pub fn ros34pw2_advance<const D: usize, S: StiffSystem<D>>(
     }
 }
 
+/// `x^{1/3}` to a few ulp for the step-size factor: a first guess from the bits (the
+/// exponent divided by 3; relative error below 4 %) and four Newton steps on `y³ = x`, whose
+/// relative error squares each time (4e-2, 2e-3, 3e-6, 1e-11, 1e-22). A fifth of the
+/// instructions of `f64::cbrt` (compiler-builtins' correctly rounded one), which took 2 % of
+/// a sampled run. Zero, negative and non-finite `x` go to `f64::cbrt`.
+#[inline]
+fn cube_root(x: f64) -> f64 {
+    if !(x.is_finite() && x >= f64::MIN_POSITIVE) {
+        return x.cbrt();
+    }
+    // Kahan's constant: (1023 − 1023/3) << 52, adjusted for the mantissa's mean error.
+    let mut y = f64::from_bits(x.to_bits() / 3 + 0x2A9F_7625_3119_D328);
+    for _ in 0..4 {
+        y -= (y - x / (y * y)) * (1.0 / 3.0);
+    }
+    y
+}
+
 /// One ROS34PW2 step from `(t, y)` with `f0 = f(t, y)` and `w ≈ ∂f/∂y(t, y)` already known.
 ///
 /// Returns `y(t + h)` (order 3) and the difference to the embedded order-2 solution (an
@@ -272,22 +290,22 @@ pub fn ros34pw2_step<const D: usize, S: StiffSystem<D>>(
 ) -> Result<WStep<D>, StepError<S::Error>> {
     use ros34pw2::{ALPHA, B, B_HAT, C, GAMMA, GAMMA_LOWER};
     let lu = w.factor(GAMMA * h).ok_or(StepError::Singular)?;
-    let mut k = [SVector::<f64, D>::zeros(); 4];
-    for i in 0..4 {
-        let mut yi = *y;
-        let mut gk = SVector::<f64, D>::zeros();
-        for j in 0..i {
-            yi += k[j] * ALPHA[i][j];
-            gk += k[j] * GAMMA_LOWER[i][j];
-        }
-        let fi = if i == 0 {
-            *f0
-        } else {
-            system.rate(t + C[i] * h, &yi).map_err(StepError::System)?
-        };
-        let rhs = (fi + w.apply(&gk)) * h;
-        k[i] = lu.solve(&rhs);
-    }
+    // The stages written out: the first needs no `W Σ γᵢⱼ kⱼ` (an empty sum), and the last
+    // stage point is `y + k₃` (`α₄ = (0, 0, 1)`, stiffly accurate). The sums run in the
+    // order of the general form, so the bits are those of the loop over the tableau.
+    let mut rate =
+        |i: usize, yi: &SVector<f64, D>| system.rate(t + C[i] * h, yi).map_err(StepError::System);
+    let k0 = lu.solve(&(f0 * h));
+    let f1 = rate(1, &(y + k0 * ALPHA[1][0]))?;
+    let k1 = lu.solve(&((f1 + w.apply(&(k0 * GAMMA_LOWER[1][0]))) * h));
+    let f2 = rate(2, &(y + k0 * ALPHA[2][0] + k1 * ALPHA[2][1]))?;
+    let g2 = k0 * GAMMA_LOWER[2][0] + k1 * GAMMA_LOWER[2][1];
+    let k2 = lu.solve(&((f2 + w.apply(&g2)) * h));
+    debug_assert!(ALPHA[3] == [0.0, 0.0, 1.0]);
+    let f3 = rate(3, &(y + k2))?;
+    let g3 = k0 * GAMMA_LOWER[3][0] + k1 * GAMMA_LOWER[3][1] + k2 * GAMMA_LOWER[3][2];
+    let k3 = lu.solve(&((f3 + w.apply(&g3)) * h));
+    let k = [k0, k1, k2, k3];
     let mut next = *y;
     let mut err = SVector::<f64, D>::zeros();
     for i in 0..4 {
@@ -591,6 +609,26 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// Against `f64::cbrt` over the step controller's whole range (and far beyond): within
+    /// 4 ulp (the rounding of the last Newton step's three operations; 3 ulp seen).
+    #[test]
+    fn cube_root_matches_cbrt() {
+        let mut x = 1e-300;
+        while x < 1e300 {
+            let (a, b) = (cube_root(x), x.cbrt());
+            assert!(
+                (a - b).abs() <= 4.0 * f64::EPSILON * b,
+                "x = {x:e}: {a} vs {b}"
+            );
+            x *= 1.0123;
+        }
+        for x in [0.011_390_625, 0.729, 1.0, 8.0, 27.0] {
+            assert!((cube_root(x) - x.cbrt()).abs() <= 4.0 * f64::EPSILON * x.cbrt());
+        }
+        assert_eq!(cube_root(f64::INFINITY), f64::INFINITY);
+        assert_eq!(cube_root(0.0), 0.0);
     }
 
     #[test]

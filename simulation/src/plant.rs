@@ -164,6 +164,12 @@ pub trait Plant<const N: usize = 2> {
     fn sensors(&self) -> Sensors<N>;
     /// Contact force and penetration at the slave.
     fn contact(&self) -> ContactReport<N>;
+    /// [`Self::contact`] given the current readings `sensors` (= [`Self::sensors`]), for
+    /// plants that derive the contact from them without computing them again.
+    fn contact_from(&self, sensors: &Sensors<N>) -> ContactReport<N> {
+        let _ = sensors;
+        self.contact()
+    }
     /// Total mechanical energy of the arms (J), for integrator checks.
     fn energy(&self) -> f64;
 }
