@@ -1,11 +1,11 @@
 //! What each variable of the controller FMU means: its [`Binding`] to a field of
-//! `teleop_core`'s types (`Measurement`, `Output`, `Gains`, `TwoLinkParams`, ...).
+//! `teleop_core`'s types (`Measurement`, `Output`, `Gains`, the nominal arm's parameters, ...).
 //!
 //! The layer (`fmi2-export`) knows only the FMI attributes; the model matches on a
 //! variable's binding to read or write the field. All indices are 0-based (the variable
-//! names use 1-based FMI array indices), so nothing here assumes two dimensions.
+//! names use 1-based FMI array indices), so nothing here assumes a number of joints.
 
-use teleop_core::{Gains, Matrix, TwoLinkParams};
+use teleop_core::{Gains, Matrix};
 
 /// Master or slave.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -188,7 +188,8 @@ impl GainId {
     }
 }
 
-/// One field of the nominal (hatted) `teleop_core::TwoLinkParams`.
+/// One nominal (hatted) arm parameter: a field of `teleop_core::TwoLinkParams` for the
+/// two-link family, a field of one `teleop_core::PlanarLink` for the planar families.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum NominalParam {
     /// `m1` (kg).
@@ -199,10 +200,50 @@ pub enum NominalParam {
     L1,
     /// `l2` (m).
     L2,
+    /// A field of link `link` (0-based) of a planar arm.
+    Link {
+        /// Link, 0-based from the base.
+        link: usize,
+        /// Which field.
+        field: LinkField,
+    },
+}
+
+/// A field of `teleop_core::PlanarLink`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum LinkField {
+    /// `mass` (kg).
+    Mass,
+    /// `length` (m).
+    Length,
+    /// `com`, the centre of mass's distance from the link's joint (m).
+    Com,
+    /// `inertia` about the centre of mass (kg·m²).
+    Inertia,
+}
+
+impl LinkField {
+    /// Every field, in the order of the value references.
+    pub const ALL: [LinkField; 4] = [
+        LinkField::Mass,
+        LinkField::Length,
+        LinkField::Com,
+        LinkField::Inertia,
+    ];
+
+    /// The field name of `PlanarLink`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Mass => "mass",
+            Self::Length => "length",
+            Self::Com => "com",
+            Self::Inertia => "inertia",
+        }
+    }
 }
 
 impl NominalParam {
-    /// Every parameter, in the order of the value references.
+    /// The two-link parameters, in the order of the value references.
     pub const ALL: [NominalParam; 4] = [
         NominalParam::M1,
         NominalParam::M2,
@@ -210,33 +251,14 @@ impl NominalParam {
         NominalParam::L2,
     ];
 
-    /// The field name.
-    pub fn as_str(self) -> &'static str {
+    /// The name after `<side>.nominal.`: `m1`, or `link[2].mass` (1-based FMI array index).
+    pub fn name(self) -> String {
         match self {
-            Self::M1 => "m1",
-            Self::M2 => "m2",
-            Self::L1 => "l1",
-            Self::L2 => "l2",
-        }
-    }
-
-    /// The field of `params` this id names.
-    pub fn value(self, params: &TwoLinkParams) -> f64 {
-        match self {
-            Self::M1 => params.m1,
-            Self::M2 => params.m2,
-            Self::L1 => params.l1,
-            Self::L2 => params.l2,
-        }
-    }
-
-    /// Mutable counterpart of [`NominalParam::value`].
-    pub fn value_mut(self, params: &mut TwoLinkParams) -> &mut f64 {
-        match self {
-            Self::M1 => &mut params.m1,
-            Self::M2 => &mut params.m2,
-            Self::L1 => &mut params.l1,
-            Self::L2 => &mut params.l2,
+            Self::M1 => "m1".into(),
+            Self::M2 => "m2".into(),
+            Self::L1 => "l1".into(),
+            Self::L2 => "l2".into(),
+            Self::Link { link, field } => format!("link[{}].{}", link + 1, field.as_str()),
         }
     }
 }
@@ -327,9 +349,9 @@ pub enum Binding {
         /// Which parameter.
         param: NominalParam,
     },
-    /// `TwoLinkArm::gravity` of both nominal models (m/s²).
+    /// The gravity of both nominal models (m/s²).
     Gravity,
-    /// `TwoLinkArm::singularity_tolerance` of both nominal models.
+    /// The singularity tolerance of both nominal models.
     SingularityTolerance,
     /// A Boolean switch.
     Switch(SwitchId),

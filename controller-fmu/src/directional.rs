@@ -17,14 +17,16 @@
 //!   number of knowns).
 //!
 //! Step choice: the nonlinearity's length scale is `|sin q2|` (`M̂x ∝ 1/sin² q2` near the
-//! singularity) and about 1 rad elsewhere. With `τ ‖d‖∞ = η`, `η = 1e-3 · min(1, |sin q2m|,
+//! singularity, for two links and for three in `(x, y, φ)`, [`ArmFamily::length_scale`]) and
+//! about 1 rad elsewhere. With `τ ‖d‖∞ = η`, `η = 1e-3 · min(1, |sin q2m|,
 //! |sin q2s|)`, the truncation error `η⁴ g⁽⁵⁾ / 30` is about `3e-14` relative to the output
 //! scale on a unit length scale, and the round-off `1.5 ε |g| / η` about `3e-13`: together
 //! well below the `1e-10` relative accuracy asked for (`η ≈ (45 ε / 4)^{1/5} ≈ 1e-3` balances
 //! the two). The `qd` dependence is quadratic, for which the formula is exact.
 #![deny(unsafe_code)]
 
-use crate::parameters::Controller;
+use crate::family::ArmFamily;
+use crate::parameters::ControllerOf;
 use teleop_core::{ControllerError, ControllerState, DobController, Measurement, Output, Vector};
 
 /// Relative size of the central-difference step on the `q`, `qd` direction (see the module
@@ -37,16 +39,16 @@ pub const STEP: f64 = 1e-3;
 /// `follow_inputs` is true before initialization is complete, when the filter states are set
 /// from the inputs (`ControllerState::initial`): the filtered signals then pass the inputs
 /// through, so their blocks are those of the unfiltered law.
-pub fn output_derivative(
-    controller: &Controller,
-    state: &ControllerState<2>,
+pub fn output_derivative<const N: usize, F: ArmFamily<N>>(
+    controller: &ControllerOf<N, F>,
+    state: &ControllerState<N>,
     follow_inputs: bool,
-    master: &Measurement<2>,
-    slave: &Measurement<2>,
-    seed_master: &Measurement<2>,
-    seed_slave: &Measurement<2>,
-) -> Result<Output<2>, ControllerError> {
-    let mut d = affine_part(
+    master: &Measurement<N>,
+    slave: &Measurement<N>,
+    seed_master: &Measurement<N>,
+    seed_slave: &Measurement<N>,
+) -> Result<Output<N>, ControllerError> {
+    let mut d = affine_part::<N, F>(
         controller,
         state,
         follow_inputs,
@@ -55,7 +57,7 @@ pub fn output_derivative(
         seed_master,
         seed_slave,
     )?;
-    let nl = nonlinear_part(controller, state, master, slave, seed_master, seed_slave)?;
+    let nl = nonlinear_part::<N, F>(controller, state, master, slave, seed_master, seed_slave)?;
     for (a, b) in output_parts_mut(&mut d).into_iter().zip(output_parts(&nl)) {
         *a += b;
     }
@@ -63,15 +65,15 @@ pub fn output_derivative(
 }
 
 /// The exact contribution of the `x`, `x'`, `x''`, `fh`, `fe` components of the seed.
-fn affine_part(
-    controller: &Controller,
-    state: &ControllerState<2>,
+fn affine_part<const N: usize, F: ArmFamily<N>>(
+    controller: &ControllerOf<N, F>,
+    state: &ControllerState<N>,
     follow_inputs: bool,
-    master: &Measurement<2>,
-    slave: &Measurement<2>,
-    sm: &Measurement<2>,
-    ss: &Measurement<2>,
-) -> Result<Output<2>, ControllerError> {
+    master: &Measurement<N>,
+    slave: &Measurement<N>,
+    sm: &Measurement<N>,
+    ss: &Measurement<N>,
+) -> Result<Output<N>, ControllerError> {
     let filtered = controller.config().filters;
     // Before initialization the filters pass the inputs through: use the unfiltered blocks.
     let local = if follow_inputs {
@@ -123,14 +125,14 @@ fn affine_part(
 
 /// The contribution of the `q`, `qd` components of the seed, by a 4th-order central
 /// difference along the seed direction.
-fn nonlinear_part(
-    controller: &Controller,
-    state: &ControllerState<2>,
-    master: &Measurement<2>,
-    slave: &Measurement<2>,
-    sm: &Measurement<2>,
-    ss: &Measurement<2>,
-) -> Result<Output<2>, ControllerError> {
+fn nonlinear_part<const N: usize, F: ArmFamily<N>>(
+    controller: &ControllerOf<N, F>,
+    state: &ControllerState<N>,
+    master: &Measurement<N>,
+    slave: &Measurement<N>,
+    sm: &Measurement<N>,
+    ss: &Measurement<N>,
+) -> Result<Output<N>, ControllerError> {
     let scale = [sm.q, sm.qd, ss.q, ss.qd]
         .iter()
         .map(|v| v.amax())
@@ -139,11 +141,9 @@ fn nonlinear_part(
     if scale == 0.0 {
         return Ok(out);
     }
-    let length = 1.0f64
-        .min(master.q[1].sin().abs())
-        .min(slave.q[1].sin().abs());
+    let length = F::length_scale(&master.q).min(F::length_scale(&slave.q));
     let tau = STEP * length / scale;
-    let at = |t: f64| -> Result<Output<2>, ControllerError> {
+    let at = |t: f64| -> Result<Output<N>, ControllerError> {
         let (mut m, mut s) = (*master, *slave);
         m.q += sm.q * t;
         m.qd += sm.qd * t;
@@ -165,7 +165,7 @@ fn nonlinear_part(
     Ok(out)
 }
 
-fn zero_output() -> Output<2> {
+fn zero_output<const N: usize>() -> Output<N> {
     let z = Vector::zeros();
     Output {
         fm: z,
@@ -180,13 +180,13 @@ fn zero_output() -> Output<2> {
     }
 }
 
-fn output_parts(o: &Output<2>) -> [Vector<2>; 9] {
+fn output_parts<const N: usize>(o: &Output<N>) -> [Vector<N>; 9] {
     [
         o.fm, o.fs, o.tau_m, o.tau_s, o.dhat_m, o.dhat_s, o.dx, o.dxd, o.df,
     ]
 }
 
-fn output_parts_mut(o: &mut Output<2>) -> [&mut Vector<2>; 9] {
+fn output_parts_mut<const N: usize>(o: &mut Output<N>) -> [&mut Vector<N>; 9] {
     [
         &mut o.fm,
         &mut o.fs,

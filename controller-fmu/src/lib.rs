@@ -1,17 +1,21 @@
 //! The DOB 4-channel bilateral teleoperation controller of `teleop-core` as an FMI 2.0
-//! co-simulation model for the generic layer `fmi2-export` (exported as the FMU
-//! `dob_teleop` by the thin `cdylib` crate `fmus/dob_teleop`).
+//! co-simulation model for the generic layer `fmi2-export`, generic in the number of joints
+//! and the arm family ([`family`]): the two-link model [`ControllerModel`] (exported as the
+//! FMU `dob_teleop` by the thin `cdylib` crate `fmus/dob_teleop`) and the three-link model
+//! [`ThreeLinkModel`] (FMU `dob_teleop_3link`, crate `fmus/dob_teleop_3link`).
 //!
+//! - [`family`]: what a family of nominal arms gives the FMU ([`two_link`], [`three_link`]);
 //! - [`binding`]: what each variable means for the controller (a field of `teleop_core`'s
 //!   types);
 //! - [`table`]: the variable table (FMI attributes and bindings) and the model's identity,
 //!   capabilities and units: one definition behind the XML, the accessors and the README;
 //! - [`structure`]: `<ModelStructure>` derived from the bindings by the structure of the laws
 //!   (4)–(5);
-//! - [`defaults`]: the paper's Section IV values behind the start values;
+//! - [`defaults`]: the paper's Section IV values behind the two-link start values;
 //! - [`parameters`]: the typed parameters and the controller they define;
 //! - [`model`]: [`ControllerModel`], the [`fmi2_export::Model`] implementation;
-//! - [`start_values`]: the one mapping from a native configuration to the parameters;
+//! - [`start_values`]: the one mapping from a native two-link configuration to the
+//!   parameters;
 //! - [`state`]: the FMU-state payload;
 //! - [`directional`]: `∂outputs/∂inputs` along a seed.
 //!
@@ -38,14 +42,25 @@
 pub mod binding;
 pub mod defaults;
 pub mod directional;
+pub mod family;
 pub mod model;
 pub mod parameters;
 pub mod start_values;
 pub mod state;
 pub mod structure;
 pub mod table;
+pub mod three_link;
+pub mod two_link;
 
-pub use model::ControllerModel;
-pub use parameters::{BuildError, Controller, Parameters};
+pub use family::ArmFamily;
+pub use model::{ControllerModel, DobModel, ThreeLinkModel};
+pub use parameters::{BuildError, Controller, ControllerOf, Parameters};
 pub use state::Snapshot;
 pub use table::{MODEL_IDENTIFIER, description};
+
+/// The three-link controller FMU's model description.
+pub fn three_link_description() -> &'static modeldesc::ModelDescription {
+    &<ThreeLink as ArmFamily<3>>::table().description
+}
+
+use three_link::ThreeLink;

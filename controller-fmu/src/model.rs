@@ -22,9 +22,12 @@
 
 use crate::binding::{Binding, CalcId, InputSignal, Side};
 use crate::directional;
-use crate::parameters::{BuildError, Controller, Parameters};
+use crate::family::ArmFamily;
+use crate::parameters::{BuildError, ControllerOf, Parameters};
 use crate::state::Snapshot;
-use crate::table::{DIM, Fast, TABLE, Table};
+use crate::table::{Fast, Table};
+use crate::three_link::ThreeLink;
+use crate::two_link::TwoLink;
 use fmi2_export::{Environment, Log, Model, ModelError, Step};
 use modeldesc::{ModelDescription, Start};
 use teleop_core::{
@@ -32,27 +35,36 @@ use teleop_core::{
     Vector,
 };
 
-/// One instance of the controller model.
+/// One instance of the two-link controller model (the FMU `dob_teleop`).
+pub type ControllerModel = DobModel<2, TwoLink>;
+
+/// One instance of the three-link controller model (the FMU `dob_teleop_3link`).
+pub type ThreeLinkModel = DobModel<3, ThreeLink>;
+
+/// One instance of the controller model of arm family `F`.
 #[derive(Debug, Clone)]
-pub struct ControllerModel {
+pub struct DobModel<const N: usize, F: ArmFamily<N>> {
     table: &'static Table,
-    s: Snapshot,
-    controller: Result<Controller, BuildError>,
+    s: Snapshot<N, F>,
+    controller: Result<ControllerOf<N, F>, BuildError>,
     /// The input-dependent part of the laws at the held inputs and parameters (`None`: not
     /// computed yet, or the inputs define none).
-    terms: Option<NominalTerms<2>>,
+    terms: Option<NominalTerms<N>>,
     /// The laws at the held inputs, parameters and controller state.
-    evaluation: Option<Evaluation<2>>,
+    evaluation: Option<Evaluation<N>>,
 }
 
 /// Every output vector of an evaluation, in `OutputSignal::ALL` order.
-fn output_parts(o: &Output<2>) -> [&Vector<2>; 9] {
+fn output_parts<const N: usize>(o: &Output<N>) -> [&Vector<N>; 9] {
     [
         &o.fm, &o.tau_m, &o.dhat_m, &o.fs, &o.tau_s, &o.dhat_s, &o.dx, &o.dxd, &o.df,
     ]
 }
 
-fn measurement_field(m: &mut Measurement<2>, signal: InputSignal) -> &mut Vector<2> {
+fn measurement_field<const N: usize>(
+    m: &mut Measurement<N>,
+    signal: InputSignal,
+) -> &mut Vector<N> {
     match signal {
         InputSignal::Q => &mut m.q,
         InputSignal::Qd => &mut m.qd,
@@ -65,15 +77,16 @@ fn measurement_field(m: &mut Measurement<2>, signal: InputSignal) -> &mut Vector
 
 /// Output number `k` (`signal × N + component`).
 #[inline]
-fn output_value(o: &Output<2>, k: u8) -> f64 {
-    output_parts(o)[usize::from(k) / DIM][usize::from(k) % DIM]
+fn output_value<const N: usize>(o: &Output<N>, k: u8) -> f64 {
+    output_parts(o)[usize::from(k) / N][usize::from(k) % N]
 }
 
-/// Every output in the flat order of their value references.
+/// Every output in the order of their value references, vector by vector (flattened, the
+/// output number `k` indexes it).
 #[inline]
-fn flat_outputs(o: &Output<2>) -> [f64; 9 * DIM] {
-    let mut out = [0.0; 9 * DIM];
-    for (chunk, part) in out.chunks_exact_mut(DIM).zip(output_parts(o)) {
+fn flat_outputs<const N: usize>(o: &Output<N>) -> [[f64; N]; 9] {
+    let mut out = [[0.0; N]; 9];
+    for (chunk, part) in out.iter_mut().zip(output_parts(o)) {
         chunk.copy_from_slice(part.as_slice());
     }
     out
@@ -82,9 +95,15 @@ fn flat_outputs(o: &Output<2>) -> [f64; 9 * DIM] {
 /// The error that names why the parameters define no controller.
 fn build_error(e: BuildError) -> ModelError {
     match e {
-        BuildError::Nominal { side, field, value } => ModelError::new(format!(
-            "nominal {} parameter {field} = {value} is not positive and finite",
-            side.as_str()
+        BuildError::Nominal {
+            side,
+            param,
+            value,
+            requirement,
+        } => ModelError::new(format!(
+            "nominal {} parameter {} = {value} is not {requirement}",
+            side.as_str(),
+            param.name()
         )),
         BuildError::Controller(ControllerError::Gains(g)) => ModelError::new(format!(
             "Kv of (14) does not exist for the current gains: {g}"
@@ -97,10 +116,10 @@ fn controller_error(e: ControllerError) -> ModelError {
     ModelError::new(e.to_string())
 }
 
-impl Snapshot {
+impl<const N: usize, F: ArmFamily<N>> Snapshot<N, F> {
     /// Applies every start value of the table.
     fn start_values(table: &Table) -> Self {
-        let mut s = Snapshot::zero();
+        let mut s = Self::zero();
         for (v, b) in table.description.variables().iter().zip(&table.bindings) {
             match (&v.start, *b) {
                 (
@@ -110,7 +129,7 @@ impl Snapshot {
                         signal,
                         index,
                     },
-                ) => s.inputs[Snapshot::input_position(side, signal, index)] = *x,
+                ) => s.flat_inputs_mut()[Self::input_position(side, signal, index)] = *x,
                 (Some(Start::Real(x)), other) => {
                     if let Some(f) = s.params.real_mut(other) {
                         *f = *x;
@@ -127,10 +146,10 @@ impl Snapshot {
     }
 }
 
-impl ControllerModel {
+impl<const N: usize, F: ArmFamily<N>> DobModel<N, F> {
     /// A new instance with every variable at its start value.
     pub fn new() -> Self {
-        let table: &'static Table = &TABLE;
+        let table: &'static Table = F::table();
         let s = Snapshot::start_values(table);
         Self {
             table,
@@ -142,18 +161,18 @@ impl ControllerModel {
     }
 
     /// The parameters.
-    pub fn parameters(&self) -> &Parameters {
+    pub fn parameters(&self) -> &Parameters<N, F> {
         &self.s.params
     }
 
     /// The held inputs `(master, slave)`.
-    pub fn inputs(&self) -> (Measurement<2>, Measurement<2>) {
+    pub fn inputs(&self) -> (Measurement<N>, Measurement<N>) {
         self.s.measurements()
     }
 
     /// The controller's state (observer estimates and filters) as the outputs see it: before
     /// initialization is complete it follows the inputs (`ControllerState::initial`).
-    pub fn controller_state(&self) -> ControllerState<2> {
+    pub fn controller_state(&self) -> ControllerState<N> {
         if self.s.initialized {
             self.s.state
         } else {
@@ -163,11 +182,11 @@ impl ControllerModel {
     }
 
     /// The controller built from the parameters, or why there is none.
-    pub fn controller(&self) -> Result<&Controller, BuildError> {
+    pub fn controller(&self) -> Result<&ControllerOf<N, F>, BuildError> {
         self.controller.as_ref().map_err(|e| *e)
     }
 
-    fn built(&self) -> Result<&Controller, ModelError> {
+    fn built(&self) -> Result<&ControllerOf<N, F>, ModelError> {
         self.controller.as_ref().map_err(|e| build_error(*e))
     }
 
@@ -180,7 +199,7 @@ impl ControllerModel {
 
     /// The cached evaluation of the laws at the current state and inputs; the nominal terms
     /// are reused when only the state moved since they were computed.
-    fn evaluation(&mut self) -> Result<&Evaluation<2>, ModelError> {
+    fn evaluation(&mut self) -> Result<&Evaluation<N>, ModelError> {
         if self.evaluation.is_none() {
             let c = self.controller.as_ref().map_err(|e| build_error(*e))?;
             if self.terms.is_none() {
@@ -199,7 +218,7 @@ impl ControllerModel {
 
     /// The full evaluation of the laws at the current state and inputs (what the outputs are
     /// read from).
-    pub fn evaluate(&mut self) -> Result<Evaluation<2>, ModelError> {
+    pub fn evaluate(&mut self) -> Result<Evaluation<N>, ModelError> {
         self.evaluation().copied()
     }
 
@@ -288,7 +307,10 @@ impl ControllerModel {
 
 /// The input-dependent part of the laws at the held inputs of `s`.
 #[inline]
-fn nominal_terms(s: &Snapshot, c: &Controller) -> Result<NominalTerms<2>, ControllerError> {
+fn nominal_terms<const N: usize, F: ArmFamily<N>>(
+    s: &Snapshot<N, F>,
+    c: &ControllerOf<N, F>,
+) -> Result<NominalTerms<N>, ControllerError> {
     let (m, sl) = s.measurements();
     c.nominal_terms(&m, &sl)
 }
@@ -296,7 +318,11 @@ fn nominal_terms(s: &Snapshot, c: &Controller) -> Result<NominalTerms<2>, Contro
 /// The laws with `terms` (of the held inputs) at the controller state the outputs see: before
 /// initialization is complete, the filters follow the inputs (`ControllerState::initial`).
 #[inline]
-fn evaluate_with(s: &Snapshot, c: &Controller, terms: &NominalTerms<2>) -> Evaluation<2> {
+fn evaluate_with<const N: usize, F: ArmFamily<N>>(
+    s: &Snapshot<N, F>,
+    c: &ControllerOf<N, F>,
+    terms: &NominalTerms<N>,
+) -> Evaluation<N> {
     if s.initialized {
         c.evaluate_with(terms, &s.state)
     } else {
@@ -307,14 +333,14 @@ fn evaluate_with(s: &Snapshot, c: &Controller, terms: &NominalTerms<2>) -> Evalu
     }
 }
 
-impl Default for ControllerModel {
+impl<const N: usize, F: ArmFamily<N>> Default for DobModel<N, F> {
     fn default() -> Self {
         Self::new()
     }
 }
 
 /// A Real calculated parameter from the theorem report (`None` if it does not exist).
-fn calculated(r: &TheoremReport<2>, id: CalcId) -> Option<f64> {
+fn calculated<const N: usize>(r: &TheoremReport<N>, id: CalcId) -> Option<f64> {
     match id {
         CalcId::Kv { row, col } => r.kv.map(|m| m[(row, col)]),
         CalcId::Kp { row, col } => r.kp.map(|m| m[(row, col)]),
@@ -325,14 +351,14 @@ fn calculated(r: &TheoremReport<2>, id: CalcId) -> Option<f64> {
     }
 }
 
-impl Model for ControllerModel {
-    type State = Snapshot;
+impl<const N: usize, F: ArmFamily<N>> Model for DobModel<N, F> {
+    type State = Snapshot<N, F>;
 
     /// 2: the filter form and sample period joined the payload.
     const STATE_VERSION: u16 = 2;
 
     fn description() -> &'static ModelDescription {
-        &TABLE.description
+        &F::table().description
     }
 
     fn instantiate(_env: &Environment) -> Result<Self, ModelError> {
@@ -391,16 +417,18 @@ impl Model for ControllerModel {
     ) -> Result<(), ModelError> {
         let table = self.table;
         // The outputs in value-reference order, evaluated at the first output asked for.
-        let mut outputs: Option<[f64; 9 * DIM]> = None;
-        let mut report: Option<TheoremReport<2>> = None;
+        let mut outputs: Option<[[f64; N]; 9]> = None;
+        let mut report: Option<TheoremReport<N>> = None;
         for (&i, out) in vars.iter().zip(values.iter_mut()) {
             *out = match table.fast[i] {
-                Fast::Input(k) => self.s.inputs[usize::from(k)],
+                Fast::Input(k) => self.s.flat_inputs()[usize::from(k)],
                 Fast::Output(k) => {
                     if outputs.is_none() {
                         outputs = Some(flat_outputs(&self.evaluation()?.output));
                     }
-                    outputs.as_ref().map_or(0.0, |o| o[usize::from(k)])
+                    outputs
+                        .as_ref()
+                        .map_or(0.0, |o| o.as_flattened()[usize::from(k)])
                 }
                 Fast::Other => match table.bindings[i] {
                     Binding::Calculated(id) => {
@@ -439,7 +467,7 @@ impl Model for ControllerModel {
         let mut all_before = None;
         for (&i, &x) in vars.iter().zip(values) {
             match table.fast[i] {
-                Fast::Input(k) => self.s.inputs[usize::from(k)] = x,
+                Fast::Input(k) => self.s.flat_inputs_mut()[usize::from(k)] = x,
                 _ => {
                     if all_before.is_none() {
                         all_before = Some((self.s, self.controller.clone()));
@@ -591,7 +619,7 @@ impl Model for ControllerModel {
         }
         let state = self.controller_state();
         let (m, s) = self.s.measurements();
-        let delta = directional::output_derivative(
+        let delta = directional::output_derivative::<N, F>(
             self.built()?,
             &state,
             !self.s.initialized,
@@ -610,24 +638,24 @@ impl Model for ControllerModel {
         Ok(())
     }
 
-    fn get_state(&mut self) -> Result<Snapshot, ModelError> {
+    fn get_state(&mut self) -> Result<Snapshot<N, F>, ModelError> {
         Ok(self.s)
     }
 
-    fn set_state(&mut self, state: &Snapshot, _log: &mut Log) -> Result<(), ModelError> {
+    fn set_state(&mut self, state: &Snapshot<N, F>, _log: &mut Log) -> Result<(), ModelError> {
         self.s = *state;
         self.controller = self.s.params.build();
         self.inputs_changed();
         Ok(())
     }
 
-    fn encode_state(state: &Snapshot, out: &mut Vec<u8>) {
+    fn encode_state(state: &Snapshot<N, F>, out: &mut Vec<u8>) {
         state.encode(out);
     }
 
-    fn decode_state(bytes: &[u8]) -> Result<Snapshot, ModelError> {
-        let s = Snapshot::decode(bytes).map_err(ModelError::new)?;
-        validate_snapshot(&TABLE, &s)?;
+    fn decode_state(bytes: &[u8]) -> Result<Snapshot<N, F>, ModelError> {
+        let s = Snapshot::<N, F>::decode(bytes).map_err(ModelError::new)?;
+        validate_snapshot(F::table(), &s)?;
         Ok(s)
     }
 }
@@ -635,14 +663,17 @@ impl Model for ControllerModel {
 /// A decoded state is checked like the values of the setters: every Real input and
 /// parameter finite and within its declared bounds, the controller state finite, a
 /// controller that exists once initialization is complete, and outputs that are finite.
-fn validate_snapshot(table: &'static Table, s: &Snapshot) -> Result<(), ModelError> {
+fn validate_snapshot<const N: usize, F: ArmFamily<N>>(
+    table: &'static Table,
+    s: &Snapshot<N, F>,
+) -> Result<(), ModelError> {
     for (v, b) in table.description.variables().iter().zip(&table.bindings) {
         let value = match *b {
             Binding::Input {
                 side,
                 signal,
                 index,
-            } => s.inputs[Snapshot::input_position(side, signal, index)],
+            } => s.flat_inputs()[Snapshot::<N, F>::input_position(side, signal, index)],
             Binding::Switch(_) | Binding::Output { .. } | Binding::Calculated(_) => continue,
             other => match s.params.real(other) {
                 Some(x) => x,
@@ -669,7 +700,7 @@ fn validate_snapshot(table: &'static Table, s: &Snapshot) -> Result<(), ModelErr
             build_error(e)
         )));
     }
-    let mut model = ControllerModel {
+    let mut model = DobModel::<N, F> {
         table,
         s: *s,
         controller,

@@ -1,23 +1,28 @@
 //! Every parameter of the controller FMU, typed, and the controller they define.
 
-use crate::binding::{Binding, FilterId, Side, SwitchId};
+use crate::binding::{Binding, FilterId, NominalParam, Side, SwitchId};
+use crate::family::ArmFamily;
+use crate::two_link::TwoLink;
 use teleop_core::{
-    ControllerConfig, ControllerError, DobController, FilterCutoffs, Gains, Switches, TwoLinkArm,
-    TwoLinkParams,
+    ControllerConfig, ControllerError, DobController, FilterCutoffs, Gains, Switches,
 };
 
-/// The controller the FMU runs: two nominal two-link arms.
-pub type Controller = DobController<2, TwoLinkArm, TwoLinkArm>;
+/// The controller an FMU of family `F` runs: two nominal arms of the family.
+pub type ControllerOf<const N: usize, F> =
+    DobController<N, <F as ArmFamily<N>>::Arm, <F as ArmFamily<N>>::Arm>;
 
-/// Every parameter of the FMU.
+/// The controller the two-link FMU runs: two nominal two-link arms.
+pub type Controller = ControllerOf<2, TwoLink>;
+
+/// Every parameter of an FMU of family `F` (default: the two-link FMU's).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Parameters {
+pub struct Parameters<const N: usize = 2, F: ArmFamily<N> = TwoLink> {
     /// Gains of (8)–(10) and (18)–(19).
-    pub gains: Gains<2>,
+    pub gains: Gains<N>,
     /// Nominal master model (hatted parameters).
-    pub master_nominal: TwoLinkParams,
+    pub master_nominal: F::Params,
     /// Nominal slave model.
-    pub slave_nominal: TwoLinkParams,
+    pub slave_nominal: F::Params,
     /// Gravity of both nominal models (m/s²).
     pub gravity: f64,
     /// Smallest `|sin q2|` accepted by both nominal models.
@@ -39,29 +44,26 @@ pub struct Parameters {
 /// Why the parameters do not define a controller.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum BuildError {
-    /// A nominal arm parameter is not positive and finite.
+    /// A nominal arm parameter is out of its domain.
     Nominal {
         /// Which arm.
         side: Side,
-        /// Which field.
-        field: &'static str,
+        /// Which parameter.
+        param: NominalParam,
         /// Its value.
         value: f64,
+        /// What it must be (`positive and finite`, ...).
+        requirement: &'static str,
     },
     /// The controller refused the gains or filters.
     Controller(ControllerError),
 }
 
-impl Parameters {
+impl<const N: usize, F: ArmFamily<N>> Parameters<N, F> {
     /// All-zero parameters, before the start values of the variable table are applied.
     pub fn zero() -> Self {
-        let z = TwoLinkParams {
-            m1: 0.0,
-            m2: 0.0,
-            l1: 0.0,
-            l2: 0.0,
-        };
-        let zm = teleop_core::Matrix::<2>::zeros();
+        let z = F::zero_params();
+        let zm = teleop_core::Matrix::<N>::zeros();
         Self {
             gains: Gains {
                 kmv: zm,
@@ -104,26 +106,34 @@ impl Parameters {
         f
     }
 
-    /// The nominal arm of `side`.
-    pub fn arm(&self, side: Side) -> TwoLinkArm {
-        let params = match side {
-            Side::Master => self.master_nominal,
-            Side::Slave => self.slave_nominal,
-        };
-        TwoLinkArm {
-            params,
-            gravity: self.gravity,
-            singularity_tolerance: self.singularity_tolerance,
+    /// The nominal parameters of `side`.
+    pub fn nominal(&self, side: Side) -> &F::Params {
+        match side {
+            Side::Master => &self.master_nominal,
+            Side::Slave => &self.slave_nominal,
         }
     }
 
+    /// The nominal arm of `side`.
+    pub fn arm(&self, side: Side) -> F::Arm {
+        F::arm(
+            *self.nominal(side),
+            self.gravity,
+            self.singularity_tolerance,
+        )
+    }
+
     /// Builds the controller these parameters define.
-    pub fn build(&self) -> Result<Controller, BuildError> {
+    pub fn build(&self) -> Result<ControllerOf<N, F>, BuildError> {
         for side in Side::ALL {
-            self.arm(side)
-                .params
-                .validate()
-                .map_err(|(field, value)| BuildError::Nominal { side, field, value })?;
+            F::validate(self.nominal(side)).map_err(|(param, value, requirement)| {
+                BuildError::Nominal {
+                    side,
+                    param,
+                    value,
+                    requirement,
+                }
+            })?;
         }
         DobController::new(ControllerConfig {
             master: self.arm(Side::Master),
@@ -135,7 +145,7 @@ impl Parameters {
         .map_err(BuildError::Controller)
     }
 
-    fn nominal_mut(&mut self, side: Side) -> &mut TwoLinkParams {
+    fn nominal_mut(&mut self, side: Side) -> &mut F::Params {
         match side {
             Side::Master => &mut self.master_nominal,
             Side::Slave => &mut self.slave_nominal,
@@ -148,7 +158,7 @@ impl Parameters {
         Some(match binding {
             Binding::Gain { gain, row, col } => &mut gain.matrix_mut(&mut self.gains)[(row, col)],
             Binding::Gamma => &mut self.gains.gamma,
-            Binding::Nominal { side, param } => param.value_mut(self.nominal_mut(side)),
+            Binding::Nominal { side, param } => F::param_mut(self.nominal_mut(side), param)?,
             Binding::Gravity => &mut self.gravity,
             Binding::SingularityTolerance => &mut self.singularity_tolerance,
             Binding::FilterCutoff(FilterId::Acceleration) => &mut self.acceleration_cutoff_hz,

@@ -3,46 +3,54 @@
 //!
 //! Payload order (all reals little-endian IEEE-754 bit patterns, so a round trip is
 //! bit-exact; flags one byte, 0 or 1): the gain matrices `Kmv, Kmp, Ksv, Ksp, Cmf, Csf, Lm,
-//! Ls` (4 reals each, column-major), `γ`; nominal master `m1, m2, l1, l2`, nominal slave
-//! likewise; gravity, singularity tolerance; the flags `observer.enabled`,
+//! Ls` (N² reals each, column-major), `γ`; the nominal master parameters in their
+//! value-reference order (`m1, m2, l1, l2` for two links; per link `mass, length, com,
+//! inertia` for planar links), the nominal slave's likewise; gravity, singularity tolerance; the flags `observer.enabled`,
 //! `accelerationTerms`, `theorem.violationIsWarning`; the acceleration and force cutoffs; the
-//! flag `filter.form` (1: digital) and `filter.samplePeriod`; master inputs `q, qd, x, xd, xdd, fh`, slave inputs `q, qd, x, xd, xdd, fe` (2 reals each);
+//! flag `filter.form` (1: digital) and `filter.samplePeriod`; master inputs `q, qd, x, xd,
+//! xdd, fh`, slave inputs `q, qd, x, xd, xdd, fe` (N reals each);
 //! the controller state `d̂m, d̂s, acc_m, acc_s, fh, fe`; the flags `initialized` and
 //! `gainsChanged`. One private function (`visit`) lists the fields for both directions, so
 //! writer and reader cannot disagree on the order. Decoding checks the length and every flag
 //! byte; the model then validates the values like inputs ([`crate::ControllerModel`]).
 
 use crate::binding::{InputSignal, Side};
+use crate::family::ArmFamily;
 use crate::parameters::Parameters;
 use crate::table::DIM;
+use crate::two_link::TwoLink;
 use teleop_core::{ControllerState, Measurement, Vector};
 
-/// Number of inputs: 2 sides × 6 signals × `DIM` components.
+/// Number of inputs of the two-link FMU: 2 sides × 6 signals × `DIM` components.
 pub const INPUTS: usize = 2 * 6 * DIM;
 
-/// Everything an FMU state holds of the model.
+/// Number of input vectors: 2 sides × 6 signals.
+pub const INPUT_VECTORS: usize = 2 * 6;
+
+/// Everything an FMU state of family `F` holds of the model (default: the two-link FMU's).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Snapshot {
+pub struct Snapshot<const N: usize = 2, F: ArmFamily<N> = TwoLink> {
     /// Parameters.
-    pub params: Parameters,
-    /// The held inputs in value-reference order (`side × 6 N + signal × N + component`): a
-    /// flat array, so that setting and getting them is indexing, not a branch per signal.
-    pub inputs: [f64; INPUTS],
+    pub params: Parameters<N, F>,
+    /// The held inputs in value-reference order, vector by vector (`side × 6 + signal`) and
+    /// component by component: contiguous, so that the flat position `side × 6 N + signal ×
+    /// N + component` of a value reference indexes [`Snapshot::flat_inputs`] directly.
+    pub inputs: [[f64; N]; INPUT_VECTORS],
     /// Observer and filter states.
-    pub state: ControllerState<2>,
+    pub state: ControllerState<N>,
     /// Whether `fmi2ExitInitializationMode` has completed since instantiation or reset.
     pub initialized: bool,
     /// Whether a tunable parameter changed since the theorem conditions were last checked.
     pub gains_changed: bool,
 }
 
-impl Snapshot {
+impl<const N: usize, F: ArmFamily<N>> Snapshot<N, F> {
     /// Every field zero (the decoder's template, and the start before the table's start
     /// values are applied).
     pub fn zero() -> Self {
         Self {
             params: Parameters::zero(),
-            inputs: [0.0; INPUTS],
+            inputs: [[0.0; N]; INPUT_VECTORS],
             state: ControllerState::initial(&Measurement::zeros(), &Measurement::zeros()),
             initialized: false,
             gains_changed: false,
@@ -51,12 +59,12 @@ impl Snapshot {
 
     /// The held inputs of `side` as the controller reads them.
     #[inline]
-    pub fn measurement(&self, side: Side) -> Measurement<2> {
+    pub fn measurement(&self, side: Side) -> Measurement<N> {
         let o = match side {
             Side::Master => 0,
-            Side::Slave => INPUTS / 2,
+            Side::Slave => INPUT_VECTORS / 2,
         };
-        let v = |k: usize| Vector::<2>::new(self.inputs[o + k * DIM], self.inputs[o + k * DIM + 1]);
+        let v = |k: usize| Vector::<N>::from(self.inputs[o + k]);
         Measurement {
             q: v(0),
             qd: v(1),
@@ -69,7 +77,7 @@ impl Snapshot {
 
     /// Both sides' held inputs, `(master, slave)`.
     #[inline]
-    pub fn measurements(&self) -> (Measurement<2>, Measurement<2>) {
+    pub fn measurements(&self) -> (Measurement<N>, Measurement<N>) {
         (
             self.measurement(Side::Master),
             self.measurement(Side::Slave),
@@ -83,7 +91,19 @@ impl Snapshot {
             .iter()
             .position(|s| *s == signal)
             .unwrap_or(0);
-        side * InputSignal::ALL.len() * DIM + signal * DIM + index
+        side * InputSignal::ALL.len() * N + signal * N + index
+    }
+
+    /// The held inputs as one flat array in value-reference order.
+    #[inline]
+    pub fn flat_inputs(&self) -> &[f64] {
+        self.inputs.as_flattened()
+    }
+
+    /// Mutable counterpart of [`Snapshot::flat_inputs`].
+    #[inline]
+    pub fn flat_inputs_mut(&mut self) -> &mut [f64] {
+        self.inputs.as_flattened_mut()
     }
 }
 
@@ -92,13 +112,13 @@ trait Fields {
     fn real(&mut self, name: &'static str, v: &mut f64);
     fn flag(&mut self, name: &'static str, v: &mut bool);
 
-    fn vector(&mut self, name: &'static str, v: &mut Vector<2>) {
+    fn vector<const N: usize>(&mut self, name: &'static str, v: &mut Vector<N>) {
         for e in v.iter_mut() {
             self.real(name, e);
         }
     }
 
-    fn matrix(&mut self, name: &'static str, m: &mut teleop_core::Matrix<2>) {
+    fn matrix<const N: usize>(&mut self, name: &'static str, m: &mut teleop_core::Matrix<N>) {
         // Column-major, nalgebra's storage order.
         for e in m.iter_mut() {
             self.real(name, e);
@@ -107,7 +127,7 @@ trait Fields {
 }
 
 /// The payload fields, in their one fixed order.
-fn visit(s: &mut Snapshot, f: &mut impl Fields) {
+fn visit<const N: usize, F: ArmFamily<N>>(s: &mut Snapshot<N, F>, f: &mut impl Fields) {
     let p = &mut s.params;
     let g = &mut p.gains;
     f.matrix("gains.Kmv", &mut g.kmv);
@@ -123,10 +143,11 @@ fn visit(s: &mut Snapshot, f: &mut impl Fields) {
         ("master.nominal", &mut p.master_nominal),
         ("slave.nominal", &mut p.slave_nominal),
     ] {
-        f.real(name, &mut n.m1);
-        f.real(name, &mut n.m2);
-        f.real(name, &mut n.l1);
-        f.real(name, &mut n.l2);
+        for &param in F::NOMINAL {
+            if let Some(v) = F::param_mut(n, param) {
+                f.real(name, v);
+            }
+        }
     }
     f.real("gravity", &mut p.gravity);
     f.real("singularityTolerance", &mut p.singularity_tolerance);
@@ -137,7 +158,7 @@ fn visit(s: &mut Snapshot, f: &mut impl Fields) {
     f.real("filter.forceCutoff", &mut p.force_cutoff_hz);
     f.flag("filter.form", &mut p.digital_filters);
     f.real("filter.samplePeriod", &mut p.sample_period);
-    for v in s.inputs.iter_mut() {
+    for v in s.flat_inputs_mut() {
         f.real("inputs", v);
     }
     for v in s.state.parts_mut() {
@@ -192,14 +213,19 @@ impl Fields for Reader<'_> {
     }
 }
 
-/// Length of the payload.
+/// Length of the two-link FMU's payload.
 pub fn payload_len() -> usize {
+    payload_len_of::<2, TwoLink>()
+}
+
+/// Length of the payload of family `F`.
+pub fn payload_len_of<const N: usize, F: ArmFamily<N>>() -> usize {
     let mut buf = Vec::new();
-    Snapshot::zero().encode(&mut buf);
+    Snapshot::<N, F>::zero().encode(&mut buf);
     buf.len()
 }
 
-impl Snapshot {
+impl<const N: usize, F: ArmFamily<N>> Snapshot<N, F> {
     /// Appends the payload to `out`.
     pub fn encode(&self, out: &mut Vec<u8>) {
         let mut copy = *self;
@@ -208,7 +234,7 @@ impl Snapshot {
 
     /// Reads a payload, checking its length and every flag byte.
     pub fn decode(bytes: &[u8]) -> Result<Self, String> {
-        let expected = payload_len();
+        let expected = payload_len_of::<N, F>();
         if bytes.len() != expected {
             return Err(format!(
                 "model payload has {} bytes, this FMU's has {expected}",
@@ -220,7 +246,7 @@ impl Snapshot {
             pos: 0,
             error: None,
         };
-        let mut s = Snapshot::zero();
+        let mut s = Self::zero();
         visit(&mut s, &mut reader);
         match reader.error {
             Some(e) => Err(e),
@@ -236,8 +262,8 @@ mod tests {
     fn sample() -> Snapshot {
         let mut s = Snapshot::zero();
         // Values whose bit patterns a decimal round trip would not preserve.
-        s.inputs[0] = std::f64::consts::PI / 7.0;
-        s.inputs[23] = -1.0e-300;
+        s.flat_inputs_mut()[0] = std::f64::consts::PI / 7.0;
+        s.flat_inputs_mut()[23] = -1.0e-300;
         s.state.dhat_s[0] = f64::MIN_POSITIVE / 3.0; // subnormal
         s.params.gains.kmv[(0, 1)] = -0.0;
         s.params.switches.observer = false;
@@ -250,7 +276,7 @@ mod tests {
         let s = sample();
         let mut bytes = Vec::new();
         s.encode(&mut bytes);
-        let back = Snapshot::decode(&bytes).unwrap();
+        let back = <Snapshot>::decode(&bytes).unwrap();
         assert_eq!(back.state.dhat_s[0].to_bits(), s.state.dhat_s[0].to_bits());
         assert_eq!(back.params.gains.kmv[(0, 1)].to_bits(), (-0.0f64).to_bits());
         assert_eq!(back, s);
@@ -274,11 +300,11 @@ mod tests {
         let mut bad = bytes.clone();
         bad[43 * 8] = 2;
         assert_eq!(
-            Snapshot::decode(&bad).unwrap_err(),
+            <Snapshot>::decode(&bad).unwrap_err(),
             "field observer.enabled holds the invalid byte 2"
         );
         assert!(
-            Snapshot::decode(&bytes[1..])
+            <Snapshot>::decode(&bytes[1..])
                 .unwrap_err()
                 .contains("has 661 bytes, this FMU's has 662")
         );

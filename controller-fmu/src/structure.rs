@@ -238,7 +238,9 @@ mod tests {
     //! structural dependency vanishes by accident).
     use super::*;
     use crate::binding::{FilterId, NominalParam};
+    use crate::family::ArmFamily;
     use crate::table::{TABLE, by_name};
+    use crate::two_link::TwoLink;
     use modeldesc::{ScalarType as ScalarKind, Start as StartValue};
 
     fn variables() -> &'static [Variable] {
@@ -276,7 +278,9 @@ mod tests {
                     Side::Master => &mut cfg.master,
                     Side::Slave => &mut cfg.slave,
                 };
-                *param.value_mut(&mut arm.params) = real();
+                if let Some(v) = <TwoLink as ArmFamily<2>>::param_mut(&mut arm.params, param) {
+                    *v = real();
+                }
             }
             Binding::Gravity => {
                 cfg.master.gravity = real();

@@ -12,22 +12,26 @@
 //! | parameters             | [`PARAMETER_VR_BASE`]  | gains (8 × N², row-major), γ, nominal, ... |
 //! | calculated parameters  | [`CALCULATED_VR_BASE`] | Kv, Kp (row-major), κ1, κ2, rate, holds    |
 //!
-//! with `N` = [`DIM`]. `ModelVariables` lists the variables in this order, so the 1-based FMI
-//! index of a variable is its position plus one. The builders loop over `0..DIM` for every
-//! vector and matrix; only the nominal arm parameters (`m1, m2, l1, l2`) are specific to the
-//! two-link arm.
+//! with `N` the number of joints ([`DIM`] = 2 for the two-link FMU, 3 for the three-link
+//! one). `ModelVariables` lists the variables in this order, so the 1-based FMI index of a
+//! variable is its position plus one. One generator, [`build_table`], loops over `0..N` for
+//! every vector and matrix; the nominal arm parameters (`m1, m2, l1, l2` for two links,
+//! `link[i].mass, link[i].length, link[i].com, link[i].inertia` for planar links), the
+//! identity and the start values come from the [`ArmFamily`]. Task coordinates that are
+//! angles (`φ` of the three-link arm) get angular units: `rad` for positions, `N.m` for their
+//! forces, and the matching units of the gain entries that couple them.
 
 use crate::binding::{
-    Binding, CalcId, FilterId, GainId, InputSignal, NominalParam, OutputSignal, Side, SwitchId,
+    Binding, CalcId, FilterId, GainId, InputSignal, OutputSignal, Side, SwitchId,
 };
-use crate::defaults;
+use crate::family::ArmFamily;
 use crate::structure;
+use crate::two_link::TwoLink;
 use modeldesc::{
     Causality, CoSimulationCapabilities, DefaultExperiment, Identity, Initial, ModelDescription,
     NamingConvention, ScalarType, Spec, Start, UnitDefinition, Variability, Variable,
 };
 use std::sync::LazyLock;
-use teleop_core::Gains;
 
 /// First value reference of the inputs.
 pub const INPUT_VR_BASE: u32 = 0;
@@ -45,13 +49,13 @@ pub const FILTER_FORM_ZOH_STATE: i32 = 1;
 /// `filter.form = digital`.
 pub const FILTER_FORM_DIGITAL: i32 = 2;
 
-/// Number of joints and of Cartesian axes.
+/// Number of joints and of Cartesian axes of the two-link FMU.
 pub const DIM: usize = 2;
 
-/// `modelName`.
-pub const MODEL_NAME: &str = "DobTeleoperationController";
-/// `modelIdentifier`: the shared library's base name.
-pub const MODEL_IDENTIFIER: &str = "dob_teleop";
+/// `modelName` of the two-link FMU.
+pub const MODEL_NAME: &str = TwoLink::MODEL_NAME;
+/// `modelIdentifier` of the two-link FMU: the shared library's base name.
+pub const MODEL_IDENTIFIER: &str = TwoLink::MODEL_IDENTIFIER;
 
 /// The capabilities of this FMU.
 pub const CAPABILITIES: CoSimulationCapabilities = CoSimulationCapabilities {
@@ -97,25 +101,40 @@ pub struct Table {
     pub fast: Vec<Fast>,
 }
 
-/// The table, built and checked on first use.
-pub static TABLE: LazyLock<Table> = LazyLock::new(|| {
-    let (variables, bindings): (Vec<Variable>, Vec<Binding>) = build().into_iter().unzip();
+/// The two-link FMU's table, built and checked on first use.
+pub static TABLE: LazyLock<Table> = LazyLock::new(build_table::<2, TwoLink>);
+
+impl Table {
+    /// The variable named `name` (linear search: for tools and tests, not the step path).
+    pub fn by_name(&self, name: &str) -> Option<&Variable> {
+        self.description.by_name(name)
+    }
+
+    /// The binding of the variable named `name`.
+    pub fn binding(&self, name: &str) -> Option<Binding> {
+        let i = self
+            .description
+            .index_of(self.by_name(name)?.value_reference)?;
+        self.bindings.get(i).copied()
+    }
+}
+
+/// Builds and checks the variable table of family `F` (panics if the generated description
+/// is invalid: a programming error, caught by every test that loads the table).
+pub fn build_table<const N: usize, F: ArmFamily<N>>() -> Table {
+    let (variables, bindings): (Vec<Variable>, Vec<Binding>) = build::<N, F>().into_iter().unzip();
     let structure = structure::model_structure(&variables, &bindings);
     let spec = Spec {
         identity: Identity {
-            model_name: MODEL_NAME.into(),
-            model_identifier: MODEL_IDENTIFIER.into(),
-            description: "Disturbance-observer-based 4-channel bilateral teleoperation \
-                          controller for two planar two-link arms (master and slave): control \
-                          laws (4)-(5), disturbance observers (18)-(19), conditions of Theorems \
-                          1-2"
-            .into(),
+            model_name: F::MODEL_NAME.into(),
+            model_identifier: F::MODEL_IDENTIFIER.into(),
+            description: F::DESCRIPTION.into(),
             version: env!("CARGO_PKG_VERSION").into(),
             generation_tool: "teleop modeldesc".into(),
         },
         naming: NamingConvention::Structured,
         capabilities: CAPABILITIES,
-        units: units(),
+        units: units((0..N).any(F::is_angle)),
         enumerations: vec![modeldesc::EnumerationType {
             name: FILTER_FORM_TYPE.into(),
             description: "Discrete form of the first-order low-pass filters".into(),
@@ -154,9 +173,9 @@ pub static TABLE: LazyLock<Table> = LazyLock::new(|| {
         bindings,
         fast,
     }
-});
+}
 
-/// The controller FMU's model description.
+/// The two-link controller FMU's model description.
 pub fn description() -> &'static ModelDescription {
     &TABLE.description
 }
@@ -166,29 +185,42 @@ pub fn by_name(name: &str) -> Option<&'static Variable> {
     TABLE.description.by_name(name)
 }
 
-/// The value reference of component `index` (0-based) of input `signal` of `side`.
+/// The value reference of component `index` (0-based) of input `signal` of `side` in the
+/// two-link FMU.
 pub fn input_vr(side: Side, signal: InputSignal, index: usize) -> u32 {
+    input_vr_of(DIM, side, signal, index)
+}
+
+/// The value reference of component `index` (0-based) of output `signal` in the two-link FMU.
+pub fn output_vr(signal: OutputSignal, index: usize) -> u32 {
+    output_vr_of(DIM, signal, index)
+}
+
+/// [`input_vr`] for an FMU of `dim` joints.
+pub fn input_vr_of(dim: usize, side: Side, signal: InputSignal, index: usize) -> u32 {
     let side = Side::ALL.iter().position(|s| *s == side).unwrap_or(0);
     let signal = InputSignal::ALL
         .iter()
         .position(|s| *s == signal)
         .unwrap_or(0);
-    INPUT_VR_BASE + (side * InputSignal::ALL.len() * DIM + signal * DIM + index) as u32
+    INPUT_VR_BASE + (side * InputSignal::ALL.len() * dim + signal * dim + index) as u32
 }
 
-/// The value reference of component `index` (0-based) of output `signal`.
-pub fn output_vr(signal: OutputSignal, index: usize) -> u32 {
+/// [`output_vr`] for an FMU of `dim` joints.
+pub fn output_vr_of(dim: usize, signal: OutputSignal, index: usize) -> u32 {
     let signal = OutputSignal::ALL
         .iter()
         .position(|s| *s == signal)
         .unwrap_or(0);
-    OUTPUT_VR_BASE + (signal * DIM + index) as u32
+    OUTPUT_VR_BASE + (signal * dim + index) as u32
 }
 
-/// Every unit the variables use (`N = kg m s^-2`, `Hz = s^-1`, `1` dimensionless).
-fn units() -> Vec<UnitDefinition> {
+/// Every unit the variables use (`N = kg m s^-2`, `Hz = s^-1`, `1` dimensionless), and with
+/// an angular task coordinate those of its entries (`rad` is dimensionless in SI, so an entry
+/// coupling a length to an angle has the unit of the length).
+fn units(angular: bool) -> Vec<UnitDefinition> {
     let u = UnitDefinition::mechanical;
-    vec![
+    let mut out = vec![
         u("rad", 0, 0, 0, 1),
         u("rad/s", 0, 0, -1, 1),
         u("m", 0, 1, 0, 0),
@@ -203,7 +235,63 @@ fn units() -> Vec<UnitDefinition> {
         u("1/s2", 0, 0, -2, 0),
         u("s", 0, 0, 1, 0),
         u("1", 0, 0, 0, 0),
-    ]
+    ];
+    if angular {
+        out.extend([
+            u("rad/s2", 0, 0, -2, 1),
+            u("kg.m2", 1, 2, 0, 0),
+            u("1/(m.s)", 0, -1, -1, 0),
+            u("1/(m.s2)", 0, -1, -2, 0),
+            u("1/(kg.m)", -1, -1, 0, 0),
+            u("1/(kg.m2)", -1, -2, 0, 0),
+        ]);
+    }
+    out
+}
+
+/// Whether task coordinate `index` of family `F` is linear (m) or angular (rad).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Axis {
+    Linear,
+    Angular,
+}
+
+fn axis<const N: usize, F: ArmFamily<N>>(index: usize) -> Axis {
+    if F::is_angle(index) {
+        Axis::Angular
+    } else {
+        Axis::Linear
+    }
+}
+
+/// The unit of a task-space signal (`m`, `m/s`, `m/s2` or `N`) on an angular axis.
+fn angular_unit(linear: &'static str) -> &'static str {
+    match linear {
+        "m" => "rad",
+        "m/s" => "rad/s",
+        "m/s2" => "rad/s2",
+        "N" => "N.m",
+        other => other,
+    }
+}
+
+/// The unit of entry `(row, col)` of a gain whose diagonal entries have `unit`, mapping the
+/// column's quantity onto the row's: `Kmv`-like gains map motion to motion (`[x_row] /
+/// [x_col]`), `Lm`-like force to force (`[f_row] / [f_col]`), `Cmf`-like force to motion.
+fn gain_entry_unit(gain: GainId, unit: &'static str, row: Axis, col: Axis) -> &'static str {
+    use Axis::*;
+    use GainId::*;
+    match (gain, row, col) {
+        (_, Linear, Linear) => unit,
+        (Cmf | Csf, Angular, Angular) => "1/(kg.m2)",
+        (Cmf | Csf, _, _) => "1/(kg.m)",
+        (_, Angular, Angular) => unit,
+        // motion: m / rad = m; force: N / N.m = 1/m.
+        (Kmv | Ksv, Linear, Angular) | (Lm | Ls, Angular, Linear) => "m/s",
+        (Kmv | Ksv, Angular, Linear) | (Lm | Ls, Linear, Angular) => "1/(m.s)",
+        (Kmp | Ksp, Linear, Angular) => "m/s2",
+        (Kmp | Ksp, Angular, Linear) => "1/(m.s2)",
+    }
 }
 
 fn input_description(side: Side, signal: InputSignal) -> (&'static str, &'static str) {
@@ -237,14 +325,15 @@ fn input_name(side: Side, signal: InputSignal) -> &'static str {
     }
 }
 
-/// Start value of an input: the paper's initial pose at rest, no force (notes §5).
-fn input_start(side: Side, signal: InputSignal, index: usize) -> f64 {
+/// Start value of an input: the family's initial pose at rest, no force (notes §5).
+fn input_start<const N: usize, F: ArmFamily<N>>(
+    side: Side,
+    signal: InputSignal,
+    index: usize,
+) -> f64 {
     match signal {
-        InputSignal::Q => match side {
-            Side::Master => defaults::INITIAL_Q_MASTER[index],
-            Side::Slave => defaults::INITIAL_Q_SLAVE[index],
-        },
-        InputSignal::X => defaults::initial_x(side)[index],
+        InputSignal::Q => F::initial_q(side)[index],
+        InputSignal::X => F::initial_x(side)[index],
         InputSignal::Qd | InputSignal::Xd | InputSignal::Xdd | InputSignal::Force => 0.0,
     }
 }
@@ -298,27 +387,20 @@ fn gain_meta(gain: GainId) -> (&'static str, &'static str) {
     }
 }
 
-fn nominal_meta(side: Side, param: NominalParam) -> (&'static str, &'static str, f64) {
-    let defaults = match side {
-        Side::Master => defaults::NOMINAL_MASTER,
-        Side::Slave => defaults::NOMINAL_SLAVE,
-    };
-    let start = param.value(&defaults);
-    let (unit, description) = match (side, param) {
-        (Side::Master, NominalParam::M1) => ("kg", "Nominal master link-1 point mass"),
-        (Side::Master, NominalParam::M2) => ("kg", "Nominal master link-2 point mass"),
-        (Side::Master, NominalParam::L1) => ("m", "Nominal master link-1 length"),
-        (Side::Master, NominalParam::L2) => ("m", "Nominal master link-2 length"),
-        (Side::Slave, NominalParam::M1) => ("kg", "Nominal slave link-1 point mass"),
-        (Side::Slave, NominalParam::M2) => ("kg", "Nominal slave link-2 point mass"),
-        (Side::Slave, NominalParam::L1) => ("m", "Nominal slave link-1 length"),
-        (Side::Slave, NominalParam::L2) => ("m", "Nominal slave link-2 length"),
-    };
-    (unit, description, start)
+/// The description of a task-space variable, noting the angular coordinate (`φ`).
+fn task_description<const N: usize, F: ArmFamily<N>>(description: &str, index: usize) -> String {
+    if F::is_angle(index) {
+        format!(
+            "{description} (component {}: tip-link angle phi)",
+            index + 1
+        )
+    } else {
+        description.to_owned()
+    }
 }
 
 /// Builds the table in value-reference order.
-fn build() -> Vec<(Variable, Binding)> {
+fn build<const N: usize, F: ArmFamily<N>>() -> Vec<(Variable, Binding)> {
     use Causality as C;
     use ScalarType as T;
     use Variability as V;
@@ -328,7 +410,16 @@ fn build() -> Vec<(Variable, Binding)> {
     for side in Side::ALL {
         for signal in InputSignal::ALL {
             let (unit, description) = input_description(side, signal);
-            for index in 0..DIM {
+            let task = !matches!(signal, InputSignal::Q | InputSignal::Qd);
+            for index in 0..N {
+                let (unit, description) = if task && F::is_angle(index) {
+                    (
+                        angular_unit(unit),
+                        task_description::<N, F>(description, index),
+                    )
+                } else {
+                    (unit, description.to_owned())
+                };
                 let name = format!(
                     "{}.{}[{}]",
                     side.as_str(),
@@ -337,14 +428,14 @@ fn build() -> Vec<(Variable, Binding)> {
                 );
                 let v = Variable::new(
                     name,
-                    input_vr(side, signal, index),
+                    input_vr_of(N, side, signal, index),
                     T::Real,
                     C::Input,
                     V::Continuous,
                 )
                 .description(description)
                 .unit(unit)
-                .start(Start::Real(input_start(side, signal, index)));
+                .start(Start::Real(input_start::<N, F>(side, signal, index)));
                 out.push((
                     v,
                     Binding::Input {
@@ -360,10 +451,19 @@ fn build() -> Vec<(Variable, Binding)> {
     // Outputs: Real, continuous, initial = calculated (no start).
     for signal in OutputSignal::ALL {
         let (prefix, unit, description) = output_meta(signal);
-        for index in 0..DIM {
+        let task = !matches!(signal, OutputSignal::TauM | OutputSignal::TauS);
+        for index in 0..N {
+            let (unit, description) = if task && F::is_angle(index) {
+                (
+                    angular_unit(unit),
+                    task_description::<N, F>(description, index),
+                )
+            } else {
+                (unit, description.to_owned())
+            };
             let v = Variable::new(
                 format!("{prefix}[{}]", index + 1),
-                output_vr(signal, index),
+                output_vr_of(N, signal, index),
                 T::Real,
                 C::Output,
                 V::Continuous,
@@ -393,11 +493,12 @@ fn build() -> Vec<(Variable, Binding)> {
         out.push((v, binding));
         vr += 1;
     };
-    let paper = Gains::paper();
+    let paper = F::default_gains();
     for gain in GainId::ALL {
         let (unit, description) = gain_meta(gain);
-        for row in 0..DIM {
-            for col in 0..DIM {
+        for row in 0..N {
+            for col in 0..N {
+                let unit = gain_entry_unit(gain, unit, axis::<N, F>(row), axis::<N, F>(col));
                 param(
                     &mut out,
                     format!("gains.{}[{},{}]", gain.as_str(), row + 1, col + 1),
@@ -420,20 +521,21 @@ fn build() -> Vec<(Variable, Binding)> {
         Binding::Gamma,
     );
     for side in Side::ALL {
-        for p in NominalParam::ALL {
-            let (unit, description, start) = nominal_meta(side, p);
+        let mut defaults = F::nominal_default(side);
+        for &p in F::NOMINAL {
+            let (unit, description) = F::nominal_meta(side, p);
+            let start = F::param_mut(&mut defaults, p).map_or(f64::NAN, |v| *v);
             param(
                 &mut out,
-                format!("{}.nominal.{}", side.as_str(), p.as_str()),
+                format!("{}.nominal.{}", side.as_str(), p.name()),
                 V::Fixed,
                 Start::Real(start),
                 Some(unit),
-                description,
+                &description,
                 Binding::Nominal { side, param: p },
             );
-            // Inclusive bound of the physical domain; the model also rejects exactly 0.
             if let Some((v, _)) = out.last_mut() {
-                v.min = Some(0.0);
+                v.min = F::nominal_min(p);
             }
         }
     }
@@ -441,7 +543,7 @@ fn build() -> Vec<(Variable, Binding)> {
         &mut out,
         "gravity".into(),
         V::Fixed,
-        Start::Real(defaults::GRAVITY),
+        Start::Real(crate::defaults::GRAVITY),
         Some("m/s2"),
         "Gravitational acceleration along -y of the nominal models",
         Binding::Gravity,
@@ -569,8 +671,18 @@ fn build() -> Vec<(Variable, Binding)> {
         ("Kv", "1/s", "Error-dynamics damping Kv of (14)"),
         ("Kp", "1/s2", "Error-dynamics stiffness Kp of (15)"),
     ] {
-        for row in 0..DIM {
-            for col in 0..DIM {
+        for row in 0..N {
+            for col in 0..N {
+                let unit = gain_entry_unit(
+                    if symbol == "Kv" {
+                        GainId::Kmv
+                    } else {
+                        GainId::Kmp
+                    },
+                    unit,
+                    axis::<N, F>(row),
+                    axis::<N, F>(col),
+                );
                 let id = if symbol == "Kv" {
                     CalcId::Kv { row, col }
                 } else {
