@@ -16,8 +16,12 @@
 //!
 //! The lists are structural for any `CartesianArm`. For the point-mass two-link arm one
 //! partial vanishes identically although listed: the distal torque `τ[2] = m2 l2 e12 × (a + g)`
-//! does not depend on the own joint velocities (nor, at initialization, on `m1`, `l1`). The
-//! tests check every other listed partial to be non-zero and every unlisted one to be zero.
+//! does not depend on the own joint velocities (nor, at initialization, on `m1`, `l1`). For
+//! the planar three-link arm in `(x, y, φ)` the wrist torque `τ[3]` is likewise the moment
+//! about joint 3 of the last link's inertial and gravity forces, fixed by the commanded tip
+//! acceleration and `φ''`: its centripetal force `m3 (l3 − r3) φ'² e3` points along the link
+//! through joint 3, so `τ[3]` does not depend on the own joint velocities either. The tests
+//! check every other listed partial to be non-zero and every unlisted one to be zero.
 
 use crate::binding::{Binding, CalcId, GainId, InputSignal, OutputSignal, Side, SwitchId};
 use modeldesc::{Causality, DependencyKind, Initial, ModelStructure, Unknown, Variable};
@@ -501,6 +505,132 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The same check for the three-link table: an input a law does not read leaves an
+    /// output bit for bit unchanged, and every declared partial is well away from zero at a
+    /// generic point, except the wrist identity of the module docs.
+    #[test]
+    fn three_link_output_dependencies_are_exactly_what_the_laws_read() {
+        use crate::ThreeLinkModel;
+        let table = <crate::three_link::ThreeLink as ArmFamily<3>>::table();
+        let vars = table.description.variables();
+        let model = ThreeLinkModel::new();
+        let c = model.controller().unwrap();
+        let generic = |o: f64| {
+            let v = |k: f64| {
+                Vector::<3>::from_fn(|r, _| 0.3 + 0.17 * (o + 3.1 * k + 1.7 * r as f64).sin())
+            };
+            let mut m = Measurement {
+                q: v(0.0),
+                qd: v(1.0),
+                x: v(2.0),
+                xd: v(3.0),
+                xdd: v(4.0),
+                force: v(5.0) * 4.0,
+            };
+            m.q[1] += 1.2; // away from sin q2 = 0
+            m
+        };
+        let base = [generic(0.0), generic(0.9)];
+        let state = ControllerState {
+            dhat_m: Vector::<3>::new(1.0, -2.0, 0.4),
+            dhat_s: Vector::<3>::new(0.5, 0.3, -0.2),
+            ..ControllerState::initial(&base[0], &base[1])
+        };
+        let eval = |m: &[Measurement<3>; 2]| -> Vec<f64> {
+            let out = c.evaluate(&state, &m[0], &m[1]).unwrap().output;
+            vars.iter()
+                .zip(&table.bindings)
+                .filter_map(|(_, b)| match *b {
+                    Binding::Output { signal, index } => Some(signal.value(&out)[index]),
+                    _ => None,
+                })
+                .collect()
+        };
+        let outs: Vec<&Variable> = vars
+            .iter()
+            .filter(|v| v.causality == Causality::Output)
+            .collect();
+        let out_bindings: Vec<Binding> = table
+            .bindings
+            .iter()
+            .copied()
+            .filter(|b| matches!(b, Binding::Output { .. }))
+            .collect();
+        let y0 = eval(&base);
+        let h = 1e-4;
+        let (mut checked, mut wrist_zero) = (0, 0);
+        for (input, b) in vars.iter().zip(&table.bindings) {
+            let Binding::Input {
+                side,
+                signal,
+                index,
+            } = *b
+            else {
+                continue;
+            };
+            let mut m = base;
+            let mi = &mut m[side as usize];
+            let v = match signal {
+                InputSignal::Q => &mut mi.q,
+                InputSignal::Qd => &mut mi.qd,
+                InputSignal::X => &mut mi.x,
+                InputSignal::Xd => &mut mi.xd,
+                InputSignal::Xdd => &mut mi.xdd,
+                InputSignal::Force => &mut mi.force,
+            };
+            v[index] += h;
+            let y = eval(&m);
+            for (k, out) in outs.iter().enumerate() {
+                let u = unknown_in(&table.description.structure().outputs, out.value_reference)
+                    .unwrap();
+                let deps = u.dependencies.as_deref().unwrap();
+                let slope = (y[k] - y0[k]) / h;
+                // The wrist identity (module docs): τ[3] of a side reads no own joint velocity.
+                let wrist = matches!(
+                    (out_bindings[k], signal),
+                    (
+                        Binding::Output {
+                            signal: OutputSignal::TauM | OutputSignal::TauS,
+                            index: 2,
+                        },
+                        InputSignal::Qd,
+                    )
+                ) && (side == Side::Master)
+                    == matches!(
+                        out_bindings[k],
+                        Binding::Output {
+                            signal: OutputSignal::TauM,
+                            ..
+                        }
+                    );
+                if deps.contains(&input.value_reference) && wrist {
+                    // Identically zero, up to round-off in Jᵀ (M̂x ...) of O(10) N·m.
+                    assert!(
+                        slope.abs() < 1e-8,
+                        "{} on {}: {slope}",
+                        out.name,
+                        input.name
+                    );
+                    wrist_zero += 1;
+                } else if deps.contains(&input.value_reference) {
+                    assert!(
+                        slope.abs() > 1e-6,
+                        "{} on {}: {slope}",
+                        out.name,
+                        input.name
+                    );
+                    checked += 1;
+                } else {
+                    assert_eq!(y[k], y0[k], "{} on {}", out.name, input.name);
+                }
+            }
+        }
+        // 4 commands × 3 × (5 own + 4 other signals) × 3 + 3 differences × 3 × 2 sides, of
+        // which the two wrist torques on their side's three joint velocities vanish.
+        assert_eq!(wrist_zero, 2 * 3);
+        assert_eq!(checked + wrist_zero, 4 * 3 * 9 * 3 + 3 * 3 * 2);
     }
 
     #[test]

@@ -515,3 +515,101 @@ fn write_model_description_writes_the_same_text() {
     assert_eq!(std::fs::read_to_string(&path).unwrap(), xml());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The three-link FMU's description, read back by both readers: identity and flags, every
+/// variable (name, value reference, causality, variability, start bits, unit, bounds), the
+/// units it adds with their SI exponents, and `<ModelStructure>` pointing at its outputs.
+#[test]
+fn three_link_description_reads_back_through_both_readers() {
+    let desc = controller_fmu::three_link_description();
+    let text = desc.xml();
+    let md = Fmi2ModelDescription::from_str(text).expect("fmi-schema parses the XML");
+    assert_eq!(md.model_name, "DobTeleoperationController3Link");
+    assert_eq!(md.guid, desc.guid());
+    assert_ne!(md.guid, controller_fmu::description().guid());
+    assert_eq!(md.variable_naming_convention.as_deref(), Some("structured"));
+    let cs = md.co_simulation.as_ref().expect("CoSimulation");
+    assert_eq!(cs.model_identifier, "dob_teleop_3link");
+    assert_eq!(cs.can_get_and_set_fmu_state, Some(true));
+    assert_eq!(cs.can_serialize_fmu_state, Some(true));
+    assert_eq!(cs.provides_directional_derivative, Some(true));
+    let vars = desc.variables();
+    assert_eq!(md.model_variables.variables.len(), vars.len());
+    for (sv, v) in md.model_variables.variables.iter().zip(vars) {
+        assert_eq!(sv.name, v.name);
+        assert_eq!(sv.value_reference, v.value_reference, "{}", v.name);
+        assert_eq!(sv.causality, causality(v.causality), "{}", v.name);
+        assert_eq!(
+            sv.variability,
+            Some(variability(v.variability)),
+            "{}",
+            v.name
+        );
+        if let (ScalarVariableElement::Real(r), Some(StartValue::Real(s))) = (&sv.elem, &v.start) {
+            assert_eq!(r.start.map(f64::to_bits), Some(s.to_bits()), "{}", v.name);
+        }
+    }
+    let root = tree(text);
+    let defined: Vec<&str> = root
+        .child("UnitDefinitions")
+        .unwrap()
+        .children
+        .iter()
+        .map(|u| u.attr("name").unwrap())
+        .collect();
+    for (sv, v) in root
+        .child("ModelVariables")
+        .unwrap()
+        .children
+        .iter()
+        .zip(vars)
+    {
+        let ty = &sv.children[0];
+        assert_eq!(ty.attr("unit"), v.unit.as_deref(), "{}", v.name);
+        if let Some(u) = v.unit.as_deref() {
+            assert!(defined.contains(&u), "unit {u} of {} is defined", v.name);
+        }
+        let num = |k: &str| ty.attr(k).map(|s| s.parse::<f64>().unwrap());
+        assert_eq!(num("min"), v.min, "{}", v.name);
+    }
+    // [kg, m, s, rad] by dimensional analysis of the entries coupling m and rad axes.
+    let units = md.unit_definitions.unwrap().units;
+    for (name, expect) in [
+        ("rad/s2", [0, 0, -2, 1]),
+        ("kg.m2", [1, 2, 0, 0]),
+        ("1/(m.s)", [0, -1, -1, 0]),
+        ("1/(m.s2)", [0, -1, -2, 0]),
+        ("1/(kg.m)", [-1, -1, 0, 0]),
+        ("1/(kg.m2)", [-1, -2, 0, 0]),
+    ] {
+        let b = units
+            .iter()
+            .find(|u| u.name == name)
+            .unwrap_or_else(|| panic!("unit {name} defined"))
+            .base_unit
+            .as_ref()
+            .unwrap();
+        assert_eq!(
+            [b.kg, b.m, b.s, b.rad].map(|e| e.unwrap_or(0)),
+            expect,
+            "{name}"
+        );
+    }
+    assert_eq!(units.len(), 14 + 6);
+    // Outputs: one entry per output, in order; indices are 1-based positions of inputs.
+    let outputs: Vec<usize> = vars
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| v.causality == Causality::Output)
+        .map(|(k, _)| k + 1)
+        .collect();
+    let structure = md.model_structure;
+    let listed: Vec<usize> = structure
+        .outputs
+        .unknowns
+        .iter()
+        .map(|u| u.index as usize)
+        .collect();
+    assert_eq!(listed, outputs);
+    assert_eq!(listed.len(), 27);
+}

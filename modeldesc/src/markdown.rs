@@ -7,7 +7,8 @@ use std::fmt::Write as _;
 
 /// The table: name (arrays as `name[i]` or `name[i,j]`), value references, causality,
 /// variability, unit, start, description. Consecutive variables whose names differ only in
-/// their last array index form one row.
+/// their last array index form one row; its unit and start are listed per element when the
+/// elements differ (`m, m, rad`), its description is the first element's.
 pub fn variable_table(md: &ModelDescription) -> String {
     let mut out = String::from(
         "| name | vr | causality | variability | unit | start | description |\n|---|---|---|---|---|---|---|\n",
@@ -42,22 +43,31 @@ pub fn variable_table(md: &ModelDescription) -> String {
                 group[group.len() - 1].value_reference
             )
         };
-        let starts: Vec<String> = group
-            .iter()
-            .filter_map(|g| g.start.as_ref())
-            .map(ToString::to_string)
-            .collect();
-        let start = if starts.iter().all(|s| Some(s) == starts.first()) {
-            starts.first().cloned().unwrap_or_default()
-        } else {
-            starts.join(", ")
+        let one_or_each = |items: Vec<String>| {
+            if items.iter().all(|s| Some(s) == items.first()) {
+                items.first().cloned().unwrap_or_default()
+            } else {
+                items.join(", ")
+            }
         };
+        let start = one_or_each(
+            group
+                .iter()
+                .filter_map(|g| g.start.as_ref())
+                .map(ToString::to_string)
+                .collect(),
+        );
+        let unit = one_or_each(
+            group
+                .iter()
+                .map(|g| g.unit.clone().unwrap_or_default())
+                .collect(),
+        );
         let _ = writeln!(
             out,
-            "| `{name}` | {vr} | {} | {} | {} | {start} | {} |",
+            "| `{name}` | {vr} | {} | {} | {unit} | {start} | {} |",
             v.causality.as_str(),
             v.variability.as_str(),
-            v.unit.as_deref().unwrap_or(""),
             v.description.replace('|', "\\|"),
         );
         i = j;

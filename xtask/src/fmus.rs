@@ -34,6 +34,22 @@ pub const FMUS: &[FmuSpec] = &[
             project's teleop command with its rapier2d plant).",
     },
     FmuSpec {
+        package: "fmu-dob-teleop-3link",
+        identifier: "dob_teleop_3link",
+        description: controller_fmu::three_link_description,
+        about: "The same controller for two planar three-link arms in the task space (x, y, \
+            phi), phi the tip link's angle: at each communication point the host sets the \
+            measured joint and task-space motion and forces (phi's force is a torque) of both \
+            arms; the FMU returns the task-space commands, the joint torques and the \
+            disturbance estimates, and integrates the observer states exactly over the step \
+            with the inputs held.",
+        usage: "Run alone, the FMU keeps its inputs at their start values (both arms at rest in \
+            the documented three-link poses, the paper's two-link poses with a wrist link), so \
+            the outputs show the controller's response to frozen measurements; for closed-loop \
+            runs connect a three-link plant to the inputs. The nominal arms are set per link: \
+            master.nominal.link[i].mass, .length, .com, .inertia.",
+    },
+    FmuSpec {
         package: "fmu-master-site",
         identifier: "master_site",
         description: plant_fmu::master_description,

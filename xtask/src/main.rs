@@ -37,7 +37,7 @@ commands:
       <venv>/lib/python3.11/site-packages/clang/native); <workspace>/.venv is searched if unset.
   package [--release|--debug] [--check-symbols]
       Build every FMU of the workspace (release by default) and write
-      <target>/fmu/<modelIdentifier>.fmu for each (today: dob_teleop); each archive is then
+      <target>/fmu/<modelIdentifier>.fmu for each (xtask/src/fmus.rs); each archive is then
       loaded and instantiated with its own GUID (and refused with another) as a check.
       --check-symbols: also fail unless each .so exports exactly the FMI 2.0 common +
       co-simulation functions.

@@ -188,3 +188,156 @@ fn readme_variable_table_is_up_to_date() {
         "README variable table drifted: cargo xtask readme"
     );
 }
+
+/// The three-link table: the same generator with `N = 3` and the planar links' parameters.
+mod three_link {
+    use super::*;
+    use crate::binding::{LinkField, NominalParam};
+    use crate::three_link::ThreeLink;
+
+    fn table() -> &'static Table {
+        ThreeLink::table()
+    }
+
+    fn var(name: &str) -> &'static Variable {
+        table()
+            .by_name(name)
+            .unwrap_or_else(|| panic!("no variable {name}"))
+    }
+
+    #[test]
+    fn counts_and_value_reference_layout_fit() {
+        // 2 sides × 6 signals × 3; 9 outputs × 3; 8 gains × 9 + γ + 2 × 3 links × 4 fields
+        // + gravity + tolerance + 3 switches + 2 cutoffs + form + period; Kv, Kp (9 each)
+        // + κ1, κ2, rate, holds.
+        let vars = table().description.variables();
+        let group = |c: Causality| -> Vec<u32> {
+            vars.iter()
+                .filter(|v| v.causality == c)
+                .map(|v| v.value_reference)
+                .collect()
+        };
+        let dense = |base: u32, n: u32| (base..base + n).collect::<Vec<u32>>();
+        assert_eq!(group(Causality::Input), dense(INPUT_VR_BASE, 36));
+        assert_eq!(group(Causality::Output), dense(OUTPUT_VR_BASE, 27));
+        let params = 72 + 1 + 24 + 2 + 3 + 2 + 2;
+        assert_eq!(
+            group(Causality::Parameter),
+            dense(PARAMETER_VR_BASE, params)
+        );
+        assert_eq!(
+            group(Causality::CalculatedParameter),
+            dense(CALCULATED_VR_BASE, 22)
+        );
+        // Each group ends before the next one starts.
+        const { assert!(INPUT_VR_BASE + 36 <= OUTPUT_VR_BASE) };
+        const { assert!(OUTPUT_VR_BASE + 27 <= PARAMETER_VR_BASE) };
+        assert!(PARAMETER_VR_BASE + params <= CALCULATED_VR_BASE);
+        assert_eq!(table().bindings.len(), vars.len());
+        // Typed in from the layout: master signals 0–17 (fh 15–17), slave 18–35.
+        assert_eq!(var("master.fh[3]").value_reference, 17);
+        assert_eq!(var("slave.q[1]").value_reference, 18);
+        assert_eq!(var("slave.fe[3]").value_reference, 35);
+        assert_eq!(var("error.df[3]").value_reference, 126);
+        assert_eq!(var("gains.Kmv[3,3]").value_reference, 208);
+        assert_eq!(var("gains.gamma").value_reference, 272);
+        assert_eq!(var("master.nominal.link[1].mass").value_reference, 273);
+        assert_eq!(var("slave.nominal.link[3].inertia").value_reference, 296);
+        assert_eq!(var("theorem.Kp[3,3]").value_reference, 417);
+        assert_eq!(var("theorem.conditionsHold").value_reference, 421);
+        assert_eq!(
+            table().binding("master.nominal.link[2].com"),
+            Some(Binding::Nominal {
+                side: Side::Master,
+                param: NominalParam::Link {
+                    link: 1,
+                    field: LinkField::Com
+                }
+            })
+        );
+    }
+
+    #[test]
+    fn the_angular_axis_has_angular_units() {
+        let unit = |name: &str| var(name).unit.clone().unwrap_or_default();
+        // Joint signals are angles on every axis; task signals only on the third.
+        assert_eq!(unit("master.q[3]"), "rad");
+        assert_eq!(unit("master.x[1]"), "m");
+        assert_eq!(unit("master.x[3]"), "rad");
+        assert_eq!(unit("slave.xd[3]"), "rad/s");
+        assert_eq!(unit("slave.xdd[3]"), "rad/s2");
+        assert_eq!(unit("master.fh[3]"), "N.m");
+        assert_eq!(unit("master.f[3]"), "N.m");
+        assert_eq!(unit("master.tau[1]"), "N.m");
+        assert_eq!(unit("error.dx[3]"), "rad");
+        assert_eq!(unit("error.dx[2]"), "m");
+        // Gains: [x_i]/[x_j] per s or s², [f_i]/[f_j] per s, [x_i] s⁻² / [f_j] (rad = 1).
+        assert_eq!(unit("gains.Kmv[3,3]"), "1/s");
+        assert_eq!(unit("gains.Kmv[1,3]"), "m/s");
+        assert_eq!(unit("gains.Kmv[3,1]"), "1/(m.s)");
+        assert_eq!(unit("gains.Ksp[2,3]"), "m/s2");
+        assert_eq!(unit("gains.Ksp[3,2]"), "1/(m.s2)");
+        assert_eq!(unit("gains.Lm[1,3]"), "1/(m.s)");
+        assert_eq!(unit("gains.Lm[3,1]"), "m/s");
+        assert_eq!(unit("gains.Cmf[1,1]"), "1/kg");
+        assert_eq!(unit("gains.Cmf[3,3]"), "1/(kg.m2)");
+        assert_eq!(unit("gains.Csf[1,3]"), "1/(kg.m)");
+        assert_eq!(unit("theorem.Kp[3,1]"), "1/(m.s2)");
+        assert_eq!(unit("master.nominal.link[3].inertia"), "kg.m2");
+        assert_eq!(unit("slave.nominal.link[2].com"), "m");
+    }
+
+    #[test]
+    fn start_values_are_the_documented_three_link_arms() {
+        let start = |name: &str| var(name).start_real().unwrap();
+        // The paper's gains times I₃, typed in.
+        for (gain, diag) in [("Kmv", 10.0), ("Ksp", 20.0), ("Csf", 1.0), ("Ls", 20.0)] {
+            for i in 1..=3 {
+                for j in 1..=3 {
+                    let expect = if i == j { diag } else { 0.0 };
+                    assert_eq!(start(&format!("gains.{gain}[{i},{j}]")), expect);
+                }
+            }
+        }
+        // Links: point masses of Section IV's nominal values, then the wrist rod.
+        assert_eq!(start("master.nominal.link[1].mass"), 2.82);
+        assert_eq!(start("master.nominal.link[2].length"), 0.56);
+        assert_eq!(start("master.nominal.link[2].com"), 0.56);
+        assert_eq!(start("slave.nominal.link[1].inertia"), 0.0);
+        assert_eq!(start("slave.nominal.link[3].com"), 0.06);
+        assert!((start("slave.nominal.link[3].inertia") - 0.35 * 0.0144 / 12.0).abs() < 1e-18);
+        let deg = std::f64::consts::PI / 180.0;
+        assert_eq!(start("master.q[3]"), -75.0 * deg);
+        assert_eq!(start("slave.q[3]"), 15.0 * deg);
+        // The centre of mass may lie anywhere on the link's line: no bound; the rest ≥ 0.
+        assert_eq!(var("master.nominal.link[1].com").min, None);
+        assert_eq!(var("master.nominal.link[1].inertia").min, Some(0.0));
+        assert_eq!(var("master.nominal.link[1].mass").min, Some(0.0));
+    }
+
+    #[test]
+    fn the_table_fits_the_layer() {
+        assert_eq!(
+            fmi2_export::check_model::<crate::ThreeLinkModel>(),
+            Vec::<String>::new()
+        );
+    }
+
+    #[test]
+    fn readme_variable_table_is_up_to_date() {
+        use modeldesc::markdown;
+        let readme = include_str!("../../../README.md");
+        let id = ThreeLink::MODEL_IDENTIFIER;
+        let section = markdown::section(
+            readme,
+            &markdown::variables_begin(id),
+            &markdown::variables_end(id),
+        )
+        .expect("README has the dob_teleop_3link variable markers");
+        assert_eq!(
+            section,
+            markdown::variable_table(&table().description).trim(),
+            "README variable table drifted: cargo xtask readme"
+        );
+    }
+}
