@@ -288,6 +288,42 @@ mod tests {
     }
 
     #[test]
+    fn three_link_layout_is_as_documented_and_round_trips() {
+        use crate::three_link::ThreeLink;
+        // 8 gain matrices of 9 reals + γ + 2 × 3 links × 4 fields + g + tol + 2 cutoffs + the
+        // sample period + 36 inputs + 6 state vectors × 3; 3 + 1 + 2 flags.
+        let reals = 8 * 9 + 1 + 24 + 2 + 2 + 1 + 36 + 18;
+        assert_eq!(payload_len_of::<3, ThreeLink>(), reals * 8 + 6);
+        let mut s = Snapshot::<3, ThreeLink>::zero();
+        s.params.master_nominal[2].inertia = f64::MIN_POSITIVE / 5.0; // subnormal
+        s.params.slave_nominal[1].com = -0.0;
+        s.flat_inputs_mut()[35] = std::f64::consts::E;
+        s.state.dhat_m[2] = -1.0e-300;
+        s.gains_changed = true;
+        let mut bytes = Vec::new();
+        s.encode(&mut bytes);
+        let back = Snapshot::<3, ThreeLink>::decode(&bytes).unwrap();
+        let mut again = Vec::new();
+        back.encode(&mut again);
+        assert_eq!(again, bytes);
+        assert_eq!(back.flat_inputs()[35], std::f64::consts::E);
+        // The nominal master's link-3 inertia is real number 72 + 1 + 11 (0-based 84).
+        let at = 84 * 8;
+        assert_eq!(
+            f64::from_le_bytes(bytes[at..at + 8].try_into().unwrap()).to_bits(),
+            (f64::MIN_POSITIVE / 5.0).to_bits()
+        );
+        // A two-link payload is refused by length.
+        let mut two = Vec::new();
+        <Snapshot>::zero().encode(&mut two);
+        assert!(
+            Snapshot::<3, ThreeLink>::decode(&two)
+                .unwrap_err()
+                .contains("has 662 bytes")
+        );
+    }
+
+    #[test]
     fn layout_is_as_documented() {
         // 8 gain matrices of 4 reals + γ + 8 nominal + g + tol + 3 flags + 2 cutoffs
         // + the form flag and the sample period + 24 inputs + 12 states, then 2 flags.
