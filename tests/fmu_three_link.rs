@@ -94,11 +94,11 @@ fn ready(name: &str, params: &[(&str, f64)]) -> Instance {
 fn input_at(t: f64, k: f64) -> [f64; INPUTS] {
     let mut u = [0.0; INPUTS];
     let base = [[0.52, 2.36, -1.31], [0.0, 1.57, 0.26]];
-    for side in 0..2 {
+    for (side, base) in base.iter().enumerate() {
         let o = 6 * N * side;
         for i in 0..N {
             let w = 1.0 + 0.3 * i as f64 + 0.2 * side as f64 + 0.1 * k;
-            u[o + i] = base[side][i] + 0.2 * (w * t).sin(); // q
+            u[o + i] = base[i] + 0.2 * (w * t).sin(); // q
             u[o + N + i] = 0.2 * w * (w * t).cos(); // qd
             u[o + 2 * N + i] = 0.4 + 0.1 * (w * t + 0.3).sin(); // x
             u[o + 3 * N + i] = 0.1 * w * (w * t + 0.3).cos(); // xd
