@@ -279,19 +279,58 @@ pub fn export(
     .map_err(HostError::from)
 }
 
-/// Runs the scenario's three FMUs (the files of `fmus`, the controller's parameters from the
-/// scenario, the sites' `sites`: the values [`export`] writes into the package) in the
-/// project's co-simulation master with `coupling`, for the scenario's duration at its
-/// controller period, recording at its output interval.
-pub fn run_fmus(
+/// Why a run of the system failed: building a component, or the simulation itself (with
+/// its time and signal, e.g. a divergence).
+#[derive(Debug, thiserror::Error)]
+pub enum SystemError {
+    /// An FMU could not be opened, instantiated or given its parameters, or an argument is
+    /// inconsistent.
+    #[error(transparent)]
+    Host(#[from] HostError),
+    /// The co-simulation stopped.
+    #[error(transparent)]
+    Simulation(#[from] teleop_sim::closed_loop::SimError),
+}
+
+/// The site FMUs of a system with their parameter values.
+#[derive(Debug, Clone, Copy)]
+pub struct SiteFmus<'a> {
+    /// The master site FMU.
+    pub master: &'a Path,
+    /// The slave site FMU.
+    pub slave: &'a Path,
+    /// Their parameter values (by name): the values [`export`] writes into the package.
+    pub parameters: &'a SiteParameters,
+}
+
+/// Which implementation runs each component of a scenario's system.
+#[derive(Debug, Clone, Copy)]
+pub struct SystemParts<'a> {
+    /// The controller FMU; `None`: the native controller (`teleop_sim::closed_loop::
+    /// NativeSampled`, given the FMU's input start values, the arms at rest, before the first
+    /// read, as [`teleop_sim::cosim::ControllerInputs::at_rest`]).
+    pub controller: Option<&'a Path>,
+    /// The site FMUs; `None`: the native analytic sites (`teleop_sim::cosim::NativeSite`).
+    pub sites: Option<SiteFmus<'a>>,
+}
+
+/// Runs the scenario's system (the controller and the two sites, each native or an FMU as
+/// `parts` says; the controller's parameters from the scenario) in the project's
+/// co-simulation master with `coupling`, for the scenario's duration at its controller
+/// period, recording at its output interval. This is the one loop of every run that goes
+/// through an FMU or a host's coupling (`teleop run`, `teleop run-fmus`).
+pub fn run_system(
     scenario: &Scenario,
-    sites: &SiteParameters,
-    fmus: &SystemFmus,
+    parts: &SystemParts<'_>,
     coupling: teleop_sim::cosim::Coupling,
     progress: &mut dyn FnMut(f64),
-) -> Result<teleop_sim::cosim::CosimRun, HostError> {
+) -> Result<teleop_sim::cosim::CosimRun, SystemError> {
     use crate::components::{FmuControllerComponent, FmuSite};
-    use teleop_sim::cosim::{Components, CosimSettings};
+    use teleop_sim::closed_loop::NativeSampled;
+    use teleop_sim::cosim::{
+        Component, Components, ControllerComponent, ControllerInputs, CosimSettings, NativeSite,
+        SiteComponent,
+    };
     use teleop_sim::plant::Side;
     let s = &scenario.settings;
     let h = s.controller_period;
@@ -301,22 +340,74 @@ pub fn run_fmus(
             Ok(n as usize)
         } else {
             Err(HostError::Argument {
-                function: "run_fmus",
+                function: "run_system",
                 what: format!("{what} {x} s is not a multiple of the controller period {h} s"),
             })
         }
     };
     let periods = ratio("simulation.duration", s.duration)?;
     let record_every = ratio("simulation.output_interval", s.output_interval)?;
-    let controller = crate::FmuController::from_scenario(&fmus.controller, scenario)?;
-    let mut controller = FmuControllerComponent::new(controller, 0.0)?;
-    let mut master = FmuSite::new(&fmus.master, Side::Master, MASTER, &sites.master, 0.0)?;
-    let mut slave = FmuSite::new(&fmus.slave, Side::Slave, SLAVE, &sites.slave, 0.0)?;
-    teleop_sim::cosim::run(
+    let (mut master, mut slave): (Box<dyn SiteComponent>, Box<dyn SiteComponent>) =
+        match parts.sites {
+            Some(f) => (
+                Box::new(FmuSite::new(
+                    f.master,
+                    Side::Master,
+                    MASTER,
+                    &f.parameters.master,
+                    0.0,
+                )?),
+                Box::new(FmuSite::new(
+                    f.slave,
+                    Side::Slave,
+                    SLAVE,
+                    &f.parameters.slave,
+                    0.0,
+                )?),
+            ),
+            None if scenario.file.simulation.plant == PlantKind::Analytic => (
+                Box::new(NativeSite::new(
+                    scenario
+                        .analytic_site(Side::Master)
+                        .map_err(teleop_sim::closed_loop::SimError::Plant)?,
+                )),
+                Box::new(NativeSite::new(
+                    scenario
+                        .analytic_site(Side::Slave)
+                        .map_err(teleop_sim::closed_loop::SimError::Plant)?,
+                )),
+            ),
+            None => {
+                return Err(HostError::Argument {
+                    function: "run_system",
+                    what: "the native rapier plant has no sites of its own in the \
+                           co-simulation master: run it in sampled mode (run_sampled) or use \
+                           its site FMUs"
+                        .into(),
+                }
+                .into());
+            }
+        };
+    let mut controller: Box<dyn ControllerComponent> = match parts.controller {
+        Some(path) => Box::new(FmuControllerComponent::new(
+            crate::FmuController::from_scenario(path, scenario)?,
+            0.0,
+        )?),
+        None => {
+            let mut c = NativeSampled::new(teleop_sim::run::native_controller(scenario)?);
+            // What the FMU answers before any input is set (the Jacobi couplings read it).
+            c.set_inputs(&ControllerInputs::at_rest(
+                &master.outputs()?.sensors,
+                &slave.outputs()?.sensors,
+            ))?;
+            Box::new(c)
+        }
+    };
+    Ok(teleop_sim::cosim::run(
         Components {
-            controller: &mut controller,
-            master: &mut master,
-            slave: &mut slave,
+            controller: controller.as_mut(),
+            master: master.as_mut(),
+            slave: slave.as_mut(),
         },
         &teleop_sim::run::nominal_models(scenario),
         &CosimSettings {
@@ -329,9 +420,30 @@ pub fn run_fmus(
             divergence_limit: s.divergence_limit,
         },
         progress,
+    )?)
+}
+
+/// Runs the scenario's three FMUs (the files of `fmus`, the controller's parameters from the
+/// scenario, the sites' `sites`) in the project's co-simulation master with `coupling`:
+/// [`run_system`] with every part an FMU.
+pub fn run_fmus(
+    scenario: &Scenario,
+    sites: &SiteParameters,
+    fmus: &SystemFmus,
+    coupling: teleop_sim::cosim::Coupling,
+    progress: &mut dyn FnMut(f64),
+) -> Result<teleop_sim::cosim::CosimRun, SystemError> {
+    run_system(
+        scenario,
+        &SystemParts {
+            controller: Some(&fmus.controller),
+            sites: Some(SiteFmus {
+                master: &fmus.master,
+                slave: &fmus.slave,
+                parameters: sites,
+            }),
+        },
+        coupling,
+        progress,
     )
-    .map_err(|e| HostError::Argument {
-        function: "run_fmus",
-        what: e.to_string(),
-    })
 }

@@ -7,6 +7,7 @@
 
 use crate::analytic_plant::AnalyticPlant;
 use crate::closed_loop::{Actuation, LoopSettings, Mode};
+use crate::cosim::Coupling;
 use crate::friction::{JointFriction, StribeckFriction};
 use crate::integrator::Integrator;
 use crate::interaction::{Environment, ForceProfile, Hand, Impedance, Wall, Xy};
@@ -83,8 +84,73 @@ pub enum PlantKind {
 pub enum ControllerKind {
     /// The Rust controller in-process.
     Native,
-    /// The packaged FMU, loaded with dlopen (sampled mode only).
+    /// The packaged FMU, loaded with dlopen.
     Fmu,
+}
+
+/// Which implementation of the sites (each arm with its hand or environment) runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SitesKind {
+    /// The plant of `simulation.plant` in-process.
+    Native,
+    /// The site FMUs of the `simulation.plant` backend (`master_site`/`slave_site` for the
+    /// analytic plant, `master_site_rapier`/`slave_site_rapier` for rapier), loaded with
+    /// dlopen and run with the controller in the co-simulation master ([`crate::cosim`]).
+    Fmu,
+}
+
+/// A [`Coupling`] by its scenario-file (and `--coupling`) name: `"sampled"`, `"ecos"`,
+/// `"libcosim"`, `"jacobi-N"` (Jacobi with `N` input updates in initialization mode) or
+/// `"exact"`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(try_from = "String", into = "String")]
+pub struct CouplingName(pub Coupling);
+
+impl std::str::FromStr for CouplingName {
+    type Err = String;
+    fn from_str(text: &str) -> Result<Self, String> {
+        Ok(Self(match text {
+            "sampled" => Coupling::Sampled,
+            "ecos" => Coupling::ECOS,
+            "libcosim" => Coupling::LIBCOSIM,
+            "exact" => Coupling::Exact,
+            other => match other.strip_prefix("jacobi-").map(str::parse) {
+                Some(Ok(init_updates)) => Coupling::Jacobi { init_updates },
+                _ => {
+                    return Err(format!(
+                        "unknown coupling {other:?} (sampled, ecos, libcosim, exact or \
+                         jacobi-N: Jacobi with N input updates in initialization mode)"
+                    ));
+                }
+            },
+        }))
+    }
+}
+
+impl TryFrom<String> for CouplingName {
+    type Error = String;
+    fn try_from(text: String) -> Result<Self, String> {
+        text.parse()
+    }
+}
+
+impl std::fmt::Display for CouplingName {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.0 {
+            Coupling::Sampled => f.write_str("sampled"),
+            c if c == Coupling::ECOS => f.write_str("ecos"),
+            c if c == Coupling::LIBCOSIM => f.write_str("libcosim"),
+            Coupling::Jacobi { init_updates } => write!(f, "jacobi-{init_updates}"),
+            Coupling::Exact => f.write_str("exact"),
+        }
+    }
+}
+
+impl From<CouplingName> for String {
+    fn from(c: CouplingName) -> Self {
+        c.to_string()
+    }
 }
 
 /// `[simulation]`.
@@ -111,6 +177,23 @@ pub struct SimulationSection {
     /// Path of the `.fmu` when `controller = "fmu"` (default `target/fmu/dob_teleop.fmu`).
     #[serde(default)]
     pub fmu: Option<PathBuf>,
+    /// `"native"` (default) or `"fmu"`: the site FMUs of the `plant` backend (`plant` keeps
+    /// naming the backend, analytic or rapier, for either implementation).
+    #[serde(default = "default_sites")]
+    pub sites: SitesKind,
+    /// Path of the master site FMU when `sites = "fmu"` (default
+    /// `target/fmu/master_site.fmu`, or `master_site_rapier.fmu` for `plant = "rapier"`).
+    #[serde(default)]
+    pub master_site_fmu: Option<PathBuf>,
+    /// Path of the slave site FMU when `sites = "fmu"` (default `target/fmu/slave_site.fmu`,
+    /// or `slave_site_rapier.fmu`).
+    #[serde(default)]
+    pub slave_site_fmu: Option<PathBuf>,
+    /// How the controller and the sites exchange values ([`Coupling`], [`CouplingName`]):
+    /// `"exact"` (the default and the only one in continuous mode), `"sampled"` (the default
+    /// in sampled mode), `"ecos"`, `"libcosim"`, `"jacobi-N"` (sampled mode).
+    #[serde(default)]
+    pub coupling: Option<CouplingName>,
     /// `"cartesian"` (the paper) or `"joint_torque"` (through the nominal Jacobian).
     #[serde(default = "default_actuation")]
     pub actuation: ActuationName,
@@ -160,6 +243,9 @@ fn default_plant() -> PlantKind {
 }
 fn default_controller() -> ControllerKind {
     ControllerKind::Native
+}
+fn default_sites() -> SitesKind {
+    SitesKind::Native
 }
 fn default_actuation() -> ActuationName {
     ActuationName::Cartesian
@@ -496,6 +582,12 @@ impl Scenario {
         file.build().map_err(|e| e.to_string())
     }
 
+    /// How the controller and the sites exchange values: `simulation.coupling`, by default
+    /// [`Coupling::Exact`] in continuous mode and [`Coupling::Sampled`] in sampled mode.
+    pub fn coupling(&self) -> Coupling {
+        self.file.coupling()
+    }
+
     /// The analytic plant of this scenario at its initial state, with the scenario's
     /// integrator.
     pub fn analytic_plant(&self) -> Result<AnalyticPlant, crate::plant::PlantError> {
@@ -550,6 +642,18 @@ fn unit_normal(field: &str, a: &Xy) -> Result<Vector2<f64>, ScenarioError> {
 }
 
 impl ScenarioFile {
+    /// `simulation.coupling` or the mode's default (see [`Scenario::coupling`]).
+    pub fn coupling(&self) -> Coupling {
+        let sim = &self.simulation;
+        sim.coupling.map_or(
+            match sim.mode {
+                ModeName::Continuous => Coupling::Exact,
+                ModeName::Sampled => Coupling::Sampled,
+            },
+            |c| c.0,
+        )
+    }
+
     /// Validates every value and assembles the run.
     pub fn build(&self) -> Result<Scenario, ScenarioError> {
         let gravity = non_negative("gravity", self.gravity)?;
@@ -571,35 +675,89 @@ impl ScenarioFile {
                         format!("{output} s is not a whole multiple of step {step} s"),
                     ));
                 }
-                if sim.plant != PlantKind::Analytic {
+                if sim.plant != PlantKind::Analytic && sim.sites == SitesKind::Native {
                     return Err(bad(
                         "simulation.mode",
                         "continuous mode solves the algebraic loop with the analytic model; \
-                         use mode = \"sampled\" with the rapier plant",
+                         use mode = \"sampled\" with the rapier plant (or its site FMUs, \
+                         sites = \"fmu\")",
                     ));
                 }
-                if sim.controller != ControllerKind::Native {
+                if let Some(c) = sim.coupling.filter(|c| c.0 != Coupling::Exact) {
                     return Err(bad(
-                        "simulation.controller",
-                        "the FMU controller runs in sampled mode only",
+                        "simulation.coupling",
+                        format!(
+                            "\"{c}\" is a sampled coupling: continuous mode solves the loop \
+                             (\"exact\"); use mode = \"sampled\" for it"
+                        ),
                     ));
                 }
             }
             Mode::Sampled => {
-                if LoopSettings::ratio(period, step).is_none() {
+                if sim.coupling.is_some_and(|c| c.0 == Coupling::Exact) {
                     return Err(bad(
-                        "simulation.step",
-                        format!("{step} s does not divide controller_period {period} s"),
+                        "simulation.coupling",
+                        "\"exact\" solves the acceleration/force loop at every communication \
+                         point: that is mode = \"continuous\"",
                     ));
                 }
-                if LoopSettings::ratio(output, period).is_none() {
-                    return Err(bad(
-                        "simulation.output_interval",
-                        format!(
-                            "{output} s is not a whole multiple of controller_period {period} s"
-                        ),
-                    ));
-                }
+            }
+        }
+        // Through an FMU the loop runs in the co-simulation master at the controller period
+        // (continuous mode: the exact coupling, the commands held over each period).
+        let through_fmu = sim.controller == ControllerKind::Fmu || sim.sites == SitesKind::Fmu;
+        if mode == Mode::Sampled || through_fmu {
+            if LoopSettings::ratio(period, step).is_none() {
+                return Err(bad(
+                    "simulation.step",
+                    format!("{step} s does not divide controller_period {period} s"),
+                ));
+            }
+            if LoopSettings::ratio(output, period).is_none() {
+                return Err(bad(
+                    "simulation.output_interval",
+                    format!("{output} s is not a whole multiple of controller_period {period} s"),
+                ));
+            }
+        }
+        let coupling = self.coupling();
+        if sim.sites == SitesKind::Native
+            && sim.plant != PlantKind::Analytic
+            && !matches!(coupling, Coupling::Sampled)
+        {
+            return Err(bad(
+                "simulation.coupling",
+                format!(
+                    "\"{}\" with the native rapier plant: it runs the sampled coupling only \
+                     (the other couplings need sites of their own: the analytic plant, or \
+                     sites = \"fmu\")",
+                    CouplingName(coupling)
+                ),
+            ));
+        }
+        for (key, set, used) in [
+            (
+                "simulation.fmu",
+                sim.fmu.is_some(),
+                sim.controller == ControllerKind::Fmu,
+            ),
+            (
+                "simulation.master_site_fmu",
+                sim.master_site_fmu.is_some(),
+                sim.sites == SitesKind::Fmu,
+            ),
+            (
+                "simulation.slave_site_fmu",
+                sim.slave_site_fmu.is_some(),
+                sim.sites == SitesKind::Fmu,
+            ),
+        ] {
+            if set && !used {
+                return Err(bad(
+                    key,
+                    "a path of an FMU this scenario does not run (set controller = \"fmu\" or \
+                     sites = \"fmu\", or remove the key)",
+                ));
             }
         }
         let settings = LoopSettings {
@@ -961,5 +1119,92 @@ mod tests {
             let e = Scenario::parse(&PAPER.replacen(from, to, 1)).unwrap_err();
             assert!(e.starts_with(field), "{field}: {e}");
         }
+    }
+
+    /// `text` with `lines` (`key = value`) set in `[simulation]`: replacing the key's line
+    /// where the text has one (`plant`, `controller`), added otherwise.
+    fn simulation_with(text: &str, lines: &str) -> Result<Scenario, String> {
+        let mut text = text.to_owned();
+        for line in lines.lines() {
+            let key = line.split('=').next().unwrap().trim();
+            let at = text.find(&format!("\n{key} = ")).filter(|&i| {
+                // Only a key of [simulation], the first section.
+                i < text.find("\n[master]").unwrap()
+            });
+            match at {
+                Some(i) => {
+                    let end = text[i + 1..].find('\n').unwrap() + i + 1;
+                    text.replace_range(i + 1..end, line);
+                }
+                None => text = text.replacen("[simulation]", &format!("[simulation]\n{line}"), 1),
+            }
+        }
+        Scenario::parse(&text)
+    }
+
+    #[test]
+    fn coupling_defaults_to_the_mode_and_names_every_host() {
+        let sampled = sampled_with_filters(1e-3, "");
+        assert_eq!(Scenario::parse(PAPER).unwrap().coupling(), Coupling::Exact);
+        assert_eq!(
+            Scenario::parse(&sampled).unwrap().coupling(),
+            Coupling::Sampled
+        );
+        for (name, c) in [
+            ("sampled", Coupling::Sampled),
+            ("ecos", Coupling::Jacobi { init_updates: 2 }),
+            ("libcosim", Coupling::Jacobi { init_updates: 3 }),
+            ("jacobi-5", Coupling::Jacobi { init_updates: 5 }),
+        ] {
+            let s = simulation_with(&sampled, &format!("coupling = \"{name}\"")).unwrap();
+            assert_eq!(s.coupling(), c, "{name}");
+            assert_eq!(CouplingName(c).to_string(), name);
+        }
+        let s = simulation_with(PAPER, "coupling = \"exact\"").unwrap();
+        assert_eq!(s.coupling(), Coupling::Exact);
+        let e = simulation_with(PAPER, "coupling = \"jacobi-x\"").unwrap_err();
+        assert!(e.contains("unknown coupling \"jacobi-x\""), "{e}");
+    }
+
+    #[test]
+    fn a_coupling_inconsistent_with_the_mode_is_an_error_naming_the_key() {
+        for c in ["sampled", "ecos", "jacobi-1"] {
+            let e = simulation_with(PAPER, &format!("coupling = \"{c}\"")).unwrap_err();
+            assert!(e.starts_with("simulation.coupling"), "{c}: {e}");
+        }
+        let sampled = sampled_with_filters(1e-3, "");
+        let e = simulation_with(&sampled, "coupling = \"exact\"").unwrap_err();
+        assert!(e.starts_with("simulation.coupling"), "{e}");
+        // The native rapier plant has sites only in the sampled coupling.
+        let e = simulation_with(&sampled, "plant = \"rapier\"\ncoupling = \"ecos\"").unwrap_err();
+        assert!(e.starts_with("simulation.coupling"), "{e}");
+        let fmu_sites = "plant = \"rapier\"\ncoupling = \"ecos\"\nsites = \"fmu\"";
+        assert!(simulation_with(&sampled, fmu_sites).is_ok());
+    }
+
+    #[test]
+    fn fmus_in_continuous_mode_need_the_sampled_grid_and_unused_paths_are_errors() {
+        // Continuous mode through an FMU: the exact coupling at the controller period.
+        let s = simulation_with(PAPER, "controller = \"fmu\"\nsites = \"fmu\"").unwrap();
+        assert_eq!(s.file.simulation.sites, SitesKind::Fmu);
+        let e = simulation_with(
+            PAPER,
+            "sites = \"fmu\"\ncontroller_period = 1.5e-4", // step 1e-4 does not divide it
+        )
+        .unwrap_err();
+        assert!(e.starts_with("simulation.step"), "{e}");
+        for (key, lines) in [
+            ("simulation.fmu", "fmu = \"a.fmu\""),
+            ("simulation.master_site_fmu", "master_site_fmu = \"a.fmu\""),
+            (
+                "simulation.slave_site_fmu",
+                "controller = \"fmu\"\nslave_site_fmu = \"a.fmu\"",
+            ),
+        ] {
+            let e = simulation_with(PAPER, lines).unwrap_err();
+            assert!(e.starts_with(key), "{key}: {e}");
+        }
+        let e = simulation_with(PAPER, "sites = \"plugin\"").unwrap_err();
+        assert!(e.contains("plugin"), "{e}");
     }
 }

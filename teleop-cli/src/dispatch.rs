@@ -1,27 +1,41 @@
-//! From a scenario to a trajectory: which plant and which controller run.
+//! From a scenario to a trajectory: which plant and which controller run, in which loop.
 //!
-//! Continuous mode is one ODE of the analytic plant and the native controller (the scenario
-//! validation rejects any other combination). Sampled mode takes any [`Plant`] and any
-//! [`SampledController`]: adding a plant or a controller implementation is one match arm in
-//! [`build_plant`] or [`build_controller`].
+//! - Continuous mode with the native controller and the native plant is one ODE of the
+//!   analytic plant and the controller (the loop re-solved at every integrator stage).
+//! - Sampled mode with the native plant (either backend) and the sampled coupling takes any
+//!   [`Plant`] and any [`SampledController`] (native or the FMU) in
+//!   [`teleop_sim::closed_loop::run_sampled`]: adding a plant or a controller implementation
+//!   is one match arm in [`build_plant`] or [`build_controller`].
+//! - Everything else (site FMUs, `simulation.coupling` other than the mode's default on the
+//!   native plant, continuous mode through the controller FMU) runs in the co-simulation
+//!   master through [`fmu_host::system::run_system`], each part native or an FMU. Continuous
+//!   mode there is the exact coupling: the acceleration/force loop solved at every
+//!   communication point from the components' directional derivatives, the commands held
+//!   over the controller period.
 
 use crate::error::CliError;
 use plant_rapier::{RapierPlant, RapierSettings};
+use std::path::{Path, PathBuf};
 use teleop_sim::closed_loop::{Mode, NativeSampled, SampledController, SimError, Trajectory};
+use teleop_sim::cosim::Coupling;
 use teleop_sim::plant::Plant;
 use teleop_sim::run::{native_controller, nominal_models, run_analytic};
-use teleop_sim::scenario::{ControllerKind, PlantKind, Scenario};
+use teleop_sim::scenario::{ControllerKind, PlantKind, Scenario, SitesKind};
 
-/// Runs the scenario with the plant and controller it names.
+/// Runs the scenario with the plant, controller and coupling it names (module docs).
 pub fn simulate(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<Trajectory, CliError> {
     let sim_err = |source: SimError| CliError::Simulation {
         scenario: s.file.name.clone(),
         source,
     };
-    match s.settings.mode {
-        // Validated by `ScenarioFile::build`: analytic plant, native controller.
-        Mode::Continuous => run_analytic(s, progress).map_err(sim_err),
-        Mode::Sampled => {
+    let sim = &s.file.simulation;
+    let native_plant = sim.sites == SitesKind::Native;
+    match (s.settings.mode, s.coupling()) {
+        // Validated by `ScenarioFile::build`: the analytic plant.
+        (Mode::Continuous, _) if native_plant && sim.controller == ControllerKind::Native => {
+            run_analytic(s, progress).map_err(sim_err)
+        }
+        (Mode::Sampled, Coupling::Sampled) if native_plant => {
             let mut plant = build_plant(s)?;
             let mut controller = build_controller(s)?;
             teleop_sim::closed_loop::run_sampled(
@@ -33,7 +47,84 @@ pub fn simulate(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<Trajector
             )
             .map_err(sim_err)
         }
+        (_, coupling) => co_simulate(s, coupling, progress),
     }
+}
+
+/// The run in the co-simulation master: the controller and the sites native or FMUs as the
+/// scenario says, with `coupling`.
+fn co_simulate(
+    s: &Scenario,
+    coupling: Coupling,
+    progress: &mut dyn FnMut(f64),
+) -> Result<Trajectory, CliError> {
+    use fmu_host::system::{SiteFmus, SystemError, SystemParts, site_fmus};
+    let sim = &s.file.simulation;
+    let controller = (sim.controller == ControllerKind::Fmu)
+        .then(|| fmu_path(sim.fmu.as_deref(), fmu_host::system::CONTROLLER_FMU));
+    let [m, sl] = site_fmus(sim.plant);
+    let site_paths = (sim.sites == SitesKind::Fmu).then(|| {
+        (
+            fmu_path(sim.master_site_fmu.as_deref(), m),
+            fmu_path(sim.slave_site_fmu.as_deref(), sl),
+        )
+    });
+    for path in controller
+        .iter()
+        .chain(site_paths.iter().flat_map(|(a, b)| [a, b]))
+    {
+        if !path.is_file() {
+            return Err(CliError::Io {
+                path: path.clone(),
+                source: std::io::Error::new(
+                    std::io::ErrorKind::NotFound,
+                    "no such FMU (package the FMUs with `cargo xtask package`)",
+                ),
+            });
+        }
+    }
+    let parameters = match site_paths {
+        Some(_) => Some(crate::export::site_parameters(s)?),
+        None => None,
+    };
+    let parts = SystemParts {
+        controller: controller.as_deref(),
+        sites: site_paths
+            .as_ref()
+            .zip(parameters.as_ref())
+            .map(|((master, slave), parameters)| SiteFmus {
+                master,
+                slave,
+                parameters,
+            }),
+    };
+    let scenario = s.file.name.clone();
+    match fmu_host::system::run_system(s, &parts, coupling, progress) {
+        Ok(run) => Ok(run.trajectory),
+        Err(SystemError::Simulation(source)) => Err(CliError::Simulation { scenario, source }),
+        Err(SystemError::Host(e)) => Err(CliError::Simulation {
+            scenario,
+            source: SimError::External {
+                time: 0.0,
+                message: e.to_string(),
+            },
+        }),
+    }
+}
+
+/// `explicit` (a scenario's FMU path), else `target/fmu/NAME.fmu` under the working directory
+/// if it exists, else the one `cargo xtask package` wrote for this checkout (respecting
+/// `CARGO_TARGET_DIR`).
+fn fmu_path(explicit: Option<&Path>, name: &str) -> PathBuf {
+    explicit.map(Path::to_path_buf).unwrap_or_else(|| {
+        let file = format!("{name}.fmu");
+        let local = Path::new("target/fmu").join(&file);
+        if local.is_file() {
+            local
+        } else {
+            fmu_host::default_fmu_path().with_file_name(file)
+        }
+    })
 }
 
 /// The plant `simulation.plant` names, at its initial state.
@@ -69,16 +160,10 @@ pub fn build_controller(s: &Scenario) -> Result<Box<dyn SampledController>, CliE
             Ok(Box::new(NativeSampled::new(c)))
         }
         ControllerKind::Fmu => {
-            // `simulation.fmu`, else the packaged FMU under ./target/fmu, else the one
-            // `cargo xtask package` wrote for this checkout (respecting CARGO_TARGET_DIR).
-            let path = s.file.simulation.fmu.clone().unwrap_or_else(|| {
-                let local = std::path::PathBuf::from("target/fmu/dob_teleop.fmu");
-                if local.is_file() {
-                    local
-                } else {
-                    fmu_host::default_fmu_path()
-                }
-            });
+            let path = fmu_path(
+                s.file.simulation.fmu.as_deref(),
+                fmu_host::system::CONTROLLER_FMU,
+            );
             match fmu_host::FmuController::from_scenario(&path, s) {
                 Ok(c) => Ok(Box::new(c)),
                 Err(fmu_host::HostError::Io { source, .. }) => Err(CliError::Io { path, source }),

@@ -51,23 +51,3 @@ pub fn export_ssp(s: &Scenario, fmu_dir: &Path, out: &Path) -> Result<(), CliErr
     let fmus = SystemFmus::packaged(fmu_dir, s.file.simulation.plant);
     export(s, &sites, &fmus, out).map_err(|e| CliError::Export(e.to_string()))
 }
-
-/// Runs the scenario's FMUs from `fmu_dir` in the project's master with `coupling` and writes
-/// `out/trajectory.csv`; returns its path.
-pub fn run_fmus(
-    s: &Scenario,
-    fmu_dir: &Path,
-    coupling: teleop_sim::cosim::Coupling,
-    out: &Path,
-) -> Result<std::path::PathBuf, CliError> {
-    let sites = site_parameters(s)?;
-    let fmus = SystemFmus::packaged(fmu_dir, s.file.simulation.plant);
-    let run = fmu_host::system::run_fmus(s, &sites, &fmus, coupling, &mut |_| {})
-        .map_err(|e| CliError::Export(e.to_string()))?;
-    std::fs::create_dir_all(out).map_err(CliError::io(out))?;
-    let path = out.join("trajectory.csv");
-    let file = std::fs::File::create(&path).map_err(CliError::io(&path))?;
-    teleop_sim::record::write_csv(&run.trajectory, std::io::BufWriter::new(file))
-        .map_err(CliError::io(&path))?;
-    Ok(path)
-}

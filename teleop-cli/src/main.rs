@@ -246,16 +246,19 @@ enum Command {
         how fmpy, Ecos and libcosim run it."
     )]
     /// Run the scenario's three FMUs (controller, master site, slave site) in the project's
-    /// co-simulation master with a host's coupling; writes DIR/trajectory.csv.
+    /// co-simulation master with a host's coupling: `teleop run` of the scenario with
+    /// simulation.controller = "fmu", sites = "fmu", coupling = C and the FMUs of FMU_DIR;
+    /// writes the same files (trajectory.csv, summary.json, figures).
     RunFmus {
         /// Scenario file (TOML).
         scenario: PathBuf,
         /// How the FMUs exchange values: sampled (fmpy's container, the native sampled loop),
         /// ecos, libcosim (Jacobi with their initialization sweeps), jacobi-N (N input updates
-        /// in initialization mode), exact (the loop solved).
-        #[arg(long, default_value = "sampled", value_parser = parse_coupling)]
-        coupling: teleop_sim::cosim::Coupling,
-        /// Output directory: trajectory.csv.
+        /// in initialization mode), all in sampled mode; exact (the loop solved: continuous
+        /// mode) [default: the scenario's simulation.coupling, else its mode's default].
+        #[arg(long, value_parser = parse_coupling)]
+        coupling: Option<teleop_sim::cosim::Coupling>,
+        /// Output directory: trajectory.csv, summary.json, figures.
         #[arg(long, short, value_name = "DIR")]
         out: PathBuf,
         /// Where the packaged FMUs are [default: the workspace's target/fmu].
@@ -369,10 +372,29 @@ fn execute(cli: Cli) -> Result<(), CliError> {
             out,
             fmu_dir,
         } => {
-            let s = outputs::load(&scenario)?;
+            // `teleop run` with the three FMUs: the scenario with controller = "fmu",
+            // sites = "fmu", the coupling and the FMUs of FMU_DIR (validated again, so an
+            // inconsistent coupling is the same error naming the key).
+            let mut file = outputs::load(&scenario)?.file;
             let dir = fmu_dir.unwrap_or_else(default_fmu_dir);
-            let path = export::run_fmus(&s, &dir, coupling, &out)?;
-            println!("wrote {}", path.display());
+            let sim = &mut file.simulation;
+            let [m, sl] = fmu_host::system::site_fmus(sim.plant);
+            sim.controller = teleop_sim::scenario::ControllerKind::Fmu;
+            sim.sites = teleop_sim::scenario::SitesKind::Fmu;
+            if let Some(c) = coupling {
+                sim.coupling = Some(teleop_sim::scenario::CouplingName(c));
+            }
+            sim.fmu = Some(dir.join(format!("{}.fmu", fmu_host::system::CONTROLLER_FMU)));
+            sim.master_site_fmu = Some(dir.join(format!("{m}.fmu")));
+            sim.slave_site_fmu = Some(dir.join(format!("{sl}.fmu")));
+            let s = file
+                .build()
+                .map_err(|e| CliError::Scenario(format!("{}: {e}", scenario.display())))?;
+            let bar = progress::simulated_time(s.settings.duration, &s.file.name);
+            let summary = outputs::run_to_dir(&s, &out, &bar)?;
+            print!("{}", report::run_table(&summary));
+            let files = outputs::files_written(&s);
+            println!("wrote {} in {}", files.join(", "), out.display());
         }
         Command::ExportSsp {
             scenario,
@@ -405,22 +427,10 @@ fn parse_map_coupling(text: &str) -> Result<teleop_sim::cosim::Coupling, String>
     }
 }
 
-/// A coupling by name.
+/// A coupling by name (the names of `simulation.coupling`).
 fn parse_coupling(text: &str) -> Result<teleop_sim::cosim::Coupling, String> {
-    use teleop_sim::cosim::Coupling;
-    match text {
-        "sampled" => Ok(Coupling::Sampled),
-        "ecos" => Ok(Coupling::ECOS),
-        "libcosim" => Ok(Coupling::LIBCOSIM),
-        "exact" => Ok(Coupling::Exact),
-        other => match other.strip_prefix("jacobi-").map(str::parse) {
-            Some(Ok(init_updates)) => Ok(Coupling::Jacobi { init_updates }),
-            _ => Err(format!(
-                "unknown coupling {other:?} (sampled, ecos, libcosim, exact or jacobi-N: \
-                 Jacobi with N input updates in initialization mode)"
-            )),
-        },
-    }
+    text.parse::<teleop_sim::scenario::CouplingName>()
+        .map(|c| c.0)
 }
 
 /// `WIDTHxHEIGHT` in pixels.

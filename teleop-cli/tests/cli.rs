@@ -472,6 +472,32 @@ fn fmu_controller_with_a_missing_fmu_names_the_file() {
 }
 
 #[test]
+fn site_fmus_in_continuous_mode_with_a_missing_fmu_name_the_file() {
+    // Continuous mode through the site FMUs: the exact coupling in the co-simulation master.
+    let tmp = TempDir::new("sites");
+    let text_in = short(PAPER).replacen(
+        "controller = \"native\"",
+        "sites = \"fmu\"\nmaster_site_fmu = \"no/such/dir/missing_site.fmu\"",
+        1,
+    );
+    let scenario = write(&tmp.0, "sites.toml", &text_in);
+    let out = tmp.0.join("out");
+    let o = teleop(&[
+        "run".as_ref(),
+        scenario.as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stderr).contains("missing_site.fmu"),
+        "{}",
+        text(&o.stderr)
+    );
+    assert!(!out.join("trajectory.csv").exists());
+}
+
+#[test]
 fn paper_writes_both_runs_and_the_comparison() {
     let tmp = TempDir::new("paper");
     write(&tmp.0, "paper.toml", &short(PAPER));
