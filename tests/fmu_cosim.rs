@@ -191,8 +191,8 @@ fn site_parameters(s: &Scenario) -> fmu_host::system::SiteParameters {
 
 #[test]
 fn the_three_fmus_in_the_master_equal_the_native_components() {
-    // The exact coupling (the loop solved from all three FMUs' directional derivatives: what
-    // the DirectionalMaster did with the controller FMU alone) and the sampled coupling.
+    // The exact coupling (the loop solved from all three FMUs' directional derivatives: the
+    // continuous mode of `teleop run` through FMUs) and the sampled coupling.
     let dir = support::packaged().parent().unwrap().to_path_buf();
     let fmus =
         fmu_host::system::SystemFmus::packaged(&dir, teleop_sim::scenario::PlantKind::Analytic);

@@ -11,10 +11,9 @@
 //! - [`controller`]: [`FmuController`], the FMU as a `teleop_sim` sampled controller;
 //! - [`components`]: the FMUs as components of the co-simulation master
 //!   (`teleop_sim::cosim`);
-//! - [`continuous`]: a master that solves the acceleration–force algebraic loop with the
-//!   FMU's directional derivatives (continuous mode through the FMU);
 //! - [`system`]: the three-FMU system (controller, master and slave sites) of a scenario as
-//!   an SSP 1.0 package.
+//!   an SSP 1.0 package, and its run in the co-simulation master with any part native or an
+//!   FMU ([`system::run_system`]; its exact coupling is continuous mode through FMUs).
 //!
 //! `unsafe` code is confined to [`library`], [`logging`] and [`instance`] (the FFI), each
 //! block with a `// SAFETY:` comment.
@@ -36,7 +35,6 @@
 
 pub mod archive;
 pub mod components;
-pub mod continuous;
 pub mod controller;
 pub mod description;
 pub mod error;
@@ -45,7 +43,6 @@ pub mod library;
 pub mod logging;
 pub mod system;
 
-pub use continuous::{DirectionalMaster, DirectionalRun};
 pub use controller::FmuController;
 pub use description::{ModelDescription, ScalarType, VariableInfo};
 pub use error::{CallError, HostError, Status};
