@@ -18,14 +18,17 @@
 //!
 //! **Per coupling** (`--coupling`, issue 8 item 5). Without it each run is the scenario's own
 //! sampled loop (`teleop run`). With it, each run is the co-simulation master
-//! ([`teleop_sim::cosim::run`]) with that coupling over the native components: the native
-//! controller ([`NativeSampled`]) and the two analytic sites ([`NativeSite`]). These are the
+//! ([`teleop_sim::cosim::run`], through [`fmu_host::system::run_system`], the one builder of
+//! every co-simulation run) with that coupling over the native components: the native
+//! controller ([`teleop_sim::closed_loop::NativeSampled`]) and the two analytic sites
+//! ([`teleop_sim::cosim::NativeSite`]). These are the
 //! dynamics FMI hosts run: the controller FMU and the site FMUs equal these components in the
 //! same master to round-off, in every coupling (`tests/fmu_cosim.rs`: max relative
 //! difference < 1e-9 over 1 s), and each host equals the master in its coupling (README "In
 //! FMI hosts"); running the components natively spares loading three FMUs per cell. The
 //! controller's inputs start at the controller FMU's input start values (the initial pose at
-//! rest, no acceleration or force: [`ControllerInputs::at_rest`]), so that the Jacobi couplings' first
+//! rest, no acceleration or force: [`teleop_sim::cosim::ControllerInputs::at_rest`]), so that
+//! the Jacobi couplings' first
 //! sweep reads the commands the FMU would give instead of those of a zero pose (singular).
 //!
 //! Why the window starts at 2 s by default: the exact continuous-time run of the paper scenario
@@ -43,8 +46,8 @@ use std::fmt::Write;
 use std::path::Path;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
-use teleop_sim::closed_loop::{NativeSampled, SimError, Trajectory};
-use teleop_sim::cosim::{Component, ControllerInputs, Coupling, NativeSite};
+use teleop_sim::closed_loop::{SimError, Trajectory};
+use teleop_sim::cosim::Coupling;
 use teleop_sim::plant::PlantError;
 use teleop_sim::scenario::{
     ControllerKind, FilterFormName, FiltersSection, ModeName, PlantKind, Scenario, ScenarioFile,
@@ -202,35 +205,18 @@ fn coupling_description(coupling: Coupling) -> String {
 }
 
 /// One run of `s` in the co-simulation master with `coupling` over the native controller and
-/// the analytic sites (module docs).
+/// the analytic sites (module docs): [`fmu_host::system::run_system`] with every part native.
 pub fn simulate_coupled(s: &Scenario, coupling: Coupling) -> Result<Trajectory, SimError> {
-    use teleop_sim::cosim::{Components, CosimSettings};
-    use teleop_sim::plant::Side;
-    let grid = s.settings.sampled_grid()?;
-    let mut controller = NativeSampled::new(teleop_sim::run::native_controller(s)?);
-    let mut master = NativeSite::new(s.analytic_site(Side::Master)?);
-    let mut slave = NativeSite::new(s.analytic_site(Side::Slave)?);
-    let start = ControllerInputs::at_rest(&master.outputs()?.sensors, &slave.outputs()?.sensors);
-    controller.set_inputs(&start)?;
-    let run = teleop_sim::cosim::run(
-        Components {
-            controller: &mut controller,
-            master: &mut master,
-            slave: &mut slave,
-        },
-        &teleop_sim::run::nominal_models(s),
-        &CosimSettings {
-            coupling,
-            actuation: s.settings.actuation,
-            start_time: 0.0,
-            period: s.settings.controller_period,
-            periods: grid.periods,
-            record_every: grid.every,
-            divergence_limit: s.settings.divergence_limit,
-        },
-        &mut |_| {},
-    )?;
-    Ok(run.trajectory)
+    use fmu_host::system::{SystemError, SystemParts, run_system};
+    let native = SystemParts {
+        controller: None,
+        sites: None,
+    };
+    match run_system(s, &native, coupling, &mut |_| {}) {
+        Ok(run) => Ok(run.trajectory),
+        Err(SystemError::Simulation(e)) => Err(e),
+        Err(SystemError::Host(e)) => Err(SimError::Settings(e.to_string())),
+    }
 }
 
 /// The scenario-file name of a form.
@@ -1088,6 +1074,7 @@ mod tests {
         // of the same joint angles, equal to round-off (1e-15 m on 1 m arms).
         use controller_fmu::binding::Side as FmuSide;
         use controller_fmu::defaults;
+        use teleop_sim::cosim::{Component, ControllerInputs, NativeSite};
         use teleop_sim::plant::Side;
         let s = paper();
         let sensors = |side| {
