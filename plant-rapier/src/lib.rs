@@ -6,6 +6,8 @@
 //!   link inertias) as a multibody, the check of its recursive mass matrix and Jacobian;
 //! - [`rapier_plant`]: [`RapierPlant`], the [`teleop_sim::plant::Plant`] with hand,
 //!   environment, Stribeck friction and a rigid wall resolved by rapier's contact solver;
+//! - [`rapier_site`]: [`RapierSite`], one arm with its hand or environment in a world of its
+//!   own, the [`teleop_sim::site::Site`] of the rapier site FMUs;
 //! - [`settings`]: substeps, solver iterations, friction scheme, contact softness;
 //! - [`joint_friction`]: the friction slope used by the linearly implicit scheme;
 //! - [`world`]: rapier's sets and pipeline;
@@ -24,12 +26,14 @@ pub mod joint_friction;
 pub mod multibody_arm;
 pub mod planar_multibody;
 pub mod rapier_plant;
+pub mod rapier_site;
 pub mod settings;
 pub mod world;
 
 pub use error::BuildError;
 pub use planar_multibody::PlanarMultibody;
 pub use rapier_plant::{RapierPlant, validate_spec};
+pub use rapier_site::{RapierSite, RapierSiteState};
 pub use settings::{FrictionScheme, RapierSettings};
 
 #[cfg(test)]

@@ -40,10 +40,10 @@ use teleop_sim::plant::{
 
 /// The rigid wall's rapier objects.
 #[derive(Debug, Clone, Copy)]
-struct RigidWallColliders {
-    wall: Wall,
-    tip: ColliderHandle,
-    surface: ColliderHandle,
+pub(crate) struct RigidWallColliders {
+    pub(crate) wall: Wall,
+    pub(crate) tip: ColliderHandle,
+    pub(crate) surface: ColliderHandle,
 }
 
 /// The master–slave plant simulated by rapier2d (f64).
@@ -67,7 +67,7 @@ const WALL_GROUP: Group = Group::GROUP_1;
 /// Collision group of the slave's end-effector ball.
 const TIP_GROUP: Group = Group::GROUP_2;
 
-fn validate_arm(side: &'static str, a: &ArmSpec) -> Result<(), BuildError> {
+pub(crate) fn validate_arm(side: &'static str, a: &ArmSpec) -> Result<(), BuildError> {
     a.params
         .validate()
         .map_err(|(field, value)| BuildError::ArmParameter { side, field, value })?;
@@ -97,7 +97,7 @@ fn validate_arm(side: &'static str, a: &ArmSpec) -> Result<(), BuildError> {
         .map_err(|message| BuildError::Friction { side, message })
 }
 
-fn validate_wall(w: &Wall) -> Result<(), BuildError> {
+pub(crate) fn validate_wall(w: &Wall) -> Result<(), BuildError> {
     let e = |m: String| Err(BuildError::Environment(m));
     if !(w.point.iter().all(|v| v.is_finite())) {
         return e(format!("wall point {:?} must be finite", w.point));
@@ -158,7 +158,7 @@ pub fn validate_spec(spec: &PlantSpec) -> Result<(), BuildError> {
     Ok(())
 }
 
-fn to_na(v: Vector) -> Vector2<f64> {
+pub(crate) fn to_na(v: Vector) -> Vector2<f64> {
     Vector2::new(v.x, v.y)
 }
 
@@ -212,7 +212,7 @@ impl RapierPlant {
         Ok(plant)
     }
 
-    fn build_wall(
+    pub(crate) fn build_wall(
         world: &mut World,
         slave: &MultibodyArm,
         w: &Wall,
@@ -374,16 +374,7 @@ impl RapierPlant {
 
     /// The rigid wall's contact impulse on the slave's tip during the last pipeline call.
     fn wall_impulse_on_tip(&self) -> Vector2<f64> {
-        let Some(w) = &self.rigid_wall else {
-            return Vector2::zeros();
-        };
-        let Some(pair) = self.world.narrow_phase.contact_pair(w.tip, w.surface) else {
-            return Vector2::zeros();
-        };
-        // `total_impulse` is Σ impulse · n1 with n1 pointing from collider 1 into collider 2:
-        // it pushes collider 2 and pulls collider 1 back.
-        let i = to_na(pair.total_impulse());
-        if pair.collider2 == w.tip { i } else { -i }
+        wall_impulse_on_tip(&self.world, self.rigid_wall.as_ref())
     }
 
     /// Sensors and contact at the initial state: `x''` and the forces from the true model's
@@ -475,7 +466,25 @@ impl RapierPlant {
     }
 }
 
-fn zero_sensors() -> SideSensors {
+/// The rigid wall's contact impulse on the tip during the last pipeline call (zero without a
+/// wall or out of contact).
+pub(crate) fn wall_impulse_on_tip(
+    world: &World,
+    wall: Option<&RigidWallColliders>,
+) -> Vector2<f64> {
+    let Some(w) = wall else {
+        return Vector2::zeros();
+    };
+    let Some(pair) = world.narrow_phase.contact_pair(w.tip, w.surface) else {
+        return Vector2::zeros();
+    };
+    // `total_impulse` is Σ impulse · n1 with n1 pointing from collider 1 into collider 2:
+    // it pushes collider 2 and pulls collider 1 back.
+    let i = to_na(pair.total_impulse());
+    if pair.collider2 == w.tip { i } else { -i }
+}
+
+pub(crate) fn zero_sensors() -> SideSensors {
     SideSensors {
         q: Vector2::zeros(),
         qd: Vector2::zeros(),

@@ -57,6 +57,33 @@ impl World {
         }
     }
 
+    /// A copy of every set with a **new** pipeline: rapier's `PhysicsPipeline` is not `Clone`
+    /// and holds only workspace buffers (its own note), so the copy's future is decided by the
+    /// sets alone. `rapier_site`'s snapshot tests check that the copy's future is bit-identical.
+    pub fn duplicate(&self) -> Self {
+        Self {
+            bodies: self.bodies.clone(),
+            colliders: self.colliders.clone(),
+            impulse_joints: self.impulse_joints.clone(),
+            multibody_joints: self.multibody_joints.clone(),
+            params: self.params,
+            gravity: self.gravity,
+            islands: self.islands.clone(),
+            broad_phase: self.broad_phase.clone(),
+            narrow_phase: self.narrow_phase.clone(),
+            ccd: self.ccd.clone(),
+            soft_bodies: self.soft_bodies.clone(),
+            pipeline: PhysicsPipeline::new(),
+        }
+    }
+
+    /// Whether rapier's last step met non-finite state: it then disables the body, rolls it
+    /// back to its last valid pose and zeroes its velocity instead of failing, which the caller
+    /// must report.
+    pub fn quarantined(&self) -> bool {
+        !self.pipeline.quarantine().is_empty()
+    }
+
     /// One pipeline step of length `h` (user torques held).
     pub fn step(&mut self, h: f64) {
         self.params.dt = h;
