@@ -4,6 +4,7 @@
 
 use crate::table::{MAX_PROFILE_POINTS, Table, enum_item};
 use nalgebra::Vector2;
+use plant_rapier::{FrictionScheme, RapierSettings, RapierSite};
 use teleop_core::{CartesianArm, TwoLinkParams};
 use teleop_sim::analytic_site::AnalyticSite;
 use teleop_sim::friction::{JointFriction, StribeckFriction};
@@ -265,5 +266,51 @@ pub fn analytic_site(
     let (integrator, step) = analytic_integrator(table, values)?;
     AnalyticSite::new(&spec, integrator, step)
         .and_then(|s| s.starting_at(start_time))
+        .map_err(|e| e.to_string())
+}
+
+/// Rapier's options and the internal step of the rapier backend, each refusal naming the
+/// variable.
+pub fn rapier_settings(
+    table: &Table,
+    values: &ParameterValues,
+) -> Result<(RapierSettings, f64), String> {
+    let r = Reader {
+        t: table,
+        p: values,
+    };
+    let count = |name: &str| -> Result<usize, String> {
+        let v = values.ints[table.int(name)];
+        usize::try_from(v)
+            .ok()
+            .filter(|&n| n >= 1)
+            .ok_or_else(|| format!("{name} = {v} must be at least 1"))
+    };
+    let step = r.positive("integrator.step")?;
+    let settings = RapierSettings {
+        substeps: count("rapier.substeps")?,
+        solver_iterations: count("rapier.solverIterations")?,
+        friction_scheme: match r.item("rapier.frictionScheme", "FrictionScheme")? {
+            "explicit" => FrictionScheme::Explicit,
+            _ => FrictionScheme::LinearlyImplicit,
+        },
+        contact_natural_frequency: r.positive("rapier.contact.naturalFrequency")?,
+        contact_damping_ratio: r.positive("rapier.contact.dampingRatio")?,
+        tip_radius: r.positive("rapier.tipRadius")?,
+    };
+    Ok((settings, step))
+}
+
+/// The rapier site the parameters define, at rest in its initial pose at `start_time`.
+pub fn rapier_site(
+    table: &Table,
+    values: &ParameterValues,
+    start_time: f64,
+) -> Result<RapierSite, String> {
+    let spec = site_spec(table, values)?;
+    let (settings, step) = rapier_settings(table, values)?;
+    RapierSite::new(&spec, settings, step)
+        .map_err(|e| e.to_string())?
+        .starting_at(start_time)
         .map_err(|e| e.to_string())
 }

@@ -1,13 +1,16 @@
 //! The plant sites of `teleop_sim::site` as FMI 2.0 co-simulation models for the generic layer
 //! `fmi2-export`: the master arm with the operator's hand (`master_site`) and the slave arm
-//! with its environment (`slave_site`), on the analytic equations of motion. Each is exported
-//! by a thin `cdylib` crate (`fmus/master_site`, `fmus/slave_site`).
+//! with its environment (`slave_site`), on the analytic equations of motion, and the same on
+//! rapier2d (`master_site_rapier`, `slave_site_rapier`, with the rigid wall). Each is exported
+//! by a thin `cdylib` crate (`fmus/master_site`, `fmus/slave_site`, `fmus/master_site_rapier`,
+//! `fmus/slave_site_rapier`).
 //!
 //! - [`table`]: the one generator of the site FMUs' variable tables (shared names and value
 //!   references), enumerations, capabilities and `<ModelStructure>`;
 //! - [`start_values`]: the one mapping from a scenario to the start values by name;
 //! - [`build`]: parameter values → site, each refusal naming the variable;
-//! - [`model`]: [`MasterSiteModel`], [`SlaveSiteModel`] (the [`fmi2_export::Model`]s);
+//! - [`model`]: [`MasterSiteModel`], [`SlaveSiteModel`], [`MasterSiteRapierModel`],
+//!   [`SlaveSiteRapierModel`] (the [`fmi2_export::Model`]s, one generic `SiteModel`);
 //! - [`state`]: the FMU-state payload.
 #![forbid(unsafe_code)]
 
@@ -17,7 +20,7 @@ pub mod start_values;
 pub mod state;
 pub mod table;
 
-pub use model::{MasterSiteModel, SlaveSiteModel};
+pub use model::{MasterSiteModel, MasterSiteRapierModel, SlaveSiteModel, SlaveSiteRapierModel};
 pub use start_values::{Backend, start_values};
 
 /// The model description of `master_site`.
@@ -28,4 +31,14 @@ pub fn master_description() -> &'static modeldesc::ModelDescription {
 /// The model description of `slave_site`.
 pub fn slave_description() -> &'static modeldesc::ModelDescription {
     <SlaveSiteModel as fmi2_export::Model>::description()
+}
+
+/// The model description of `master_site_rapier`.
+pub fn master_rapier_description() -> &'static modeldesc::ModelDescription {
+    <MasterSiteRapierModel as fmi2_export::Model>::description()
+}
+
+/// The model description of `slave_site_rapier`.
+pub fn slave_rapier_description() -> &'static modeldesc::ModelDescription {
+    <SlaveSiteRapierModel as fmi2_export::Model>::description()
 }

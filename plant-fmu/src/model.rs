@@ -1,5 +1,7 @@
-//! The analytic site as an [`fmi2_export::Model`]: [`MasterSiteModel`] (FMU `master_site`)
-//! and [`SlaveSiteModel`] (FMU `slave_site`).
+//! The sites as [`fmi2_export::Model`]s, one generic model over the arm ([`SiteKind`]) and
+//! the backend ([`SiteBackend`]): [`MasterSiteModel`] (FMU `master_site`), [`SlaveSiteModel`]
+//! (`slave_site`) on the analytic equations, [`MasterSiteRapierModel`]
+//! (`master_site_rapier`), [`SlaveSiteRapierModel`] (`slave_site_rapier`) on rapier.
 //!
 //! - The parameters are `fixed`: the site is (re)built from them when one changes, lazily,
 //!   before any output is read and at `fmi2ExitInitializationMode` (which refuses values that
@@ -12,19 +14,21 @@
 //!   (`fmi2Error` naming `integrator.step`).
 //! - Outputs are those of the current state; `x''`, `fh`/`fe` and `contact.force` are those
 //!   under the command held now (direct feedthrough, exact directional derivatives from the
-//!   affine response [`teleop_sim::site::SiteFeedthrough`]).
+//!   affine response [`teleop_sim::site::SiteFeedthrough`]). On rapier they are those
+//!   realised by the last step once one has been taken (derivatives then exactly zero).
 
-use crate::build::{ParameterValues, analytic_site};
+use crate::build::{ParameterValues, analytic_site, rapier_site};
 use crate::start_values::Backend;
 use crate::table::{Binding, InputId, OutputId, Table, build};
 use fmi2_export::{Environment, Experiment, Log, Model, ModelError, Step};
 use modeldesc::ModelDescription;
 use nalgebra::Vector2;
+use plant_rapier::{RapierSite, RapierSiteState};
 use std::marker::PhantomData;
 use std::sync::LazyLock;
 use teleop_sim::analytic_plant::JointState;
 use teleop_sim::analytic_site::AnalyticSite;
-use teleop_sim::plant::Side;
+use teleop_sim::plant::{ContactReport, Side, SideSensors};
 use teleop_sim::site::{Site, SiteCommand, SiteSnapshot, substep_plan};
 
 /// Most internal steps one `fmi2DoStep` takes (100 s at the paper's 1e-4 s): a larger
@@ -35,8 +39,120 @@ pub const MAX_SUBSTEPS: usize = 1_000_000;
 pub trait SiteKind: Send + Sync + 'static {
     /// The arm.
     const SIDE: Side;
-    /// The FMU's table.
-    fn table() -> &'static Table;
+    /// The table of this arm's FMU on `backend`.
+    fn table(backend: Backend) -> &'static Table;
+}
+
+/// What simulates a site FMU: how its site is built from the parameters, and what an FMU
+/// state holds of it.
+pub trait SiteBackend: Send + Sync + 'static {
+    /// Which backend.
+    const BACKEND: Backend;
+    /// The site.
+    type Site: Site + Clone + Send + std::fmt::Debug + 'static;
+    /// The site's dynamic state in an FMU state.
+    type Dynamics: Clone + Send + 'static;
+    /// The site the parameters define, at rest in its initial pose at `start_time`.
+    fn build(
+        table: &Table,
+        values: &ParameterValues,
+        start_time: f64,
+    ) -> Result<Self::Site, String>;
+    /// Contact force and penetration given the site's current `sensors`.
+    fn contact(site: &Self::Site, sensors: &SideSensors) -> ContactReport;
+    /// The dynamic state now.
+    fn dynamics(site: &Self::Site) -> Self::Dynamics;
+    /// Back to `dynamics` with `command` held.
+    fn restore(
+        site: &mut Self::Site,
+        dynamics: &Self::Dynamics,
+        command: SiteCommand,
+    ) -> Result<(), String>;
+    /// Appends the serialized FMU state.
+    fn encode(state: &SiteState<Self::Dynamics>, out: &mut Vec<u8>);
+    /// Reads a serialized FMU state.
+    fn decode(table: &Table, bytes: &[u8]) -> Result<SiteState<Self::Dynamics>, String>;
+}
+
+/// The analytic equations of motion ([`AnalyticSite`]).
+#[derive(Debug, Clone, Copy)]
+pub struct Analytic;
+
+impl SiteBackend for Analytic {
+    const BACKEND: Backend = Backend::Analytic;
+    type Site = AnalyticSite;
+    type Dynamics = Dynamics;
+
+    fn build(table: &Table, values: &ParameterValues, t0: f64) -> Result<AnalyticSite, String> {
+        analytic_site(table, values, t0)
+    }
+
+    fn contact(site: &AnalyticSite, sensors: &SideSensors) -> ContactReport {
+        site.interaction().contact(sensors)
+    }
+
+    fn dynamics(site: &AnalyticSite) -> Dynamics {
+        let snap = site.snapshot();
+        Dynamics {
+            joints: snap.joints,
+            time: snap.time,
+            next_step: snap.next_step,
+        }
+    }
+
+    fn restore(site: &mut AnalyticSite, d: &Dynamics, command: SiteCommand) -> Result<(), String> {
+        site.restore_evaluated(d.joints, d.time, command, d.next_step)
+            .map_err(|e| e.to_string())
+    }
+
+    fn encode(state: &SiteState<Dynamics>, out: &mut Vec<u8>) {
+        crate::state::encode(state, out);
+    }
+
+    fn decode(table: &Table, bytes: &[u8]) -> Result<SiteState<Dynamics>, String> {
+        crate::state::decode(table, bytes)
+    }
+}
+
+/// A rapier2d-f64 multibody in a world of its own ([`RapierSite`]).
+#[derive(Debug, Clone, Copy)]
+pub struct Rapier;
+
+impl SiteBackend for Rapier {
+    const BACKEND: Backend = Backend::Rapier;
+    type Site = RapierSite;
+    type Dynamics = RapierSiteState;
+
+    fn build(table: &Table, values: &ParameterValues, t0: f64) -> Result<RapierSite, String> {
+        rapier_site(table, values, t0)
+    }
+
+    fn contact(site: &RapierSite, _sensors: &SideSensors) -> ContactReport {
+        site.contact()
+    }
+
+    fn dynamics(site: &RapierSite) -> RapierSiteState {
+        site.snapshot()
+    }
+
+    fn restore(site: &mut RapierSite, d: &RapierSiteState, _: SiteCommand) -> Result<(), String> {
+        // The snapshot holds the command it was taken with, which is the state's.
+        site.restore(d);
+        Ok(())
+    }
+
+    fn encode(_state: &SiteState<RapierSiteState>, _out: &mut Vec<u8>) {
+        // Unreachable: `canSerializeFMUstate` is false (`table::RAPIER_CAPABILITIES`), and
+        // the layer refuses fmi2SerializeFMUstate before asking the model.
+    }
+
+    fn decode(_table: &Table, _bytes: &[u8]) -> Result<SiteState<RapierSiteState>, String> {
+        Err(
+            "the rapier site FMUs do not deserialize FMU states (canSerializeFMUstate = \
+             false: rapier's sets have no serialization in this build)"
+                .into(),
+        )
+    }
 }
 
 /// The master site with the operator's hand.
@@ -48,18 +164,27 @@ pub struct Slave;
 
 static MASTER_TABLE: LazyLock<Table> = LazyLock::new(|| build(Side::Master, Backend::Analytic));
 static SLAVE_TABLE: LazyLock<Table> = LazyLock::new(|| build(Side::Slave, Backend::Analytic));
+static MASTER_RAPIER_TABLE: LazyLock<Table> =
+    LazyLock::new(|| build(Side::Master, Backend::Rapier));
+static SLAVE_RAPIER_TABLE: LazyLock<Table> = LazyLock::new(|| build(Side::Slave, Backend::Rapier));
 
 impl SiteKind for Master {
     const SIDE: Side = Side::Master;
-    fn table() -> &'static Table {
-        &MASTER_TABLE
+    fn table(backend: Backend) -> &'static Table {
+        match backend {
+            Backend::Analytic => &MASTER_TABLE,
+            Backend::Rapier => &MASTER_RAPIER_TABLE,
+        }
     }
 }
 
 impl SiteKind for Slave {
     const SIDE: Side = Side::Slave;
-    fn table() -> &'static Table {
-        &SLAVE_TABLE
+    fn table(backend: Backend) -> &'static Table {
+        match backend {
+            Backend::Analytic => &SLAVE_TABLE,
+            Backend::Rapier => &SLAVE_RAPIER_TABLE,
+        }
     }
 }
 
@@ -67,18 +192,22 @@ impl SiteKind for Slave {
 pub type MasterSiteModel = SiteModel<Master>;
 /// The `slave_site` model.
 pub type SlaveSiteModel = SiteModel<Slave>;
+/// The `master_site_rapier` model.
+pub type MasterSiteRapierModel = SiteModel<Master, Rapier>;
+/// The `slave_site_rapier` model.
+pub type SlaveSiteRapierModel = SiteModel<Slave, Rapier>;
 
-/// One instance of an analytic site FMU.
+/// One instance of a site FMU.
 #[derive(Debug, Clone)]
-pub struct SiteModel<K> {
+pub struct SiteModel<K, B: SiteBackend = Analytic> {
     table: &'static Table,
     values: ParameterValues,
     command: SiteCommand,
     start_time: f64,
-    site: Result<AnalyticSite, String>,
+    site: Result<B::Site, String>,
     /// A parameter or the start time changed since the site was built.
     dirty: bool,
-    kind: PhantomData<K>,
+    kind: PhantomData<(K, B)>,
 }
 
 /// The dynamic part of an FMU state.
@@ -92,9 +221,9 @@ pub struct Dynamics {
     pub next_step: f64,
 }
 
-/// What `fmi2GetFMUstate` copies.
+/// What `fmi2GetFMUstate` copies (`D`: the backend's [`SiteBackend::Dynamics`]).
 #[derive(Debug, Clone, PartialEq)]
-pub struct SiteState {
+pub struct SiteState<D = Dynamics> {
     /// Parameter values.
     pub values: ParameterValues,
     /// Held command.
@@ -102,22 +231,22 @@ pub struct SiteState {
     /// Start time of the experiment (s).
     pub start_time: f64,
     /// The site's dynamic state; `None` when the parameters define no site.
-    pub dynamics: Option<Dynamics>,
+    pub dynamics: Option<D>,
 }
 
-impl<K: SiteKind> Default for SiteModel<K> {
+impl<K: SiteKind, B: SiteBackend> Default for SiteModel<K, B> {
     fn default() -> Self {
         Self::new()
     }
 }
 
-impl<K: SiteKind> SiteModel<K> {
+impl<K: SiteKind, B: SiteBackend> SiteModel<K, B> {
     /// An instance with every variable at its start value.
     pub fn new() -> Self {
-        let table = K::table();
+        let table = K::table(B::BACKEND);
         let values = ParameterValues::start(table);
         Self {
-            site: analytic_site(table, &values, 0.0),
+            site: B::build(table, &values, 0.0),
             table,
             values,
             command: SiteCommand::ZERO,
@@ -133,14 +262,14 @@ impl<K: SiteKind> SiteModel<K> {
     }
 
     /// The site the parameters define (built now if they changed).
-    pub fn site(&mut self) -> Result<&AnalyticSite, ModelError> {
+    pub fn site(&mut self) -> Result<&B::Site, ModelError> {
         self.ensure();
         self.site.as_ref().map_err(|m| ModelError::new(m.clone()))
     }
 
     fn ensure(&mut self) {
         if self.dirty {
-            self.site = analytic_site(self.table, &self.values, self.start_time);
+            self.site = B::build(self.table, &self.values, self.start_time);
             if let Ok(s) = &mut self.site {
                 s.set_command(&self.command);
             }
@@ -148,8 +277,8 @@ impl<K: SiteKind> SiteModel<K> {
         }
     }
 
-    fn output(site: &AnalyticSite, id: OutputId, cache: &mut Option<Cache>) -> f64 {
-        let c = cache.get_or_insert_with(|| Cache::of(site));
+    fn output(site: &B::Site, id: OutputId, cache: &mut Option<Cache>) -> f64 {
+        let c = cache.get_or_insert_with(|| Cache::of::<B>(site));
         match id {
             OutputId::Q(i) => c.sensors.q[i],
             OutputId::Qd(i) => c.sensors.qd[i],
@@ -175,10 +304,10 @@ struct Cache {
 }
 
 impl Cache {
-    fn of(site: &AnalyticSite) -> Self {
+    fn of<B: SiteBackend>(site: &B::Site) -> Self {
         let sensors = site.sensors();
         Self {
-            contact: site.interaction().contact(&sensors),
+            contact: B::contact(site, &sensors),
             sensors,
             friction: site.friction_torque(),
             exogenous: site.exogenous_force(),
@@ -200,11 +329,11 @@ fn input(command: &SiteCommand, id: InputId) -> f64 {
     }
 }
 
-impl<K: SiteKind> Model for SiteModel<K> {
-    type State = SiteState;
+impl<K: SiteKind, B: SiteBackend> Model for SiteModel<K, B> {
+    type State = SiteState<B::Dynamics>;
 
     fn description() -> &'static ModelDescription {
-        &K::table().description
+        &K::table(B::BACKEND).description
     }
 
     fn instantiate(_env: &Environment) -> Result<Self, ModelError> {
@@ -352,32 +481,25 @@ impl<K: SiteKind> Model for SiteModel<K> {
         Ok(())
     }
 
-    fn get_state(&mut self) -> Result<SiteState, ModelError> {
+    fn get_state(&mut self) -> Result<Self::State, ModelError> {
         self.ensure();
         Ok(SiteState {
             values: self.values.clone(),
             command: self.command,
             start_time: self.start_time,
-            dynamics: self.site.as_ref().ok().map(|s| {
-                let snap = s.snapshot();
-                Dynamics {
-                    joints: snap.joints,
-                    time: snap.time,
-                    next_step: snap.next_step,
-                }
-            }),
+            dynamics: self.site.as_ref().ok().map(B::dynamics),
         })
     }
 
-    fn set_state(&mut self, s: &SiteState, _log: &mut Log) -> Result<(), ModelError> {
+    fn set_state(&mut self, s: &Self::State, _log: &mut Log) -> Result<(), ModelError> {
         let mut site = if s.values == self.values && s.start_time == self.start_time {
             self.ensure();
             self.site.clone()
         } else {
-            analytic_site(self.table, &s.values, s.start_time)
+            B::build(self.table, &s.values, s.start_time)
         };
-        if let (Ok(site), Some(d)) = (&mut site, s.dynamics) {
-            site.restore_evaluated(d.joints, d.time, s.command, d.next_step)
+        if let (Ok(site), Some(d)) = (&mut site, &s.dynamics) {
+            B::restore(site, d, s.command)
                 .map_err(|e| ModelError::new(format!("FMU state: {e}")))?;
         }
         self.values = s.values.clone();
@@ -388,11 +510,11 @@ impl<K: SiteKind> Model for SiteModel<K> {
         Ok(())
     }
 
-    fn encode_state(s: &SiteState, out: &mut Vec<u8>) {
-        crate::state::encode(s, out);
+    fn encode_state(s: &Self::State, out: &mut Vec<u8>) {
+        B::encode(s, out);
     }
 
-    fn decode_state(bytes: &[u8]) -> Result<SiteState, ModelError> {
-        crate::state::decode(K::table(), bytes).map_err(ModelError::new)
+    fn decode_state(bytes: &[u8]) -> Result<Self::State, ModelError> {
+        B::decode(K::table(B::BACKEND), bytes).map_err(ModelError::new)
     }
 }

@@ -9,13 +9,18 @@ use nalgebra::Vector2;
 use teleop_sim::integrator::Integrator;
 use teleop_sim::interaction::{Environment, ForceProfile};
 use teleop_sim::plant::{ArmSpec, Side};
-use teleop_sim::scenario::{EnvironmentSection, RestName, RestPosition, Scenario};
+use teleop_sim::scenario::{
+    EnvironmentSection, FrictionSchemeName, RestName, RestPosition, Scenario,
+};
 
 /// The site's simulation backend.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Backend {
     /// The analytic equations of motion (RK4 or the W-method).
     Analytic,
+    /// A rapier2d-f64 multibody in a world of its own (`plant_rapier::RapierSite`); the only
+    /// backend with the rigid wall.
+    Rapier,
 }
 
 struct Out(Vec<(String, Start)>);
@@ -30,6 +35,12 @@ impl Out {
     }
     fn arr(&mut self, name: &str, v: &[f64; 2]) {
         self.xy(name, &Vector2::new(v[0], v[1]));
+    }
+    fn integer(&mut self, name: impl Into<String>, v: usize) -> Result<(), String> {
+        let name = name.into();
+        let v = i32::try_from(v).map_err(|_| format!("{name} = {v} does not fit an Integer"))?;
+        self.0.push((name, Start::Integer(v)));
+        Ok(())
     }
     fn enumeration(&mut self, name: impl Into<String>, ty: &str, item: &str) {
         self.0
@@ -229,6 +240,23 @@ pub fn start_values(
             o.enumeration("integrator.kind", "IntegratorKind", kind);
             o.real("integrator.step", scenario.settings.step);
             o.real("integrator.tolerance", scenario.file.simulation.tolerance);
+        }
+        Backend::Rapier => {
+            let r = &scenario.file.rapier;
+            o.real("integrator.step", scenario.settings.step);
+            o.integer("rapier.substeps", r.substeps)?;
+            o.integer("rapier.solverIterations", r.solver_iterations)?;
+            let scheme = match r.friction_scheme {
+                FrictionSchemeName::LinearlyImplicit => "linearly_implicit",
+                FrictionSchemeName::Explicit => "explicit",
+            };
+            o.enumeration("rapier.frictionScheme", "FrictionScheme", scheme);
+            o.real(
+                "rapier.contact.naturalFrequency",
+                r.contact_natural_frequency,
+            );
+            o.real("rapier.contact.dampingRatio", r.contact_damping_ratio);
+            o.real("rapier.tipRadius", r.tip_radius);
         }
     }
     Ok(o.0)

@@ -11,6 +11,7 @@
 //! | master-only parameters   | 300–             | the hand and its exogenous force           |
 //! | slave-only parameters    | 400–             | the environment and its exogenous force    |
 //! | analytic-backend ones    | 600–             | the integrator                             |
+//! | rapier-backend ones      | 601, 700–        | `integrator.step` (shared), rapier's options |
 //!
 //! Every parameter is `fixed` (the site is built from them at initialization). The start
 //! values are the paper scenario's (`scenarios/paper.toml`) through
@@ -170,6 +171,18 @@ pub const ANALYTIC_CAPABILITIES: CoSimulationCapabilities = CoSimulationCapabili
     provides_directional_derivative: true,
 };
 
+/// Capabilities of the rapier site FMUs. FMU state get/set: a state is a copy of rapier's sets
+/// (bodies, colliders, joints, multibodies, islands, broad and narrow phase, CCD) with a new
+/// pipeline, and restoring one gives bit-identical futures (tested in `plant-rapier` and
+/// through the C ABI). No serialization: rapier's sets serialize only with its
+/// `serde-serialize` feature (not enabled in this workspace), and a hand-written encoding of
+/// its private solver caches could not be checked against rapier's own. Directional
+/// derivatives are exact: non-zero only before the first step (see [`model_structure`]).
+pub const RAPIER_CAPABILITIES: CoSimulationCapabilities = CoSimulationCapabilities {
+    can_serialize_fmu_state: false,
+    ..ANALYTIC_CAPABILITIES
+};
+
 /// One enumeration type: name, description, items `(name, description)`.
 pub type EnumerationSpec = (
     &'static str,
@@ -225,6 +238,20 @@ pub const ENUMERATIONS: &[EnumerationSpec] = &[
             (
                 "rosenbrock",
                 "ROS34PW2 Rosenbrock-W method, error-controlled inside each step",
+            ),
+        ],
+    ),
+    (
+        "FrictionScheme",
+        "How the rapier site integrates the stiff Stribeck joint friction",
+        &[
+            (
+                "linearly_implicit",
+                "Friction slope in rapier's implicit joint damping, the rest as a torque: stable at any step",
+            ),
+            (
+                "explicit",
+                "Friction torque of the substep's initial velocity: stable only for small substeps",
             ),
         ],
     ),
@@ -308,6 +335,17 @@ impl Param {
     fn min(mut self, v: f64) -> Self {
         self.min = Some(v);
         self
+    }
+}
+
+fn integer(name: impl Into<String>, description: &str) -> Param {
+    Param {
+        name: name.into(),
+        start_kind: Kind::Integer,
+        unit: None,
+        description: description.into(),
+        min: None,
+        max: None,
     }
 }
 
@@ -563,6 +601,59 @@ fn analytic_parameters() -> Vec<Param> {
     ]
 }
 
+/// The rapier backend's internal step (the name and value reference the analytic FMUs give
+/// it, 601).
+fn rapier_step() -> Vec<Param> {
+    vec![
+        real(
+            "integrator.step",
+            "s",
+            "Internal step: fmi2DoStep takes whole steps of it, and one shorter last step \
+             when the communication step is not a whole multiple",
+        )
+        .min(0.0),
+    ]
+}
+
+/// Rapier's options (`[rapier]` of a scenario).
+fn rapier_parameters() -> Vec<Param> {
+    vec![
+        integer(
+            "rapier.substeps",
+            "Pipeline calls per internal step; the applied torques are recomputed before each",
+        )
+        .min(1.0),
+        integer(
+            "rapier.solverIterations",
+            "Rapier's solver iterations (its internal substeps) per pipeline call",
+        )
+        .min(1.0),
+        enumeration(
+            "rapier.frictionScheme",
+            "FrictionScheme",
+            "How the Stribeck joint friction is integrated",
+        ),
+        real(
+            "rapier.contact.naturalFrequency",
+            "Hz",
+            "rigid_wall: natural frequency of rapier's soft contact (wall stiffness m_eff (2 pi f)^2)",
+        )
+        .min(0.0),
+        real(
+            "rapier.contact.dampingRatio",
+            "1",
+            "rigid_wall: damping ratio of rapier's soft contact",
+        )
+        .min(0.0),
+        real(
+            "rapier.tipRadius",
+            "m",
+            "rigid_wall: radius of the end-effector ball collider (the wall is shifted by it)",
+        )
+        .min(0.0),
+    ]
+}
+
 /// Inputs and outputs of a site.
 fn io(side: Side) -> Vec<(Variable, Binding)> {
     let mut out = Vec::new();
@@ -699,6 +790,8 @@ pub fn model_identifier(side: Side, backend: Backend) -> &'static str {
     match (side, backend) {
         (Side::Master, Backend::Analytic) => "master_site",
         (Side::Slave, Backend::Analytic) => "slave_site",
+        (Side::Master, Backend::Rapier) => "master_site_rapier",
+        (Side::Slave, Backend::Rapier) => "slave_site_rapier",
     }
 }
 
@@ -709,16 +802,20 @@ pub fn build(side: Side, backend: Backend) -> Table {
         .into_iter()
         .collect();
     let mut rows = io(side);
-    let groups: Vec<(u32, Vec<Param>)> = vec![
+    let mut groups: Vec<(u32, Vec<Param>)> = vec![
         (200, common_parameters()),
         match side {
             Side::Master => (300, master_parameters()),
             Side::Slave => (400, slave_parameters()),
         },
-        match backend {
-            Backend::Analytic => (600, analytic_parameters()),
-        },
     ];
+    match backend {
+        Backend::Analytic => groups.push((600, analytic_parameters())),
+        Backend::Rapier => {
+            groups.push((601, rapier_step()));
+            groups.push((700, rapier_parameters()));
+        }
+    }
     let (mut reals, mut ints) = (HashMap::new(), HashMap::new());
     let (mut real_starts, mut int_starts) = (Vec::new(), Vec::new());
     for (base, params) in groups {
@@ -789,27 +886,48 @@ pub fn build(side: Side, backend: Backend) -> Table {
                 .collect(),
         })
         .collect();
-    let what = match side {
-        Side::Master => "the master arm with the operator's hand (impedance and exogenous force)",
-        Side::Slave => "the slave arm with its environment (spring-damper, compliant wall or free)",
+    let what = match (side, backend) {
+        (Side::Master, _) => {
+            "the master arm with the operator's hand (impedance and exogenous force)"
+        }
+        (Side::Slave, Backend::Analytic) => {
+            "the slave arm with its environment (spring-damper, compliant wall or free)"
+        }
+        (Side::Slave, Backend::Rapier) => {
+            "the slave arm with its environment (spring-damper, compliant or rigid wall, or free)"
+        }
+    };
+    let how = match backend {
+        Backend::Analytic => {
+            "analytic equations of motion with Stribeck joint friction, \
+                              integrated exactly for held inputs"
+        }
+        Backend::Rapier => {
+            "a rapier2d-f64 multibody with Stribeck joint friction (a rigid wall \
+                            by rapier's contact solver), stepped with the inputs held"
+        }
     };
     let spec = Spec {
         identity: Identity {
-            model_name: match side {
-                Side::Master => "MasterSite".into(),
-                Side::Slave => "SlaveSite".into(),
+            model_name: match (side, backend) {
+                (Side::Master, Backend::Analytic) => "MasterSite".into(),
+                (Side::Slave, Backend::Analytic) => "SlaveSite".into(),
+                (Side::Master, Backend::Rapier) => "MasterSiteRapier".into(),
+                (Side::Slave, Backend::Rapier) => "SlaveSiteRapier".into(),
             },
             model_identifier: identifier.into(),
             description: format!(
-                "Planar two-link arm site of the DOB teleoperation project: {what}, analytic \
-                 equations of motion with Stribeck joint friction, integrated exactly for held \
-                 inputs tau = J^T f + tau"
+                "Planar two-link arm site of the DOB teleoperation project: {what}, {how} \
+                 tau = J^T f + tau"
             ),
             version: env!("CARGO_PKG_VERSION").into(),
             generation_tool: "teleop modeldesc".into(),
         },
         naming: NamingConvention::Structured,
-        capabilities: ANALYTIC_CAPABILITIES,
+        capabilities: match backend {
+            Backend::Analytic => ANALYTIC_CAPABILITIES,
+            Backend::Rapier => RAPIER_CAPABILITIES,
+        },
         units: units(),
         enumerations,
         log_categories: fmi2_export::logging::categories(),
@@ -837,7 +955,10 @@ pub fn build(side: Side, backend: Backend) -> Table {
 
 /// `<ModelStructure>`: `x''` and the forces depend on every input (affinely, with a factor
 /// that depends on the state: `dependent`), the other outputs on none (they are functions of
-/// the state). Initial unknowns: every output, dependencies omitted (they depend on the
+/// the state). The same for the rapier backend, where the dependency holds only until the
+/// first step (afterwards `x''` and the forces are those realised by the last step, and their
+/// directional derivatives are exactly zero): a declared dependency may vanish, an undeclared
+/// one must not exist, and at the start time `x''` does respond to the command. Initial unknowns: every output, dependencies omitted (they depend on the
 /// parameters, and `x''` and the forces on the inputs too).
 fn model_structure(variables: &[Variable], bindings: &[Binding]) -> ModelStructure {
     let inputs: Vec<u32> = variables

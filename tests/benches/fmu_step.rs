@@ -203,9 +203,16 @@ fn benches(c: &mut Criterion) {
     }
 
     // The plant site FMUs (packaged next to dob_teleop.fmu): set f and tau, doStep(1 ms) =
-    // 10 RK4 internal steps of the paper's 1e-4 s, get every output. Value references as
-    // documented in plant-fmu's table: inputs 0-3, outputs 100-116 (+ 150-152 on the slave).
-    for (id, extra) in [("master_site", 0u32), ("slave_site", 3)] {
+    // 10 internal steps of the paper's 1e-4 s (RK4 on the analytic sites, one rapier pipeline
+    // call on the rapier ones), get every output. Value references as documented in
+    // plant-fmu's table: inputs 0-3, outputs 100-116 (+ 150-152 on the slave), the same for
+    // both backends.
+    for (id, extra) in [
+        ("master_site", 0u32),
+        ("slave_site", 3),
+        ("master_site_rapier", 0),
+        ("slave_site_rapier", 3),
+    ] {
         let site = Raw::open(&path.with_file_name(format!("{id}.fmu")));
         let ins = [0u32, 1, 2, 3];
         let outs: Vec<u32> = (100..=116).chain(150..150 + extra).collect();
@@ -216,7 +223,7 @@ fn benches(c: &mut Criterion) {
         let (mut k, mut t) = (0u64, 1e-3);
         group.bench_function(
             format!(
-                "FMU {id}: set 4, doStep (10 RK4 substeps), get {}",
+                "FMU {id}: set 4, doStep (10 internal steps), get {}",
                 outs.len()
             ),
             |b| {

@@ -60,6 +60,32 @@ pub const FMUS: &[FmuSpec] = &[
                 q, qd, x, xd, xdd, fe back to the controller's slave inputs. Parameters default \
                 to the paper scenario (scenarios/paper.toml).",
     },
+    FmuSpec {
+        package: "fmu-master-site-rapier",
+        identifier: "master_site_rapier",
+        description: plant_fmu::master_rapier_description,
+        about: "The master arm with the operator's hand (impedance and exogenous force fh*) as \
+                a rapier2d-f64 multibody in a world of its own. At each communication point the \
+                host sets f and tau (applied as J^T f + tau through the true Jacobian); the FMU \
+                steps rapier with the inputs held and returns q, qd, x, xd, the acceleration xdd \
+                realised by the last internal step and the hand force fh.",
+        usage: "Connected like master_site (same variable names and value references); the \
+                rapier options are the parameters rapier.*. Parameters default to the paper \
+                scenario (scenarios/paper.toml).",
+    },
+    FmuSpec {
+        package: "fmu-slave-site-rapier",
+        identifier: "slave_site_rapier",
+        description: plant_fmu::slave_rapier_description,
+        about: "The slave arm with its environment (spring-damper, compliant wall, rigid wall \
+                resolved by rapier's contact solver, or free space) as a rapier2d-f64 multibody \
+                in a world of its own. At each communication point the host sets f and tau; the \
+                FMU steps rapier with the inputs held and returns q, qd, x, xd, the realised xdd, \
+                the environment force fe and the contact force and penetration.",
+        usage: "Connected like slave_site (same variable names and value references); the \
+                rapier options are the parameters rapier.*. Parameters default to the paper \
+                scenario (scenarios/paper.toml).",
+    },
 ];
 
 #[cfg(test)]

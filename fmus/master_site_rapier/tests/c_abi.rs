@@ -1,0 +1,9 @@
+//! `master_site_rapier` through its C ABI: see `fmus/site_rapier_c_abi.rs`.
+#![allow(missing_docs)]
+
+use master_site_rapier as fmu;
+
+type SiteFmuModel = plant_fmu::MasterSiteRapierModel;
+const SIDE: teleop_sim::plant::Side = teleop_sim::plant::Side::Master;
+
+include!("../../site_rapier_c_abi.rs");

@@ -1,0 +1,245 @@
+// The rapier site FMUs through their C ABI, in-process (the exported `fmi2…` functions of the
+// cdylib crate), included by `fmus/master_site_rapier/tests/c_abi.rs` and
+// `fmus/slave_site_rapier/tests/c_abi.rs` with `fmu` the crate and `SIDE` its arm:
+// - every parameter set from the rigid-wall contact scenario through `plant_fmu::start_values`,
+//   then bit for bit the native `plant_rapier::RapierSite` of that scenario over a recorded
+//   command sequence (the slave pushed into the wall);
+// - FMU state get/set: the future after fmi2SetFMUstate is bit-identical to the one after
+//   fmi2GetFMUstate; serialization is refused (canSerializeFMUstate = false);
+// - directional derivatives: the affine response before the first step, zero after it.
+
+use fmi2_sys::*;
+use modeldesc::Start;
+use plant_rapier::RapierSite;
+use std::ffi::CString;
+use teleop_sim::plant::Side;
+use teleop_sim::scenario::Scenario;
+use teleop_sim::site::{Site, SiteCommand};
+
+fn description() -> &'static modeldesc::ModelDescription {
+    <SiteFmuModel as fmi2_export::Model>::description()
+}
+
+fn vr(name: &str) -> u32 {
+    description()
+        .by_name(name)
+        .unwrap_or_else(|| panic!("no variable {name}"))
+        .value_reference
+}
+
+fn contact_scenario() -> Scenario {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/contact-rigid.toml");
+    Scenario::load(std::path::Path::new(path)).unwrap()
+}
+
+/// The recorded command sequence: a push of about 30 N along +x (the slave meets the wall
+/// 0.1 m to its right within ~0.3 s), with all four inputs varying.
+fn command(k: usize) -> [f64; 4] {
+    let t = k as f64 * 1e-3;
+    [
+        30.0 + 5.0 * (3.0 * t).sin(),
+        -2.0 + 2.0 * (5.0 * t).cos(),
+        0.5 * (2.0 * t).sin(),
+        -0.3 * (7.0 * t).cos(),
+    ]
+}
+
+struct Fmu {
+    c: fmi2Component,
+    _sink: std::sync::Arc<fmu_host::logging::LogSink>,
+    _functions: Box<fmi2CallbackFunctions>,
+}
+
+impl Fmu {
+    /// Instantiated with every parameter of `s` (by name, from the one mapping), initialized.
+    fn new(s: &Scenario) -> Self {
+        let sink = fmu_host::logging::LogSink::new();
+        let functions = Box::new(fmi2CallbackFunctions {
+            logger: fmu_host::logging::logger(),
+            allocateMemory: None,
+            freeMemory: None,
+            stepFinished: None,
+            componentEnvironment: sink.environment(),
+        });
+        let guid = CString::new(description().guid()).unwrap();
+        let starts = plant_fmu::start_values(s, SIDE, plant_fmu::Backend::Rapier).unwrap();
+        // SAFETY: valid strings and callbacks that outlive the instance; one thread; arrays of
+        // the stated lengths.
+        let c = unsafe {
+            let c = fmu::fmi2Instantiate(
+                c"site".as_ptr(),
+                fmi2CoSimulation,
+                guid.as_ptr(),
+                std::ptr::null(),
+                &*functions,
+                fmi2False,
+                fmi2False,
+            );
+            assert!(!c.is_null());
+            for (name, start) in &starts {
+                let r = [vr(name)];
+                let status = match start {
+                    Start::Real(v) => fmu::fmi2SetReal(c, r.as_ptr(), 1, [*v].as_ptr()),
+                    Start::Integer(v) | Start::Enumeration(v) => {
+                        fmu::fmi2SetInteger(c, r.as_ptr(), 1, [*v].as_ptr())
+                    }
+                    other => panic!("{name}: unexpected start {other:?}"),
+                };
+                assert_eq!(status, fmi2OK, "setting {name}");
+            }
+            assert_eq!(fmu::fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), fmi2OK);
+            assert_eq!(fmu::fmi2EnterInitializationMode(c), fmi2OK);
+            assert_eq!(fmu::fmi2ExitInitializationMode(c), fmi2OK);
+            c
+        };
+        Self {
+            c,
+            _sink: sink,
+            _functions: functions,
+        }
+    }
+
+    /// Sets the command of period `k`, steps 1 ms and returns every output's bits.
+    fn step(&self, k: usize, outputs: &[u32]) -> Vec<u64> {
+        let inputs: Vec<u32> = ["f[1]", "f[2]", "tau[1]", "tau[2]"]
+            .iter()
+            .map(|n| vr(n))
+            .collect();
+        let u = command(k);
+        let mut y = vec![0.0; outputs.len()];
+        // SAFETY: live instance, arrays of the stated lengths.
+        unsafe {
+            assert_eq!(fmu::fmi2SetReal(self.c, inputs.as_ptr(), 4, u.as_ptr()), fmi2OK);
+            assert_eq!(
+                fmu::fmi2DoStep(self.c, k as f64 * 1e-3, 1e-3, fmi2True),
+                fmi2OK
+            );
+            assert_eq!(
+                fmu::fmi2GetReal(self.c, outputs.as_ptr(), outputs.len(), y.as_mut_ptr()),
+                fmi2OK
+            );
+        }
+        y.iter().map(|v| v.to_bits()).collect()
+    }
+}
+
+impl Drop for Fmu {
+    fn drop(&mut self) {
+        // SAFETY: the instance is live and freed once.
+        unsafe { fmu::fmi2FreeInstance(self.c) }
+    }
+}
+
+fn output_names() -> Vec<String> {
+    let force = match SIDE {
+        Side::Master => "fh",
+        Side::Slave => "fe",
+    };
+    let mut names: Vec<String> = ["q", "qd", "x", "xd", "xdd", force]
+        .iter()
+        .flat_map(|n| [format!("{n}[1]"), format!("{n}[2]")])
+        .collect();
+    if SIDE == Side::Slave {
+        names.extend(["contact.force[1]", "contact.force[2]", "contact.penetration"].map(String::from));
+    }
+    names
+}
+
+#[test]
+fn the_c_abi_equals_the_native_rapier_site_bit_for_bit() {
+    let s = contact_scenario();
+    let f = Fmu::new(&s);
+    let names = output_names();
+    let outputs: Vec<u32> = names.iter().map(|n| vr(n)).collect();
+    let mut native = RapierSite::from_scenario(&s, SIDE).unwrap();
+    let mut touched = 0.0f64;
+    for k in 0..800 {
+        let u = command(k);
+        native.set_command(&SiteCommand {
+            f: nalgebra::Vector2::new(u[0], u[1]),
+            tau: nalgebra::Vector2::new(u[2], u[3]),
+        });
+        native.step(1e-3).unwrap();
+        let y = f.step(k, &outputs);
+        let sn = native.sensors();
+        let c = native.contact();
+        let mut want: Vec<f64> = [sn.q, sn.qd, sn.x, sn.xd, sn.xdd, sn.force]
+            .iter()
+            .flat_map(|v| [v[0], v[1]])
+            .collect();
+        if SIDE == Side::Slave {
+            want.extend([c.force[0], c.force[1], c.penetration]);
+        }
+        for (j, w) in want.iter().enumerate() {
+            assert_eq!(y[j], w.to_bits(), "{} at step {k}", names[j]);
+        }
+        touched = touched.max(c.force.norm());
+    }
+    if SIDE == Side::Slave {
+        assert!(touched > 5.0, "the slave pushed into the wall ({touched} N)");
+    }
+}
+
+#[test]
+fn a_restored_fmu_state_gives_a_bit_identical_future() {
+    let s = contact_scenario();
+    let f = Fmu::new(&s);
+    let outputs: Vec<u32> = output_names().iter().map(|n| vr(n)).collect();
+    for k in 0..300 {
+        f.step(k, &outputs);
+    }
+    let mut state: fmi2FMUstate = std::ptr::null_mut();
+    // SAFETY: live instance, a valid out pointer.
+    unsafe { assert_eq!(fmu::fmi2GetFMUstate(f.c, &mut state), fmi2OK) };
+    let reference: Vec<Vec<u64>> = (300..500).map(|k| f.step(k, &outputs)).collect();
+    // SAFETY: the state belongs to this live instance.
+    unsafe { assert_eq!(fmu::fmi2SetFMUstate(f.c, state), fmi2OK) };
+    let again: Vec<Vec<u64>> = (300..500).map(|k| f.step(k, &outputs)).collect();
+    assert_eq!(again, reference);
+    // No serialization (canSerializeFMUstate = false).
+    let mut size = 0usize;
+    // SAFETY: live instance and state, a valid out pointer.
+    unsafe {
+        assert_ne!(fmu::fmi2SerializedFMUstateSize(f.c, state, &mut size), fmi2OK);
+        assert_eq!(fmu::fmi2FreeFMUstate(f.c, &mut state), fmi2OK);
+    }
+}
+
+#[test]
+fn directional_derivatives_are_the_affine_response_before_the_first_step_and_zero_after() {
+    let s = contact_scenario();
+    let f = Fmu::new(&s);
+    let unknowns: Vec<u32> = ["xdd[1]", "xdd[2]"].iter().map(|n| vr(n)).collect();
+    let knowns = [vr("f[1]")];
+    let mut d = [0.0; 2];
+    let mut native = RapierSite::from_scenario(&s, SIDE).unwrap();
+    // SAFETY: live instance, arrays of the stated lengths.
+    unsafe {
+        assert_eq!(
+            fmu::fmi2GetDirectionalDerivative(f.c, unknowns.as_ptr(), 2, knowns.as_ptr(), 1, [1.0].as_ptr(), d.as_mut_ptr()),
+            fmi2OK
+        );
+    }
+    // x'' is affine in f: the response to a unit f[1], from two native evaluations (exact up
+    // to the round-off of two 2×2 products and a difference of accelerations of ~10 m/s²).
+    let a = native.sensors().xdd;
+    native.set_command(&SiteCommand {
+        f: nalgebra::Vector2::new(1.0, 0.0),
+        tau: nalgebra::Vector2::zeros(),
+    });
+    let b = native.sensors().xdd;
+    for i in 0..2 {
+        assert!((d[i] - (b[i] - a[i])).abs() < 1e-12 * (1.0 + a.norm()), "{d:?} vs {}", b - a);
+    }
+    assert!(d[0].abs() > 0.0);
+    let outputs: Vec<u32> = output_names().iter().map(|n| vr(n)).collect();
+    f.step(0, &outputs);
+    // SAFETY: as above.
+    unsafe {
+        assert_eq!(
+            fmu::fmi2GetDirectionalDerivative(f.c, unknowns.as_ptr(), 2, knowns.as_ptr(), 1, [1.0].as_ptr(), d.as_mut_ptr()),
+            fmi2OK
+        );
+    }
+    assert_eq!(d, [0.0, 0.0], "after a step x'' is realised, not a response");
+}
