@@ -16,13 +16,7 @@ use teleop_ssp::{Parameter, ParameterValue};
 pub fn site_parameters(s: &Scenario) -> Result<SiteParameters, CliError> {
     let backend = match s.file.simulation.plant {
         PlantKind::Analytic => Backend::Analytic,
-        PlantKind::Rapier => {
-            return Err(CliError::Scenario(
-                "simulation.plant = \"rapier\": the rapier site FMUs (master_site_rapier, \
-                 slave_site_rapier) are not built yet; only the analytic sites are"
-                    .into(),
-            ));
-        }
+        PlantKind::Rapier => Backend::Rapier,
     };
     let side = |side: Side| -> Result<Vec<Parameter>, CliError> {
         Ok(plant_fmu::start_values(s, side, backend)
