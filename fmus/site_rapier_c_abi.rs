@@ -6,15 +6,63 @@
 //   command sequence (the slave pushed into the wall);
 // - FMU state get/set: the future after fmi2SetFMUstate is bit-identical to the one after
 //   fmi2GetFMUstate; serialization is refused (canSerializeFMUstate = false);
-// - directional derivatives: the affine response before the first step, zero after it.
+// - directional derivatives: the affine response before the first step, zero after it;
+// - allocations (a counting allocator per thread): fmi2SetReal, fmi2GetReal and the
+//   directional derivatives allocate nothing; fmi2DoStep allocates in rapier's pipeline
+//   (measured: 21 allocations per internal step on the free master, 21-23 on the slave in
+//   wall contact; printed), and returns all of it (no growth of live memory over the steps).
 
 use fmi2_sys::*;
 use modeldesc::Start;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use plant_rapier::RapierSite;
 use std::ffi::CString;
 use teleop_sim::plant::Side;
 use teleop_sim::scenario::Scenario;
 use teleop_sim::site::{Site, SiteCommand};
+
+struct Counting;
+
+thread_local! {
+    /// Allocations (alloc and realloc calls) and live bytes of this thread.
+    static ALLOCATIONS: Cell<(usize, isize)> = const { Cell::new((0, 0)) };
+}
+
+fn count(calls: usize, bytes: isize) {
+    let _ = ALLOCATIONS.try_with(|c| {
+        let (n, b) = c.get();
+        c.set((n + calls, b + bytes));
+    });
+}
+
+// SAFETY: forwards every request to the system allocator unchanged; counting touches only a
+// thread-local `Cell`.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        count(1, layout.size() as isize);
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        count(0, -(layout.size() as isize));
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        count(1, new_size as isize - layout.size() as isize);
+        // SAFETY: same contract as the caller's.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// (allocation calls, live bytes) of this thread so far.
+fn allocations() -> (usize, isize) {
+    ALLOCATIONS.with(Cell::get)
+}
 
 fn description() -> &'static modeldesc::ModelDescription {
     <SiteFmuModel as fmi2_export::Model>::description()
@@ -242,4 +290,75 @@ fn directional_derivatives_are_the_affine_response_before_the_first_step_and_zer
         );
     }
     assert_eq!(d, [0.0, 0.0], "after a step x'' is realised, not a response");
+}
+
+#[test]
+fn allocations_per_step_are_rapiers_pipeline_only_and_all_returned() {
+    let s = contact_scenario();
+    let f = Fmu::new(&s);
+    let inputs: Vec<u32> = ["f[1]", "f[2]", "tau[1]", "tau[2]"].iter().map(|n| vr(n)).collect();
+    let outputs: Vec<u32> = description()
+        .variables()
+        .iter()
+        .filter(|v| v.causality == modeldesc::Causality::Output)
+        .map(|v| v.value_reference)
+        .collect();
+    let mut y = vec![0.0; outputs.len()];
+    let mut dy = vec![0.0; outputs.len()];
+    // Steps 0..300: the slave reaches the wall; then 500 measured steps (in contact).
+    let steps_per_call = 10; // 1 ms of integrator.step = 1e-4 s, one pipeline call each
+    // Reserved up front: the test's own pushes must not show in the live bytes.
+    let (mut step_calls, mut other_calls) = (Vec::with_capacity(500), 0usize);
+    let mut live_after = Vec::with_capacity(500);
+    for k in 0..800 {
+        let u = command(k);
+        let a0 = allocations();
+        // SAFETY: live instance, arrays of the stated lengths.
+        unsafe {
+            assert_eq!(fmu::fmi2SetReal(f.c, inputs.as_ptr(), 4, u.as_ptr()), fmi2OK);
+            let a1 = allocations();
+            assert_eq!(fmu::fmi2DoStep(f.c, k as f64 * 1e-3, 1e-3, fmi2True), fmi2OK);
+            let a2 = allocations();
+            assert_eq!(
+                fmu::fmi2GetReal(f.c, outputs.as_ptr(), outputs.len(), y.as_mut_ptr()),
+                fmi2OK
+            );
+            assert_eq!(
+                fmu::fmi2GetDirectionalDerivative(
+                    f.c,
+                    outputs.as_ptr(),
+                    outputs.len(),
+                    inputs.as_ptr(),
+                    inputs.len(),
+                    [1.0, -0.5, 0.25, 0.1].as_ptr(),
+                    dy.as_mut_ptr()
+                ),
+                fmi2OK
+            );
+            let a3 = allocations();
+            if k >= 300 {
+                other_calls += (a1.0 - a0.0) + (a3.0 - a2.0);
+                step_calls.push(a2.0 - a1.0);
+                live_after.push(a3.1);
+            }
+        }
+    }
+    assert_eq!(other_calls, 0, "fmi2SetReal / fmi2GetReal / directional derivatives allocate");
+    let (lo, hi) = (
+        *step_calls.iter().min().unwrap(),
+        *step_calls.iter().max().unwrap(),
+    );
+    let mean = step_calls.iter().sum::<usize>() as f64 / step_calls.len() as f64;
+    println!(
+        "{}: allocations per fmi2DoStep(1 ms = {steps_per_call} internal steps): min {lo}, \
+         mean {mean:.1}, max {hi} ({:.1} per internal step)",
+        description().model_identifier(),
+        mean / steps_per_call as f64
+    );
+    assert!(lo > 0, "rapier's pipeline allocates: the counter must see it");
+    // Everything the steps allocate is freed within the step: live memory is the same after
+    // every measured step (in contact the narrow phase's pair and manifold storage was built
+    // before step 300 and is reused).
+    let (first, last) = (live_after[0], *live_after.last().unwrap());
+    assert_eq!(first, last, "live bytes grew over 500 steps: {first} -> {last}");
 }

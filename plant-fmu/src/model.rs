@@ -10,7 +10,8 @@
 //! - `fmi2DoStep(h)` integrates the site over `h` with its own integrator in internal steps
 //!   of `integrator.step`; a step that is not a whole multiple ends with one shorter substep
 //!   of the remainder ([`teleop_sim::site::substep_plan`]), so any step size is exact up to
-//!   the integrator's error; one step of more than [`MAX_SUBSTEPS`] internal steps is refused
+//!   the integrator's error; one step of more than [`MAX_SUBSTEPS`] internal steps
+//!   ([`MAX_RAPIER_SUBSTEPS`] on rapier) is refused
 //!   (`fmi2Error` naming `integrator.step`).
 //! - Outputs are those of the current state; `x''`, `fh`/`fe` and `contact.force` are those
 //!   under the command held now (direct feedthrough, exact directional derivatives from the
@@ -31,9 +32,16 @@ use teleop_sim::analytic_site::AnalyticSite;
 use teleop_sim::plant::{ContactReport, Side, SideSensors};
 use teleop_sim::site::{Site, SiteCommand, SiteSnapshot, substep_plan};
 
-/// Most internal steps one `fmi2DoStep` takes (100 s at the paper's 1e-4 s): a larger
-/// communication step, or a tiny `integrator.step`, is refused instead of running for hours.
+/// Most internal steps one `fmi2DoStep` of an analytic site takes (100 s at the paper's
+/// 1e-4 s, about 1 s of RK4): a larger communication step, or a tiny `integrator.step`, is
+/// refused instead of running for hours.
 pub const MAX_SUBSTEPS: usize = 1_000_000;
+
+/// Most internal steps one `fmi2DoStep` of a rapier site takes (10 s at the paper's 1e-4 s):
+/// a rapier internal step costs about 4 µs of one core, ten times an RK4 step, so the same
+/// bound as the analytic sites' would let one call run for seconds (the fuzzer's watchdog
+/// calls a call of more than 5 s a hang); this one keeps a call under about 0.5 s.
+pub const MAX_RAPIER_SUBSTEPS: usize = 100_000;
 
 /// Which site an FMU simulates.
 pub trait SiteKind: Send + Sync + 'static {
@@ -48,6 +56,9 @@ pub trait SiteKind: Send + Sync + 'static {
 pub trait SiteBackend: Send + Sync + 'static {
     /// Which backend.
     const BACKEND: Backend;
+    /// Most internal steps one `fmi2DoStep` takes ([`MAX_SUBSTEPS`],
+    /// [`MAX_RAPIER_SUBSTEPS`]).
+    const MAX_SUBSTEPS: usize;
     /// The site.
     type Site: Site + Clone + Send + std::fmt::Debug + 'static;
     /// The site's dynamic state in an FMU state.
@@ -80,6 +91,7 @@ pub struct Analytic;
 
 impl SiteBackend for Analytic {
     const BACKEND: Backend = Backend::Analytic;
+    const MAX_SUBSTEPS: usize = MAX_SUBSTEPS;
     type Site = AnalyticSite;
     type Dynamics = Dynamics;
 
@@ -120,6 +132,7 @@ pub struct Rapier;
 
 impl SiteBackend for Rapier {
     const BACKEND: Backend = Backend::Rapier;
+    const MAX_SUBSTEPS: usize = MAX_RAPIER_SUBSTEPS;
     type Site = RapierSite;
     type Dynamics = RapierSiteState;
 
@@ -355,13 +368,14 @@ impl<K: SiteKind, B: SiteBackend> Model for SiteModel<K, B> {
         let site = self.site.as_mut().map_err(|m| ModelError::new(m.clone()))?;
         let plan = substep_plan(step.size, site.step_size())
             .map_err(|e| ModelError::new(e.to_string()))?;
-        if plan.full >= MAX_SUBSTEPS {
+        if plan.full >= B::MAX_SUBSTEPS {
             return Err(ModelError::new(format!(
                 "communication step {} s is {} internal steps of integrator.step = {} s; at most \
-                 {MAX_SUBSTEPS} per fmi2DoStep",
+                 {} per fmi2DoStep",
                 step.size,
                 plan.full,
-                site.step_size()
+                site.step_size(),
+                B::MAX_SUBSTEPS
             )));
         }
         site.step(step.size)

@@ -152,3 +152,36 @@ fn the_rapier_slave_takes_the_rigid_wall_and_bad_rapier_parameters_are_named() {
     );
     refused::<S>("arm", &|f| f.set_real(&[vr::<S>("arm.l1")], &[0.0]), "l1");
 }
+
+/// A huge communication step on rapier is refused at once, naming `integrator.step`: the
+/// analytic sites' bound of 1,000,000 internal steps is several seconds of rapier pipeline
+/// calls (about 4 µs each), a hang to the fuzzer's 5-s watchdog; rapier's is
+/// `MAX_RAPIER_SUBSTEPS`: a step just above it, and one just below the analytic bound, are
+/// refused (before any pipeline call).
+#[test]
+fn a_huge_rapier_step_is_refused_at_once_not_run_for_seconds() {
+    let bound = plant_fmu::model::MAX_RAPIER_SUBSTEPS as f64;
+    assert!(bound < plant_fmu::model::MAX_SUBSTEPS as f64);
+    for h in [
+        1e300,
+        1e-4 * bound * 1.01,
+        1e-4 * plant_fmu::model::MAX_SUBSTEPS as f64 * 0.99,
+    ] {
+        let mut fmu = instance::<MasterSiteRapierModel>();
+        assert_eq!(fmu.setup_experiment(None, 0.0, None), Status::Ok);
+        assert_eq!(fmu.enter_initialization_mode(), Status::Ok);
+        assert_eq!(fmu.exit_initialization_mode(), Status::Ok);
+        fmu.take_messages();
+        assert_eq!(fmu.do_step(0.0, h, false), Status::Error, "h = {h}");
+        let text: String = fmu.take_messages().into_iter().map(|m| m.text).collect();
+        assert!(text.contains("integrator.step"), "{text}");
+        // Refused before any pipeline call: the arm is still at rest.
+        let mut qd = [1.0; 2];
+        let names = [
+            vr::<MasterSiteRapierModel>("qd[1]"),
+            vr::<MasterSiteRapierModel>("qd[2]"),
+        ];
+        assert_eq!(fmu.get_real(&names, &mut qd), Status::Ok);
+        assert_eq!(qd, [0.0, 0.0]);
+    }
+}

@@ -1,7 +1,8 @@
 """The packaged plant site FMUs (master_site, slave_site and their rapier variants
 master_site_rapier, slave_site_rapier) under fmpy 0.3.32: validation, the
-FMI 2.0 XSD, and a short simulate_fmu run whose result is checked against physics (a free
-arm under gravity only falls: energy is conserved up to friction losses, never gained)."""
+FMI 2.0 XSD, and a short simulate_fmu run of a free falling slave checked against physics:
+on the analytic site energy is never gained (friction only dissipates); on rapier the energy
+error against the exact trajectory is first order in the step."""
 
 import os
 import zipfile
@@ -40,19 +41,50 @@ def test_model_description_validates_against_the_fmi2_xsd(name):
     schema.assertValid(doc)
 
 
-@pytest.mark.parametrize("name, gain", [("slave_site", 1e-6), ("slave_site_rapier", 1e-6)])
-def test_a_slave_without_environment_loses_energy_to_friction(name, gain):
-    # Free space (EnvironmentKind item 4), no command: only gravity and friction act, so the
-    # mechanical energy can only decrease (friction dissipates; RK4 at 1e-4 s adds ~1e-9 J;
-    # rapier's semi-implicit Euler with the friction slope in its implicit damping dissipates
-    # more than the model, never less: between samples 10 ms apart the energy may not rise).
+def free_fall(name, **start):
+    """energy at 10 ms samples over 0.5 s of the free slave (EnvironmentKind item 4, no
+    command: only gravity and friction act)."""
     result = simulate_fmu(
         site(name),
         stop_time=0.5,
         output_interval=1e-2,
-        start_values={"environment.kind": 4},
-        output=["energy", "q[1]"],
+        start_values={"environment.kind": 4, **start},
+        output=["energy"],
     )
-    e = result["energy"]
-    assert np.all(np.diff(e) <= gain)
+    return result["energy"]
+
+
+def test_the_analytic_slave_without_environment_loses_energy_to_friction():
+    # Only gravity and friction act, so the mechanical energy can only decrease. RK4 at
+    # 1e-4 s: a local error of O(h^5) per step, ~1e-9 J over the run at these speeds, so
+    # between samples 10 ms apart the energy may not rise by more than 1e-6 J.
+    e = free_fall("slave_site")
+    assert np.all(np.diff(e) <= 1e-6)
     assert e[-1] < e[0] - 1e-3, "the arm falls and friction dissipates"
+
+
+def test_the_rapier_slave_energy_converges_at_first_order_to_the_exact_one():
+    # Rapier integrates the multibody with symplectic Euler at the velocity level: per step
+    # h, v+ = v + h A^-1 (tau(q, v) - c(q, v)) with A = M(q) + h D (the friction slope D
+    # implicit, the rest of the Stribeck torque and gravity evaluated at the step's start),
+    # then q+ = q + h v+. Over a step the friction and gravity torques of the start state
+    # act along the displacement h v+ of the end velocity, so the work they do differs from
+    # the exact integral by O(h^2) per step, of either sign; at a velocity reversal the
+    # explicit Coulomb part even does positive work. The energy balance therefore holds only
+    # to O(h) over a fixed time, and no fixed bound on a rise between samples follows from
+    # it. What does follow: the energy error against the exact trajectory (the analytic
+    # site: RK4, error ~1e-9 J, negligible here) is first order in h, so halving
+    # integrator.step halves it. Ratio 2 up to the O(h^2) term: 1.6-2.5 allows a second-order
+    # part of up to a quarter of the first-order one at h = 1e-4 s.
+    exact = free_fall("slave_site")
+    err = {}
+    for h in (1e-4, 5e-5):
+        e = free_fall("slave_site_rapier", **{"integrator.step": h})
+        assert e[-1] < e[0] - 1e-3, "the arm falls and friction dissipates"
+        err[h] = np.abs(e - exact).max()
+    ratio = err[1e-4] / err[5e-5]
+    print(f"rapier free fall: max |E - E_exact| = {err[1e-4]:.3e} J (h = 1e-4 s), "
+          f"{err[5e-5]:.3e} J (h = 5e-5 s), ratio {ratio:.3f}")
+    assert 1.6 <= ratio <= 2.5, ratio
+    # And it is small against the energy the run dissipates.
+    assert err[1e-4] < 0.1 * (exact[0] - exact[-1])
