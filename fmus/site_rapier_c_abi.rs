@@ -362,3 +362,51 @@ fn allocations_per_step_are_rapiers_pipeline_only_and_all_returned() {
     let (first, last) = (live_after[0], *live_after.last().unwrap());
     assert_eq!(first, last, "live bytes grew over 500 steps: {first} -> {last}");
 }
+
+/// The fuzzer's finding on the rapier FMUs (`fmi-fuzz run --seed 1`, minimized to 3 calls):
+/// `fmi2DeSerializeFMUstate` with a NULL buffer on this FMU (`canSerializeFMUstate = false`)
+/// moved the instance to the error state (the NULL argument was refused before the missing
+/// capability), so a following `fmi2GetInteger`, illegal when only instantiated, answered
+/// fmi2OK. An unsupported state function must answer fmi2Error and change no state.
+#[test]
+fn an_unsupported_deserialize_with_a_null_buffer_changes_no_state() {
+    let sink = fmu_host::logging::LogSink::new();
+    let functions = Box::new(fmi2CallbackFunctions {
+        logger: fmu_host::logging::logger(),
+        allocateMemory: None,
+        freeMemory: None,
+        stepFinished: None,
+        componentEnvironment: sink.environment(),
+    });
+    let guid = CString::new(description().guid()).unwrap();
+    // SAFETY: valid strings and callbacks that outlive the instance; one thread; NULL
+    // buffers where the test says so, arrays of the stated lengths otherwise.
+    unsafe {
+        let c = fmu::fmi2Instantiate(
+            c"site".as_ptr(),
+            fmi2CoSimulation,
+            guid.as_ptr(),
+            std::ptr::null(),
+            &*functions,
+            fmi2False,
+            fmi2False,
+        );
+        assert!(!c.is_null());
+        let mut state: fmi2FMUstate = std::ptr::null_mut();
+        assert_eq!(
+            fmu::fmi2DeSerializeFMUstate(c, std::ptr::null(), 20, &mut state),
+            fmi2Error
+        );
+        assert!(state.is_null());
+        let text: String = sink.messages().iter().map(|m| m.message.clone()).collect();
+        assert!(text.contains("canSerializeFMUstate"), "{text}");
+        // Still instantiated: getting a variable is illegal, setting up is legal.
+        let mut v = [0];
+        assert_eq!(
+            fmu::fmi2GetInteger(c, [vr("rapier.substeps")].as_ptr(), 1, v.as_mut_ptr()),
+            fmi2Error
+        );
+        assert_eq!(fmu::fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), fmi2OK);
+        fmu::fmi2FreeInstance(c);
+    }
+}

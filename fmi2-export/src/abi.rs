@@ -800,6 +800,9 @@ pub unsafe fn get_fmu_state<M: Model>(
 ) -> fmi2Status {
     let f = Function::GetFmuState;
     let body = |inst: &mut Instance<M>, _: &mut Buffers| {
+        if let Some(refused) = inst.refuse_unsupported_state_call(f, false) {
+            return refused;
+        }
         // SAFETY: null or readable (contract).
         let mut slot = match unsafe { read_state_slot(fmu_state) } {
             Ok(s) => s,
@@ -822,9 +825,14 @@ pub unsafe fn get_fmu_state<M: Model>(
 /// `c` is a live instance (`fmu_state` is only looked up, never dereferenced).
 pub unsafe fn set_fmu_state<M: Model>(c: fmi2Component, fmu_state: fmi2FMUstate) -> fmi2Status {
     let f = Function::SetFmuState;
-    let body = |inst: &mut Instance<M>, _: &mut Buffers| match handle_of(fmu_state) {
-        None => inst.reject(f, invalid_argument(f, "FMUstate", "null pointer")),
-        Some(h) => inst.set_fmu_state(h),
+    let body = |inst: &mut Instance<M>, _: &mut Buffers| {
+        if let Some(refused) = inst.refuse_unsupported_state_call(f, false) {
+            return refused;
+        }
+        match handle_of(fmu_state) {
+            None => inst.reject(f, invalid_argument(f, "FMUstate", "null pointer")),
+            Some(h) => inst.set_fmu_state(h),
+        }
     };
     // SAFETY: `c` is null or a live instance (contract).
     unsafe { with_instance(c, f, body) }
@@ -840,6 +848,9 @@ pub unsafe fn free_fmu_state<M: Model>(
 ) -> fmi2Status {
     let f = Function::FreeFmuState;
     let body = |inst: &mut Instance<M>, _: &mut Buffers| {
+        if let Some(refused) = inst.refuse_unsupported_state_call(f, false) {
+            return refused;
+        }
         // SAFETY: null or readable (contract).
         let mut slot = match unsafe { read_state_slot(fmu_state) } {
             Ok(s) => s,
@@ -867,6 +878,9 @@ pub unsafe fn serialized_fmu_state_size<M: Model>(
 ) -> fmi2Status {
     let f = Function::SerializedFmuStateSize;
     let body = |inst: &mut Instance<M>, _: &mut Buffers| {
+        if let Some(refused) = inst.refuse_unsupported_state_call(f, true) {
+            return refused;
+        }
         let Some(h) = handle_of(fmu_state) else {
             return inst.reject(f, invalid_argument(f, "FMUstate", "null pointer"));
         };
@@ -897,6 +911,9 @@ pub unsafe fn serialize_fmu_state<M: Model>(
 ) -> fmi2Status {
     let f = Function::SerializeFmuState;
     let body = |inst: &mut Instance<M>, _: &mut Buffers| {
+        if let Some(refused) = inst.refuse_unsupported_state_call(f, true) {
+            return refused;
+        }
         let Some(h) = handle_of(fmu_state) else {
             return inst.reject(f, invalid_argument(f, "FMUstate", "null pointer"));
         };
@@ -929,6 +946,9 @@ pub unsafe fn deserialize_fmu_state<M: Model>(
 ) -> fmi2Status {
     let f = Function::DeSerializeFmuState;
     let body = |inst: &mut Instance<M>, _: &mut Buffers| {
+        if let Some(refused) = inst.refuse_unsupported_state_call(f, true) {
+            return refused;
+        }
         // SAFETY: null or readable (contract).
         let mut slot = match unsafe { read_state_slot(fmu_state) } {
             Ok(s) => s,

@@ -1050,6 +1050,20 @@ impl<M: Model> Instance<M> {
         ))
     }
 
+    /// An FMU-state function that the capability flags rule out answers `fmi2Error` and
+    /// changes no state, whatever its arguments: the C layer asks this before it reads them
+    /// (a bad argument otherwise moved the instance to the error state first; the fuzzer's
+    /// `fmi2DeSerializeFMUstate(NULL)` on `canSerializeFMUstate = false`). `Some(status)`
+    /// when refused; an illegal call in this state is refused as such first.
+    pub(crate) fn refuse_unsupported_state_call(
+        &mut self,
+        f: Function,
+        serialize: bool,
+    ) -> Option<Status> {
+        let failure = self.state_capability(f, serialize).err()?;
+        Some(self.reject(f, failure))
+    }
+
     fn state_capability(&self, f: Function, serialize: bool) -> Result<(), Failure> {
         let caps = self.md.capabilities();
         if !caps.can_get_and_set_fmu_state {
