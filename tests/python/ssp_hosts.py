@@ -8,8 +8,8 @@ hosts"):
   the controller sees q = 0, a singular pose), so the SSP is turned into fmpy's container FMU
   (`fmpy.container_fmu`), with three fixes: connection types "Real" -> "Float64" in
   resources/container.json, a ModelStructure, and `time` as the first variable; Enumeration
-  parameters cannot be exposed (the container drops their declaredType), so they keep their
-  start values and another value is refused.
+  parameters are exposed as Integers (the container drops a declaredType, and sets them with
+  fmi2SetInteger, as FMI 2.0 does).
 - Ecos (ecospy 0.7.2): parameter sets apply only when `init(parameter_set=...)` names them;
   FMU errors are ignored (results must be checked); the unpacked SSP leaks into TMPDIR.
 - libcosim (libcosimpy 0.0.6): the step must be given; the observer buffer must hold n + 1
@@ -94,7 +94,11 @@ def container_fmu(ssp, out, step, stop, outputs):
 
         def expose(comp, name, start=None):
             v = var[comp][name]
-            kw = dict(type=v.type, variability=v.variability, causality=v.causality, name=f"{comp}.{name}")
+            # fmpy's container copies a variable without its declaredType (an invalid model
+            # description for an Enumeration): an Enumeration is exposed as the Integer it is
+            # set with (FMI 2.0: fmi2SetInteger), which the container maps as Int32.
+            ty = "Integer" if v.type == "Enumeration" else v.type
+            kw = dict(type=ty, variability=v.variability, causality=v.causality, name=f"{comp}.{name}")
             if v.causality == "parameter":
                 kw.update(start=str(start), initial="exact")
             else:
@@ -107,17 +111,6 @@ def container_fmu(ssp, out, step, stop, outputs):
             expose(comp, name)
         for comp, values in params.items():
             for name, (ty, text) in values.items():
-                v = var[comp][name]
-                if v.type == "Enumeration":
-                    # fmpy's container copies the variable without its declaredType (an invalid
-                    # model description): leave Enumerations at their start values, and refuse
-                    # a scenario that needs another value.
-                    if int(text) != int(v.start):
-                        raise ValueError(
-                            f"{comp}.{name} = {text}: fmpy's container cannot set an Enumeration "
-                            f"parameter (start value {v.start})"
-                        )
-                    continue
                 expose(comp, name, text)
         md = ModelDescription(
             fmiVersion="2.0",
