@@ -46,6 +46,12 @@ struct Raw {
 impl Raw {
     /// Loads `.fmu` at `path`, instantiates (co-simulation, logging off) and initializes.
     fn open(path: &std::path::Path) -> Self {
+        Self::open_with(path, &[])
+    }
+
+    /// As [`Raw::open`], with `starts` (parameter name, start value) set before
+    /// initialization.
+    fn open_with(path: &std::path::Path, starts: &[(String, modeldesc::Start)]) -> Self {
         let dir = fmu_host::archive::extract(path).expect("unpacks");
         let xml = std::fs::read_to_string(dir.path().join("modelDescription.xml")).unwrap();
         let md = fmu_host::ModelDescription::parse(&xml).unwrap();
@@ -63,7 +69,7 @@ impl Raw {
             stepFinished: None,
             componentEnvironment: sink.environment(),
         });
-        let guid = CString::new(md.guid).unwrap();
+        let guid = CString::new(md.guid.as_str()).unwrap();
         // SAFETY: resolved FMI functions of the loaded library; valid strings and callbacks
         // that outlive the instance.
         let c = unsafe {
@@ -77,6 +83,17 @@ impl Raw {
                 fmi2False,
             );
             assert!(!c.is_null(), "{:?}", sink.messages());
+            for (name, start) in starts {
+                let r = [md.vr(name).expect("a variable of the FMU")];
+                let status = match start {
+                    modeldesc::Start::Real(v) => f.fmi2SetReal.unwrap()(c, r.as_ptr(), 1, v),
+                    modeldesc::Start::Integer(v) | modeldesc::Start::Enumeration(v) => {
+                        f.fmi2SetInteger.unwrap()(c, r.as_ptr(), 1, v)
+                    }
+                    other => panic!("{name}: unexpected start {other:?}"),
+                };
+                assert_eq!(status, fmi2OK, "{name}: {:?}", sink.messages());
+            }
             assert_eq!(
                 f.fmi2SetupExperiment.unwrap()(c, 0, 0.0, 0.0, 0, 0.0),
                 fmi2OK
@@ -155,6 +172,65 @@ fn measurement(u: &[f64], o: usize) -> Measurement<2> {
     }
 }
 
+/// Benchmarks one site FMU step (set the 4 inputs ≈ `u`, varied by up to 1e-3, doStep 1 ms,
+/// get the 17 outputs and `extra` contact outputs) after `warmup` steps under `u`; with a
+/// warm-up, the site must be in contact (contact.force, vr 150-151) before and after.
+fn bench_site(
+    group: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    site: &Raw,
+    id: &str,
+    extra: u32,
+    u: [f64; 4],
+    warmup: usize,
+) {
+    let ins = [0u32, 1, 2, 3];
+    let outs: Vec<u32> = (100..=116).chain(150..150 + extra).collect();
+    let mut yo = vec![0.0; outs.len()];
+    let mut t = 0.0;
+    // Checked steps first: the benchmark's steps only debug-assert.
+    for _ in 0..=warmup {
+        site.step(&ins, &u, t, 1e-3, &outs, &mut yo);
+        t += 1e-3;
+    }
+    assert!(site.sink.is_empty(), "{id}: {:?}", site.sink.messages());
+    let in_contact = |yo: &[f64]| yo[17].hypot(yo[18]) > 1.0;
+    if warmup > 0 {
+        assert!(
+            in_contact(&yo),
+            "{id}: not in contact after warm-up: {yo:?}"
+        );
+    }
+    let mut k = 0u64;
+    group.bench_function(
+        format!(
+            "FMU {id}: set 4, doStep (10 internal steps), get {}",
+            outs.len()
+        ),
+        |b| {
+            b.iter(|| {
+                k += 1;
+                let w = 1e-3 * (k % 17) as f64;
+                site.step(
+                    &ins,
+                    &[u[0] + w, u[1], u[2], u[3] + w],
+                    t,
+                    1e-3,
+                    &outs,
+                    &mut yo,
+                );
+                t += 1e-3;
+            })
+        },
+    );
+    assert!(site.sink.is_empty(), "{id}: {:?}", site.sink.messages());
+    if warmup > 0 {
+        assert!(
+            in_contact(&yo),
+            "{id}: contact lost during the benchmark: {yo:?}"
+        );
+    }
+}
+
 fn benches(c: &mut Criterion) {
     let path = support::packaged();
     let fmu = Raw::open(path);
@@ -204,9 +280,9 @@ fn benches(c: &mut Criterion) {
 
     // The plant site FMUs (packaged next to dob_teleop.fmu): set f and tau, doStep(1 ms) =
     // 10 internal steps of the paper's 1e-4 s (RK4 on the analytic sites, one rapier pipeline
-    // call on the rapier ones), get every output. Value references as documented in
+    // call each on the rapier ones), get every output. Value references as documented in
     // plant-fmu's table: inputs 0-3, outputs 100-116 (+ 150-152 on the slave), the same for
-    // both backends.
+    // both backends. Free arm: the start values (the paper's), a small varying command.
     for (id, extra) in [
         ("master_site", 0u32),
         ("slave_site", 3),
@@ -214,29 +290,33 @@ fn benches(c: &mut Criterion) {
         ("slave_site_rapier", 3),
     ] {
         let site = Raw::open(&path.with_file_name(format!("{id}.fmu")));
-        let ins = [0u32, 1, 2, 3];
-        let outs: Vec<u32> = (100..=116).chain(150..150 + extra).collect();
-        let mut yo = vec![0.0; outs.len()];
-        // One checked step first: the benchmark's steps only debug-assert.
-        site.step(&ins, &[1.0, -2.0, 0.1, 0.0], 0.0, 1e-3, &outs, &mut yo);
-        assert!(site.sink.is_empty(), "{id}: {:?}", site.sink.messages());
-        let (mut k, mut t) = (0u64, 1e-3);
-        group.bench_function(
-            format!(
-                "FMU {id}: set 4, doStep (10 internal steps), get {}",
-                outs.len()
-            ),
-            |b| {
-                b.iter(|| {
-                    k += 1;
-                    let w = 1e-3 * (k % 17) as f64;
-                    site.step(&ins, &[1.0 + w, -2.0, 0.1, w], t, 1e-3, &outs, &mut yo);
-                    t += 1e-3;
-                })
-            },
-        );
-        assert!(site.sink.is_empty(), "{id}: {:?}", site.sink.messages());
+        bench_site(&mut group, &site, id, extra, [1.0, -2.0, 0.1, 0.0], 0);
     }
+    // The rapier slave in contact: the rigid wall of scenarios/contact-rigid.toml (0.1 m to
+    // the right of the tip) with gravity 0, pushed by f = (30, 0) N: after 0.5 s the tip rests
+    // against the wall, and the command holds it there (checked before and after).
+    let contact = teleop_sim::scenario::Scenario::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../scenarios/contact-rigid.toml"
+    )))
+    .expect("the contact scenario");
+    let mut starts = plant_fmu::start_values(
+        &contact,
+        teleop_sim::plant::Side::Slave,
+        plant_fmu::Backend::Rapier,
+    )
+    .expect("start values");
+    starts.retain(|(n, _)| n != "gravity");
+    starts.push(("gravity".into(), modeldesc::Start::Real(0.0)));
+    let site = Raw::open_with(&path.with_file_name("slave_site_rapier.fmu"), &starts);
+    bench_site(
+        &mut group,
+        &site,
+        "slave_site_rapier (wall contact)",
+        3,
+        [30.0, 0.0, 0.0, 0.0],
+        500,
+    );
 
     let ctl = controller();
     let mut st = ControllerState::initial(&measurement(&base, 0), &measurement(&base, 12));
