@@ -38,9 +38,9 @@ use teleop_sim::site::{Site, SiteCommand, SiteSnapshot, substep_plan};
 pub const MAX_SUBSTEPS: usize = 1_000_000;
 
 /// Most internal steps one `fmi2DoStep` of a rapier site takes (10 s at the paper's 1e-4 s):
-/// a rapier internal step costs about 4 µs of one core, ten times an RK4 step, so the same
-/// bound as the analytic sites' would let one call run for seconds (the fuzzer's watchdog
-/// calls a call of more than 5 s a hang); this one keeps a call under about 0.5 s.
+/// a rapier internal step costs 10–25 µs through the FMU (`fmu_step` bench, loaded machine),
+/// about 15 RK4 steps, so the analytic sites' bound would let one call run for tens of seconds
+/// (the fuzzer's watchdog calls more than 5 s a hang); this one keeps a call to 1–2.5 s.
 pub const MAX_RAPIER_SUBSTEPS: usize = 100_000;
 
 /// Which site an FMU simulates.
