@@ -105,10 +105,12 @@ pub(crate) fn validate_interaction(i: &SiteInteraction) -> Result<(), BuildError
                 )));
             }
         }
+        // Two links: no φ axis, so the rotational impedance is unused.
         SiteInteraction::Environment(Environment::SpringDamper {
             impedance,
             rest,
             exogenous,
+            ..
         }) => {
             impedance.validate().map_err(BuildError::Environment)?;
             exogenous
