@@ -14,55 +14,13 @@
 
 use fmi2_sys::*;
 use modeldesc::Start;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use plant_rapier::RapierSite;
 use std::ffi::CString;
 use teleop_sim::plant::Side;
 use teleop_sim::scenario::Scenario;
 use teleop_sim::site::{Site, SiteCommand};
 
-struct Counting;
-
-thread_local! {
-    /// Allocations (alloc and realloc calls) and live bytes of this thread.
-    static ALLOCATIONS: Cell<(usize, isize)> = const { Cell::new((0, 0)) };
-}
-
-fn count(calls: usize, bytes: isize) {
-    let _ = ALLOCATIONS.try_with(|c| {
-        let (n, b) = c.get();
-        c.set((n + calls, b + bytes));
-    });
-}
-
-// SAFETY: forwards every request to the system allocator unchanged; counting touches only a
-// thread-local `Cell`.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count(1, layout.size() as isize);
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        count(0, -(layout.size() as isize));
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count(1, new_size as isize - layout.size() as isize);
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-/// (allocation calls, live bytes) of this thread so far.
-fn allocations() -> (usize, isize) {
-    ALLOCATIONS.with(Cell::get)
-}
+include!("counting_allocator.rs");
 
 fn description() -> &'static modeldesc::ModelDescription {
     <SiteFmuModel as fmi2_export::Model>::description()
@@ -312,13 +270,13 @@ fn allocations_per_step_are_rapiers_pipeline_only_and_all_returned() {
     let mut live_after = Vec::with_capacity(500);
     for k in 0..800 {
         let u = command(k);
-        let a0 = allocations();
+        let a0 = allocation_counts();
         // SAFETY: live instance, arrays of the stated lengths.
         unsafe {
             assert_eq!(fmu::fmi2SetReal(f.c, inputs.as_ptr(), 4, u.as_ptr()), fmi2OK);
-            let a1 = allocations();
+            let a1 = allocation_counts();
             assert_eq!(fmu::fmi2DoStep(f.c, k as f64 * 1e-3, 1e-3, fmi2True), fmi2OK);
-            let a2 = allocations();
+            let a2 = allocation_counts();
             assert_eq!(
                 fmu::fmi2GetReal(f.c, outputs.as_ptr(), outputs.len(), y.as_mut_ptr()),
                 fmi2OK
@@ -335,7 +293,7 @@ fn allocations_per_step_are_rapiers_pipeline_only_and_all_returned() {
                 ),
                 fmi2OK
             );
-            let a3 = allocations();
+            let a3 = allocation_counts();
             if k >= 300 {
                 other_calls += (a1.0 - a0.0) + (a3.0 - a2.0);
                 step_calls.push(a2.0 - a1.0);
