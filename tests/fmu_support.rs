@@ -122,3 +122,54 @@ pub fn input_at(t: f64, k: f64) -> [f64; 24] {
     }
     u
 }
+
+/// Asserts that the instance's directional derivatives of every output `outs` with respect to
+/// every input `ins` (names `out_names`, `in_names`, for messages) equal central differences
+/// at the inputs `u`, which `set` applies and `read` reads back the outputs of; `u` is left
+/// applied. `label` starts each message.
+#[allow(clippy::too_many_arguments)]
+pub fn assert_directional_derivatives_are_central_differences(
+    i: &mut Instance,
+    ins: &[u32],
+    outs: &[u32],
+    in_names: &[String],
+    out_names: &[String],
+    u: &[f64],
+    set: impl Fn(&mut Instance, &[f64]),
+    read: impl Fn(&mut Instance) -> Vec<f64>,
+    label: &str,
+) {
+    set(i, u);
+    let y0 = read(i);
+    let scale = y0.iter().fold(1.0f64, |a, v| a.max(v.abs()));
+    for (j, &known) in ins.iter().enumerate() {
+        let mut dd = vec![0.0; outs.len()];
+        i.get_directional_derivative(outs, &[known], &[1.0], &mut dd)
+            .unwrap();
+        // Central difference with δ = 1e-5·max(1, |u|): truncation δ² |y'''| / 6 ≈ 1e-11
+        // relative, round-off ε |y| / δ ≈ 2e-11·|y|max.
+        let delta = 1e-5 * u[j].abs().max(1.0);
+        let mut up = u.to_vec();
+        up[j] += delta;
+        set(i, &up);
+        let yp = read(i);
+        let mut dn = u.to_vec();
+        dn[j] -= delta;
+        set(i, &dn);
+        let ym = read(i);
+        set(i, u);
+        for r in 0..outs.len() {
+            let fd = (yp[r] - ym[r]) / (2.0 * delta);
+            // Relative 1e-6, with an absolute floor of 1e3 times the round-off of the
+            // difference quotient (entries that are exactly zero).
+            let floor = 1e3 * f64::EPSILON * scale / delta;
+            assert!(
+                (dd[r] - fd).abs() <= 1e-6 * fd.abs().max(dd[r].abs()) + floor,
+                "{label}: d {} / d {}: directional {} vs central {fd}",
+                out_names[r],
+                in_names[j],
+                dd[r]
+            );
+        }
+    }
+}

@@ -314,41 +314,17 @@ fn directional_derivatives_equal_central_differences_for_every_pair() {
         i.exit_initialization_mode().unwrap();
         drive(&mut i, 0.0, 50, 1e-3, 0.7);
         let u = input_at(0.05, 0.7);
-        set_inputs(&mut i, &u);
-        let ins = vrs(&inputs());
-        let outs = vrs(&outputs());
-        let y0 = read_outputs(&mut i);
-        let scale = y0.iter().fold(1.0f64, |a, v| a.max(v.abs()));
-        for (j, &known) in ins.iter().enumerate() {
-            let mut dd = vec![0.0; outs.len()];
-            i.get_directional_derivative(&outs, &[known], &[1.0], &mut dd)
-                .unwrap();
-            // Central difference with δ = 1e-5·max(1, |u|): truncation δ² |y'''| / 6 ≈ 1e-11
-            // relative, round-off ε |y| / δ ≈ 2e-11·|y|max.
-            let delta = 1e-5 * u[j].abs().max(1.0);
-            let mut up = u;
-            up[j] += delta;
-            set_inputs(&mut i, &up);
-            let yp = read_outputs(&mut i);
-            let mut dn = u;
-            dn[j] -= delta;
-            set_inputs(&mut i, &dn);
-            let ym = read_outputs(&mut i);
-            set_inputs(&mut i, &u);
-            for r in 0..outs.len() {
-                let fd = (yp[r] - ym[r]) / (2.0 * delta);
-                // Relative 1e-6, with an absolute floor of 1e3 times the round-off of the
-                // difference quotient (entries that are exactly zero).
-                let floor = 1e3 * f64::EPSILON * scale / delta;
-                assert!(
-                    (dd[r] - fd).abs() <= 1e-6 * fd.abs().max(dd[r].abs()) + floor,
-                    "cutoff {cutoff}: d {} / d {}: directional {} vs central {fd}",
-                    outputs()[r],
-                    inputs()[j],
-                    dd[r]
-                );
-            }
-        }
+        support::assert_directional_derivatives_are_central_differences(
+            &mut i,
+            &vrs(&inputs()),
+            &vrs(&outputs()),
+            &inputs(),
+            &outputs(),
+            &u,
+            |i, u| set_inputs(i, u.try_into().unwrap()),
+            read_outputs,
+            &format!("cutoff {cutoff}"),
+        );
     }
 }
 
