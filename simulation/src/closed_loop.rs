@@ -160,41 +160,32 @@ pub struct Sample<const N: usize = 2> {
 impl<const N: usize> Sample<N> {
     /// Every value, in the order of [`crate::record::columns`]`(N)`: time, per arm `q`, `x`,
     /// the measured force, `f`, `d`, `d̂` (N each), then `Δx`, `Δf`, the contact force and
-    /// the penetration.
-    pub fn row(&self) -> Vec<f64> {
-        let mut out = Vec::with_capacity(2 + 15 * N);
-        out.push(self.time);
-        for v in [&self.master, &self.slave] {
-            for part in [&v.q, &v.x, &v.force, &v.f, &v.d, &v.dhat] {
-                out.extend_from_slice(part.as_slice());
-            }
+    /// the penetration. Allocates nothing (the divergence check reads it at every sample).
+    pub fn values_iter(&self) -> impl Iterator<Item = f64> + '_ {
+        fn side<const N: usize>(v: &SideSample<N>) -> impl Iterator<Item = f64> + '_ {
+            [&v.q, &v.x, &v.force, &v.f, &v.d, &v.dhat]
+                .into_iter()
+                .flat_map(|part| part.iter().copied())
         }
-        for part in [&self.dx, &self.df, &self.contact.force] {
-            out.extend_from_slice(part.as_slice());
-        }
-        out.push(self.contact.penetration);
-        out
+        std::iter::once(self.time)
+            .chain(side(&self.master))
+            .chain(side(&self.slave))
+            .chain(
+                [&self.dx, &self.df, &self.contact.force]
+                    .into_iter()
+                    .flat_map(|part| part.iter().copied()),
+            )
+            .chain(std::iter::once(self.contact.penetration))
     }
 }
 
 impl Sample {
-    /// Every value with its CSV column name, in [`crate::record::COLUMNS`] order.
+    /// Every value, in [`crate::record::COLUMNS`] order ([`Self::values_iter`] as an array).
     pub fn values(&self) -> [f64; crate::record::COLUMNS.len()] {
-        let s = |v: &SideSample| {
-            [
-                v.q[0], v.q[1], v.x[0], v.x[1], v.force[0], v.force[1], v.f[0], v.f[1], v.d[0],
-                v.d[1], v.dhat[0], v.dhat[1],
-            ]
-        };
-        let (m, sl) = (s(&self.master), s(&self.slave));
         let mut out = [0.0; crate::record::COLUMNS.len()];
-        out[0] = self.time;
-        out[1..13].copy_from_slice(&m);
-        out[13..25].copy_from_slice(&sl);
-        out[25..27].copy_from_slice(self.dx.as_slice());
-        out[27..29].copy_from_slice(self.df.as_slice());
-        out[29..31].copy_from_slice(self.contact.force.as_slice());
-        out[31] = self.contact.penetration;
+        for (slot, v) in out.iter_mut().zip(self.values_iter()) {
+            *slot = v;
+        }
         out
     }
 }
@@ -621,7 +612,7 @@ impl<const N: usize> Default for Trajectory<N> {
 /// Checks every recorded value against the limit.
 pub(crate) fn check<const N: usize>(sample: &Sample<N>, limit: f64) -> Result<(), SimError> {
     let names = crate::record::columns(N).unwrap_or(&[]);
-    for (name, v) in names.iter().zip(sample.row()) {
+    for (name, v) in names.iter().zip(sample.values_iter()) {
         if !v.is_finite() || v.abs() > limit {
             return Err(SimError::Diverged {
                 time: sample.time,

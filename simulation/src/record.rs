@@ -101,8 +101,8 @@ pub fn columns(n: usize) -> Option<&'static [&'static str]> {
     }
 }
 
-/// Writes a trajectory of arms with `N` joints as CSV ([`columns`]`(N)`; for `N = 2` the
-/// same text as [`write_csv`]).
+/// Writes a trajectory of arms with `N` joints as CSV ([`columns`]`(N)`; [`write_csv`] is
+/// its `N = 2` case).
 pub fn write_csv_n<const N: usize>(
     traj: &Trajectory<N>,
     mut out: impl Write,
@@ -115,7 +115,7 @@ pub fn write_csv_n<const N: usize>(
     })?;
     writeln!(out, "{}", names.join(","))?;
     for s in &traj.samples {
-        for (i, v) in s.row().iter().enumerate() {
+        for (i, v) in s.values_iter().enumerate() {
             if i > 0 {
                 out.write_all(b",")?;
             }
@@ -128,19 +128,8 @@ pub fn write_csv_n<const N: usize>(
 
 /// Writes the trajectory as CSV: a header row, then one row per sample. Floats are written
 /// with Rust's shortest round-trip representation, so reading them back is exact.
-pub fn write_csv(traj: &Trajectory, mut out: impl Write) -> std::io::Result<()> {
-    writeln!(out, "{}", COLUMNS.join(","))?;
-    for s in &traj.samples {
-        let vals = s.values();
-        for (i, v) in vals.iter().enumerate() {
-            if i > 0 {
-                out.write_all(b",")?;
-            }
-            write!(out, "{v:?}")?;
-        }
-        out.write_all(b"\n")?;
-    }
-    out.flush()
+pub fn write_csv(traj: &Trajectory, out: impl Write) -> std::io::Result<()> {
+    write_csv_n(traj, out)
 }
 
 /// Reads a CSV written by [`write_csv`] back (header checked).
