@@ -16,6 +16,19 @@ pub enum BuildError {
         /// The rejected value.
         value: f64,
     },
+    /// A link of an `N`-link arm (`[PlanarLink; N]`) has a bad mass, length, centre of mass
+    /// or inertia.
+    #[error("{side} arm: links[{index}].{field} = {value} is out of range")]
+    LinkParameter {
+        /// `"master"` or `"slave"`.
+        side: &'static str,
+        /// Link index from the base (0-based).
+        index: usize,
+        /// `mass`, `length`, `com` or `inertia`.
+        field: &'static str,
+        /// The rejected value.
+        value: f64,
+    },
     /// The payload is negative or not finite.
     #[error("{side} arm: payload = {value} must be finite and ≥ 0")]
     Payload {
@@ -29,7 +42,7 @@ pub enum BuildError {
     InitialPose {
         /// `"master"` or `"slave"`.
         side: &'static str,
-        /// Joint index (0 or 1).
+        /// Joint index from the base (0-based).
         index: usize,
         /// The rejected value.
         value: f64,
@@ -47,8 +60,8 @@ pub enum BuildError {
     Disturbance {
         /// `"master"` or `"slave"`.
         side: &'static str,
-        /// The rejected value.
-        value: [f64; 2],
+        /// The rejected value (one component per task axis).
+        value: Vec<f64>,
     },
     /// Gravity is not finite.
     #[error("gravity = {0} must be finite")]

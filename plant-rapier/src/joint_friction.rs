@@ -1,6 +1,6 @@
 //! The Stribeck friction's slope, for the linearly implicit friction scheme.
 
-use nalgebra::Vector2;
+use teleop_core::Vector;
 use teleop_sim::friction::StribeckFriction;
 
 /// `dτ_f/dq'` per joint of [`StribeckFriction::torque`] at `qd` (N·m·s/rad).
@@ -9,8 +9,8 @@ use teleop_sim::friction::StribeckFriction;
 /// `τ = sgn (Fc + (Fs − Fc) s) + Fv q'`, so
 /// `τ' = sgn' (Fc + (Fs − Fc) s) + sgn (Fs − Fc) s' + Fv` with `sgn' = (1 − sgn²)/ε` and
 /// `s' = −2 q' s / vs²`. For `ε = 0` the sign's jump is left out (`sgn' = 0`).
-pub fn friction_slope(friction: &StribeckFriction<2>, qd: &Vector2<f64>) -> Vector2<f64> {
-    Vector2::from_fn(|i, _| {
+pub fn friction_slope<const N: usize>(friction: &StribeckFriction<N>, qd: &Vector<N>) -> Vector<N> {
+    Vector::<N>::from_fn(|i, _| {
         let j = &friction.joints[i];
         let v = qd[i];
         let (sgn, dsgn) = if friction.epsilon > 0.0 {
@@ -31,6 +31,7 @@ pub fn friction_slope(friction: &StribeckFriction<2>, qd: &Vector2<f64>) -> Vect
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Vector2;
     use teleop_sim::friction::JointFriction;
 
     #[test]

@@ -1,107 +1,211 @@
-//! One two-link arm as a rapier reduced-coordinate multibody.
+//! One arm of `N` revolute links as a rapier reduced-coordinate multibody.
 //!
-//! A fixed base and two links joined by revolute joints. Craig's point-mass model (the
-//! analytic plant's): each link is a rigid body whose only mass is a point mass with **zero
-//! rotational inertia** at its distal end — `m1` at the elbow, `m2 + payload` at the tip — so
-//! rapier's joint-space mass matrix `Σ Jᵢᵀ diag(mᵢ, mᵢ, 0) Jᵢ` is exactly
-//! `TwoLinkArm::joint_inertia`. Rapier's defaults that would change the model are removed:
-//! the 0.1 N·m·s/rad default damping of every multibody DoF, armature and dry friction are
-//! zeroed, bodies never sleep, and colliders (the slave's tip ball only) have density 0.
+//! A fixed base and `N` links joined by revolute joints; link `i` has its joint at its local
+//! origin and the next joint (or the tip) at `(lᵢ, 0)`. What the links weigh comes from the
+//! arm's parameters ([`RapierArmParameters`]):
 //!
-//! A point mass `m_a` attached at the end effector **as inertia only** (the hand's `mh`, an
-//! environment's `me`; see [`teleop_sim::interaction::Hand::force_without_inertia`]) is added
-//! to link 2's mass and link 2's gravity scale is set to `(m2 + payload)/(m2 + payload + m_a)`,
-//! so that its weight stays that of `m2 + payload`. That is the analytic plant's
-//! `(M + m_a JᵀJ) q'' = … − G` exactly, without an extra body or joint.
+//! - **two-link point masses** ([`TwoLinkParams`], Craig's model, the analytic plant's closed
+//!   form): each link's only mass is a point mass with **zero rotational inertia** at its
+//!   distal end — `m1` at the elbow, `m2 + payload` at the tip — so rapier's joint-space mass
+//!   matrix `Σ Jᵢᵀ diag(mᵢ, mᵢ, 0) Jᵢ` is exactly `TwoLinkArm::joint_inertia`. A point mass
+//!   `m_a` attached at the end effector **as inertia only** (the hand's `mh`, an environment's
+//!   `me`; see [`teleop_sim::interaction::Hand::force_without_inertia`]) is added to link 2's
+//!   mass and link 2's gravity scale is set to `(m2 + payload)/(m2 + payload + m_a)`, so that
+//!   its weight stays that of `m2 + payload` (both masses sit at the same point);
+//! - **distributed links** (`[PlanarLink; N]`, [`teleop_core::PlanarArm`]): link `i` has mass
+//!   `mᵢ` at `(rᵢ, 0)` with rotational inertia `Iᵢ` about it (the payload merged into the last
+//!   link by [`links_with_payload`], as the analytic model does). The attached mass cannot be
+//!   merged into the last link here (its weightless share would move the link's weight off its
+//!   centre of mass), so it is a body of its own: mass `m_a` at the tip with zero rotational
+//!   inertia and gravity scale 0, welded to the last link by a fixed (zero-DoF) multibody
+//!   joint. It adds exactly `m_a Jₚᵀ Jₚ` (`Jₚ` the tip's translational rows), the analytic
+//!   plant's point mass. A rotational inertia of the hand or environment on `φ` would be that
+//!   body's angular inertia ([`AttachedInertia`], the one place to add it).
 //!
-//! Joint torques `τ = (τ1, τ2)` are applied as body torques `τ1 − τ2` on link 1 and `τ2` on
-//! link 2 (joint 2's actuator reacts on link 1): link 1 turns with `q1'`, link 2 with
-//! `q1' + q2'`, so the generalised force is `(τ1 − τ2 + τ2, τ2) = τ`.
+//! In both, rapier's defaults that would change the model are removed: the 0.1 N·m·s/rad
+//! default damping of every multibody DoF, armature and dry friction are zeroed, bodies never
+//! sleep, and colliders (the slave's tip ball only) have density 0.
+//!
+//! Joint torques `τ` are applied as body torques `τᵢ − τᵢ₊₁` on link `i` and `τ_N` on the
+//! last link (joint `i + 1`'s actuator reacts on link `i`): link `i` turns with
+//! `q1' + … + qᵢ'`, so the generalised force is `τ`.
 
 use crate::error::BuildError;
-use nalgebra::{Matrix2, Vector2};
+use nalgebra::{SMatrix, SVector, Vector2};
 use rapier2d_f64::prelude::*;
-use teleop_core::{CartesianArm, TwoLinkArm};
+use teleop_core::{CartesianArm, Matrix, PlanarArm, PlanarLink, PlanarTaskSpace, TwoLinkParams};
+use teleop_sim::arm_model::{ArmParameters, links_with_payload};
 use teleop_sim::plant::ArmSpec;
 
 /// Rapier's angular coordinate of a revolute joint in 2D (after the two linear ones).
 const ANGLE: usize = 2;
 
+/// What the hand or the environment attaches at the end effector as inertia without weight.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AttachedInertia {
+    /// Point mass at the tip (kg): `mh` or `me`.
+    pub mass: f64,
+}
+
+/// The link bodies an arm's parameters build in rapier.
+pub trait RapierArmParameters<const N: usize>: ArmParameters<N> {
+    /// Checks the parameters, naming the first bad field.
+    fn check(&self, side: &'static str) -> Result<(), BuildError>;
+    /// The `N` link bodies (mass properties and gravity scale) with `payload` (kg, with weight)
+    /// and `attached` (inertia only), from the base; each link's joint is at its local origin.
+    fn link_bodies(&self, payload: f64, attached: &AttachedInertia) -> [RigidBodyBuilder; N];
+    /// A body welded to the tip of the last link carrying what [`Self::link_bodies`] did not
+    /// take of `attached` (its local origin is the tip); `None` when there is nothing left.
+    fn tip_body(&self, attached: &AttachedInertia) -> Option<RigidBodyBuilder>;
+}
+
+/// A dynamic, never sleeping link body with the given mass properties and gravity scale.
+fn link_body(com: f64, mass: f64, inertia: f64, gravity_scale: f64) -> RigidBodyBuilder {
+    RigidBodyBuilder::dynamic()
+        .can_sleep(false)
+        .gravity_scale(gravity_scale)
+        .additional_mass_properties(MassProperties::new(Vector::new(com, 0.0), mass, inertia))
+}
+
+impl RapierArmParameters<2> for TwoLinkParams {
+    fn check(&self, side: &'static str) -> Result<(), BuildError> {
+        self.validate()
+            .map_err(|(field, value)| BuildError::ArmParameter { side, field, value })
+    }
+
+    fn link_bodies(&self, payload: f64, attached: &AttachedInertia) -> [RigidBodyBuilder; 2] {
+        let tip_mass = self.m2 + payload;
+        let m_a = attached.mass;
+        [
+            link_body(self.l1, self.m1, 0.0, 1.0),
+            link_body(self.l2, tip_mass + m_a, 0.0, tip_mass / (tip_mass + m_a)),
+        ]
+    }
+
+    fn tip_body(&self, _attached: &AttachedInertia) -> Option<RigidBodyBuilder> {
+        // The attached point mass is merged into link 2 (same point as its own mass).
+        None
+    }
+}
+
+impl<const N: usize> RapierArmParameters<N> for [PlanarLink; N]
+where
+    PlanarArm<N>: PlanarTaskSpace<N>,
+{
+    fn check(&self, side: &'static str) -> Result<(), BuildError> {
+        PlanarArm::new(*self, 0.0)
+            .validate()
+            .map_err(|(index, field, value)| BuildError::LinkParameter {
+                side,
+                index,
+                field,
+                value,
+            })
+    }
+
+    fn link_bodies(&self, payload: f64, _attached: &AttachedInertia) -> [RigidBodyBuilder; N] {
+        let links = links_with_payload(self, payload);
+        std::array::from_fn(|i| {
+            let l = &links[i];
+            link_body(l.com, l.mass, l.inertia, 1.0)
+        })
+    }
+
+    fn tip_body(&self, attached: &AttachedInertia) -> Option<RigidBodyBuilder> {
+        (attached.mass > 0.0).then(|| link_body(0.0, attached.mass, 0.0, 0.0))
+    }
+}
+
 /// Handles of one arm in a rapier world.
 #[derive(Debug, Clone, Copy)]
-pub struct MultibodyArm {
+pub struct MultibodyArm<const N: usize = 2, P: RapierArmParameters<N> = TwoLinkParams> {
     /// The true model (with payload), for kinematics and energy.
-    pub model: TwoLinkArm,
+    pub model: P::Model,
     /// The arm's specification (friction, initial pose).
-    pub spec: ArmSpec,
+    pub spec: ArmSpec<N, P>,
     /// Mass attached at the tip as inertia only (kg).
     pub attached_mass: f64,
     /// The fixed base.
     pub base: RigidBodyHandle,
-    /// Link 1 (shoulder to elbow).
-    pub link1: RigidBodyHandle,
-    /// Link 2 (elbow to end effector).
-    pub link2: RigidBodyHandle,
-    /// Joint 2's handle, which also gives the multibody.
-    pub joint2: MultibodyJointHandle,
+    /// The links from the base (link `N` ends at the end effector).
+    pub links: [RigidBodyHandle; N],
+    /// The attached inertia's own body welded to the tip, if it has one.
+    pub tip_body: Option<RigidBodyHandle>,
+    /// The last revolute joint's handle, which also gives the multibody.
+    pub last_joint: MultibodyJointHandle,
 }
 
 /// Joint positions and velocities read from the multibody.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct JointReading {
+pub struct JointReading<const N: usize = 2> {
     /// `q` (rad).
-    pub q: Vector2<f64>,
+    pub q: SVector<f64, N>,
     /// `q'` (rad/s).
-    pub qd: Vector2<f64>,
+    pub qd: SVector<f64, N>,
 }
 
-impl MultibodyArm {
-    /// Builds the arm in `bodies`/`joints`, at rest in `spec.initial_q`.
+impl<const N: usize, P: RapierArmParameters<N>> MultibodyArm<N, P> {
+    /// Builds the arm in `bodies`/`joints`, at rest in `spec.initial_q`. `N ≥ 1`.
     pub fn build(
         side: &'static str,
-        spec: &ArmSpec,
+        spec: &ArmSpec<N, P>,
         attached_mass: f64,
         gravity: f64,
         bodies: &mut RigidBodySet,
         joints: &mut MultibodyJointSet,
     ) -> Result<Self, BuildError> {
-        let p = spec.params;
-        let tip_mass = p.m2 + spec.payload;
-        let base = bodies.insert(RigidBodyBuilder::fixed());
-        let link = |com_x: f64, mass: f64, gravity_scale: f64| {
-            RigidBodyBuilder::dynamic()
-                .can_sleep(false)
-                .gravity_scale(gravity_scale)
-                .additional_mass_properties(MassProperties::new(Vector::new(com_x, 0.0), mass, 0.0))
+        let attached = AttachedInertia {
+            mass: attached_mass,
         };
-        let link1 = bodies.insert(link(p.l1, p.m1, 1.0));
-        let link2 = bodies.insert(link(
-            p.l2,
-            tip_mass + attached_mass,
-            tip_mass / (tip_mass + attached_mass),
-        ));
-        let j1 = RevoluteJointBuilder::new()
-            .local_anchor1(Vector::ZERO)
-            .local_anchor2(Vector::ZERO);
-        let j2 = RevoluteJointBuilder::new()
-            .local_anchor1(Vector::new(p.l1, 0.0))
-            .local_anchor2(Vector::ZERO);
-        joints
-            .insert(base, link1, j1, true)
-            .ok_or(BuildError::Multibody { side, joint: 1 })?;
-        let joint2 = joints
-            .insert(link1, link2, j2, true)
-            .ok_or(BuildError::Multibody { side, joint: 2 })?;
+        let lengths = spec.params.lengths();
+        let base = bodies.insert(RigidBodyBuilder::fixed());
+        let mut links = [base; N];
+        let mut parent = base;
+        let mut anchor = 0.0;
+        let mut last_joint = None;
+        for (i, body) in spec
+            .params
+            .link_bodies(spec.payload, &attached)
+            .into_iter()
+            .enumerate()
+        {
+            let link = bodies.insert(body);
+            let joint = RevoluteJointBuilder::new()
+                .local_anchor1(Vector::new(anchor, 0.0))
+                .local_anchor2(Vector::ZERO);
+            last_joint = Some(
+                joints
+                    .insert(parent, link, joint, true)
+                    .ok_or(BuildError::Multibody { side, joint: i + 1 })?,
+            );
+            links[i] = link;
+            parent = link;
+            anchor = lengths[i];
+        }
+        let last_joint = last_joint.ok_or(BuildError::Multibody { side, joint: 0 })?;
+        let tip_body = match spec.params.tip_body(&attached) {
+            Some(body) => {
+                let body = bodies.insert(body);
+                let weld = FixedJointBuilder::new()
+                    .local_anchor1(Vector::new(anchor, 0.0))
+                    .local_anchor2(Vector::ZERO);
+                joints
+                    .insert(parent, body, weld, true)
+                    .ok_or(BuildError::Multibody { side, joint: N + 1 })?;
+                Some(body)
+            }
+            None => None,
+        };
         let (mb, _) = joints
-            .get_mut(joint2)
-            .ok_or(BuildError::Multibody { side, joint: 2 })?;
+            .get_mut(last_joint)
+            .ok_or(BuildError::Multibody { side, joint: N })?;
         // Resolve the fixed root first (it starts as a 3-DoF free joint) so that the DoF
         // vectors have their final size, then zero rapier's model additions.
         mb.forward_kinematics(bodies, true);
         mb.damping_mut().fill(0.0);
         mb.armature_mut().fill(0.0);
         mb.frictions_mut().fill(0.0);
-        mb.apply_displacements(&[spec.initial_q[0], spec.initial_q[1]]);
+        mb.apply_displacements(spec.initial_q.as_slice());
         mb.forward_kinematics(bodies, false);
         mb.update_rigid_bodies(bodies, true);
         Ok(Self {
@@ -109,35 +213,45 @@ impl MultibodyArm {
             spec: *spec,
             attached_mass,
             base,
-            link1,
-            link2,
-            joint2,
+            links,
+            tip_body,
+            last_joint,
         })
+    }
+
+    /// The last link (the one that ends at the end effector).
+    pub fn last_link(&self) -> RigidBodyHandle {
+        self.links[N - 1]
+    }
+
+    /// The last link's length: where the tip sits in its frame (m).
+    pub fn tip_offset(&self) -> f64 {
+        self.spec.params.lengths()[N - 1]
     }
 
     fn multibody<'a>(&self, joints: &'a MultibodyJointSet) -> &'a Multibody {
         joints
-            .get(self.joint2)
+            .get(self.last_joint)
             .expect("the arm's multibody joint is never removed")
             .0
     }
 
     fn multibody_mut<'a>(&self, joints: &'a mut MultibodyJointSet) -> &'a mut Multibody {
         joints
-            .get_mut(self.joint2)
+            .get_mut(self.last_joint)
             .expect("the arm's multibody joint is never removed")
             .0
     }
 
     /// `q`, `q'` from the multibody's generalised coordinates.
-    pub fn joints(&self, joints: &MultibodyJointSet) -> JointReading {
+    pub fn joints(&self, joints: &MultibodyJointSet) -> JointReading<N> {
         let mb = self.multibody(joints);
-        let angle =
-            |link: usize| mb.link(link).expect("links 1 and 2 exist").joint().coords()[ANGLE];
         let v = mb.generalized_velocity();
         JointReading {
-            q: Vector2::new(angle(1), angle(2)),
-            qd: Vector2::new(v[0], v[1]),
+            q: SVector::<f64, N>::from_fn(|i, _| {
+                mb.link(i + 1).expect("links 1..=N exist").joint().coords()[ANGLE]
+            }),
+            qd: SVector::<f64, N>::from_fn(|i, _| v[i]),
         }
     }
 
@@ -147,37 +261,45 @@ impl MultibodyArm {
         &self,
         bodies: &mut RigidBodySet,
         joints: &mut MultibodyJointSet,
-        r: &JointReading,
+        r: &JointReading<N>,
     ) {
         let now = self.joints(joints);
         let mb = self.multibody_mut(joints);
         let dq = r.q - now.q;
-        mb.apply_displacements(&[dq[0], dq[1]]);
+        mb.apply_displacements(dq.as_slice());
         mb.forward_kinematics(bodies, false);
         mb.update_rigid_bodies(bodies, true);
         let mut v = mb.generalized_velocity_mut();
-        v[0] = r.qd[0];
-        v[1] = r.qd[1];
+        for i in 0..N {
+            v[i] = r.qd[i];
+        }
     }
 
     /// Sets rapier's (implicitly integrated) per-DoF damping (N·m·s/rad).
-    pub fn set_damping(&self, joints: &mut MultibodyJointSet, d: &Vector2<f64>) {
+    pub fn set_damping(&self, joints: &mut MultibodyJointSet, d: &SVector<f64, N>) {
         let damping = self.multibody_mut(joints).damping_mut();
-        damping[0] = d[0];
-        damping[1] = d[1];
+        for i in 0..N {
+            damping[i] = d[i];
+        }
     }
 
     /// Rapier's per-DoF damping, armature and dry friction (all zero unless set).
-    pub fn dof_extras(&self, joints: &MultibodyJointSet) -> [Vector2<f64>; 3] {
+    pub fn dof_extras(&self, joints: &MultibodyJointSet) -> [SVector<f64, N>; 3] {
         let mb = self.multibody(joints);
-        let v = |d: &rapier2d_f64::math::DVector| Vector2::new(d[0], d[1]);
+        let v = |d: &rapier2d_f64::math::DVector| SVector::<f64, N>::from_fn(|i, _| d[i]);
         [v(mb.damping()), v(mb.armature()), v(mb.frictions())]
     }
 
     /// Holds joint torques `tau` on the arm until the next call.
-    pub fn set_joint_torques(&self, bodies: &mut RigidBodySet, tau: &Vector2<f64>) {
-        for (h, t) in [(self.link1, tau[0] - tau[1]), (self.link2, tau[1])] {
-            let rb = &mut bodies[h];
+    pub fn set_joint_torques(&self, bodies: &mut RigidBodySet, tau: &SVector<f64, N>) {
+        for (i, h) in self.links.iter().enumerate() {
+            // Joint i + 1's actuator reacts on link i.
+            let t = if i + 1 < N {
+                tau[i] - tau[i + 1]
+            } else {
+                tau[i]
+            };
+            let rb = &mut bodies[*h];
             rb.reset_torques(false);
             rb.add_torque(t, false);
         }
@@ -189,37 +311,46 @@ impl MultibodyArm {
         &self,
         bodies: &RigidBodySet,
         joints: &mut MultibodyJointSet,
-    ) -> Option<Matrix2<f64>> {
+    ) -> Option<Matrix<N>> {
         let mb = self.multibody_mut(joints);
         // Re-runs forward kinematics and assembles the mass matrix with dt = 0.
         mb.dof_inverse_inertia(bodies);
         let lu = mb.inv_augmented_mass();
-        let mut inv = Matrix2::zeros();
-        for k in 0..2 {
-            let mut e = rapier2d_f64::math::DVector::zeros(2);
+        let mut inv = Matrix::<N>::zeros();
+        for k in 0..N {
+            let mut e = rapier2d_f64::math::DVector::zeros(N);
             e[k] = 1.0;
             let col = lu.solve(&e)?;
-            inv[(0, k)] = col[0];
-            inv[(1, k)] = col[1];
+            for r in 0..N {
+                inv[(r, k)] = col[r];
+            }
         }
         inv.try_inverse()
     }
 
-    /// Rapier's Jacobian of the tip (link 2's centre of mass) with respect to `q`, from the
-    /// multibody's body Jacobian (linear rows) of the last forward kinematics.
-    pub fn tip_jacobian(&self, joints: &MultibodyJointSet) -> Matrix2<f64> {
-        let j = self.multibody(joints).body_jacobian(2);
-        Matrix2::new(j[(0, 0)], j[(0, 1)], j[(1, 0)], j[(1, 1)])
+    /// Rapier's Jacobian of the tip with respect to `q`, from the multibody's body Jacobian of
+    /// the last link (of its centre of mass `c`: linear rows, then the angular row `Jω`) of
+    /// the last forward kinematics, moved to the tip `t` by `v_t = v_c + ω ẑ × (t − c)`: the
+    /// rows `(x, y)` for two links, `(x, y, φ)` for three.
+    pub fn tip_jacobian(&self, bodies: &RigidBodySet, joints: &MultibodyJointSet) -> Matrix<N> {
+        let j = self.multibody(joints).body_jacobian(N);
+        let c = bodies[self.last_link()].center_of_mass();
+        let d = self.tip_from_bodies(bodies) - Vector2::new(c.x, c.y);
+        SMatrix::from_fn(|r, k| match r {
+            0 => j[(0, k)] - d.y * j[(2, k)],
+            1 => j[(1, k)] + d.x * j[(2, k)],
+            _ => j[(2, k)],
+        })
     }
 
-    /// End-effector position of the multibody's link 2 body (its centre of mass is the tip).
+    /// End-effector position from the last link body's pose as rapier holds it.
     pub fn tip_from_bodies(&self, bodies: &RigidBodySet) -> Vector2<f64> {
-        let c = bodies[self.link2].center_of_mass();
-        Vector2::new(c.x, c.y)
+        let p = bodies[self.last_link()].position() * Vector::new(self.tip_offset(), 0.0);
+        Vector2::new(p.x, p.y)
     }
 
     /// End-effector position and velocity from the true kinematics.
-    pub fn cartesian(&self, r: &JointReading) -> (Vector2<f64>, Vector2<f64>) {
+    pub fn cartesian(&self, r: &JointReading<N>) -> (SVector<f64, N>, SVector<f64, N>) {
         (
             self.model.forward_kinematics(&r.q),
             self.model.jacobian(&r.q) * r.qd,

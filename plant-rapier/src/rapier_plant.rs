@@ -1,20 +1,25 @@
 //! [`RapierPlant`]: the master and slave arms in rapier2d, implementing
-//! [`teleop_sim::plant::Plant`].
+//! [`teleop_sim::plant::Plant`], for arms of `N` links ([`crate::multibody_arm`]: the two-link
+//! point masses by default, or `[PlanarLink; N]`).
 //!
 //! Per plant step `dt`, `substeps` times (`h = dt / substeps`), with the state at the start of
 //! the substep:
 //!
 //! - command torque `τ_cmd`: `Jᵀ f` through the **true** Jacobian for
-//!   [`Command::CartesianForce`], as given for [`Command::JointTorque`];
+//!   [`Command::CartesianForce`], as given for [`Command::JointTorque`] (for three links the
+//!   task space is `(x, y, φ)`: the `φ` component is a torque on the last link, which `Jᵀ`'s
+//!   row of ones maps to every joint);
 //! - interaction forces as force laws at the end effector, through `Jᵀ`: the hand's
 //!   `fh*(t) − bh x' − kh (x − rest)` on the master, `−fe` without inertia on the slave
-//!   (spring–damper environment, penalty wall); their masses are attached at the tip as
-//!   weightless inertia (see [`crate::multibody_arm`]);
+//!   (spring–damper environment, penalty wall), on `φ` the rotational spring–damper
+//!   ([`teleop_sim::interaction::RotationalImpedance`]) as a torque on the last link; their
+//!   masses are attached at the tip as weightless inertia (see [`crate::multibody_arm`]);
 //! - the arm's unmeasured constant disturbance force `ArmSpec::disturbance` at the tip;
 //! - Stribeck friction `τ_f(q')` per [`FrictionScheme`];
 //!
 //! then rapier's pipeline is stepped by `h`. A [`Environment::RigidWall`] is a fixed half-space
-//! collider touched only by the slave's tip ball (collision groups; the master has no collider);
+//! collider touched only by the slave's tip ball on its last link (collision groups; the master
+//! has no collider);
 //! its force is the contact impulse summed over the step divided by `dt`.
 //!
 //! Sensors after a step: `q`, `q'` from the multibody, `x`, `x'` from the true kinematics,
@@ -25,14 +30,14 @@
 
 use crate::error::BuildError;
 use crate::joint_friction::friction_slope;
-use crate::multibody_arm::{JointReading, MultibodyArm};
+use crate::multibody_arm::{JointReading, MultibodyArm, RapierArmParameters};
 use crate::settings::{FrictionScheme, RapierSettings};
 use crate::world::World;
-use nalgebra::{Matrix2, Vector2};
+use nalgebra::Vector2;
 use rapier2d_f64::prelude::*;
-use teleop_core::CartesianArm;
+use teleop_core::{CartesianArm, Matrix, TwoLinkParams};
 use teleop_sim::analytic_plant::{AnalyticArm, JointState};
-use teleop_sim::interaction::{Environment, Hand, Wall};
+use teleop_sim::interaction::{Environment, Hand, Wall, embed, planar};
 use teleop_sim::plant::{
     ArmSpec, Command, Commands, ContactReport, Plant, PlantError, PlantSpec, Sensors, Side,
     SideSensors,
@@ -46,20 +51,21 @@ pub(crate) struct RigidWallColliders {
     pub(crate) surface: ColliderHandle,
 }
 
-/// The master–slave plant simulated by rapier2d (f64).
-pub struct RapierPlant {
+/// The master–slave plant simulated by rapier2d (f64), with `N` joints per arm and arm
+/// parameters `P` (the paper's two-link point masses by default).
+pub struct RapierPlant<const N: usize = 2, P: RapierArmParameters<N> = TwoLinkParams> {
     world: World,
     settings: RapierSettings,
-    master: MultibodyArm,
-    slave: MultibodyArm,
-    hand: Hand,
-    environment: Environment,
+    master: MultibodyArm<N, P>,
+    slave: MultibodyArm<N, P>,
+    hand: Hand<N>,
+    environment: Environment<N>,
     rigid_wall: Option<RigidWallColliders>,
     time: f64,
     steps: u64,
-    commands: Commands,
-    sensors: Sensors,
-    contact: ContactReport,
+    commands: Commands<N>,
+    sensors: Sensors<N>,
+    contact: ContactReport<N>,
 }
 
 /// Collision group of the wall; the slave's tip is in [`TIP_GROUP`]. Each only sees the other.
@@ -67,17 +73,18 @@ const WALL_GROUP: Group = Group::GROUP_1;
 /// Collision group of the slave's end-effector ball.
 const TIP_GROUP: Group = Group::GROUP_2;
 
-pub(crate) fn validate_arm(side: &'static str, a: &ArmSpec) -> Result<(), BuildError> {
-    a.params
-        .validate()
-        .map_err(|(field, value)| BuildError::ArmParameter { side, field, value })?;
+pub(crate) fn validate_arm<const N: usize, P: RapierArmParameters<N>>(
+    side: &'static str,
+    a: &ArmSpec<N, P>,
+) -> Result<(), BuildError> {
+    a.params.check(side)?;
     if !(a.payload.is_finite() && a.payload >= 0.0) {
         return Err(BuildError::Payload {
             side,
             value: a.payload,
         });
     }
-    for index in 0..2 {
+    for index in 0..N {
         if !a.initial_q[index].is_finite() {
             return Err(BuildError::InitialPose {
                 side,
@@ -89,7 +96,7 @@ pub(crate) fn validate_arm(side: &'static str, a: &ArmSpec) -> Result<(), BuildE
     if !a.disturbance.iter().all(|v| v.is_finite()) {
         return Err(BuildError::Disturbance {
             side,
-            value: [a.disturbance.x, a.disturbance.y],
+            value: a.disturbance.iter().copied().collect(),
         });
     }
     a.friction
@@ -119,13 +126,15 @@ pub(crate) fn validate_wall(w: &Wall) -> Result<(), BuildError> {
 }
 
 /// Checks a plant specification, naming the first bad field.
-pub fn validate_spec(spec: &PlantSpec) -> Result<(), BuildError> {
+pub fn validate_spec<const N: usize, P: RapierArmParameters<N>>(
+    spec: &PlantSpec<N, P>,
+) -> Result<(), BuildError> {
     if !spec.gravity.is_finite() {
         return Err(BuildError::Gravity(spec.gravity));
     }
     validate_arm("master", &spec.master)?;
     validate_arm("slave", &spec.slave)?;
-    spec.hand.impedance.validate().map_err(BuildError::Hand)?;
+    spec.hand.validate().map_err(BuildError::Hand)?;
     spec.hand
         .exogenous
         .validate()
@@ -141,9 +150,12 @@ pub fn validate_spec(spec: &PlantSpec) -> Result<(), BuildError> {
             impedance,
             rest,
             exogenous,
-            ..
+            rotation,
         } => {
             impedance.validate().map_err(BuildError::Environment)?;
+            rotation
+                .validate()
+                .map_err(|m| BuildError::Environment(format!("rotation.{m}")))?;
             exogenous
                 .validate()
                 .map_err(|m| BuildError::Environment(format!("exogenous force: {m}")))?;
@@ -163,9 +175,9 @@ pub(crate) fn to_na(v: Vector) -> Vector2<f64> {
     Vector2::new(v.x, v.y)
 }
 
-impl RapierPlant {
+impl<const N: usize, P: RapierArmParameters<N>> RapierPlant<N, P> {
     /// Builds the plant at its initial state (at rest, zero commands).
-    pub fn new(spec: &PlantSpec, settings: RapierSettings) -> Result<Self, BuildError> {
+    pub fn new(spec: &PlantSpec<N, P>, settings: RapierSettings) -> Result<Self, BuildError> {
         settings.validate()?;
         validate_spec(spec)?;
         let mut world = World::new(spec.gravity, &settings);
@@ -202,7 +214,7 @@ impl RapierPlant {
             rigid_wall,
             time: 0.0,
             steps: 0,
-            commands: Commands::ZERO,
+            commands: Commands::zero(),
             sensors: Sensors {
                 master: zero_sensors(),
                 slave: zero_sensors(),
@@ -215,7 +227,7 @@ impl RapierPlant {
 
     pub(crate) fn build_wall(
         world: &mut World,
-        slave: &MultibodyArm,
+        slave: &MultibodyArm<N, P>,
         w: &Wall,
         settings: &RapierSettings,
     ) -> RigidWallColliders {
@@ -237,9 +249,10 @@ impl RapierPlant {
         let surface = world
             .colliders
             .insert_with_parent(surface, body, &mut world.bodies);
-        // Density 0: the collider adds no mass to link 2. Frictionless, like the penalty wall.
+        // Density 0: the collider adds no mass to the last link. Frictionless, like the
+        // penalty wall.
         let tip = ColliderBuilder::ball(r)
-            .translation(Vector::new(slave.spec.params.l2, 0.0))
+            .translation(Vector::new(slave.tip_offset(), 0.0))
             .density(0.0)
             .friction(0.0)
             .collision_groups(InteractionGroups::new(
@@ -249,7 +262,7 @@ impl RapierPlant {
             ));
         let tip = world
             .colliders
-            .insert_with_parent(tip, slave.link2, &mut world.bodies);
+            .insert_with_parent(tip, slave.last_link(), &mut world.bodies);
         RigidWallColliders {
             wall: *w,
             tip,
@@ -263,7 +276,7 @@ impl RapierPlant {
     }
 
     /// One arm's rapier handles and true model.
-    pub fn arm(&self, side: Side) -> &MultibodyArm {
+    pub fn arm(&self, side: Side) -> &MultibodyArm<N, P> {
         match side {
             Side::Master => &self.master,
             Side::Slave => &self.slave,
@@ -271,12 +284,12 @@ impl RapierPlant {
     }
 
     /// Joint positions and velocities of one arm, read from its multibody.
-    pub fn joint_reading(&self, side: Side) -> JointReading {
+    pub fn joint_reading(&self, side: Side) -> JointReading<N> {
         self.arm(side).joints(&self.world.multibody_joints)
     }
 
     /// Joint states `[master, slave]`, in the analytic plant's type.
-    pub fn joint_states(&self) -> [JointState; 2] {
+    pub fn joint_states(&self) -> [JointState<N>; 2] {
         [Side::Master, Side::Slave].map(|s| {
             let r = self.joint_reading(s);
             JointState { q: r.q, qd: r.qd }
@@ -285,24 +298,25 @@ impl RapierPlant {
 
     /// Rapier's joint-space mass matrix of one arm at its current pose (including the mass
     /// attached at the tip as `m_a JᵀJ`).
-    pub fn mass_matrix(&mut self, side: Side) -> Option<Matrix2<f64>> {
+    pub fn mass_matrix(&mut self, side: Side) -> Option<Matrix<N>> {
         let arm = *self.arm(side);
         arm.mass_matrix(&self.world.bodies, &mut self.world.multibody_joints)
     }
 
     /// Rapier's tip Jacobian of one arm (from its multibody's body Jacobian).
-    pub fn rapier_tip_jacobian(&self, side: Side) -> Matrix2<f64> {
-        self.arm(side).tip_jacobian(&self.world.multibody_joints)
+    pub fn rapier_tip_jacobian(&self, side: Side) -> Matrix<N> {
+        self.arm(side)
+            .tip_jacobian(&self.world.bodies, &self.world.multibody_joints)
     }
 
     /// Rapier's per-DoF `[damping, armature, dry friction]` of one arm.
-    pub fn dof_extras(&self, side: Side) -> [Vector2<f64>; 3] {
+    pub fn dof_extras(&self, side: Side) -> [teleop_core::Vector<N>; 3] {
         self.arm(side).dof_extras(&self.world.multibody_joints)
     }
 
     /// Moves one arm to a joint state; `x''` and the forces are re-evaluated from the true
     /// model's instantaneous response, as at time zero.
-    pub fn set_joint_state(&mut self, side: Side, state: &JointState) -> Result<(), PlantError> {
+    pub fn set_joint_state(&mut self, side: Side, state: &JointState<N>) -> Result<(), PlantError> {
         let arm = *self.arm(side);
         arm.set_joints(
             &mut self.world.bodies,
@@ -317,13 +331,13 @@ impl RapierPlant {
         self.initial_sensors()
     }
 
-    /// End-effector position of the slave's link-2 body as rapier holds it (for checking that
+    /// End-effector position on one arm's last link body as rapier holds it (for checking that
     /// rapier's forward kinematics match the true model).
     pub fn rapier_tip(&self, side: Side) -> Vector2<f64> {
         self.arm(side).tip_from_bodies(&self.world.bodies)
     }
 
-    fn command(&self, side: Side) -> Command {
+    fn command(&self, side: Side) -> Command<N> {
         match side {
             Side::Master => self.commands.master,
             Side::Slave => self.commands.slave,
@@ -335,9 +349,9 @@ impl RapierPlant {
         &self,
         side: Side,
         t: f64,
-        x: &Vector2<f64>,
-        xd: &Vector2<f64>,
-    ) -> Vector2<f64> {
+        x: &teleop_core::Vector<N>,
+        xd: &teleop_core::Vector<N>,
+    ) -> teleop_core::Vector<N> {
         match side {
             Side::Master => self.hand.force_without_inertia(t, x, xd),
             // The environment's force on the slave is −fe (zero for the rigid wall: the
@@ -414,17 +428,17 @@ impl RapierPlant {
     fn side_sensors(
         &self,
         side: Side,
-        r: &JointReading,
-        xdd: &Vector2<f64>,
+        r: &JointReading<N>,
+        xdd: &teleop_core::Vector<N>,
         wall_force_on_tip: Vector2<f64>,
-    ) -> SideSensors {
+    ) -> SideSensors<N> {
         let arm = self.arm(side);
         let (x, xd) = arm.cartesian(r);
         let force = match side {
             Side::Master => self.hand.force(self.time, &x, &xd, xdd),
             Side::Slave => match self.environment {
                 // The slave pushes the wall with the opposite of the wall's force on it.
-                Environment::RigidWall(_) => -wall_force_on_tip,
+                Environment::RigidWall(_) => -embed::<N>(&wall_force_on_tip),
                 _ => self.environment.force(self.time, &x, &xd, xdd),
             },
         };
@@ -438,16 +452,18 @@ impl RapierPlant {
         }
     }
 
-    fn contact_report(&self, wall_force_on_tip: Vector2<f64>) -> ContactReport {
+    fn contact_report(&self, wall_force_on_tip: Vector2<f64>) -> ContactReport<N> {
         let s = &self.sensors.slave;
+        // Walls see the tip's (x, y) only.
+        let (x, xd) = (planar(&s.x), planar(&s.xd));
         match &self.environment {
             Environment::RigidWall(w) => ContactReport {
-                force: wall_force_on_tip,
-                penetration: w.penetration(&s.x, &s.xd).0.max(0.0),
+                force: embed(&wall_force_on_tip),
+                penetration: w.penetration(&x, &xd).0.max(0.0),
             },
             Environment::CompliantWall(w) => ContactReport {
-                force: w.contact_force(&s.x, &s.xd),
-                penetration: w.penetration(&s.x, &s.xd).0.max(0.0),
+                force: embed(&w.contact_force(&x, &xd)),
+                penetration: w.penetration(&x, &xd).0.max(0.0),
             },
             _ => ContactReport {
                 force: -s.force,
@@ -485,18 +501,19 @@ pub(crate) fn wall_impulse_on_tip(
     if pair.collider2 == w.tip { i } else { -i }
 }
 
-pub(crate) fn zero_sensors() -> SideSensors {
+pub(crate) fn zero_sensors<const N: usize>() -> SideSensors<N> {
+    let z = teleop_core::Vector::<N>::zeros();
     SideSensors {
-        q: Vector2::zeros(),
-        qd: Vector2::zeros(),
-        x: Vector2::zeros(),
-        xd: Vector2::zeros(),
-        xdd: Vector2::zeros(),
-        force: Vector2::zeros(),
+        q: z,
+        qd: z,
+        x: z,
+        xd: z,
+        xdd: z,
+        force: z,
     }
 }
 
-impl Plant for RapierPlant {
+impl<const N: usize, P: RapierArmParameters<N>> Plant<N> for RapierPlant<N, P> {
     fn name(&self) -> &'static str {
         "rapier"
     }
@@ -505,7 +522,7 @@ impl Plant for RapierPlant {
         self.time
     }
 
-    fn set_commands(&mut self, commands: &Commands) {
+    fn set_commands(&mut self, commands: &Commands<N>) {
         self.commands = *commands;
         // Before the first step x'' is the model's instantaneous response, which depends on
         // the command; afterwards it is the acceleration realised by the last step.
@@ -556,11 +573,11 @@ impl Plant for RapierPlant {
         Ok(())
     }
 
-    fn sensors(&self) -> Sensors {
+    fn sensors(&self) -> Sensors<N> {
         self.sensors
     }
 
-    fn contact(&self) -> ContactReport {
+    fn contact(&self) -> ContactReport<N> {
         self.contact
     }
 

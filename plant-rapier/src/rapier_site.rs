@@ -1,5 +1,6 @@
 //! [`RapierSite`]: one arm with its hand or environment in a rapier2d world of its own,
-//! implementing [`teleop_sim::site::Site`].
+//! implementing [`teleop_sim::site::Site`], for arms of `N` links (see [`crate::rapier_plant`]
+//! for the task space `(x, y, φ)` of three links).
 //!
 //! Per internal step `dt` ([`Site::advance`]), `substeps` times (`h = dt / substeps`), with the
 //! state at the start of the substep:
@@ -28,38 +29,39 @@
 
 use crate::error::BuildError;
 use crate::joint_friction::friction_slope;
-use crate::multibody_arm::{JointReading, MultibodyArm};
+use crate::multibody_arm::{JointReading, MultibodyArm, RapierArmParameters};
 use crate::rapier_plant::{
     RapierPlant, RigidWallColliders, validate_arm, validate_wall, wall_impulse_on_tip, zero_sensors,
 };
 use crate::settings::{FrictionScheme, RapierSettings};
 use crate::world::World;
-use nalgebra::{Matrix2, Vector2};
-use teleop_core::CartesianArm;
+use nalgebra::Vector2;
+use teleop_core::{CartesianArm, Matrix, TwoLinkParams, Vector};
 use teleop_sim::analytic_plant::{AffineResponse, AnalyticArm, JointState};
 use teleop_sim::analytic_site::affine_feedthrough;
-use teleop_sim::interaction::{Environment, Wall};
+use teleop_sim::interaction::{Environment, Wall, embed, planar};
 use teleop_sim::plant::{ContactReport, PlantError, Side, SideSensors};
 use teleop_sim::site::{
     Site, SiteCommand, SiteFeedthrough, SiteInteraction, SiteSnapshot, SiteSpec,
 };
 
-/// One arm with its hand or environment, simulated by rapier2d (f64) in a world of its own.
-pub struct RapierSite {
+/// One arm with its hand or environment, simulated by rapier2d (f64) in a world of its own,
+/// with `N` joints and arm parameters `P` (the paper's two-link point masses by default).
+pub struct RapierSite<const N: usize = 2, P: RapierArmParameters<N> = TwoLinkParams> {
     world: World,
     settings: RapierSettings,
-    arm: MultibodyArm,
-    interaction: SiteInteraction,
+    arm: MultibodyArm<N, P>,
+    interaction: SiteInteraction<N>,
     rigid_wall: Option<RigidWallColliders>,
     step: f64,
     time: f64,
     steps: u64,
-    command: SiteCommand,
-    sensors: SideSensors,
-    contact: ContactReport,
+    command: SiteCommand<N>,
+    sensors: SideSensors<N>,
+    contact: ContactReport<N>,
 }
 
-impl Clone for RapierSite {
+impl<const N: usize, P: RapierArmParameters<N>> Clone for RapierSite<N, P> {
     /// An independent copy (a new rapier pipeline over copies of the sets, see
     /// [`World::duplicate`]).
     fn clone(&self) -> Self {
@@ -79,7 +81,7 @@ impl Clone for RapierSite {
     }
 }
 
-impl std::fmt::Debug for RapierSite {
+impl<const N: usize, P: RapierArmParameters<N>> std::fmt::Debug for RapierSite<N, P> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("RapierSite")
             .field("side", &self.side())
@@ -91,10 +93,12 @@ impl std::fmt::Debug for RapierSite {
 }
 
 /// Checks a hand or an environment, naming the first bad field.
-pub(crate) fn validate_interaction(i: &SiteInteraction) -> Result<(), BuildError> {
+pub(crate) fn validate_interaction<const N: usize>(
+    i: &SiteInteraction<N>,
+) -> Result<(), BuildError> {
     match i {
         SiteInteraction::Hand(hand) => {
-            hand.impedance.validate().map_err(BuildError::Hand)?;
+            hand.validate().map_err(BuildError::Hand)?;
             hand.exogenous
                 .validate()
                 .map_err(|m| BuildError::Hand(format!("exogenous force: {m}")))?;
@@ -105,14 +109,17 @@ pub(crate) fn validate_interaction(i: &SiteInteraction) -> Result<(), BuildError
                 )));
             }
         }
-        // Two links: no φ axis, so the rotational impedance is unused.
+        // Two links have no φ axis: their rotational impedance is NONE and unused.
         SiteInteraction::Environment(Environment::SpringDamper {
             impedance,
             rest,
             exogenous,
-            ..
+            rotation,
         }) => {
             impedance.validate().map_err(BuildError::Environment)?;
+            rotation
+                .validate()
+                .map_err(|m| BuildError::Environment(format!("rotation.{m}")))?;
             exogenous
                 .validate()
                 .map_err(|m| BuildError::Environment(format!("exogenous force: {m}")))?;
@@ -130,10 +137,14 @@ pub(crate) fn validate_interaction(i: &SiteInteraction) -> Result<(), BuildError
     Ok(())
 }
 
-impl RapierSite {
+impl<const N: usize, P: RapierArmParameters<N>> RapierSite<N, P> {
     /// Builds the site at rest in its initial pose at time 0 with no command; [`Site::step`]
     /// splits a step into internal steps of `step` (each `settings.substeps` pipeline calls).
-    pub fn new(spec: &SiteSpec, settings: RapierSettings, step: f64) -> Result<Self, BuildError> {
+    pub fn new(
+        spec: &SiteSpec<N, P>,
+        settings: RapierSettings,
+        step: f64,
+    ) -> Result<Self, BuildError> {
         settings.validate()?;
         if !spec.gravity.is_finite() {
             return Err(BuildError::Gravity(spec.gravity));
@@ -157,9 +168,9 @@ impl RapierSite {
             &mut world.multibody_joints,
         )?;
         let rigid_wall = match &spec.interaction {
-            SiteInteraction::Environment(Environment::RigidWall(w)) => {
-                Some(RapierPlant::build_wall(&mut world, &arm, w, &settings))
-            }
+            SiteInteraction::Environment(Environment::RigidWall(w)) => Some(
+                RapierPlant::<N, P>::build_wall(&mut world, &arm, w, &settings),
+            ),
             _ => None,
         };
         // A zero-length step makes rapier apply the new bodies' mass properties and build the
@@ -174,7 +185,7 @@ impl RapierSite {
             step,
             time: 0.0,
             steps: 0,
-            command: SiteCommand::ZERO,
+            command: SiteCommand::zero(),
             sensors: zero_sensors(),
             contact: ContactReport::default(),
         };
@@ -201,51 +212,52 @@ impl RapierSite {
     }
 
     /// The arm's rapier handles and true model.
-    pub fn arm(&self) -> &MultibodyArm {
+    pub fn arm(&self) -> &MultibodyArm<N, P> {
         &self.arm
     }
 
     /// The hand or environment.
-    pub fn interaction(&self) -> &SiteInteraction {
+    pub fn interaction(&self) -> &SiteInteraction<N> {
         &self.interaction
     }
 
     /// Joint positions and velocities, read from the multibody.
-    pub fn joint_reading(&self) -> JointReading {
+    pub fn joint_reading(&self) -> JointReading<N> {
         self.arm.joints(&self.world.multibody_joints)
     }
 
     /// Joint positions and velocities in the analytic plant's type.
-    pub fn joint_state(&self) -> JointState {
+    pub fn joint_state(&self) -> JointState<N> {
         let r = self.joint_reading();
         JointState { q: r.q, qd: r.qd }
     }
 
     /// Rapier's joint-space mass matrix at the current pose (including the mass attached at
     /// the tip as `m_a JᵀJ`).
-    pub fn mass_matrix(&mut self) -> Option<Matrix2<f64>> {
+    pub fn mass_matrix(&mut self) -> Option<Matrix<N>> {
         let arm = self.arm;
         arm.mass_matrix(&self.world.bodies, &mut self.world.multibody_joints)
     }
 
     /// Rapier's tip Jacobian (from the multibody's body Jacobian).
-    pub fn rapier_tip_jacobian(&self) -> Matrix2<f64> {
-        self.arm.tip_jacobian(&self.world.multibody_joints)
+    pub fn rapier_tip_jacobian(&self) -> Matrix<N> {
+        self.arm
+            .tip_jacobian(&self.world.bodies, &self.world.multibody_joints)
     }
 
     /// Rapier's per-DoF `[damping, armature, dry friction]`.
-    pub fn dof_extras(&self) -> [Vector2<f64>; 3] {
+    pub fn dof_extras(&self) -> [Vector<N>; 3] {
         self.arm.dof_extras(&self.world.multibody_joints)
     }
 
-    /// End-effector position of link 2's body as rapier holds it.
+    /// End-effector position on the last link's body as rapier holds it.
     pub fn rapier_tip(&self) -> Vector2<f64> {
         self.arm.tip_from_bodies(&self.world.bodies)
     }
 
     /// Moves the arm to a joint state; `x''` and the forces are re-evaluated from the true
     /// model's instantaneous response, as at time zero.
-    pub fn set_joint_state(&mut self, state: &JointState) -> Result<(), PlantError> {
+    pub fn set_joint_state(&mut self, state: &JointState<N>) -> Result<(), PlantError> {
         let arm = self.arm;
         arm.set_joints(
             &mut self.world.bodies,
@@ -307,7 +319,7 @@ impl RapierSite {
         Ok(())
     }
 
-    fn instantaneous_response(&self, r: &JointReading) -> Result<AffineResponse, PlantError> {
+    fn instantaneous_response(&self, r: &JointReading<N>) -> Result<AffineResponse<N>, PlantError> {
         let analytic = AnalyticArm {
             model: self.arm.model,
             spec: self.arm.spec,
@@ -328,14 +340,16 @@ impl RapierSite {
 
     fn side_sensors(
         &self,
-        r: &JointReading,
-        xdd: &Vector2<f64>,
+        r: &JointReading<N>,
+        xdd: &Vector<N>,
         wall_force_on_tip: Vector2<f64>,
-    ) -> SideSensors {
+    ) -> SideSensors<N> {
         let (x, xd) = self.arm.cartesian(r);
         let force = match &self.interaction {
             // The slave pushes the wall with the opposite of the wall's force on it.
-            SiteInteraction::Environment(Environment::RigidWall(_)) => -wall_force_on_tip,
+            SiteInteraction::Environment(Environment::RigidWall(_)) => {
+                -embed::<N>(&wall_force_on_tip)
+            }
             i => i.as_interaction().measured_force(self.time, &x, &xd, xdd),
         };
         SideSensors {
@@ -348,19 +362,20 @@ impl RapierSite {
         }
     }
 
-    fn contact_report(&self, wall_force_on_tip: Vector2<f64>) -> ContactReport {
+    fn contact_report(&self, wall_force_on_tip: Vector2<f64>) -> ContactReport<N> {
         let s = &self.sensors;
         match &self.interaction {
+            // The wall sees the tip's (x, y) only.
             SiteInteraction::Environment(Environment::RigidWall(w)) => ContactReport {
-                force: wall_force_on_tip,
-                penetration: w.penetration(&s.x, &s.xd).0.max(0.0),
+                force: embed(&wall_force_on_tip),
+                penetration: w.penetration(&planar(&s.x), &planar(&s.xd)).0.max(0.0),
             },
             i => i.contact(s),
         }
     }
 }
 
-impl Site for RapierSite {
+impl<const N: usize, P: RapierArmParameters<N>> Site<N> for RapierSite<N, P> {
     fn side(&self) -> Side {
         self.interaction.side()
     }
@@ -377,11 +392,11 @@ impl Site for RapierSite {
         self.step
     }
 
-    fn command(&self) -> SiteCommand {
+    fn command(&self) -> SiteCommand<N> {
         self.command
     }
 
-    fn set_command(&mut self, command: &SiteCommand) {
+    fn set_command(&mut self, command: &SiteCommand<N>) {
         self.command = *command;
         // Before the first step x'' is the model's instantaneous response, which depends on
         // the command; afterwards it is the acceleration realised by the last step.
@@ -397,14 +412,18 @@ impl Site for RapierSite {
         }
         let c = self.command;
         if !c.f.iter().chain(c.tau.iter()).all(|v| v.is_finite()) {
+            let list = |v: &Vector<N>| {
+                v.iter()
+                    .map(|x| x.to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            };
             return Err(PlantError::Unsupported(format!(
-                "{} site at t = {:.6} s: command f = [{}, {}] N, tau = [{}, {}] N.m is not finite",
+                "{} site at t = {:.6} s: command f = [{}] N, tau = [{}] N.m is not finite",
                 self.side().name(),
                 self.time,
-                c.f.x,
-                c.f.y,
-                c.tau.x,
-                c.tau.y
+                list(&c.f),
+                list(&c.tau)
             )));
         }
         let n = self.settings.substeps;
@@ -443,19 +462,19 @@ impl Site for RapierSite {
         Ok(())
     }
 
-    fn sensors(&self) -> SideSensors {
+    fn sensors(&self) -> SideSensors<N> {
         self.sensors
     }
 
-    fn contact(&self) -> ContactReport {
+    fn contact(&self) -> ContactReport<N> {
         self.contact
     }
 
-    fn friction_torque(&self) -> Vector2<f64> {
+    fn friction_torque(&self) -> Vector<N> {
         self.arm.spec.friction.torque(&self.sensors.qd)
     }
 
-    fn exogenous_force(&self) -> Vector2<f64> {
+    fn exogenous_force(&self) -> Vector<N> {
         self.interaction.exogenous_force(self.time)
     }
 
@@ -464,13 +483,13 @@ impl Site for RapierSite {
         self.arm.model.energy(&r.q, &r.qd)
     }
 
-    fn feedthrough(&self) -> SiteFeedthrough {
+    fn feedthrough(&self) -> SiteFeedthrough<N> {
         if self.steps != 0 {
-            return SiteFeedthrough::ZERO;
+            return SiteFeedthrough::zero();
         }
         match self.instantaneous_response(&self.joint_reading()) {
             Ok(resp) => affine_feedthrough(&resp, &self.interaction),
-            Err(_) => SiteFeedthrough::ZERO,
+            Err(_) => SiteFeedthrough::zero(),
         }
     }
 }
@@ -478,16 +497,16 @@ impl Site for RapierSite {
 /// A [`RapierSite`]'s dynamic state: the rapier sets (bodies, colliders, joints, multibodies,
 /// islands, broad and narrow phase, CCD; the pipeline holds only scratch memory), time, step
 /// count, command and the outputs of the last step.
-pub struct RapierSiteState {
+pub struct RapierSiteState<const N: usize = 2> {
     pub(crate) world: World,
     pub(crate) time: f64,
     pub(crate) steps: u64,
-    pub(crate) command: SiteCommand,
-    pub(crate) sensors: SideSensors,
-    pub(crate) contact: ContactReport,
+    pub(crate) command: SiteCommand<N>,
+    pub(crate) sensors: SideSensors<N>,
+    pub(crate) contact: ContactReport<N>,
 }
 
-impl Clone for RapierSiteState {
+impl<const N: usize> Clone for RapierSiteState<N> {
     fn clone(&self) -> Self {
         Self {
             world: self.world.duplicate(),
@@ -500,10 +519,10 @@ impl Clone for RapierSiteState {
     }
 }
 
-impl SiteSnapshot for RapierSite {
-    type Snapshot = RapierSiteState;
+impl<const N: usize, P: RapierArmParameters<N>> SiteSnapshot for RapierSite<N, P> {
+    type Snapshot = RapierSiteState<N>;
 
-    fn snapshot(&self) -> RapierSiteState {
+    fn snapshot(&self) -> RapierSiteState<N> {
         RapierSiteState {
             world: self.world.duplicate(),
             time: self.time,
@@ -514,7 +533,7 @@ impl SiteSnapshot for RapierSite {
         }
     }
 
-    fn restore(&mut self, s: &RapierSiteState) {
+    fn restore(&mut self, s: &RapierSiteState<N>) {
         self.world = s.world.duplicate();
         self.time = s.time;
         self.steps = s.steps;
