@@ -35,16 +35,31 @@ use nalgebra::{SMatrix, SVector, Vector2};
 use rapier2d_f64::prelude::*;
 use teleop_core::{CartesianArm, Matrix, PlanarArm, PlanarLink, PlanarTaskSpace, TwoLinkParams};
 use teleop_sim::arm_model::{ArmParameters, links_with_payload};
+use teleop_sim::arm_site::Interaction;
 use teleop_sim::plant::ArmSpec;
 
 /// Rapier's angular coordinate of a revolute joint in 2D (after the two linear ones).
 const ANGLE: usize = 2;
 
 /// What the hand or the environment attaches at the end effector as inertia without weight.
+///
+/// [`AttachedInertia::of`] is the one place that reads it from the hand or environment; a
+/// rotational inertia on `φ` (the hand mass's analogue on the angle) would be a field here,
+/// read there and given to the tip body as its angular inertia in
+/// [`RapierArmParameters::tip_body`].
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct AttachedInertia {
     /// Point mass at the tip (kg): `mh` or `me`.
     pub mass: f64,
+}
+
+impl AttachedInertia {
+    /// The inertia the hand (master) or the environment (slave) attaches at the tip.
+    pub fn of<const N: usize>(interaction: &Interaction<'_, N>) -> Self {
+        Self {
+            mass: interaction.attached_mass(),
+        }
+    }
 }
 
 /// The link bodies an arm's parameters build in rapier.
@@ -145,18 +160,16 @@ pub struct JointReading<const N: usize = 2> {
 }
 
 impl<const N: usize, P: RapierArmParameters<N>> MultibodyArm<N, P> {
-    /// Builds the arm in `bodies`/`joints`, at rest in `spec.initial_q`. `N ≥ 1`.
+    /// Builds the arm in `bodies`/`joints`, at rest in `spec.initial_q`, with `attached` at
+    /// the tip. `N ≥ 1`.
     pub fn build(
         side: &'static str,
         spec: &ArmSpec<N, P>,
-        attached_mass: f64,
+        attached: &AttachedInertia,
         gravity: f64,
         bodies: &mut RigidBodySet,
         joints: &mut MultibodyJointSet,
     ) -> Result<Self, BuildError> {
-        let attached = AttachedInertia {
-            mass: attached_mass,
-        };
         let lengths = spec.params.lengths();
         let base = bodies.insert(RigidBodyBuilder::fixed());
         let mut links = [base; N];
@@ -165,7 +178,7 @@ impl<const N: usize, P: RapierArmParameters<N>> MultibodyArm<N, P> {
         let mut last_joint = None;
         for (i, body) in spec
             .params
-            .link_bodies(spec.payload, &attached)
+            .link_bodies(spec.payload, attached)
             .into_iter()
             .enumerate()
         {
@@ -183,7 +196,7 @@ impl<const N: usize, P: RapierArmParameters<N>> MultibodyArm<N, P> {
             anchor = lengths[i];
         }
         let last_joint = last_joint.ok_or(BuildError::Multibody { side, joint: 0 })?;
-        let tip_body = match spec.params.tip_body(&attached) {
+        let tip_body = match spec.params.tip_body(attached) {
             Some(body) => {
                 let body = bodies.insert(body);
                 let weld = FixedJointBuilder::new()
@@ -211,7 +224,7 @@ impl<const N: usize, P: RapierArmParameters<N>> MultibodyArm<N, P> {
         Ok(Self {
             model: spec.arm(gravity),
             spec: *spec,
-            attached_mass,
+            attached_mass: attached.mass,
             base,
             links,
             tip_body,

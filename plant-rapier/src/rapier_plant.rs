@@ -30,13 +30,14 @@
 
 use crate::error::BuildError;
 use crate::joint_friction::friction_slope;
-use crate::multibody_arm::{JointReading, MultibodyArm, RapierArmParameters};
+use crate::multibody_arm::{AttachedInertia, JointReading, MultibodyArm, RapierArmParameters};
 use crate::settings::{FrictionScheme, RapierSettings};
 use crate::world::World;
 use nalgebra::Vector2;
 use rapier2d_f64::prelude::*;
 use teleop_core::{CartesianArm, Matrix, TwoLinkParams};
 use teleop_sim::analytic_plant::{AnalyticArm, JointState};
+use teleop_sim::arm_site::Interaction;
 use teleop_sim::interaction::{Environment, Hand, Wall, embed, planar};
 use teleop_sim::plant::{
     ArmSpec, Command, Commands, ContactReport, Plant, PlantError, PlantSpec, Sensors, Side,
@@ -184,7 +185,7 @@ impl<const N: usize, P: RapierArmParameters<N>> RapierPlant<N, P> {
         let master = MultibodyArm::build(
             "master",
             &spec.master,
-            spec.hand.impedance.mass,
+            &AttachedInertia::of(&Interaction::Hand(&spec.hand)),
             spec.gravity,
             &mut world.bodies,
             &mut world.multibody_joints,
@@ -192,7 +193,7 @@ impl<const N: usize, P: RapierArmParameters<N>> RapierPlant<N, P> {
         let slave = MultibodyArm::build(
             "slave",
             &spec.slave,
-            spec.environment.attached_mass(),
+            &AttachedInertia::of(&Interaction::Environment(&spec.environment)),
             spec.gravity,
             &mut world.bodies,
             &mut world.multibody_joints,
