@@ -7,7 +7,7 @@ use crate::closed_loop::{
     Mode, NativeController, NativeSampled, NominalModels, SimError, Trajectory, run_continuous,
     run_sampled,
 };
-use crate::scenario::Scenario;
+use crate::scenario::{Scenario, THREE, ThreeLinkScenario};
 
 /// Builds the native controller of a scenario.
 pub fn native_controller(s: &Scenario) -> Result<NativeController, SimError> {
@@ -39,4 +39,23 @@ pub fn run_analytic(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<Traje
             )
         }
     }
+}
+
+/// Runs a three-link scenario on the analytic plant with the native controller, in
+/// continuous mode (the 6 × 6 loop solve). Sampled mode is two-link only for now (issue 10).
+pub fn run_three_link(
+    s: &ThreeLinkScenario,
+    progress: &mut dyn FnMut(f64),
+) -> Result<Trajectory<THREE>, SimError> {
+    if s.settings.mode != Mode::Continuous {
+        return Err(SimError::Settings(
+            "simulation.mode: sampled mode is two-link only for now (issue 10); three-link \
+             scenarios run in continuous mode"
+                .into(),
+        ));
+    }
+    let controller = teleop_core::DobController::new(s.controller)
+        .map_err(|source| SimError::Controller { time: 0.0, source })?;
+    let mut plant = s.analytic_plant()?;
+    run_continuous(&mut plant, &controller, &s.settings, progress)
 }

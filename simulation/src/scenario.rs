@@ -18,8 +18,8 @@ use nalgebra::{Matrix2, Vector2};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use teleop_core::{
-    CartesianArm, ControllerConfig, FilterCutoffs, FilterForm, Gains, Switches, TwoLinkArm,
-    TwoLinkParams, theorem,
+    CartesianArm, ControllerConfig, FilterCutoffs, FilterForm, Gains, Matrix, PlanarArm,
+    PlanarLink, Switches, TwoLinkArm, TwoLinkParams, Vector, theorem,
 };
 
 /// A field that failed validation, with the reason.
@@ -643,12 +643,47 @@ fn unit_normal(field: &str, a: &Xy) -> Result<Vector2<f64>, ScenarioError> {
     Ok(n / len)
 }
 
-impl ScenarioFile {
-    /// `simulation.coupling` or the mode's default (see [`Scenario::coupling`]).
+/// The measurement filters of `[controller.filters]` in `mode` at the controller `period`,
+/// naming the key of the first problem.
+fn filter_cutoffs(
+    f: &FiltersSection,
+    mode: ModeName,
+    period: f64,
+) -> Result<FilterCutoffs, ScenarioError> {
+    let form = match (f.form, mode) {
+        (None, mode) => FilterFormName::default_for(mode),
+        (Some(FilterFormName::Digital), ModeName::Continuous) => {
+            return Err(bad(
+                "controller.filters.form",
+                "the digital form is a discrete-time filter at the controller period and \
+                     continuous mode has no period: use form = \"zoh_state\" (the continuous \
+                     filter) or mode = \"sampled\"",
+            ));
+        }
+        (Some(form), _) => form,
+    };
+    let filters = FilterCutoffs {
+        acceleration_hz: f.acceleration_hz,
+        force_hz: f.force_hz,
+        form: match form {
+            FilterFormName::ZohState => FilterForm::ZohState,
+            FilterFormName::Digital => FilterForm::Digital { period },
+        },
+    };
+    filters.validate().map_err(|(n, v)| {
+        bad(
+            format!("controller.filters.{n}"),
+            format!("{v} must be positive"),
+        )
+    })?;
+    Ok(filters)
+}
+
+impl SimulationSection {
+    /// `coupling` or the mode's default (see [`Scenario::coupling`]).
     pub fn coupling(&self) -> Coupling {
-        let sim = &self.simulation;
-        sim.coupling.map_or(
-            match sim.mode {
+        self.coupling.map_or(
+            match self.mode {
                 ModeName::Continuous => Coupling::Exact,
                 ModeName::Sampled => Coupling::Sampled,
             },
@@ -656,10 +691,10 @@ impl ScenarioFile {
         )
     }
 
-    /// Validates every value and assembles the run.
-    pub fn build(&self) -> Result<Scenario, ScenarioError> {
-        let gravity = non_negative("gravity", self.gravity)?;
-        let sim = &self.simulation;
+    /// Validates the section (time grid, mode, plant, couplings, FMU paths) and builds the
+    /// loop settings, naming the key of the first problem.
+    pub fn loop_settings(&self) -> Result<LoopSettings, ScenarioError> {
+        let sim = self;
         let mode = match sim.mode {
             ModeName::Continuous => Mode::Continuous,
             ModeName::Sampled => Mode::Sampled,
@@ -762,7 +797,7 @@ impl ScenarioFile {
                 ));
             }
         }
-        let settings = LoopSettings {
+        Ok(LoopSettings {
             mode,
             duration,
             step,
@@ -776,7 +811,22 @@ impl ScenarioFile {
             integrator: sim
                 .integrator
                 .integrator(positive("simulation.tolerance", sim.tolerance)?),
-        };
+        })
+    }
+}
+
+impl ScenarioFile {
+    /// `simulation.coupling` or the mode's default (see [`Scenario::coupling`]).
+    pub fn coupling(&self) -> Coupling {
+        self.simulation.coupling()
+    }
+
+    /// Validates every value and assembles the run.
+    pub fn build(&self) -> Result<Scenario, ScenarioError> {
+        let gravity = non_negative("gravity", self.gravity)?;
+        let sim = &self.simulation;
+        let settings = sim.loop_settings()?;
+        let period = settings.controller_period;
 
         let c = &self.controller;
         let tol = positive("controller.singularity_tolerance", c.singularity_tolerance)?;
@@ -931,32 +981,7 @@ impl ScenarioFile {
         if !c.gamma.is_finite() {
             return Err(bad("controller.gamma", "must be finite"));
         }
-        let form = match (c.filters.form, sim.mode) {
-            (None, mode) => FilterFormName::default_for(mode),
-            (Some(FilterFormName::Digital), ModeName::Continuous) => {
-                return Err(bad(
-                    "controller.filters.form",
-                    "the digital form is a discrete-time filter at the controller period and \
-                     continuous mode has no period: use form = \"zoh_state\" (the continuous \
-                     filter) or mode = \"sampled\"",
-                ));
-            }
-            (Some(form), _) => form,
-        };
-        let filters = FilterCutoffs {
-            acceleration_hz: c.filters.acceleration_hz,
-            force_hz: c.filters.force_hz,
-            form: match form {
-                FilterFormName::ZohState => FilterForm::ZohState,
-                FilterFormName::Digital => FilterForm::Digital { period },
-            },
-        };
-        filters.validate().map_err(|(n, v)| {
-            bad(
-                format!("controller.filters.{n}"),
-                format!("{v} must be positive"),
-            )
-        })?;
+        let filters = filter_cutoffs(&c.filters, sim.mode, period)?;
         let r = &self.rapier;
         positive(
             "rapier.contact_natural_frequency",
@@ -991,6 +1016,674 @@ impl ScenarioFile {
             },
             settings,
         })
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// Three-link scenarios: arms as link lists, task space (x, y, φ).
+// ---------------------------------------------------------------------------------------
+
+/// The number of joints of a three-link scenario's arms.
+pub const THREE: usize = 3;
+
+/// One link of `[master.arm]` / `[master.nominal]` (the three-link FMU's
+/// `master.nominal.link[i].mass|length|com|inertia`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkSection {
+    /// Mass (kg).
+    pub mass: f64,
+    /// Length from this joint to the next (or the tip) (m).
+    pub length: f64,
+    /// Centre of mass from this joint, along the link (m).
+    pub com: f64,
+    /// Inertia about the centre of mass (kg·m²).
+    pub inertia: f64,
+}
+
+/// `[master.arm]` / `[master.nominal]`: the links from the base.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinksSection {
+    /// The links, base first.
+    pub links: Vec<LinkSection>,
+}
+
+/// `[master.friction]` of a three-link arm: Stribeck coefficients, one per joint.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FrictionListSection {
+    /// Coulomb `Fc` per joint (N·m).
+    pub coulomb: Vec<f64>,
+    /// Static `Fs` per joint (N·m).
+    #[serde(rename = "static")]
+    pub static_: Vec<f64>,
+    /// Viscous `Fv` per joint (N·m·s/rad).
+    pub viscous: Vec<f64>,
+    /// Stribeck velocity `vs` per joint (rad/s).
+    pub stribeck_velocity: Vec<f64>,
+    /// `tanh(qd/ε)` regularisation of `sgn` (rad/s); 0 = exact sign.
+    pub epsilon: f64,
+}
+
+/// `[master]` / `[slave]` of a three-link scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkArmSection {
+    /// The true (physical) links.
+    pub arm: LinksSection,
+    /// The nominal links the controller uses.
+    pub nominal: LinksSection,
+    /// Initial joint angles (degrees), one per joint; the arm starts at rest.
+    pub initial_q_deg: Vec<f64>,
+    /// Extra point mass at the end effector unknown to the controller (kg).
+    #[serde(default)]
+    pub payload: f64,
+    /// Joint friction.
+    pub friction: FrictionListSection,
+    /// Constant unmeasured task-space force `(Fx, Fy, τφ)` on the end effector (N, N·m);
+    /// zero if omitted.
+    #[serde(default)]
+    pub constant_disturbance: Option<Vec<f64>>,
+}
+
+/// `rotation = { damping, stiffness }` of the hand or the spring–damper environment: the
+/// rotational spring–damper on `φ` (N·m·s/rad, N·m/rad).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RotationSection {
+    /// `bφ` (N·m·s/rad).
+    pub damping: f64,
+    /// `kφ` (N·m/rad).
+    pub stiffness: f64,
+}
+
+impl From<RotationSection> for RotationalImpedance {
+    fn from(r: RotationSection) -> Self {
+        Self {
+            damping: r.damping,
+            stiffness: r.stiffness,
+        }
+    }
+}
+
+/// `[hand]` of a three-link scenario: the paper's keys plus `rotation`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkHandSection {
+    /// `mh` (kg), on `x, y`.
+    pub mass: f64,
+    /// `bh` (N·s/m).
+    pub damping: f64,
+    /// `kh` (N/m).
+    pub stiffness: f64,
+    /// The rotational spring–damper on `φ`.
+    pub rotation: RotationSection,
+    /// Spring rest position `(x, y)`; the rest angle is the initial `φ`.
+    #[serde(default)]
+    pub rest: RestPosition,
+    /// Operator force `fh*(t)` on `x, y`.
+    #[serde(default)]
+    pub exogenous: ForceProfile,
+}
+
+/// `[environment]` of a three-link scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum LinkEnvironmentSection {
+    /// `Ze = me s² + be s + ke` on `x, y` and a rotational spring–damper on `φ`.
+    SpringDamper {
+        /// `me` (kg).
+        mass: f64,
+        /// `be` (N·s/m).
+        damping: f64,
+        /// `ke` (N/m).
+        stiffness: f64,
+        /// The rotational spring–damper on `φ`.
+        rotation: RotationSection,
+        /// Spring rest position `(x, y)`; the rest angle is the initial `φ`.
+        #[serde(default)]
+        rest: RestPosition,
+        /// `fe*(t)` on `x, y`.
+        #[serde(default)]
+        exogenous: ForceProfile,
+    },
+    /// A penalty wall on `x, y` (no torque on `φ`).
+    CompliantWall {
+        /// A point on the surface (m).
+        point: Xy,
+        /// Outward normal (normalised on load).
+        normal: Xy,
+        /// Stiffness (N/m).
+        stiffness: f64,
+        /// Damping (N·s/m).
+        damping: f64,
+    },
+    /// Nothing to touch.
+    Free,
+}
+
+/// A gain of `N` axes: `[a, b, c]` for a diagonal matrix or `[[…], […], […]]` row by row.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum GainList {
+    /// Diagonal entries.
+    Diagonal(Vec<f64>),
+    /// Full matrix, rows.
+    Full(Vec<Vec<f64>>),
+}
+
+impl GainList {
+    /// The `N × N` matrix, or an error naming `field` and both sizes.
+    pub fn matrix<const N: usize>(&self, field: &str) -> Result<Matrix<N>, ScenarioError> {
+        match self {
+            Self::Diagonal(d) => {
+                let d = vector::<N>(field, d)?;
+                Ok(Matrix::<N>::from_diagonal(&d))
+            }
+            Self::Full(rows) => {
+                if rows.len() != N || rows.iter().any(|r| r.len() != N) {
+                    return Err(bad(
+                        field,
+                        format!(
+                            "a {N} × {N} matrix needs {N} rows of {N} entries (got {} rows of \
+                             {:?} entries)",
+                            rows.len(),
+                            rows.iter().map(Vec::len).collect::<Vec<_>>()
+                        ),
+                    ));
+                }
+                Ok(Matrix::<N>::from_fn(|i, j| rows[i][j]))
+            }
+        }
+    }
+}
+
+/// `[controller.gains]` of a three-link scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GainListsSection {
+    /// `Kmv` (1/s).
+    pub kmv: GainList,
+    /// `Kmp` (1/s²).
+    pub kmp: GainList,
+    /// `Ksv` (1/s).
+    pub ksv: GainList,
+    /// `Ksp` (1/s²).
+    pub ksp: GainList,
+    /// `Cmf` (1/kg on `x, y`; 1/(kg·m²) on `φ`).
+    pub cmf: GainList,
+    /// `Csf`.
+    pub csf: GainList,
+    /// `Lm` (1/s).
+    pub lm: GainList,
+    /// `Ls` (1/s).
+    pub ls: GainList,
+}
+
+/// `[controller]` of a three-link scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkControllerSection {
+    /// Use the disturbance observers.
+    pub observer: bool,
+    /// Keep the acceleration terms of `C1`, `C4` (Remark 2).
+    pub acceleration_terms: bool,
+    /// `γ` of (18)–(19).
+    pub gamma: f64,
+    /// Gains.
+    pub gains: GainListsSection,
+    /// Measurement filters.
+    #[serde(default)]
+    pub filters: FiltersSection,
+    /// Smallest `|sin q2|` the nominal models accept.
+    #[serde(default = "default_singularity")]
+    pub singularity_tolerance: f64,
+}
+
+/// A three-link scenario file: the two-link file's sections with link lists, per-joint
+/// vectors, gains of three axes and the rotational impedances on `φ`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkScenarioFile {
+    /// Short name, used in reports.
+    pub name: String,
+    /// What the scenario shows.
+    #[serde(default)]
+    pub description: String,
+    /// Gravity along −y (m/s²).
+    pub gravity: f64,
+    /// Time grid and mode (the same keys as a two-link scenario).
+    pub simulation: SimulationSection,
+    /// The master arm.
+    pub master: LinkArmSection,
+    /// The slave arm.
+    pub slave: LinkArmSection,
+    /// The operator's hand.
+    pub hand: LinkHandSection,
+    /// What the slave touches.
+    pub environment: LinkEnvironmentSection,
+    /// Controller and observers.
+    pub controller: LinkControllerSection,
+    /// How the summary measures settling.
+    #[serde(default)]
+    pub summary: SummarySection,
+}
+
+/// The three-link arms' links.
+pub type Links3 = [PlanarLink; THREE];
+
+/// A validated three-link scenario, ready to run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ThreeLinkScenario {
+    /// The file it came from.
+    pub file: LinkScenarioFile,
+    /// Plant specification.
+    pub plant: PlantSpec<THREE, Links3>,
+    /// Controller configuration with the nominal models.
+    pub controller: ControllerConfig<THREE, PlanarArm<THREE>, PlanarArm<THREE>>,
+    /// Loop settings.
+    pub settings: LoopSettings,
+}
+
+/// A scenario of either arm family: the two-link file (`[master.true]`) or a link list
+/// (`[master.arm]`).
+#[derive(Debug, Clone, PartialEq)]
+pub enum AnyScenario {
+    /// The paper's two-link arms.
+    TwoLink(Box<Scenario>),
+    /// Arms of three links.
+    ThreeLink(Box<ThreeLinkScenario>),
+}
+
+impl AnyScenario {
+    /// Reads and validates a scenario file of either family.
+    pub fn load(path: &std::path::Path) -> Result<Self, String> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        Self::parse(&text).map_err(|e| format!("{}: {e}", path.display()))
+    }
+
+    /// Parses scenario text: a `[master.arm]` table makes it a three-link scenario.
+    pub fn parse(text: &str) -> Result<Self, String> {
+        let value: toml::Table = toml::from_str(text).map_err(|e| e.to_string())?;
+        let links = value.get("master").and_then(|m| m.get("arm")).is_some();
+        if links {
+            ThreeLinkScenario::parse(text).map(|s| Self::ThreeLink(Box::new(s)))
+        } else {
+            Scenario::parse(text).map(|s| Self::TwoLink(Box::new(s)))
+        }
+    }
+
+    /// The scenario's name.
+    pub fn name(&self) -> &str {
+        match self {
+            Self::TwoLink(s) => &s.file.name,
+            Self::ThreeLink(s) => &s.file.name,
+        }
+    }
+
+    /// The loop settings.
+    pub fn settings(&self) -> &LoopSettings {
+        match self {
+            Self::TwoLink(s) => &s.settings,
+            Self::ThreeLink(s) => &s.settings,
+        }
+    }
+}
+
+/// `v` as a vector of `N`, or an error naming `field` and both lengths.
+fn vector<const N: usize>(field: &str, v: &[f64]) -> Result<Vector<N>, ScenarioError> {
+    if v.len() != N {
+        return Err(bad(
+            field,
+            format!("needs {N} entries, one per joint or axis (got {})", v.len()),
+        ));
+    }
+    if !v.iter().all(|x| x.is_finite()) {
+        return Err(bad(field, format!("{v:?} must be finite")));
+    }
+    Ok(Vector::<N>::from_fn(|i, _| v[i]))
+}
+
+/// The links of `section` as `N` validated [`PlanarLink`]s.
+fn links<const N: usize>(
+    field: &str,
+    section: &LinksSection,
+) -> Result<[PlanarLink; N], ScenarioError> {
+    let l = &section.links;
+    if l.len() != N {
+        return Err(bad(
+            format!("{field}.links"),
+            format!(
+                "{} links: this scenario family has arms of {N} links (two-link arms use \
+                 [master.true] with m1, m2, l1, l2)",
+                l.len()
+            ),
+        ));
+    }
+    let out: [PlanarLink; N] = std::array::from_fn(|i| PlanarLink {
+        mass: l[i].mass,
+        length: l[i].length,
+        com: l[i].com,
+        inertia: l[i].inertia,
+    });
+    for (i, link) in out.iter().enumerate() {
+        link.validate().map_err(|(name, v)| {
+            bad(
+                format!("{field}.links[{i}].{name}"),
+                format!("{v} is out of range (mass, length > 0; inertia ≥ 0; all finite)"),
+            )
+        })?;
+    }
+    Ok(out)
+}
+
+/// The loop's acceleration matrix of the continuous closed loop (the "loop inertia"):
+///
+/// ```text
+/// E = [[M̂xm⁻¹ Mxm + Cmf Ih,  −α I + Cmf Ie],
+///      [−α I + Csf Ih,        M̂xs⁻¹ Mxs + Csf Ie]]
+/// ```
+///
+/// with `Mx` the true and `M̂x` the nominal Cartesian inertias, `Ih = mh P`, `Ie = me P`
+/// (`P` the translational projection: the hand and environment add mass on `x, y` only) and
+/// `α = 1` with the acceleration terms of `C1`, `C4`, else 0. From (1)–(5) with
+/// `fh = fh⁰ − mh P x''m`, `fe = fe⁰ + me P x''s`, the two laws premultiplied by `M̂x⁻¹`
+/// give `E (x''m, x''s) = r(x, x', d, d̂)`, where `r` holds the damping
+/// `D = [[Kmv + Cmf Bh, −Kmv + Cmf Be], [−Ksv + Csf Bh, Ksv + Csf Be]]` on the velocities.
+/// The fast motion is `E v' = −D v`: an eigenvalue of `E` with a negative real part makes
+/// it grow at about `‖D‖/|λ|` (the three-link divergence). With exact nominal models and
+/// `α = 1`, `E` is singular along `φ` (the common rotation of both tips has no inertia in
+/// the loop: neither the hand nor the environment adds any), so the nominal wrist errors
+/// decide the sign of the small eigenvalue. Two links: `Cmf mh = 11.6` keeps it far from
+/// zero.
+pub fn loop_inertia<const N: usize, A: CartesianArm<N>>(
+    true_arms: [&A; 2],
+    nominal: [&A; 2],
+    q: [&Vector<N>; 2],
+    gains: &Gains<N>,
+    acceleration_terms: bool,
+    masses: (f64, f64),
+) -> Result<nalgebra::DMatrix<f64>, teleop_core::ArmError> {
+    let z = Vector::<N>::zeros();
+    // M̂x⁻¹ Mx of one side.
+    let ratio = |i: usize| -> Result<Matrix<N>, teleop_core::ArmError> {
+        let t = true_arms[i].cartesian(q[i], &z)?;
+        let n = nominal[i].cartesian(q[i], &z)?;
+        Ok(n.mx_inv * t.mx)
+    };
+    let (rm, rs) = (ratio(0)?, ratio(1)?);
+    let p = Matrix::<N>::from_fn(|i, j| if i == j && i < 2 { 1.0 } else { 0.0 });
+    let (ih, ie) = (p * masses.0, p * masses.1);
+    let alpha = if acceleration_terms { 1.0 } else { 0.0 };
+    let eye = Matrix::<N>::identity();
+    let blocks = [
+        [rm + gains.cmf * ih, -eye * alpha + gains.cmf * ie],
+        [-eye * alpha + gains.csf * ih, rs + gains.csf * ie],
+    ];
+    Ok(nalgebra::DMatrix::from_fn(2 * N, 2 * N, |i, j| {
+        blocks[i / N][j / N][(i % N, j % N)]
+    }))
+}
+
+/// The smallest real part among the eigenvalues of [`loop_inertia`].
+pub fn loop_inertia_margin(e: &nalgebra::DMatrix<f64>) -> f64 {
+    e.complex_eigenvalues()
+        .iter()
+        .map(|z| z.re)
+        .fold(f64::INFINITY, f64::min)
+}
+
+impl ThreeLinkScenario {
+    /// Reads and validates a three-link scenario file.
+    pub fn load(path: &std::path::Path) -> Result<Self, String> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        Self::parse(&text).map_err(|e| format!("{}: {e}", path.display()))
+    }
+
+    /// Parses and validates three-link scenario text.
+    pub fn parse(text: &str) -> Result<Self, String> {
+        let file: LinkScenarioFile = toml::from_str(text).map_err(|e| e.to_string())?;
+        file.build().map_err(|e| e.to_string())
+    }
+
+    /// The analytic plant at its initial state, with the scenario's integrator.
+    pub fn analytic_plant(&self) -> Result<AnalyticPlant<THREE, Links3>, crate::plant::PlantError> {
+        AnalyticPlant::new(&self.plant).and_then(|p| p.with_integrator(self.settings.integrator))
+    }
+
+    /// [`loop_inertia`] at the initial poses.
+    pub fn initial_loop_inertia(&self) -> Result<nalgebra::DMatrix<f64>, teleop_core::ArmError> {
+        let p = &self.plant;
+        let g = p.gravity;
+        loop_inertia(
+            [&p.master.arm(g), &p.slave.arm(g)],
+            [&self.controller.master, &self.controller.slave],
+            [&p.master.initial_q, &p.slave.initial_q],
+            &self.controller.gains,
+            self.controller.switches.acceleration_terms,
+            (p.hand.impedance.mass, p.environment.attached_mass()),
+        )
+    }
+}
+
+impl LinkScenarioFile {
+    /// Validates every value and assembles the run.
+    pub fn build(&self) -> Result<ThreeLinkScenario, ScenarioError> {
+        const N: usize = THREE;
+        let gravity = non_negative("gravity", self.gravity)?;
+        let sim = &self.simulation;
+        let settings = sim.loop_settings()?;
+        let period = settings.controller_period;
+        let c = &self.controller;
+        let tol = positive("controller.singularity_tolerance", c.singularity_tolerance)?;
+        type Built = (ArmSpec<N, Links3>, PlanarArm<N>);
+        let arm = |side: &str, a: &LinkArmSection| -> Result<Built, ScenarioError> {
+            let true_links = links::<N>(&format!("{side}.arm"), &a.arm)?;
+            let nominal_links = links::<N>(&format!("{side}.nominal"), &a.nominal)?;
+            non_negative(&format!("{side}.payload"), a.payload)?;
+            let q0 = vector::<N>(&format!("{side}.initial_q_deg"), &a.initial_q_deg)?
+                .map(f64::to_radians);
+            let f = &a.friction;
+            let per_joint =
+                |key: &str, v: &[f64]| vector::<N>(&format!("{side}.friction.{key}"), v);
+            let (fc, fs, fv, vs) = (
+                per_joint("coulomb", &f.coulomb)?,
+                per_joint("static", &f.static_)?,
+                per_joint("viscous", &f.viscous)?,
+                per_joint("stribeck_velocity", &f.stribeck_velocity)?,
+            );
+            let friction = StribeckFriction {
+                joints: std::array::from_fn(|i| JointFriction {
+                    coulomb: fc[i],
+                    r#static: fs[i],
+                    viscous: fv[i],
+                    stribeck_velocity: vs[i],
+                }),
+                epsilon: f.epsilon,
+            };
+            friction
+                .validate()
+                .map_err(|m| bad(format!("{side}.friction"), m))?;
+            let disturbance = match &a.constant_disturbance {
+                None => Vector::<N>::zeros(),
+                Some(d) => vector::<N>(&format!("{side}.constant_disturbance"), d)?,
+            };
+            let spec = ArmSpec {
+                params: true_links,
+                payload: a.payload,
+                friction,
+                initial_q: q0,
+                disturbance,
+            };
+            let mut nominal = PlanarArm::new(nominal_links, gravity);
+            nominal.singularity_tolerance = tol;
+            let mut true_model = spec.arm(gravity);
+            true_model.singularity_tolerance = tol;
+            for (which, model) in [("true", true_model), ("nominal", nominal)] {
+                if let Err(e) = model.check_pose(&q0) {
+                    return Err(bad(
+                        format!("{side}.initial_q_deg"),
+                        format!("singular initial pose for the {which} model: {e}"),
+                    ));
+                }
+            }
+            Ok((spec, nominal))
+        };
+        let (master, nominal_m) = arm("master", &self.master)?;
+        let (slave, nominal_s) = arm("slave", &self.slave)?;
+        let x0m = master.arm(gravity).forward_kinematics(&master.initial_q);
+        let x0s = slave.arm(gravity).forward_kinematics(&slave.initial_q);
+        // The rest point on x, y; the rest angle is the initial φ.
+        let rest = |field: &str,
+                    r: &RestPosition,
+                    initial: Vector<N>|
+         -> Result<Vector<N>, ScenarioError> {
+            match r {
+                RestPosition::Named(RestName::Initial) => Ok(initial),
+                RestPosition::Point(p) => {
+                    let p = finite_xy(field, p)?;
+                    Ok(Vector::<N>::new(p.x, p.y, initial[2]))
+                }
+            }
+        };
+        let rotation =
+            |field: &str, r: RotationSection| -> Result<RotationalImpedance, ScenarioError> {
+                let r = RotationalImpedance::from(r);
+                r.validate().map_err(|m| bad(field, m))?;
+                Ok(r)
+            };
+        let h = &self.hand;
+        let hand_imp = Impedance {
+            mass: h.mass,
+            damping: h.damping,
+            stiffness: h.stiffness,
+        };
+        hand_imp.validate().map_err(|m| bad("hand", m))?;
+        h.exogenous
+            .validate()
+            .map_err(|m| bad("hand.exogenous", m))?;
+        let hand = Hand {
+            impedance: hand_imp,
+            rest: rest("hand.rest", &h.rest, x0m)?,
+            exogenous: h.exogenous.clone(),
+            rotation: rotation("hand.rotation", h.rotation)?,
+        };
+        let environment = match &self.environment {
+            LinkEnvironmentSection::SpringDamper {
+                mass,
+                damping,
+                stiffness,
+                rotation: rot,
+                rest: r,
+                exogenous,
+            } => {
+                let imp = Impedance {
+                    mass: *mass,
+                    damping: *damping,
+                    stiffness: *stiffness,
+                };
+                imp.validate().map_err(|m| bad("environment", m))?;
+                exogenous
+                    .validate()
+                    .map_err(|m| bad("environment.exogenous", m))?;
+                Environment::SpringDamper {
+                    impedance: imp,
+                    rest: rest("environment.rest", r, x0s)?,
+                    exogenous: exogenous.clone(),
+                    rotation: rotation("environment.rotation", *rot)?,
+                }
+            }
+            LinkEnvironmentSection::CompliantWall {
+                point,
+                normal,
+                stiffness,
+                damping,
+            } => Environment::CompliantWall(Wall {
+                point: finite_xy("environment.point", point)?,
+                normal: unit_normal("environment.normal", normal)?,
+                stiffness: positive("environment.stiffness", *stiffness)?,
+                damping: non_negative("environment.damping", *damping)?,
+            }),
+            LinkEnvironmentSection::Free => Environment::Free,
+        };
+        let g = &c.gains;
+        let m = |key: &str, l: &GainList| l.matrix::<N>(&format!("controller.gains.{key}"));
+        let gains = Gains {
+            kmv: m("kmv", &g.kmv)?,
+            kmp: m("kmp", &g.kmp)?,
+            ksv: m("ksv", &g.ksv)?,
+            ksp: m("ksp", &g.ksp)?,
+            cmf: m("cmf", &g.cmf)?,
+            csf: m("csf", &g.csf)?,
+            lm: m("lm", &g.lm)?,
+            ls: m("ls", &g.ls)?,
+            gamma: c.gamma,
+        };
+        for (name, mat) in gains.matrices() {
+            let field = format!("controller.gains.{}", name.to_lowercase());
+            let lmin = theorem::sym_eig_min(mat);
+            if lmin <= 0.0 {
+                return Err(bad(
+                    field,
+                    format!(
+                        "not positive definite (smallest eigenvalue of its symmetric part {lmin:.6})"
+                    ),
+                ));
+            }
+        }
+        if !c.gamma.is_finite() {
+            return Err(bad("controller.gamma", "must be finite"));
+        }
+        let filters = filter_cutoffs(&c.filters, sim.mode, period)?;
+        positive(
+            "summary.settle_time",
+            self.summary.settle_time + f64::MIN_POSITIVE,
+        )?;
+        let scenario = ThreeLinkScenario {
+            file: self.clone(),
+            plant: PlantSpec {
+                gravity,
+                master,
+                slave,
+                hand,
+                environment,
+            },
+            controller: ControllerConfig {
+                master: nominal_m,
+                slave: nominal_s,
+                gains,
+                switches: Switches {
+                    observer: c.observer,
+                    acceleration_terms: c.acceleration_terms,
+                },
+                filters,
+            },
+            settings,
+        };
+        // The continuous loop needs a loop inertia with eigenvalues in the right half-plane
+        // (see [`loop_inertia`]); without the acceleration terms it is block-diagonal.
+        let e = scenario
+            .initial_loop_inertia()
+            .map_err(|err| bad("master.initial_q_deg", err.to_string()))?;
+        let margin = loop_inertia_margin(&e);
+        if margin <= 0.0 {
+            return Err(bad(
+                "master.nominal",
+                format!(
+                    "with acceleration_terms the loop inertia E of the nominal and true arms has \
+                     an eigenvalue of real part {margin:.4} ≤ 0 at the initial poses: the common \
+                     rotation φ of both tips has no inertia in the loop, and the continuous \
+                     loop diverges within milliseconds. Nominal wrist links (master.nominal / \
+                     slave.nominal links[2]) lighter than the true ones push it below zero: use \
+                     nominal wrists at least as heavy as the true ones, or set \
+                     controller.acceleration_terms = false (README \"Three-link arms\")"
+                ),
+            ));
+        }
+        Ok(scenario)
     }
 }
 

@@ -32,9 +32,9 @@
 
 use crate::closed_loop::{Sample, Trajectory};
 use crate::scenario::{ControllerKind, ModeName, PlantKind, Scenario};
-use nalgebra::Vector2;
 use serde::Serialize;
 use teleop_core::TheoremReport;
+use teleop_core::Vector;
 
 /// The decay window ends when `‖Δx‖` falls below this fraction of its initial value.
 pub const DECAY_THRESHOLD: f64 = 1e-3;
@@ -70,33 +70,37 @@ pub struct AxisStats {
     pub max_abs_after_settle: Option<f64>,
 }
 
-/// Statistics of a two-axis signal, axis 1 (x) and axis 2 (y).
+/// Statistics of a task-space signal, axis 1 (x), axis 2 (y) and, for three links, axis 3
+/// (φ; absent from the JSON of a two-link run).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct SignalStats {
     /// Axis 1.
     pub axis1: AxisStats,
     /// Axis 2.
     pub axis2: AxisStats,
+    /// Axis 3 (`φ` of a three-link task space).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub axis3: Option<AxisStats>,
 }
 
 impl SignalStats {
     /// Statistics of `signal(sample)` over `samples`; `name` (e.g. `error.dx`) names a
     /// non-finite value in the error.
-    pub fn of(
-        samples: &[Sample],
+    pub fn of<const N: usize>(
+        samples: &[Sample<N>],
         settle_time: f64,
         name: &str,
-        signal: impl Fn(&Sample) -> Vector2<f64>,
+        signal: impl Fn(&Sample<N>) -> Vector<N>,
     ) -> Result<Self, SummaryError> {
         let last = samples.last().ok_or(SummaryError::Empty)?;
-        let mut sum_sq = [0.0; 2];
-        let mut max_after: [Option<f64>; 2] = [None; 2];
+        let mut sum_sq = [0.0; N];
+        let mut max_after: [Option<f64>; N] = [None; N];
         // Output times are multiples of the output interval computed in floating point;
         // a relative slack of 1e-9 keeps the sample *at* the settle time in the window.
         let settle = settle_time - 1e-9 * settle_time.abs().max(1.0);
         for s in samples {
             let v = signal(s);
-            for i in 0..2 {
+            for i in 0..N {
                 if !v[i].is_finite() {
                     return Err(SummaryError::NonFinite {
                         signal: format!("{name}[{}]", i + 1),
@@ -120,18 +124,20 @@ impl SignalStats {
         Ok(Self {
             axis1: axis(0),
             axis2: axis(1),
+            axis3: (N > 2).then(|| axis(2)),
         })
     }
 
-    /// Axis `i` (0 or 1).
+    /// Axis `i` (0, 1, or 2 when there is a third).
     ///
     /// # Panics
-    /// If `i > 1`.
+    /// If there is no axis `i`.
     pub fn axis(&self, i: usize) -> &AxisStats {
-        match i {
-            0 => &self.axis1,
-            1 => &self.axis2,
-            _ => panic!("axis index {i} out of range (0 or 1)"),
+        match (i, &self.axis3) {
+            (0, _) => &self.axis1,
+            (1, _) => &self.axis2,
+            (2, Some(a)) => a,
+            _ => panic!("axis index {i} out of range"),
         }
     }
 }
@@ -215,7 +221,7 @@ impl DecayFit {
 
 /// Everything `summary.json` holds about one run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Summary {
+pub struct Summary<const N: usize = 2> {
     /// Scenario name.
     pub scenario: String,
     /// Continuous or sampled.
@@ -249,7 +255,42 @@ pub struct Summary {
     /// Measured decay rate of `‖Δx‖`; `None` if it cannot be fitted (see [`DecayFit::fit`]).
     pub decay: Option<DecayFit>,
     /// Theorems 1 and 2 for the scenario's gains.
-    pub theorem: TheoremReport<2>,
+    pub theorem: TheoremReport<N>,
+}
+
+/// What a summary records about the run besides its trajectory.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunIdentity {
+    /// Scenario name.
+    pub scenario: String,
+    /// Continuous or sampled.
+    pub mode: ModeName,
+    /// Plant that ran.
+    pub plant: PlantKind,
+    /// Controller implementation that ran.
+    pub controller: ControllerKind,
+    /// Whether the disturbance observers were on.
+    pub observer: bool,
+    /// Scenario end time (s).
+    pub duration: f64,
+    /// `[summary] settle_time` (s).
+    pub settle_time: f64,
+}
+
+impl RunIdentity {
+    /// The identity of a three-link scenario's run.
+    pub fn of_three_link(s: &crate::scenario::ThreeLinkScenario) -> Self {
+        let sim = &s.file.simulation;
+        Self {
+            scenario: s.file.name.clone(),
+            mode: sim.mode,
+            plant: sim.plant,
+            controller: sim.controller,
+            observer: s.controller.switches.observer,
+            duration: s.settings.duration,
+            settle_time: s.file.summary.settle_time,
+        }
+    }
 }
 
 impl Summary {
@@ -261,13 +302,34 @@ impl Summary {
         report: &TheoremReport<2>,
         wall_time_s: f64,
     ) -> Result<Self, SummaryError> {
+        let sim = &scenario.file.simulation;
+        let id = RunIdentity {
+            scenario: scenario.file.name.clone(),
+            mode: sim.mode,
+            plant: sim.plant,
+            controller: sim.controller,
+            observer: scenario.controller.switches.observer,
+            duration: scenario.settings.duration,
+            settle_time: scenario.file.summary.settle_time,
+        };
+        Summary::from_run(traj, &id, report, wall_time_s)
+    }
+}
+
+impl<const N: usize> Summary<N> {
+    /// Summarises a finished run of `N` joints per arm with its identity `id`.
+    pub fn from_run(
+        traj: &Trajectory<N>,
+        id: &RunIdentity,
+        report: &TheoremReport<N>,
+        wall_time_s: f64,
+    ) -> Result<Self, SummaryError> {
         let s = &traj.samples;
         let last = s.last().ok_or(SummaryError::Empty)?;
-        let settle = scenario.file.summary.settle_time;
-        let stats = |name, f: fn(&Sample) -> Vector2<f64>| SignalStats::of(s, settle, name, f);
+        let settle = id.settle_time;
+        let stats = |name, f: fn(&Sample<N>) -> Vector<N>| SignalStats::of(s, settle, name, f);
         let times: Vec<f64> = s.iter().map(|x| x.time).collect();
         let norms: Vec<f64> = s.iter().map(|x| x.dx.norm()).collect();
-        let sim = &scenario.file.simulation;
         let floor = times
             .iter()
             .zip(&norms)
@@ -275,12 +337,12 @@ impl Summary {
             .map(|(_, n)| *n)
             .fold(0.0, f64::max);
         Ok(Self {
-            scenario: scenario.file.name.clone(),
-            mode: sim.mode,
-            plant: sim.plant,
-            controller: sim.controller,
-            observer: scenario.controller.switches.observer,
-            duration: scenario.settings.duration,
+            scenario: id.scenario.clone(),
+            mode: id.mode,
+            plant: id.plant,
+            controller: id.controller,
+            observer: id.observer,
+            duration: id.duration,
             end_time: last.time,
             samples: s.len(),
             wall_time_s,
@@ -301,6 +363,7 @@ mod tests {
     use super::*;
     use crate::closed_loop::SideSample;
     use crate::plant::ContactReport;
+    use nalgebra::Vector2;
 
     fn side() -> SideSample {
         SideSample {
@@ -384,7 +447,7 @@ mod tests {
             }
         );
         assert_eq!(
-            SignalStats::of(&[], 0.0, "x", |x| x.dx),
+            SignalStats::of(&[], 0.0, "x", |x: &Sample| x.dx),
             Err(SummaryError::Empty)
         );
     }

@@ -20,7 +20,7 @@ use teleop_sim::closed_loop::{Mode, NativeSampled, SampledController, SimError, 
 use teleop_sim::cosim::Coupling;
 use teleop_sim::plant::Plant;
 use teleop_sim::run::{native_controller, nominal_models, run_analytic};
-use teleop_sim::scenario::{ControllerKind, PlantKind, Scenario, SitesKind};
+use teleop_sim::scenario::{ControllerKind, PlantKind, Scenario, SitesKind, ThreeLinkScenario};
 
 /// Runs the scenario with the plant, controller and coupling it names (module docs).
 pub fn simulate(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<Trajectory, CliError> {
@@ -48,6 +48,36 @@ pub fn simulate(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<Trajector
             .map_err(sim_err)
         }
         (_, coupling) => co_simulate(s, coupling, progress),
+    }
+}
+
+/// Runs a three-link scenario. Continuous mode with the native controller on the native
+/// analytic plant runs; every other combination is two-link only for now (issue 10): the arms
+/// below are where the sampled mode, the rapier plant and the FMUs of three links go.
+pub fn simulate_three_link(
+    s: &ThreeLinkScenario,
+    progress: &mut dyn FnMut(f64),
+) -> Result<Trajectory<3>, CliError> {
+    let sim = &s.file.simulation;
+    let two_link_only = |what: &str| {
+        Err(CliError::Scenario(format!(
+            "{}: {what} is two-link only for now (issue 10)",
+            s.file.name
+        )))
+    };
+    match (s.settings.mode, sim.plant, sim.controller, sim.sites) {
+        (Mode::Continuous, PlantKind::Analytic, ControllerKind::Native, SitesKind::Native) => {
+            teleop_sim::run::run_three_link(s, progress).map_err(|source| CliError::Simulation {
+                scenario: s.file.name.clone(),
+                source,
+            })
+        }
+        (_, _, _, SitesKind::Fmu) => two_link_only("simulation.sites = \"fmu\" (the site FMUs)"),
+        (_, _, ControllerKind::Fmu, _) => {
+            two_link_only("simulation.controller = \"fmu\" (the controller FMU in a run)")
+        }
+        (_, PlantKind::Rapier, _, _) => two_link_only("simulation.plant = \"rapier\""),
+        (Mode::Sampled, _, _, _) => two_link_only("simulation.mode = \"sampled\""),
     }
 }
 

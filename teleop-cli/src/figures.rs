@@ -9,6 +9,7 @@ use plotters::prelude::*;
 use plotters::style::{FontStyle, register_font};
 use std::path::Path;
 use std::sync::OnceLock;
+use teleop_core::Vector;
 use teleop_sim::closed_loop::{Sample, Trajectory};
 
 /// The family every figure uses; registered by [`ensure_font`].
@@ -53,12 +54,12 @@ const ORANGE: RGBColor = RGBColor(220, 50, 32);
 const GREEN: RGBColor = RGBColor(0, 140, 70);
 const PURPLE: RGBColor = RGBColor(130, 60, 160);
 
-fn series(
+fn series<const N: usize>(
     label: String,
     color: RGBColor,
     dashed: bool,
-    s: &[Sample],
-    f: impl Fn(&Sample) -> f64,
+    s: &[Sample<N>],
+    f: impl Fn(&Sample<N>) -> f64,
 ) -> Series {
     Series {
         label,
@@ -174,7 +175,11 @@ pub fn draw(path: &Path, title: &str, panels: &[Panel]) -> Result<(), CliError> 
 }
 
 /// `contact.png`: the force the wall exerts on the slave, the operator's force, penetration.
-pub fn draw_contact(dir: &Path, name: &str, traj: &Trajectory) -> Result<(), CliError> {
+pub fn draw_contact<const N: usize>(
+    dir: &Path,
+    name: &str,
+    traj: &Trajectory<N>,
+) -> Result<(), CliError> {
     let s = &traj.samples;
     let axis = |i: usize| Panel {
         title: format!("contact force on the slave vs hand force, axis {}", i + 1),
@@ -209,77 +214,104 @@ pub fn draw_contact(dir: &Path, name: &str, traj: &Trajectory) -> Result<(), Cli
     )
 }
 
-/// `position.png`, `force.png`, `disturbance_master.png`, `disturbance_slave.png` in `dir`.
-pub fn draw_run(dir: &Path, name: &str, traj: &Trajectory) -> Result<(), CliError> {
+/// `position.png`, `force.png`, `disturbance_master.png`, `disturbance_slave.png` in `dir`:
+/// one panel per task-space axis (for three links the third is `φ`, in rad, N·m).
+pub fn draw_run<const N: usize>(
+    dir: &Path,
+    name: &str,
+    traj: &Trajectory<N>,
+) -> Result<(), CliError> {
+    type Pick<const N: usize> = fn(&Sample<N>) -> Vector<N>;
     let s = &traj.samples;
-    let per_axis = |i: usize,
-                    what: &str,
-                    unit: &str,
-                    m: (&str, fn(&Sample) -> [f64; 2]),
-                    sl: (&str, fn(&Sample) -> [f64; 2])| Panel {
-        title: format!("{what}, axis {}", i + 1),
-        y_label: format!("{what} (axis {}) ({unit})", i + 1),
-        series: vec![
-            series(format!("{} [{}]", m.0, i + 1), BLUE, false, s, move |x| {
-                m.1(x)[i]
-            }),
-            series(format!("{} [{}]", sl.0, i + 1), ORANGE, true, s, move |x| {
-                sl.1(x)[i]
-            }),
-        ],
+    let per_axis = |i: usize, what: &str, unit: &str, m: (&str, Pick<N>), sl: (&str, Pick<N>)| {
+        // The third axis of a three-link task space is the angle φ.
+        let unit = if i >= 2 { rotational(unit) } else { unit };
+        Panel {
+            title: format!("{what}, axis {}", i + 1),
+            y_label: format!("{what} (axis {}) ({unit})", i + 1),
+            series: vec![
+                series(format!("{} [{}]", m.0, i + 1), BLUE, false, s, move |x| {
+                    m.1(x)[i]
+                }),
+                series(format!("{} [{}]", sl.0, i + 1), ORANGE, true, s, move |x| {
+                    sl.1(x)[i]
+                }),
+            ],
+        }
     };
-    let error = |what: &str, sym: &str, def: &str, unit: &str, f: fn(&Sample) -> [f64; 2]| Panel {
-        title: format!("{what} {sym} = {def}"),
-        y_label: format!("{sym} ({unit})"),
-        series: vec![
-            series(format!("{sym}[1]"), GREEN, false, s, move |x| f(x)[0]),
-            series(format!("{sym}[2]"), PURPLE, false, s, move |x| f(x)[1]),
-        ],
+    let error = |what: &str, sym: &str, def: &str, unit: &str, f: Pick<N>| {
+        let colours = [GREEN, PURPLE, BLACK];
+        let unit = if N > 2 {
+            format!("{unit}; axis 3: {}", rotational(unit))
+        } else {
+            unit.to_string()
+        };
+        Panel {
+            title: format!("{what} {sym} = {def}"),
+            y_label: format!("{sym} ({unit})"),
+            series: (0..N)
+                .map(|i| {
+                    series(
+                        format!("{sym}[{}]", i + 1),
+                        colours[i.min(2)],
+                        false,
+                        s,
+                        move |x| f(x)[i],
+                    )
+                })
+                .collect(),
+        }
     };
-    let xm: (&str, fn(&Sample) -> [f64; 2]) = ("master x_m", |x| x.master.x.into());
-    let xs: (&str, fn(&Sample) -> [f64; 2]) = ("slave x_s", |x| x.slave.x.into());
+    let xm: (&str, Pick<N>) = ("master x_m", |x| x.master.x);
+    let xs: (&str, Pick<N>) = ("slave x_s", |x| x.slave.x);
+    let mut panels: Vec<Panel> = (0..N)
+        .map(|i| per_axis(i, "position", "m", xm, xs))
+        .collect();
+    panels.push(error("position error", "Δx", "x_m − x_s", "m", |x| x.dx));
     draw(
         &dir.join("position.png"),
         &format!("{name}: end-effector positions and position error"),
-        &[
-            per_axis(0, "position", "m", xm, xs),
-            per_axis(1, "position", "m", xm, xs),
-            error("position error", "Δx", "x_m − x_s", "m", |x| x.dx.into()),
-        ],
+        &panels,
     )?;
-    let fh: (&str, fn(&Sample) -> [f64; 2]) = ("hand f_h", |x| x.master.force.into());
-    let fe: (&str, fn(&Sample) -> [f64; 2]) = ("environment f_e", |x| x.slave.force.into());
+    let fh: (&str, Pick<N>) = ("hand f_h", |x| x.master.force);
+    let fe: (&str, Pick<N>) = ("environment f_e", |x| x.slave.force);
+    let mut panels: Vec<Panel> = (0..N).map(|i| per_axis(i, "force", "N", fh, fe)).collect();
+    panels.push(error("force error", "Δf", "f_h − f_e", "N", |x| x.df));
     draw(
         &dir.join("force.png"),
         &format!("{name}: interaction forces and force error"),
-        &[
-            per_axis(0, "force", "N", fh, fe),
-            per_axis(1, "force", "N", fh, fe),
-            error("force error", "Δf", "f_h − f_e", "N", |x| x.df.into()),
-        ],
+        &panels,
     )?;
     for (file, side, d, dh) in [
         (
             "disturbance_master.png",
             "master",
-            (|x: &Sample| x.master.d.into()) as fn(&Sample) -> [f64; 2],
-            (|x: &Sample| x.master.dhat.into()) as fn(&Sample) -> [f64; 2],
+            (|x: &Sample<N>| x.master.d) as Pick<N>,
+            (|x: &Sample<N>| x.master.dhat) as Pick<N>,
         ),
         (
             "disturbance_slave.png",
             "slave",
-            |x: &Sample| x.slave.d.into(),
-            |x: &Sample| x.slave.dhat.into(),
+            |x: &Sample<N>| x.slave.d,
+            |x: &Sample<N>| x.slave.dhat,
         ),
     ] {
+        let panels: Vec<Panel> = (0..N)
+            .map(|i| per_axis(i, "disturbance", "N", ("d", d), ("estimate dHat", dh)))
+            .collect();
         draw(
             &dir.join(file),
             &format!("{name}: {side} lumped disturbance d and its estimate dHat"),
-            &[
-                per_axis(0, "disturbance", "N", ("d", d), ("estimate dHat", dh)),
-                per_axis(1, "disturbance", "N", ("d", d), ("estimate dHat", dh)),
-            ],
+            &panels,
         )?;
     }
     Ok(())
+}
+
+/// The unit of a translational quantity's rotational counterpart on `φ`.
+fn rotational(unit: &str) -> &'static str {
+    match unit {
+        "m" => "rad",
+        _ => "N·m",
+    }
 }

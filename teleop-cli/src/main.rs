@@ -27,7 +27,7 @@ use clap::{Parser, Subcommand};
 use error::CliError;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use teleop_sim::scenario::FilterFormName;
+use teleop_sim::scenario::{AnyScenario, FilterFormName};
 
 /// Simulate the disturbance-observer-based 4-channel bilateral teleoperation controller
 /// (two planar two-link arms, human hand, environment) from TOML scenario files.
@@ -290,10 +290,11 @@ fn execute(cli: Cli) -> Result<(), CliError> {
             trail,
             still,
         } => {
-            let s = outputs::load(&scenario)?;
+            let any = outputs::load_any(&scenario)?;
+            let duration = any.settings().duration;
             let speed = match animate_duration {
                 None => speed,
-                Some(d) if d.is_finite() && d > 0.0 => s.settings.duration / d,
+                Some(d) if d.is_finite() && d > 0.0 => duration / d,
                 Some(d) => {
                     return Err(CliError::Option {
                         option: "animate-duration",
@@ -313,16 +314,35 @@ fn execute(cli: Cli) -> Result<(), CliError> {
                 },
             };
             // Before the run: a bad option should not cost a simulation.
-            arms.validate(&s)?;
-            let bar = progress::simulated_time(s.settings.duration, &s.file.name);
+            arms.validate(duration)?;
+            let bar = progress::simulated_time(duration, any.name());
             let mut arms_line = String::new();
-            let summary = outputs::run_to_dir_then(&s, &out, &bar, |traj| {
-                arms_line = arms.write(&out, &s, traj)?;
-                Ok(())
-            })?;
-            print!("{}", report::run_table(&summary));
+            let mut files = match &any {
+                AnyScenario::TwoLink(s) => {
+                    let summary = outputs::run_to_dir_then(s, &out, &bar, |traj| {
+                        arms_line = arms.write(&out, || outputs::animation_scene(s, traj))?;
+                        Ok(())
+                    })?;
+                    print!("{}", report::run_table(&summary));
+                    outputs::files_written(s)
+                }
+                AnyScenario::ThreeLink(s) => {
+                    let summary = outputs::run_three_link_to_dir_then(s, &out, &bar, |traj| {
+                        arms_line = arms.write(&out, || outputs::animation_scene_three(s, traj))?;
+                        Ok(())
+                    })?;
+                    print!("{}", report::run_table(&summary));
+                    let mut f = outputs::RUN_FILES.to_vec();
+                    if matches!(
+                        s.plant.environment,
+                        teleop_sim::interaction::Environment::CompliantWall(_)
+                    ) {
+                        f.push(outputs::CONTACT_FILE);
+                    }
+                    f
+                }
+            };
             print!("{arms_line}");
-            let mut files = outputs::files_written(&s);
             files.extend(arms.files());
             println!("wrote {} in {}", files.join(", "), out.display());
         }

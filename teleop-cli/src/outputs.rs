@@ -16,9 +16,9 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 use teleop_core::TheoremReport;
 use teleop_sim::closed_loop::Trajectory;
-use teleop_sim::record::write_csv;
-use teleop_sim::scenario::Scenario;
-use teleop_sim::summary::Summary;
+use teleop_sim::record::{write_csv, write_csv_n};
+use teleop_sim::scenario::{AnyScenario, Scenario, ThreeLinkScenario};
+use teleop_sim::summary::{RunIdentity, Summary};
 
 /// The files a successful run writes into its directory.
 pub const RUN_FILES: [&str; 6] = [
@@ -51,10 +51,62 @@ pub fn files_written(scenario: &Scenario) -> Vec<&'static str> {
     f
 }
 
-/// Loads a scenario file, mapping the loader's message (which names the file and the
-/// offending key or field) to [`CliError::Scenario`].
+/// Loads a two-link scenario file, mapping the loader's message (which names the file and the
+/// offending key or field) to [`CliError::Scenario`]; a three-link file is an error naming
+/// the command's limit.
 pub fn load(path: &Path) -> Result<Scenario, CliError> {
-    Scenario::load(path).map_err(CliError::Scenario)
+    match load_any(path)? {
+        AnyScenario::TwoLink(s) => Ok(*s),
+        AnyScenario::ThreeLink(_) => Err(CliError::Scenario(format!(
+            "{}: this command is two-link only for now (issue 10); `teleop run` runs \
+             three-link scenarios",
+            path.display()
+        ))),
+    }
+}
+
+/// Loads a scenario file of either arm family.
+pub fn load_any(path: &Path) -> Result<AnyScenario, CliError> {
+    AnyScenario::load(path).map_err(CliError::Scenario)
+}
+
+/// [`run_to_dir_then`] for a three-link scenario: the same files (the CSV with the
+/// three-link FMU's 47 columns, one figure panel per axis of `(x, y, φ)`).
+pub fn run_three_link_to_dir_then(
+    scenario: &ThreeLinkScenario,
+    dir: &Path,
+    bar: &ProgressBar,
+    more: impl FnOnce(&Trajectory<3>) -> Result<(), CliError>,
+) -> Result<Summary<3>, CliError> {
+    let started = Instant::now();
+    let result =
+        crate::dispatch::simulate_three_link(scenario, &mut |t| bar.set_position(millis(t)));
+    let wall = started.elapsed().as_secs_f64();
+    let traj = match result {
+        Ok(t) => t,
+        Err(e) => {
+            bar.abandon();
+            return Err(e);
+        }
+    };
+    bar.finish();
+    let report = TheoremReport::new(&scenario.controller.gains);
+    let id = RunIdentity::of_three_link(scenario);
+    let summary = Summary::from_run(&traj, &id, &report, wall)?;
+    std::fs::create_dir_all(dir).map_err(CliError::io(dir))?;
+    let csv = dir.join("trajectory.csv");
+    let f = File::create(&csv).map_err(CliError::io(&csv))?;
+    write_csv_n(&traj, BufWriter::new(f)).map_err(CliError::io(&csv))?;
+    write_json(&dir.join("summary.json"), &summary)?;
+    figures::draw_run(dir, &scenario.file.name, &traj)?;
+    if matches!(
+        scenario.plant.environment,
+        teleop_sim::interaction::Environment::CompliantWall(_)
+    ) {
+        figures::draw_contact(dir, &scenario.file.name, &traj)?;
+    }
+    more(&traj)?;
+    Ok(summary)
 }
 
 /// Runs `scenario` and writes its outputs into `dir` (created if missing).
@@ -110,15 +162,51 @@ pub const STILL_FILE: &str = "arms.png";
 /// on the slave the force the environment exerts, `−fe`, with the environment's spring anchor
 /// or wall.
 pub fn animation_scene(scenario: &Scenario, traj: &Trajectory) -> Result<Scene, CliError> {
-    use teleop_sim::interaction::{Environment, ForceProfile};
     let p = &scenario.plant;
-    let geometry = |arm: &teleop_sim::plant::ArmSpec| {
-        ArmGeometry::new([0.0, 0.0], vec![arm.params.l1, arm.params.l2]).map_err(animation_error)
-    };
+    scene_of(
+        &scenario.file.name,
+        [
+            vec![p.master.params.l1, p.master.params.l2],
+            vec![p.slave.params.l1, p.slave.params.l2],
+        ],
+        &p.hand,
+        &p.environment,
+        traj,
+    )
+}
+
+/// [`animation_scene`] of a three-link scenario's run (the forces drawn on `x, y`).
+pub fn animation_scene_three(
+    scenario: &ThreeLinkScenario,
+    traj: &Trajectory<3>,
+) -> Result<Scene, CliError> {
+    let p = &scenario.plant;
+    let lengths = |a: &[teleop_core::PlanarLink; 3]| a.iter().map(|l| l.length).collect();
+    scene_of(
+        &scenario.file.name,
+        [lengths(&p.master.params), lengths(&p.slave.params)],
+        &p.hand,
+        &p.environment,
+        traj,
+    )
+}
+
+/// The scene of a run of arms of `N` links with these true lengths, hand and environment.
+fn scene_of<const N: usize>(
+    title: &str,
+    lengths: [Vec<f64>; 2],
+    hand: &teleop_sim::interaction::Hand<N>,
+    environment: &teleop_sim::interaction::Environment<N>,
+    traj: &Trajectory<N>,
+) -> Result<Scene, CliError> {
+    use teleop_sim::interaction::{Environment, ForceProfile};
+    let [lm, ls] = lengths;
+    let geometry = |l: Vec<f64>| ArmGeometry::new([0.0, 0.0], l).map_err(animation_error);
+    let xy = |v: &teleop_core::Vector<N>| [v[0], v[1]];
     let s = &traj.samples;
     let times: Vec<f64> = s.iter().map(|x| x.time).collect();
     let track =
-        |label: &str, f: &dyn Fn(&teleop_sim::closed_loop::Sample) -> [f64; 2]| ForceTrack {
+        |label: &str, f: &dyn Fn(&teleop_sim::closed_loop::Sample<N>) -> [f64; 2]| ForceTrack {
             label: label.into(),
             values: s.iter().map(f).collect(),
         };
@@ -131,11 +219,11 @@ pub fn animation_scene(scenario: &Scenario, traj: &Trajectory) -> Result<Scene, 
                 .collect(),
         })
     };
-    let (anchor, wall, env_extra) = match &p.environment {
+    let (anchor, wall, env_extra) = match environment {
         Environment::SpringDamper {
             rest, exogenous, ..
         } => (
-            Some((*rest).into()),
+            Some(xy(rest)),
             None,
             profile("−f_e*: exogenous, on slave", exogenous, -1.0),
         ),
@@ -150,22 +238,22 @@ pub fn animation_scene(scenario: &Scenario, traj: &Trajectory) -> Result<Scene, 
         Environment::Free => (None, None, None),
     };
     Ok(Scene {
-        title: scenario.file.name.clone(),
+        title: title.to_string(),
         times: times.clone(),
         master: ArmTrack {
             label: "master".into(),
-            geometry: geometry(&p.master)?,
+            geometry: geometry(lm)?,
             q: s.iter().map(|x| x.master.q.as_slice().to_vec()).collect(),
-            force: track("f_h: hand on master", &|x| x.master.force.into()),
-            extra_force: profile("f_h*: operator's exogenous force", &p.hand.exogenous, 1.0),
-            spring_anchor: Some(p.hand.rest.into()),
+            force: track("f_h: hand on master", &|x| xy(&x.master.force)),
+            extra_force: profile("f_h*: operator's exogenous force", &hand.exogenous, 1.0),
+            spring_anchor: Some(xy(&hand.rest)),
             wall: None,
         },
         slave: ArmTrack {
             label: "slave".into(),
-            geometry: geometry(&p.slave)?,
+            geometry: geometry(ls)?,
             q: s.iter().map(|x| x.slave.q.as_slice().to_vec()).collect(),
-            force: track("−f_e: environment on slave", &|x| x.contact.force.into()),
+            force: track("−f_e: environment on slave", &|x| xy(&x.contact.force)),
             extra_force: env_extra,
             spring_anchor: anchor,
             wall,
@@ -186,10 +274,10 @@ pub struct ArmsOutput {
 
 impl ArmsOutput {
     /// Checks the options and the still's time against the scenario's duration.
-    pub fn validate(&self, scenario: &Scenario) -> Result<(), CliError> {
+    pub fn validate(&self, duration: f64) -> Result<(), CliError> {
         self.options.validate().map_err(animation_error)?;
         if let Some(t) = self.still {
-            let d = scenario.settings.duration;
+            let d = duration;
             if !(t.is_finite() && (0.0..=d).contains(&t)) {
                 return Err(CliError::Option {
                     option: "still",
@@ -218,13 +306,12 @@ impl ArmsOutput {
     pub fn write(
         &self,
         dir: &Path,
-        scenario: &Scenario,
-        traj: &Trajectory,
+        scene: impl FnOnce() -> Result<Scene, CliError>,
     ) -> Result<String, CliError> {
         if !self.animate && self.still.is_none() {
             return Ok(String::new());
         }
-        let scene = animation_scene(scenario, traj)?;
+        let scene = scene()?;
         let animation = Animation::new(&scene, self.options).map_err(animation_error)?;
         let mut rgb = vec![255u8; animation.frame_bytes()];
         let size = (self.options.width, self.options.height);

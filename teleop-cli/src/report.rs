@@ -17,8 +17,33 @@ fn row(out: &mut String, label: &str, a: String, b: String) {
     let _ = writeln!(out, "  {label:<40} {a:>12} {b:>12}");
 }
 
+/// A row of three axes (three-link task space).
+fn row3(out: &mut String, label: &str, a: String, b: String, c: String) {
+    let _ = writeln!(out, "  {label:<40} {a:>12} {b:>12} {c:>12}");
+}
+
 fn signal_rows(out: &mut String, name: &str, unit: &str, s: &SignalStats) {
     let (a, b): (&AxisStats, &AxisStats) = (&s.axis1, &s.axis2);
+    if let Some(c) = &s.axis3 {
+        let rot = if unit == "m" { "rad" } else { "N·m" };
+        let label = |what: &str| format!("{name} {what} ({unit}; {rot})");
+        row3(
+            out,
+            &label("max |.| after settle"),
+            opt(a.max_abs_after_settle),
+            opt(b.max_abs_after_settle),
+            opt(c.max_abs_after_settle),
+        );
+        row3(
+            out,
+            &label("final"),
+            sci(a.final_value),
+            sci(b.final_value),
+            sci(c.final_value),
+        );
+        row3(out, &label("RMS"), sci(a.rms), sci(b.rms), sci(c.rms));
+        return;
+    }
     row(
         out,
         &format!("{name} max |.| after settle ({unit})"),
@@ -35,7 +60,7 @@ fn signal_rows(out: &mut String, name: &str, unit: &str, s: &SignalStats) {
 }
 
 /// The short table `teleop run` prints.
-pub fn run_table(s: &Summary) -> String {
+pub fn run_table<const N: usize>(s: &Summary<N>) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
@@ -50,7 +75,17 @@ pub fn run_table(s: &Summary) -> String {
         s.wall_time_s
     );
     let _ = writeln!(out, "  (settle time {} s)", s.settle_time);
-    row(&mut out, "", "axis 1".into(), "axis 2".into());
+    if N > 2 {
+        row3(
+            &mut out,
+            "",
+            "axis 1".into(),
+            "axis 2".into(),
+            "axis 3".into(),
+        );
+    } else {
+        row(&mut out, "", "axis 1".into(), "axis 2".into());
+    }
     signal_rows(&mut out, "Δx", "m", &s.position_error);
     signal_rows(&mut out, "Δf", "N", &s.force_error);
     signal_rows(&mut out, "master d−dHat", "N", &s.observer_error_master);
@@ -68,7 +103,7 @@ pub fn run_table(s: &Summary) -> String {
 }
 
 /// "measured decay rate … vs bound …".
-pub fn decay_line(s: &Summary) -> String {
+pub fn decay_line<const N: usize>(s: &Summary<N>) -> String {
     let bound = opt(s.rate_bound);
     match &s.decay {
         Some(d) => format!(

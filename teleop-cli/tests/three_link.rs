@@ -1,0 +1,163 @@
+//! `teleop run` on the three-link scenarios (std::process::Command only), on short runs.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+const WITH: &str = include_str!("../../scenarios/three-link.toml");
+
+/// A fresh directory under the system temp dir, removed on drop.
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new(name: &str) -> Self {
+        let p = std::env::temp_dir().join(format!("teleop-3link-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&p);
+        std::fs::create_dir_all(&p).unwrap();
+        Self(p)
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn teleop(args: &[&std::ffi::OsStr]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_teleop"))
+        .args(args)
+        .output()
+        .expect("the teleop binary runs")
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+/// The three-link scenario shortened to 0.3 s (settling window from 0.15 s).
+fn short(extra: &[(&str, &str)]) -> String {
+    let mut t = WITH
+        .replacen("duration = 10.0", "duration = 0.3", 1)
+        .replacen("settle_time = 5.0", "settle_time = 0.15", 1);
+    for (a, b) in extra {
+        assert!(t.contains(a), "{a}");
+        t = t.replacen(a, b, 1);
+    }
+    t
+}
+
+fn write(dir: &Path, contents: &str) -> PathBuf {
+    let p = dir.join("three.toml");
+    std::fs::write(&p, contents).unwrap();
+    p
+}
+
+/// PNG width and height from the IHDR chunk (bytes 16–23, big-endian).
+fn png_size(path: &Path) -> (u32, u32) {
+    let b = std::fs::read(path).unwrap();
+    assert_eq!(&b[1..4], b"PNG", "{}", path.display());
+    let be = |i: usize| u32::from_be_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]]);
+    (be(16), be(20))
+}
+
+/// The run writes the three-link FMU's 47 columns (`record::COLUMNS_3`), a summary with the
+/// third axis and the theorem's bound 0.3 (README departure 3: 9/30), one figure panel per
+/// axis plus the error panel (80 px title + 340 px per panel, as for two links), and
+/// `--animate` draws the three links.
+#[test]
+fn three_link_run_writes_the_47_columns_summary_figures_and_animation() {
+    let tmp = TempDir::new("run");
+    let scenario = write(&tmp.0, &short(&[]));
+    let out = tmp.0.join("out");
+    let o = teleop(&[
+        "run".as_ref(),
+        scenario.as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+        "--animate".as_ref(),
+        "--fps".as_ref(),
+        "10".as_ref(),
+        "--animate-size".as_ref(),
+        "320x160".as_ref(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let stdout = text(&o.stdout);
+    assert!(
+        stdout.contains("axis 3") && stdout.contains("arms.gif"),
+        "{stdout}"
+    );
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(header, teleop_sim::record::COLUMNS_3.to_vec());
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    // 0.3 s at 1 ms: 301 rows of 47.
+    assert_eq!(rows.len(), 301);
+    assert!(rows.iter().all(|r| r.len() == 47));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let dx3 = header.iter().position(|c| *c == "error.dx[3]").unwrap();
+    assert_eq!(
+        json["position_error"]["axis3"]["final"].as_f64().unwrap(),
+        rows[300][dx3]
+    );
+    assert!((json["rate_bound"].as_f64().unwrap() - 0.3).abs() < 1e-12);
+    for (png, panels) in [
+        ("position.png", 4),
+        ("force.png", 4),
+        ("disturbance_master.png", 3),
+        ("disturbance_slave.png", 3),
+    ] {
+        assert_eq!(png_size(&out.join(png)), (1200, 80 + 340 * panels), "{png}");
+    }
+    assert!(out.join("arms.gif").is_file());
+}
+
+/// Every combination but continuous, native, analytic is two-link only for now (issue 10),
+/// named before anything is written; the two-link-only commands say so.
+#[test]
+fn three_link_sampled_rapier_and_fmus_are_named_two_link_only() {
+    let tmp = TempDir::new("limits");
+    for (from, to, key) in [
+        (
+            "mode = \"continuous\"",
+            "mode = \"sampled\"\ncontroller_period = 1e-3",
+            "simulation.mode",
+        ),
+        (
+            "controller = \"native\"",
+            "controller = \"fmu\"",
+            "simulation.controller",
+        ),
+    ] {
+        let scenario = write(&tmp.0, &short(&[(from, to)]));
+        let out = tmp.0.join("out");
+        let o = teleop(&[
+            "run".as_ref(),
+            scenario.as_os_str(),
+            "--out".as_ref(),
+            out.as_os_str(),
+        ]);
+        let err = text(&o.stderr);
+        assert!(!o.status.success());
+        assert!(
+            err.contains(key) && err.contains("two-link only for now (issue 10)"),
+            "{err}"
+        );
+        assert!(!out.exists());
+    }
+    let scenario = write(&tmp.0, &short(&[]));
+    let o = teleop(&[
+        "export-ssp".as_ref(),
+        scenario.as_os_str(),
+        "--out".as_ref(),
+        tmp.0.join("x.ssp").as_os_str(),
+    ]);
+    let err = text(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("two-link only"),
+        "{err}"
+    );
+}
