@@ -2,7 +2,7 @@
 //! loop-inertia condition behind the three-link divergence, the theorem report, the decay of
 //! Δx and the observer's effect.
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Matrix3;
 use teleop_core::{CartesianArm, PlanarLink, TheoremReport};
 use teleop_sim::closed_loop::{SimError, Trajectory};
 use teleop_sim::run::run_three_link;
@@ -221,5 +221,4 @@ fn length_mismatches_and_foreign_keys_are_named() {
     s.settings.mode = teleop_sim::closed_loop::Mode::Sampled;
     let e = run_three_link(&s, &mut |_| {}).unwrap_err().to_string();
     assert!(e.contains("two-link only") && e.contains("issue 10"), "{e}");
-    let _ = Vector3::<f64>::zeros();
 }
