@@ -17,7 +17,7 @@
 //! `Jₚ` the `(x, y)` rows of `J` (no rotational inertia on `φ`).
 
 use crate::arm_model::{ArmParameters, TrueArm};
-use crate::arm_site::{ArmSite, Interaction, rosenbrock_supports};
+use crate::arm_site::{ArmSite, Interaction, TrigBase, rosenbrock_supports};
 use crate::integrator::Integrator;
 use crate::interaction::{Environment, Hand, embed, planar, translational};
 use crate::plant::{
@@ -50,6 +50,9 @@ pub struct AffineResponse<const N: usize = 2> {
     pub x: Vector<N>,
     /// End-effector velocity.
     pub xd: Vector<N>,
+    /// The joint angles the response was evaluated at with their sines and cosines: the next
+    /// W-method interval's base for angle addition ([`crate::arm_site`]).
+    pub(crate) trig: TrigBase<N>,
 }
 
 impl AffineResponse<2> {
@@ -61,6 +64,7 @@ impl AffineResponse<2> {
         jdot_qd: nalgebra::Vector2::new(0.0, 0.0),
         x: nalgebra::Vector2::new(0.0, 0.0),
         xd: nalgebra::Vector2::new(0.0, 0.0),
+        trig: TrigBase::ZERO_2,
     };
 }
 
@@ -74,6 +78,7 @@ impl<const N: usize> AffineResponse<N> {
             jdot_qd: Vector::<N>::zeros(),
             x: Vector::<N>::zeros(),
             xd: Vector::<N>::zeros(),
+            trig: TrigBase::at(&Vector::<N>::zeros()),
         }
     }
 
@@ -134,20 +139,25 @@ impl<const N: usize, P: ArmParameters<N>> AnalyticArm<N, P> {
         f_ext: impl Fn(&Vector<N>, &Vector<N>) -> Vector<N>,
     ) -> Result<AffineResponse<N>, teleop_core::ArmError> {
         let q = &state.q;
-        self.response_with_trig(
+        self.response_with_trig::<false>(
             state,
             &std::array::from_fn(|i| q[i].sin_cos()),
+            0,
             attached_mass,
             f_ext,
         )
     }
 
     /// [`Self::response`] with the sines and cosines of the joint angles given,
-    /// `trig[i] = (sin qᵢ, cos qᵢ)` ([`TrueArm::joint_terms_with_trig`]).
-    pub(crate) fn response_with_trig(
+    /// `trig[i] = (sin qᵢ, cos qᵢ)` ([`TrueArm::joint_terms_with_trig`]), `trig_chain` angle
+    /// additions away from a `sin_cos`. With `FAST_EXP` the friction takes
+    /// [`crate::friction::StribeckFriction::torque_fast`] (the W-method's stages).
+    #[inline(always)]
+    pub(crate) fn response_with_trig<const FAST_EXP: bool>(
         &self,
         state: &JointState<N>,
         trig: &[(f64, f64); N],
+        trig_chain: u32,
         attached_mass: f64,
         f_ext: impl Fn(&Vector<N>, &Vector<N>) -> Vector<N>,
     ) -> Result<AffineResponse<N>, teleop_core::ArmError> {
@@ -168,7 +178,11 @@ impl<const N: usize, P: ArmParameters<N>> AnalyticArm<N, P> {
             * (f_ext(&x, &xd) + self.spec.disturbance - translational(&jdot_qd) * attached_mass)
             - t.coriolis
             - t.gravity
-            - self.spec.friction.torque(qd);
+            - if FAST_EXP {
+                self.spec.friction.torque_fast(qd)
+            } else {
+                self.spec.friction.torque(qd)
+            };
         Ok(AffineResponse {
             jacobian: j,
             inertia_inv,
@@ -176,6 +190,11 @@ impl<const N: usize, P: ArmParameters<N>> AnalyticArm<N, P> {
             jdot_qd,
             x,
             xd,
+            trig: TrigBase {
+                q: *q,
+                trig: *trig,
+                chain: trig_chain,
+            },
         })
     }
 }
@@ -424,12 +443,11 @@ impl<const N: usize, P: ArmParameters<N>> Plant<N> for AnalyticPlant<N, P> {
         // Each site on its own: the arms are decoupled under held commands (per arm, RK4 takes
         // the same stages as on both arms at once, so the bits are those of a joint RK4).
         let t = self.time;
-        let mut next = self.state;
-        let mut resp = self.resp;
         let mut h = self.next_step;
-        for (i, side) in [Side::Master, Side::Slave].into_iter().enumerate() {
-            (next[i], resp[i]) = self
-                .site(side)
+        // The plant changes only when both sites have stepped (no copy of the old responses:
+        // each side's result is built in place of its own).
+        let mut step = |i: usize, side: Side| {
+            self.site(side)
                 .step(
                     self.integrator,
                     &self.state[i],
@@ -442,10 +460,12 @@ impl<const N: usize, P: ArmParameters<N>> Plant<N> for AnalyticPlant<N, P> {
                     side: side.name(),
                     time: f.time,
                     source: f.source,
-                })?;
-        }
-        self.state = next;
-        self.resp = resp;
+                })
+        };
+        let (master, master_resp) = step(0, Side::Master)?;
+        let (slave, slave_resp) = step(1, Side::Slave)?;
+        self.state = [master, slave];
+        self.resp = [master_resp, slave_resp];
         self.next_step = h;
         self.time = t + dt;
         Ok(())

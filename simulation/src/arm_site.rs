@@ -129,16 +129,22 @@ impl<const N: usize, P: ArmParameters<N>> ArmSite<'_, N, P> {
             })
     }
 
-    /// [`Self::response`] with the joint angles' sines and cosines from `base`.
+    /// [`Self::response`] with the joint angles' sines and cosines from `base` and the
+    /// friction's [`crate::friction::fast_exp`] (the W-method's evaluations). Inlined into
+    /// each caller, so that a stage keeps only what its rate needs in registers instead of
+    /// returning the whole response through memory.
+    #[inline(always)]
     fn response_near(
         &self,
         state: &JointState<N>,
         t: f64,
         base: &TrigBase<N>,
     ) -> Result<AffineResponse<N>, ArmError> {
-        self.arm.response_with_trig(
+        let (trig, chain) = base.near(&state.q);
+        self.arm.response_with_trig::<true>(
             state,
-            &base.near(&state.q),
+            &trig,
+            chain,
             self.interaction.attached_mass(),
             |x, xd| self.interaction.force_on_arm(t, x, xd),
         )
@@ -222,7 +228,7 @@ impl<const N: usize, P: ArmParameters<N>> ArmSite<'_, N, P> {
                 }
             }
             Integrator::Rosenbrock { tolerance } => {
-                let b = TrigBase::at(&state.q);
+                let b = resp.trig.base_for(&state.q);
                 base = Some(b);
                 let args = (state, resp, b, t, dt, tolerance);
                 match N {
@@ -337,26 +343,59 @@ impl<const N: usize, const D: usize, P: ArmParameters<N>> StiffSystem<D> for Arm
 /// `|δ|⁹/9! < 8e-20` and `δ¹⁰/10! < 3e-22`, are far below the rounding of the products
 /// (≈ 1e-16), so the result equals `sin_cos(a + δ)` to a few ulp at a fifth of its cost;
 /// farther away, `sin_cos` itself.
-#[derive(Debug, Clone, Copy)]
-struct TrigBase<const N: usize> {
-    q: Vector<N>,
-    trig: [(f64, f64); N],
+///
+/// Each W-method interval starts from the base its start's response carries (the previous
+/// interval's end point, itself by angle addition): a chain of additions whose rounding
+/// errors add up, so the chain is restarted by `sin_cos` after [`Self::MAX_CHAIN`] links
+/// (at most 16 roundings of a few ulp: ≈ 1e-15 on a sine or cosine).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct TrigBase<const N: usize> {
+    /// The base joint angles (rad).
+    pub(crate) q: Vector<N>,
+    /// `(sin qᵢ, cos qᵢ)`.
+    pub(crate) trig: [(f64, f64); N],
+    /// Angle additions since the last `sin_cos` (0: `trig` is `sin_cos(q)`).
+    pub(crate) chain: u32,
+}
+
+impl TrigBase<2> {
+    /// The base at `q = 0`.
+    pub(crate) const ZERO_2: Self = Self {
+        q: nalgebra::Vector2::new(0.0, 0.0),
+        trig: [(0.0, 1.0); 2],
+        chain: 0,
+    };
 }
 
 impl<const N: usize> TrigBase<N> {
     /// Largest angle offset served by angle addition (rad).
     const REACH: f64 = 1.0 / 32.0;
+    /// Longest chain of angle additions before a base is computed by `sin_cos` again.
+    const MAX_CHAIN: u32 = 16;
 
-    fn at(q: &Vector<N>) -> Self {
+    /// The base at `q` by `sin_cos`.
+    pub(crate) fn at(q: &Vector<N>) -> Self {
         Self {
             q: *q,
             trig: std::array::from_fn(|i| q[i].sin_cos()),
+            chain: 0,
         }
     }
 
-    /// `[sin_cos(q[0]), …]` to a few ulp.
+    /// This base if it is at `q` and its chain is not too long, else the base at `q` by
+    /// `sin_cos`.
     #[inline]
-    fn near(&self, q: &Vector<N>) -> [(f64, f64); N] {
+    pub(crate) fn base_for(&self, q: &Vector<N>) -> Self {
+        if self.chain < Self::MAX_CHAIN && self.q == *q {
+            *self
+        } else {
+            Self::at(q)
+        }
+    }
+
+    /// `[sin_cos(q[0]), …]` to a few ulp, and the chain length of the result.
+    #[inline]
+    fn near(&self, q: &Vector<N>) -> ([(f64, f64); N], u32) {
         let shift = |i: usize| {
             let d = q[i] - self.q[i];
             // NaN is not within reach and takes sin_cos (the response then refuses it).
@@ -371,7 +410,8 @@ impl<const N: usize> TrigBase<N> {
             let (s, c) = self.trig[i];
             (s * cd + c * sd, c * cd - s * sd)
         };
-        std::array::from_fn(shift)
+        // A joint out of reach took sin_cos; the count stays conservative (the longest chain).
+        (std::array::from_fn(shift), self.chain + 1)
     }
 }
 
@@ -461,7 +501,8 @@ mod tests {
             for m in -40..=40 {
                 let d = m as f64 * (1.1 * TrigBase::<2>::REACH / 40.0);
                 let q = Vector2::new(a + d, -a * 0.7 - d);
-                let got = base.near(&q);
+                let (got, chain) = base.near(&q);
+                assert_eq!(chain, 1);
                 for (i, (s, c)) in got.iter().enumerate() {
                     let (es, ec) = q[i].sin_cos();
                     assert!(
@@ -473,7 +514,43 @@ mod tests {
             }
         }
         let base = TrigBase::at(&Vector2::new(0.3, 0.4));
-        assert!(base.near(&Vector2::new(f64::NAN, 0.4))[0].0.is_nan());
+        assert!(base.near(&Vector2::new(f64::NAN, 0.4)).0[0].0.is_nan());
+    }
+
+    /// Chained bases (each interval's start is the previous end, by angle addition) stay
+    /// within `MAX_CHAIN` times the single-link bound (4 ulp of 1, test above) of `sin_cos`,
+    /// and [`TrigBase::base_for`] restarts the chain by `sin_cos` after `MAX_CHAIN` links or
+    /// when asked for another pose.
+    #[test]
+    fn chained_bases_restart_and_stay_close() {
+        let mut base = TrigBase::at(&Vector2::new(0.2, 2.0));
+        let mut q = base.q;
+        let mut worst = 0.0f64;
+        for k in 0..1000 {
+            // Steps of up to 0.03 rad, a deterministic irregular walk over several radians.
+            q += Vector2::new(
+                0.03 * (k as f64 * 0.77).sin(),
+                0.029 * (k as f64 * 1.3).cos(),
+            );
+            let (trig, chain) = base.near(&q);
+            assert!(chain <= TrigBase::<2>::MAX_CHAIN);
+            for (i, (s, c)) in trig.iter().enumerate() {
+                let (es, ec) = q[i].sin_cos();
+                worst = worst.max((s - es).abs()).max((c - ec).abs());
+            }
+            let next = TrigBase { q, trig, chain };
+            base = next.base_for(&q);
+            if chain == TrigBase::<2>::MAX_CHAIN {
+                assert_eq!(base, TrigBase::at(&q), "restarted after MAX_CHAIN links");
+            } else {
+                assert_eq!(base, next, "the chain continues");
+            }
+        }
+        let bound = TrigBase::<2>::MAX_CHAIN as f64 * 4.0 * f64::EPSILON;
+        assert!(worst <= bound, "{worst:e} > {bound:e}");
+        // Another pose than the base's: sin_cos.
+        let other = Vector2::new(0.1, 0.2);
+        assert_eq!(base.base_for(&other), TrigBase::at(&other));
     }
 
     /// The approximation equals the exact Jacobian in the terms it keeps: the velocity block

@@ -53,6 +53,19 @@ pub struct StribeckFriction<const N: usize> {
 impl<const N: usize> StribeckFriction<N> {
     /// Friction torques `τ_friction(qd)` (they are subtracted from the joint torques).
     pub fn torque(&self, qd: &Vector<N>) -> Vector<N> {
+        self.torque_using(qd, f64::exp)
+    }
+
+    /// [`Self::torque`] with [`fast_exp`] in place of libm's `exp` (in `tanh(qd/ε)` and the
+    /// Stribeck factor): within a few ulp of it, at about half the instructions. The W-method's
+    /// stage evaluations use it; RK4 and the rapier plant keep [`Self::torque`], bit for bit.
+    pub fn torque_fast(&self, qd: &Vector<N>) -> Vector<N> {
+        self.torque_using(qd, fast_exp)
+    }
+
+    /// The torque with `exp` as the exponential.
+    #[inline(always)]
+    fn torque_using(&self, qd: &Vector<N>, exp: impl Fn(f64) -> f64) -> Vector<N> {
         let inv_eps = if self.epsilon > 0.0 {
             1.0 / self.epsilon
         } else {
@@ -62,14 +75,14 @@ impl<const N: usize> StribeckFriction<N> {
             let j = &self.joints[i];
             let v = qd[i];
             let sgn = if inv_eps > 0.0 {
-                fast_tanh(v * inv_eps)
+                tanh_using(v * inv_eps, &exp)
             } else if v == 0.0 {
                 0.0
             } else {
                 v.signum()
             };
             let r = v / j.stribeck_velocity;
-            let stribeck = exp_neg(r * r);
+            let stribeck = exp_neg_using(r * r, &exp);
             sgn * (j.coulomb + (j.r#static - j.coulomb) * stribeck) + j.viscous * v
         })
     }
@@ -77,7 +90,8 @@ impl<const N: usize> StribeckFriction<N> {
     /// `∂τ_friction/∂qd` per joint (N·m·s/rad): the diagonal of the friction's Jacobian, the
     /// stiff term of the plant ([`crate::integrator`]). With `s = tanh(v/ε)`, `e = e^{−v²/vs²}`:
     /// `(1 − s²)/ε · (Fc + (Fs − Fc) e) − s (Fs − Fc) e · 2v/vs² + Fv`; at rest `Fs/ε + Fv`.
-    /// With `ε = 0` the sign's slope (a Dirac at rest) is left out.
+    /// With `ε = 0` the sign's slope (a Dirac at rest) is left out. Its exponentials are
+    /// [`fast_exp`]'s (only the W-method's Jacobian approximation uses the slope).
     pub fn slope(&self, qd: &Vector<N>) -> Vector<N> {
         let inv_eps = if self.epsilon > 0.0 {
             1.0 / self.epsilon
@@ -88,7 +102,7 @@ impl<const N: usize> StribeckFriction<N> {
             let j = &self.joints[i];
             let v = qd[i];
             let (sgn, dsgn) = if inv_eps > 0.0 {
-                let s = fast_tanh(v * inv_eps);
+                let s = tanh_using(v * inv_eps, fast_exp);
                 (s, (1.0 - s * s) * inv_eps)
             } else if v == 0.0 {
                 (0.0, 0.0)
@@ -96,7 +110,7 @@ impl<const N: usize> StribeckFriction<N> {
                 (v.signum(), 0.0)
             };
             let vs2 = j.stribeck_velocity * j.stribeck_velocity;
-            let e = exp_neg((v * v) / vs2);
+            let e = exp_neg_using((v * v) / vs2, fast_exp);
             let level = j.coulomb + (j.r#static - j.coulomb) * e;
             let dlevel = -(j.r#static - j.coulomb) * e * 2.0 * v / vs2;
             dsgn * level + sgn * dlevel + j.viscous
@@ -139,6 +153,12 @@ impl<const N: usize> StribeckFriction<N> {
 /// `exp`; above, `exp`. The two agree to 2 ulp (test below).
 #[inline]
 pub fn exp_neg(u: f64) -> f64 {
+    exp_neg_using(u, f64::exp)
+}
+
+/// [`exp_neg`] with `exp` above the polynomial's range.
+#[inline(always)]
+fn exp_neg_using(u: f64, exp: impl Fn(f64) -> f64) -> f64 {
     if u < 1.0 / 64.0 {
         // Horner form of Σ (−u)ᵏ/k!, k = 0..7 (multiplications only: no divisions).
         const C: [f64; 8] = [
@@ -153,7 +173,7 @@ pub fn exp_neg(u: f64) -> f64 {
         ];
         C.iter().rev().fold(0.0, |p, &c| p * u + c)
     } else {
-        (-u).exp()
+        exp(-u)
     }
 }
 
@@ -162,13 +182,98 @@ pub fn exp_neg(u: f64) -> f64 {
 /// for a torque `Fs · sgn`; the relative error near 0 is irrelevant there.
 #[inline]
 pub fn fast_tanh(x: f64) -> f64 {
+    tanh_using(x, f64::exp)
+}
+
+/// [`fast_tanh`] with `exp` as the exponential.
+#[inline(always)]
+fn tanh_using(x: f64, exp: impl Fn(f64) -> f64) -> f64 {
     let a = x.abs();
     if a > 19.1 {
         // tanh(19.1) rounds to 1 in f64.
         return x.signum();
     }
-    let t = 1.0 - 2.0 / ((2.0 * a).exp() + 1.0);
+    let t = 1.0 - 2.0 / (exp(2.0 * a) + 1.0);
     if x < 0.0 { -t } else { t }
+}
+
+/// `2^{j/32}`, `j = 0..31`, correctly rounded (decimal expansions to 60 digits, rounded once;
+/// the test checks them against `exp2`). A `static`, not a `const`: a `const` array indexed
+/// at run time may be materialised on the stack at every use.
+// Shortest round-trip forms of the correctly rounded values.
+#[allow(clippy::excessive_precision, clippy::approx_constant)]
+static EXP2_32THS: [f64; 32] = [
+    1.0,
+    1.0218971486541166,
+    1.0442737824274138,
+    1.0671404006768237,
+    1.0905077326652577,
+    1.1143867425958924,
+    1.1387886347566916,
+    1.1637248587775775,
+    1.189207115002721,
+    1.215247359980469,
+    1.241857812073484,
+    1.2690509571917332,
+    1.2968395546510096,
+    1.3252366431597413,
+    1.3542555469368927,
+    1.383909881963832,
+    1.4142135623730951,
+    1.4451808069770467,
+    1.4768261459394993,
+    1.5091644275934228,
+    1.5422108254079407,
+    1.5759808451078865,
+    1.6104903319492543,
+    1.645755478153965,
+    1.681792830507429,
+    1.718619298122478,
+    1.7562521603732995,
+    1.7947090750031072,
+    1.8340080864093424,
+    1.8741676341103,
+    1.9152065613971474,
+    1.9571441241754002,
+];
+
+/// `e^x` within 1 ulp of libm's `exp` (2 ulp of the true value: test below) for the
+/// friction's exponentials, inlined: about two thirds of the instructions of the libm call.
+///
+/// `x = (32 m + j) ln2/32 + r` with `m, j` integers, `0 ≤ j < 32` and `|r| ≤ ln2/64`
+/// (Cody–Waite: `ln 2` split in a 32-bit head, whose products with `32 m + j` are exact, and
+/// a tail), then `e^x = 2^m · 2^{j/32} · e^r` with `e^r − 1` its Taylor polynomial of degree 6
+/// (remainder `|r|⁷/7! < 4e-18`, below 1/30 ulp) and `2^m` added to the exponent bits.
+/// Rounding: the table entry's (½ ulp), the sum `t + t (e^r − 1)` (½ ulp) and the polynomial's
+/// (≈ 1e-18 relative). Outside `|x| ≤ 700` (where the result or `2^m` could leave the normal
+/// range) and for NaN: libm's `exp`.
+#[inline]
+pub fn fast_exp(x: f64) -> f64 {
+    if x.is_nan() || x.abs() > 700.0 {
+        return x.exp();
+    }
+    // 1.5 · 2^52: adding it rounds to an integer held in the low bits of the mantissa.
+    const SHIFT: f64 = 6_755_399_441_055_744.0;
+    const INV_LN2_32: f64 = 32.0 / std::f64::consts::LN_2;
+    // fdlibm's split of ln 2 (head 0x3FE62E42FEE00000, 32 significant bits), over 32.
+    #[allow(clippy::excessive_precision)]
+    const LN2_HI_32: f64 = 6.931_471_803_691_238_164_90e-1 / 32.0;
+    #[allow(clippy::excessive_precision)]
+    const LN2_LO_32: f64 = 1.908_214_929_270_587_700_02e-10 / 32.0;
+    let shifted = x * INV_LN2_32 + SHIFT;
+    let k = (shifted.to_bits() as i64).wrapping_sub(SHIFT.to_bits() as i64);
+    let n = shifted - SHIFT;
+    // |n| ≤ 700 · 32/ln2 < 2^15: n · LN2_HI_32 is exact, and so is the subtraction (Sterbenz).
+    let r = (x - n * LN2_HI_32) - n * LN2_LO_32;
+    // e^r − 1 = r + r²/2 + … + r⁶/720 (Horner).
+    let q = r
+        * (1.0
+            + r * (1.0 / 2.0
+                + r * (1.0 / 6.0 + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
+    let t = EXP2_32THS[(k & 31) as usize];
+    let y = t + t * q;
+    // Times 2^m, m = k >> 5 (arithmetic shift: floor division), on the exponent field.
+    f64::from_bits((y.to_bits() as i64).wrapping_add((k >> 5) << 52) as u64)
 }
 
 #[cfg(test)]
@@ -227,6 +332,70 @@ mod tests {
         }
         assert_eq!(exp_neg(0.0), 1.0);
         assert_eq!(exp_neg(800.0), 0.0);
+    }
+
+    /// Against libm's `exp` (itself within 1 ulp of `e^x`) over the range the friction
+    /// uses (`2|q̇|/ε ≤ 38.2` for the tanh, `−(q̇/vs)²` for the Stribeck factor) and beyond:
+    /// within 1 ulp of it (the bound of the doc comment, 2 ulp of `e^x`, less libm's 1).
+    #[test]
+    fn fast_exp_matches_libm_to_one_ulp() {
+        let ulp = |y: f64| f64::from_bits(y.to_bits() + 1) - y;
+        let mut worst = 0.0f64;
+        let mut check = |x: f64| {
+            let (a, b) = (fast_exp(x), x.exp());
+            let e = (a - b).abs() / ulp(b);
+            worst = worst.max(e);
+            assert!(e <= 1.0, "x = {x:e}: {a:e} vs {b:e} ({e} ulp)");
+        };
+        for k in 0..=400_000 {
+            // Dense on [−40, 40] (every table entry and reduction remainder many times).
+            check(-40.0 + k as f64 * 2e-4);
+        }
+        let mut x = 1e-12;
+        while x < 700.0 {
+            check(x);
+            check(-x);
+            x *= 1.001;
+        }
+        for x in [0.0, -0.0, 700.0, -700.0, 1e-300, std::f64::consts::LN_2] {
+            check(x);
+        }
+        assert!(worst > 0.0, "some results differ from libm's by rounding");
+        // Outside the table's range: libm's exp itself.
+        assert_eq!(fast_exp(701.0), 701f64.exp());
+        assert_eq!(fast_exp(-800.0), 0.0);
+        assert_eq!(fast_exp(f64::INFINITY), f64::INFINITY);
+        assert!(fast_exp(f64::NAN).is_nan());
+    }
+
+    /// The table is `2^{j/32}` to within rounding (libm's `exp2` is within 1 ulp).
+    #[test]
+    fn exp2_table_is_two_to_the_j_over_32() {
+        for (j, &t) in EXP2_32THS.iter().enumerate() {
+            let e = (j as f64 / 32.0).exp2();
+            assert!((t - e).abs() <= f64::EPSILON * e, "j = {j}: {t} vs {e}");
+        }
+    }
+
+    /// The W-method's torque is the RK4 one to a few ulp of its size: the friction torque
+    /// `Fs · sgn + …` with [`fast_tanh`]'s absolute error 2 ulp of 1 times Fs, and the
+    /// Stribeck factor's relative 2 ulp, over stick and slip velocities.
+    #[test]
+    fn fast_torque_matches_the_libm_torque() {
+        let f = paper(1e-3);
+        let mut v = -2.0;
+        while v < 2.0 {
+            let q = Vector2::new(v, v * 1e-3);
+            let (a, b) = (f.torque_fast(&q), f.torque(&q));
+            for i in 0..2 {
+                // Up to 3.5 N·m: 8 ulp of 4 is 7e-15.
+                assert!(
+                    (a[i] - b[i]).abs() <= 8.0 * f64::EPSILON * 4.0,
+                    "v = {v}: {a} vs {b}"
+                );
+            }
+            v += 1.37e-5;
+        }
     }
 
     #[test]
