@@ -249,7 +249,9 @@ static EXP2_32THS: [f64; 32] = [
 /// range) and for NaN: libm's `exp`.
 #[inline]
 pub fn fast_exp(x: f64) -> f64 {
-    if x.is_nan() || x.abs() > 700.0 {
+    // One comparison that NaN fails too (237,000 calls per sampled paper run).
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
+    if !(x.abs() <= 700.0) {
         return x.exp();
     }
     // 1.5 · 2^52: adding it rounds to an integer held in the low bits of the mantissa.
