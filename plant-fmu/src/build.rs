@@ -5,8 +5,9 @@
 use crate::table::{MAX_PROFILE_POINTS, Table, enum_item};
 use nalgebra::Vector2;
 use plant_rapier::{FrictionScheme, RapierSettings, RapierSite};
-use teleop_core::{CartesianArm, TwoLinkParams};
+use teleop_core::{CartesianArm, TwoLinkParams, Vector};
 use teleop_sim::analytic_site::AnalyticSite;
+use teleop_sim::arm_model::ArmParameters;
 use teleop_sim::friction::{JointFriction, StribeckFriction};
 use teleop_sim::integrator::Integrator;
 use teleop_sim::interaction::{
@@ -34,14 +35,19 @@ impl ParameterValues {
     }
 }
 
-struct Reader<'a> {
+/// Reads parameter values by name.
+pub(crate) struct Reader<'a> {
     t: &'a Table,
     p: &'a ParameterValues,
 }
 
 impl Reader<'_> {
-    fn r(&self, name: &str) -> f64 {
+    pub(crate) fn r(&self, name: &str) -> f64 {
         self.p.reals[self.t.real(name)]
+    }
+    /// `name[1]` … `name[N]`.
+    fn vector<const N: usize>(&self, name: &str) -> Vector<N> {
+        Vector::<N>::from_fn(|i, _| self.r(&format!("{name}[{}]", i + 1)))
     }
     fn xy(&self, name: &str) -> Vector2<f64> {
         Vector2::new(self.r(&format!("{name}[1]")), self.r(&format!("{name}[2]")))
@@ -50,7 +56,7 @@ impl Reader<'_> {
         let v = self.xy(name);
         [v[0], v[1]]
     }
-    fn positive(&self, name: &str) -> Result<f64, String> {
+    pub(crate) fn positive(&self, name: &str) -> Result<f64, String> {
         let v = self.r(name);
         if v > 0.0 {
             Ok(v)
@@ -116,13 +122,27 @@ impl Reader<'_> {
         Ok(p)
     }
 
-    fn rest(&self, prefix: &str, initial: Vector2<f64>) -> Result<Vector2<f64>, String> {
+    fn rest<const N: usize>(&self, prefix: &str, initial: Vector<N>) -> Result<Vector<N>, String> {
         Ok(
             match self.item(&format!("{prefix}.rest.kind"), "RestKind")? {
                 "initial" => initial,
-                _ => self.xy(&format!("{prefix}.rest")),
+                _ => self.vector(&format!("{prefix}.rest")),
             },
         )
+    }
+
+    /// The rotational spring-damper on `φ`: none for two links (no `φ` axis, no variables).
+    fn rotation<const N: usize>(&self, prefix: &str) -> Result<RotationalImpedance, String> {
+        if N < 3 {
+            return Ok(RotationalImpedance::NONE);
+        }
+        let rot = RotationalImpedance {
+            damping: self.r(&format!("{prefix}.rotation.damping")),
+            stiffness: self.r(&format!("{prefix}.rotation.stiffness")),
+        };
+        rot.validate()
+            .map_err(|m| format!("{prefix}.rotation.damping/stiffness: {m}"))?;
+        Ok(rot)
     }
 
     fn impedance(&self, prefix: &str) -> Result<Impedance, String> {
@@ -137,23 +157,35 @@ impl Reader<'_> {
     }
 }
 
-/// The site specification the parameters define, or why there is none (naming the
-/// variable).
+/// The two-link site specification the parameters define, or why there is none (naming
+/// the variable).
 pub fn site_spec(table: &Table, values: &ParameterValues) -> Result<SiteSpec, String> {
+    site_spec_with(table, values, |r| {
+        Ok(TwoLinkParams {
+            m1: r.positive("arm.m1")?,
+            m2: r.positive("arm.m2")?,
+            l1: r.positive("arm.l1")?,
+            l2: r.positive("arm.l2")?,
+        })
+    })
+}
+
+/// The site specification of an arm with `N` joints whose parameters `arm_params` reads
+/// (the rest, friction per joint, the hand or environment, is the same for every arm).
+pub(crate) fn site_spec_with<const N: usize, P: ArmParameters<N>>(
+    table: &Table,
+    values: &ParameterValues,
+    arm_params: impl FnOnce(&Reader) -> Result<P, String>,
+) -> Result<SiteSpec<N, P>, String> {
     let r = Reader {
         t: table,
         p: values,
     };
-    let params = TwoLinkParams {
-        m1: r.positive("arm.m1")?,
-        m2: r.positive("arm.m2")?,
-        l1: r.positive("arm.l1")?,
-        l2: r.positive("arm.l2")?,
-    };
-    let c = r.arr("friction.coulomb");
-    let s = r.arr("friction.static");
-    let v = r.arr("friction.viscous");
-    let vs = r.arr("friction.stribeckVelocity");
+    let params = arm_params(&r)?;
+    let c = r.vector::<N>("friction.coulomb");
+    let s = r.vector::<N>("friction.static");
+    let v = r.vector::<N>("friction.viscous");
+    let vs = r.vector::<N>("friction.stribeckVelocity");
     let friction = StribeckFriction {
         joints: std::array::from_fn(|i| JointFriction {
             coulomb: c[i],
@@ -170,8 +202,8 @@ pub fn site_spec(table: &Table, values: &ParameterValues) -> Result<SiteSpec, St
         params,
         payload: r.r("arm.payload"),
         friction,
-        initial_q: r.xy("arm.initialQ"),
-        disturbance: r.xy("arm.disturbance"),
+        initial_q: r.vector("arm.initialQ"),
+        disturbance: r.vector("arm.disturbance"),
     };
     let gravity = r.r("gravity");
     let model = arm.arm(gravity);
@@ -184,7 +216,7 @@ pub fn site_spec(table: &Table, values: &ParameterValues) -> Result<SiteSpec, St
             impedance: r.impedance("hand")?,
             rest: r.rest("hand", x0)?,
             exogenous: r.profile("hand.exogenous")?,
-            rotation: RotationalImpedance::NONE,
+            rotation: r.rotation::<N>("hand")?,
         }),
         Side::Slave => {
             SiteInteraction::Environment(match r.item("environment.kind", "EnvironmentKind")? {
@@ -192,7 +224,7 @@ pub fn site_spec(table: &Table, values: &ParameterValues) -> Result<SiteSpec, St
                     impedance: r.impedance("environment")?,
                     rest: r.rest("environment", x0)?,
                     exogenous: r.profile("environment.exogenous")?,
-                    rotation: RotationalImpedance::NONE,
+                    rotation: r.rotation::<N>("environment")?,
                 },
                 kind @ ("compliant_wall" | "rigid_wall") => {
                     let normal = r.xy("environment.wall.normal");
@@ -250,13 +282,24 @@ pub fn analytic_integrator(
     Ok((integrator, step))
 }
 
-/// The analytic site the parameters define, at rest in its initial pose at `start_time`.
+/// The analytic two-link site the parameters define, at rest in its initial pose at
+/// `start_time`.
 pub fn analytic_site(
     table: &Table,
     values: &ParameterValues,
     start_time: f64,
 ) -> Result<AnalyticSite, String> {
-    let spec = site_spec(table, values)?;
+    analytic_site_of(table, values, site_spec(table, values)?, start_time)
+}
+
+/// The analytic site of `spec` with the integrator the parameters define, at rest in its
+/// initial pose at `start_time`.
+pub(crate) fn analytic_site_of<const N: usize, P: ArmParameters<N>>(
+    table: &Table,
+    values: &ParameterValues,
+    spec: SiteSpec<N, P>,
+    start_time: f64,
+) -> Result<AnalyticSite<N, P>, String> {
     if matches!(
         spec.interaction,
         SiteInteraction::Environment(Environment::RigidWall(_))

@@ -3,14 +3,19 @@
 //! with its environment (`slave_site`), on the analytic equations of motion, and the same on
 //! rapier2d (`master_site_rapier`, `slave_site_rapier`, with the rigid wall). Each is exported
 //! by a thin `cdylib` crate (`fmus/master_site`, `fmus/slave_site`, `fmus/master_site_rapier`,
-//! `fmus/slave_site_rapier`).
+//! `fmus/slave_site_rapier`). The same for planar three-link arms in the task space
+//! `(x, y, φ)` on the analytic equations: `master_site_3link`, `slave_site_3link`
+//! ([`three_link`], crates `fmus/master_site_3link`, `fmus/slave_site_3link`), every module
+//! below generic in the number of joints.
 //!
 //! - [`table`]: the one generator of the site FMUs' variable tables (shared names and value
 //!   references), enumerations, capabilities and `<ModelStructure>`;
 //! - [`start_values`]: the one mapping from a scenario to the start values by name;
 //! - [`build`]: parameter values → site, each refusal naming the variable;
 //! - [`model`]: [`MasterSiteModel`], [`SlaveSiteModel`], [`MasterSiteRapierModel`],
-//!   [`SlaveSiteRapierModel`] (the [`fmi2_export::Model`]s, one generic `SiteModel`);
+//!   [`SlaveSiteRapierModel`], [`MasterSite3LinkModel`], [`SlaveSite3LinkModel`] (the
+//!   [`fmi2_export::Model`]s, one generic `SiteModel`);
+//! - [`three_link`]: the three-link arms, their defaults and parameters;
 //! - [`state`]: the FMU-state payload.
 #![forbid(unsafe_code)]
 
@@ -19,8 +24,12 @@ pub mod model;
 pub mod start_values;
 pub mod state;
 pub mod table;
+pub mod three_link;
 
-pub use model::{MasterSiteModel, MasterSiteRapierModel, SlaveSiteModel, SlaveSiteRapierModel};
+pub use model::{
+    MasterSite3LinkModel, MasterSiteModel, MasterSiteRapierModel, SlaveSite3LinkModel,
+    SlaveSiteModel, SlaveSiteRapierModel,
+};
 pub use start_values::{Backend, start_values};
 
 /// The model description of `master_site`.
@@ -41,4 +50,14 @@ pub fn master_rapier_description() -> &'static modeldesc::ModelDescription {
 /// The model description of `slave_site_rapier`.
 pub fn slave_rapier_description() -> &'static modeldesc::ModelDescription {
     <SlaveSiteRapierModel as fmi2_export::Model>::description()
+}
+
+/// The model description of `master_site_3link`.
+pub fn master_3link_description() -> &'static modeldesc::ModelDescription {
+    <MasterSite3LinkModel as fmi2_export::Model>::description()
+}
+
+/// The model description of `slave_site_3link`.
+pub fn slave_3link_description() -> &'static modeldesc::ModelDescription {
+    <SlaveSite3LinkModel as fmi2_export::Model>::description()
 }

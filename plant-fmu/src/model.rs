@@ -1,7 +1,10 @@
-//! The sites as [`fmi2_export::Model`]s, one generic model over the arm ([`SiteKind`]) and
-//! the backend ([`SiteBackend`]): [`MasterSiteModel`] (FMU `master_site`), [`SlaveSiteModel`]
-//! (`slave_site`) on the analytic equations, [`MasterSiteRapierModel`]
-//! (`master_site_rapier`), [`SlaveSiteRapierModel`] (`slave_site_rapier`) on rapier.
+//! The sites as [`fmi2_export::Model`]s, one generic model over the arm ([`SiteKind`]), the
+//! backend ([`SiteBackend`]) and the number of joints `N`: [`MasterSiteModel`] (FMU
+//! `master_site`), [`SlaveSiteModel`] (`slave_site`) on the analytic equations,
+//! [`MasterSiteRapierModel`] (`master_site_rapier`), [`SlaveSiteRapierModel`]
+//! (`slave_site_rapier`) on rapier, and the three-link analytic
+//! [`MasterSite3LinkModel`] (`master_site_3link`), [`SlaveSite3LinkModel`]
+//! (`slave_site_3link`).
 //!
 //! - The parameters are `fixed`: the site is (re)built from them when one changes, lazily,
 //!   before any output is read and at `fmi2ExitInitializationMode` (which refuses values that
@@ -18,19 +21,20 @@
 //!   affine response [`teleop_sim::site::SiteFeedthrough`]). On rapier they are those
 //!   realised by the last step once one has been taken (derivatives then exactly zero).
 
-use crate::build::{ParameterValues, analytic_site, rapier_site};
+use crate::build::{ParameterValues, analytic_site_of, rapier_site};
 use crate::start_values::Backend;
-use crate::table::{Binding, InputId, OutputId, Table, build};
+use crate::table::{Arms, Binding, InputId, OutputId, Table, build, build_for};
 use fmi2_export::{Environment, Experiment, Log, Model, ModelError, Step};
 use modeldesc::ModelDescription;
-use nalgebra::Vector2;
 use plant_rapier::{RapierSite, RapierSiteState};
 use std::marker::PhantomData;
 use std::sync::LazyLock;
+use teleop_core::{PlanarLink, TwoLinkParams, Vector};
 use teleop_sim::analytic_plant::JointState;
 use teleop_sim::analytic_site::AnalyticSite;
+use teleop_sim::arm_model::ArmParameters;
 use teleop_sim::plant::{ContactReport, Side, SideSensors};
-use teleop_sim::site::{Site, SiteCommand, SiteSnapshot, substep_plan};
+use teleop_sim::site::{Site, SiteCommand, SiteSnapshot, SiteSpec, substep_plan};
 
 /// Most internal steps one `fmi2DoStep` of an analytic site takes (100 s at the paper's
 /// 1e-4 s, about 1 s of RK4): a larger communication step, or a tiny `integrator.step`, is
@@ -47,22 +51,22 @@ pub const MAX_RAPIER_SUBSTEPS: usize = 100_000;
 pub trait SiteKind: Send + Sync + 'static {
     /// The arm.
     const SIDE: Side;
-    /// The table of this arm's FMU on `backend`.
-    fn table(backend: Backend) -> &'static Table;
 }
 
-/// What simulates a site FMU: how its site is built from the parameters, and what an FMU
-/// state holds of it.
-pub trait SiteBackend: Send + Sync + 'static {
+/// What simulates a site FMU of arms with `N` joints: its variable table, how its site is
+/// built from the parameters, and what an FMU state holds of it.
+pub trait SiteBackend<const N: usize = 2>: Send + Sync + 'static {
     /// Which backend.
     const BACKEND: Backend;
     /// Most internal steps one `fmi2DoStep` takes ([`MAX_SUBSTEPS`],
     /// [`MAX_RAPIER_SUBSTEPS`]).
     const MAX_SUBSTEPS: usize;
     /// The site.
-    type Site: Site + Clone + Send + std::fmt::Debug + 'static;
+    type Site: Site<N> + Clone + Send + std::fmt::Debug + 'static;
     /// The site's dynamic state in an FMU state.
     type Dynamics: Clone + Send + 'static;
+    /// The table of the FMU of `side`.
+    fn table(side: Side) -> &'static Table;
     /// The site the parameters define, at rest in its initial pose at `start_time`.
     fn build(
         table: &Table,
@@ -70,40 +74,93 @@ pub trait SiteBackend: Send + Sync + 'static {
         start_time: f64,
     ) -> Result<Self::Site, String>;
     /// Contact force and penetration given the site's current `sensors`.
-    fn contact(site: &Self::Site, sensors: &SideSensors) -> ContactReport;
+    fn contact(site: &Self::Site, sensors: &SideSensors<N>) -> ContactReport<N>;
     /// The dynamic state now.
     fn dynamics(site: &Self::Site) -> Self::Dynamics;
     /// Back to `dynamics` with `command` held.
     fn restore(
         site: &mut Self::Site,
         dynamics: &Self::Dynamics,
-        command: SiteCommand,
+        command: SiteCommand<N>,
     ) -> Result<(), String>;
     /// Appends the serialized FMU state.
-    fn encode(state: &SiteState<Self::Dynamics>, out: &mut Vec<u8>);
+    fn encode(state: &SiteState<Self::Dynamics, N>, out: &mut Vec<u8>);
     /// Reads a serialized FMU state.
-    fn decode(table: &Table, bytes: &[u8]) -> Result<SiteState<Self::Dynamics>, String>;
+    fn decode(table: &Table, bytes: &[u8]) -> Result<SiteState<Self::Dynamics, N>, String>;
 }
 
 /// The analytic equations of motion ([`AnalyticSite`]).
 #[derive(Debug, Clone, Copy)]
 pub struct Analytic;
 
-impl SiteBackend for Analytic {
-    const BACKEND: Backend = Backend::Analytic;
-    const MAX_SUBSTEPS: usize = MAX_SUBSTEPS;
-    type Site = AnalyticSite;
-    type Dynamics = Dynamics;
+/// The arms the analytic site FMUs are built for, by number of joints: the two-link point
+/// masses (`N = 2`) and three planar links (`N = 3`, [`crate::three_link`]).
+pub trait AnalyticArms<const N: usize> {
+    /// The true arm's parameters.
+    type Params: ArmParameters<N, Model: Send + 'static> + Send + Sync + 'static;
+    /// The table of the analytic FMU of `side`.
+    fn table(side: Side) -> &'static Table;
+    /// The site specification the parameters define, or why there is none (naming the
+    /// variable).
+    fn spec(table: &Table, values: &ParameterValues) -> Result<SiteSpec<N, Self::Params>, String>;
+}
 
-    fn build(table: &Table, values: &ParameterValues, t0: f64) -> Result<AnalyticSite, String> {
-        analytic_site(table, values, t0)
+impl AnalyticArms<2> for Analytic {
+    type Params = TwoLinkParams;
+
+    fn table(side: Side) -> &'static Table {
+        match side {
+            Side::Master => &MASTER_TABLE,
+            Side::Slave => &SLAVE_TABLE,
+        }
     }
 
-    fn contact(site: &AnalyticSite, sensors: &SideSensors) -> ContactReport {
+    fn spec(table: &Table, values: &ParameterValues) -> Result<SiteSpec, String> {
+        crate::build::site_spec(table, values)
+    }
+}
+
+impl AnalyticArms<3> for Analytic {
+    type Params = [PlanarLink; 3];
+
+    fn table(side: Side) -> &'static Table {
+        match side {
+            Side::Master => &MASTER_3LINK_TABLE,
+            Side::Slave => &SLAVE_3LINK_TABLE,
+        }
+    }
+
+    fn spec(
+        table: &Table,
+        values: &ParameterValues,
+    ) -> Result<SiteSpec<3, [PlanarLink; 3]>, String> {
+        crate::three_link::site_spec(table, values)
+    }
+}
+
+impl<const N: usize> SiteBackend<N> for Analytic
+where
+    Analytic: AnalyticArms<N>,
+{
+    const BACKEND: Backend = Backend::Analytic;
+    const MAX_SUBSTEPS: usize = MAX_SUBSTEPS;
+    type Site = AnalyticSite<N, <Analytic as AnalyticArms<N>>::Params>;
+    type Dynamics = Dynamics<N>;
+
+    fn table(side: Side) -> &'static Table {
+        <Analytic as AnalyticArms<N>>::table(side)
+    }
+
+    fn build(table: &Table, values: &ParameterValues, t0: f64) -> Result<Self::Site, String> {
+        let spec = <Analytic as AnalyticArms<N>>::spec(table, values)?;
+        analytic_site_of(table, values, spec, t0)
+    }
+
+    fn contact(site: &Self::Site, sensors: &SideSensors<N>) -> ContactReport<N> {
         site.interaction().contact(sensors)
     }
 
-    fn dynamics(site: &AnalyticSite) -> Dynamics {
+    fn dynamics(site: &Self::Site) -> Dynamics<N> {
         let snap = site.snapshot();
         Dynamics {
             joints: snap.joints,
@@ -112,16 +169,20 @@ impl SiteBackend for Analytic {
         }
     }
 
-    fn restore(site: &mut AnalyticSite, d: &Dynamics, command: SiteCommand) -> Result<(), String> {
+    fn restore(
+        site: &mut Self::Site,
+        d: &Dynamics<N>,
+        command: SiteCommand<N>,
+    ) -> Result<(), String> {
         site.restore_evaluated(d.joints, d.time, command, d.next_step)
             .map_err(|e| e.to_string())
     }
 
-    fn encode(state: &SiteState<Dynamics>, out: &mut Vec<u8>) {
+    fn encode(state: &SiteState<Dynamics<N>, N>, out: &mut Vec<u8>) {
         crate::state::encode(state, out);
     }
 
-    fn decode(table: &Table, bytes: &[u8]) -> Result<SiteState<Dynamics>, String> {
+    fn decode(table: &Table, bytes: &[u8]) -> Result<SiteState<Dynamics<N>, N>, String> {
         crate::state::decode(table, bytes)
     }
 }
@@ -135,6 +196,13 @@ impl SiteBackend for Rapier {
     const MAX_SUBSTEPS: usize = MAX_RAPIER_SUBSTEPS;
     type Site = RapierSite;
     type Dynamics = RapierSiteState;
+
+    fn table(side: Side) -> &'static Table {
+        match side {
+            Side::Master => &MASTER_RAPIER_TABLE,
+            Side::Slave => &SLAVE_RAPIER_TABLE,
+        }
+    }
 
     fn build(table: &Table, values: &ParameterValues, t0: f64) -> Result<RapierSite, String> {
         rapier_site(table, values, t0)
@@ -180,25 +248,17 @@ static SLAVE_TABLE: LazyLock<Table> = LazyLock::new(|| build(Side::Slave, Backen
 static MASTER_RAPIER_TABLE: LazyLock<Table> =
     LazyLock::new(|| build(Side::Master, Backend::Rapier));
 static SLAVE_RAPIER_TABLE: LazyLock<Table> = LazyLock::new(|| build(Side::Slave, Backend::Rapier));
+static MASTER_3LINK_TABLE: LazyLock<Table> =
+    LazyLock::new(|| build_for(Side::Master, Backend::Analytic, Arms::ThreeLink));
+static SLAVE_3LINK_TABLE: LazyLock<Table> =
+    LazyLock::new(|| build_for(Side::Slave, Backend::Analytic, Arms::ThreeLink));
 
 impl SiteKind for Master {
     const SIDE: Side = Side::Master;
-    fn table(backend: Backend) -> &'static Table {
-        match backend {
-            Backend::Analytic => &MASTER_TABLE,
-            Backend::Rapier => &MASTER_RAPIER_TABLE,
-        }
-    }
 }
 
 impl SiteKind for Slave {
     const SIDE: Side = Side::Slave;
-    fn table(backend: Backend) -> &'static Table {
-        match backend {
-            Backend::Analytic => &SLAVE_TABLE,
-            Backend::Rapier => &SLAVE_RAPIER_TABLE,
-        }
-    }
 }
 
 /// The `master_site` model.
@@ -209,13 +269,17 @@ pub type SlaveSiteModel = SiteModel<Slave>;
 pub type MasterSiteRapierModel = SiteModel<Master, Rapier>;
 /// The `slave_site_rapier` model.
 pub type SlaveSiteRapierModel = SiteModel<Slave, Rapier>;
+/// The `master_site_3link` model: a planar three-link master arm with the hand.
+pub type MasterSite3LinkModel = SiteModel<Master, Analytic, 3>;
+/// The `slave_site_3link` model: a planar three-link slave arm with its environment.
+pub type SlaveSite3LinkModel = SiteModel<Slave, Analytic, 3>;
 
-/// One instance of a site FMU.
+/// One instance of a site FMU of an arm with `N` joints.
 #[derive(Debug, Clone)]
-pub struct SiteModel<K, B: SiteBackend = Analytic> {
+pub struct SiteModel<K, B: SiteBackend<N> = Analytic, const N: usize = 2> {
     table: &'static Table,
     values: ParameterValues,
-    command: SiteCommand,
+    command: SiteCommand<N>,
     start_time: f64,
     site: Result<B::Site, String>,
     /// A parameter or the start time changed since the site was built.
@@ -225,9 +289,9 @@ pub struct SiteModel<K, B: SiteBackend = Analytic> {
 
 /// The dynamic part of an FMU state.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Dynamics {
+pub struct Dynamics<const N: usize = 2> {
     /// Joint positions and velocities.
-    pub joints: JointState,
+    pub joints: JointState<N>,
     /// The site's time (s).
     pub time: f64,
     /// The W-method's step proposal (s).
@@ -236,33 +300,33 @@ pub struct Dynamics {
 
 /// What `fmi2GetFMUstate` copies (`D`: the backend's [`SiteBackend::Dynamics`]).
 #[derive(Debug, Clone, PartialEq)]
-pub struct SiteState<D = Dynamics> {
+pub struct SiteState<D = Dynamics, const N: usize = 2> {
     /// Parameter values.
     pub values: ParameterValues,
     /// Held command.
-    pub command: SiteCommand,
+    pub command: SiteCommand<N>,
     /// Start time of the experiment (s).
     pub start_time: f64,
     /// The site's dynamic state; `None` when the parameters define no site.
     pub dynamics: Option<D>,
 }
 
-impl<K: SiteKind, B: SiteBackend> Default for SiteModel<K, B> {
+impl<K: SiteKind, B: SiteBackend<N>, const N: usize> Default for SiteModel<K, B, N> {
     fn default() -> Self {
         Self::new()
     }
 }
 
-impl<K: SiteKind, B: SiteBackend> SiteModel<K, B> {
+impl<K: SiteKind, B: SiteBackend<N>, const N: usize> SiteModel<K, B, N> {
     /// An instance with every variable at its start value.
     pub fn new() -> Self {
-        let table = K::table(B::BACKEND);
+        let table = B::table(K::SIDE);
         let values = ParameterValues::start(table);
         Self {
             site: B::build(table, &values, 0.0),
             table,
             values,
-            command: SiteCommand::ZERO,
+            command: SiteCommand::zero(),
             start_time: 0.0,
             dirty: false,
             kind: PhantomData,
@@ -290,7 +354,7 @@ impl<K: SiteKind, B: SiteBackend> SiteModel<K, B> {
         }
     }
 
-    fn output(site: &B::Site, id: OutputId, cache: &mut Option<Cache>) -> f64 {
+    fn output(site: &B::Site, id: OutputId, cache: &mut Option<Cache<N>>) -> f64 {
         let c = cache.get_or_insert_with(|| Cache::of::<B>(site));
         match id {
             OutputId::Q(i) => c.sensors.q[i],
@@ -309,15 +373,15 @@ impl<K: SiteKind, B: SiteBackend> SiteModel<K, B> {
 }
 
 /// The outputs of one state, evaluated once per `fmi2GetReal`.
-struct Cache {
-    sensors: teleop_sim::plant::SideSensors,
-    contact: teleop_sim::plant::ContactReport,
-    friction: Vector2<f64>,
-    exogenous: Vector2<f64>,
+struct Cache<const N: usize> {
+    sensors: SideSensors<N>,
+    contact: ContactReport<N>,
+    friction: Vector<N>,
+    exogenous: Vector<N>,
 }
 
-impl Cache {
-    fn of<B: SiteBackend>(site: &B::Site) -> Self {
+impl<const N: usize> Cache<N> {
+    fn of<B: SiteBackend<N>>(site: &B::Site) -> Self {
         let sensors = site.sensors();
         Self {
             contact: B::contact(site, &sensors),
@@ -328,25 +392,25 @@ impl Cache {
     }
 }
 
-fn set_input(command: &mut SiteCommand, id: InputId, v: f64) {
+fn set_input<const N: usize>(command: &mut SiteCommand<N>, id: InputId, v: f64) {
     match id {
         InputId::F(i) => command.f[i] = v,
         InputId::Tau(i) => command.tau[i] = v,
     }
 }
 
-fn input(command: &SiteCommand, id: InputId) -> f64 {
+fn input<const N: usize>(command: &SiteCommand<N>, id: InputId) -> f64 {
     match id {
         InputId::F(i) => command.f[i],
         InputId::Tau(i) => command.tau[i],
     }
 }
 
-impl<K: SiteKind, B: SiteBackend> Model for SiteModel<K, B> {
-    type State = SiteState<B::Dynamics>;
+impl<K: SiteKind, B: SiteBackend<N>, const N: usize> Model for SiteModel<K, B, N> {
+    type State = SiteState<B::Dynamics, N>;
 
     fn description() -> &'static ModelDescription {
-        &K::table(B::BACKEND).description
+        &B::table(K::SIDE).description
     }
 
     fn instantiate(_env: &Environment) -> Result<Self, ModelError> {
@@ -529,6 +593,6 @@ impl<K: SiteKind, B: SiteBackend> Model for SiteModel<K, B> {
     }
 
     fn decode_state(bytes: &[u8]) -> Result<Self::State, ModelError> {
-        B::decode(K::table(B::BACKEND), bytes).map_err(ModelError::new)
+        B::decode(B::table(K::SIDE), bytes).map_err(ModelError::new)
     }
 }

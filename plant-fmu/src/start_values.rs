@@ -23,11 +23,18 @@ pub enum Backend {
     Rapier,
 }
 
-struct Out(Vec<(String, Start)>);
+/// Start values by name, in the order they are added.
+pub(crate) struct Out(pub(crate) Vec<(String, Start)>);
 
 impl Out {
-    fn real(&mut self, name: impl Into<String>, v: f64) {
+    pub(crate) fn real(&mut self, name: impl Into<String>, v: f64) {
         self.0.push((name.into(), Start::Real(v)));
+    }
+    /// `name[1]` … `name[N]`.
+    pub(crate) fn vector<const N: usize>(&mut self, name: &str, v: &teleop_core::Vector<N>) {
+        for (i, x) in v.iter().enumerate() {
+            self.real(format!("{name}[{}]", i + 1), *x);
+        }
     }
     fn xy(&mut self, name: &str, v: &Vector2<f64>) {
         self.real(format!("{name}[1]"), v[0]);
@@ -42,7 +49,7 @@ impl Out {
         self.0.push((name, Start::Integer(v)));
         Ok(())
     }
-    fn enumeration(&mut self, name: impl Into<String>, ty: &str, item: &str) {
+    pub(crate) fn enumeration(&mut self, name: impl Into<String>, ty: &str, item: &str) {
         self.0
             .push((name.into(), Start::Enumeration(enum_value(ty, item))));
     }
@@ -69,7 +76,7 @@ fn arm(o: &mut Out, gravity: f64, a: &ArmSpec) {
 }
 
 /// Every parameter of a profile block: the chosen kind's values, zeros for the others.
-fn profile(o: &mut Out, prefix: &str, p: &ForceProfile) -> Result<(), String> {
+pub(crate) fn profile(o: &mut Out, prefix: &str, p: &ForceProfile) -> Result<(), String> {
     let zero = [0.0, 0.0];
     let kind = match p {
         ForceProfile::Zero => "zero",

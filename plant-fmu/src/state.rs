@@ -3,9 +3,9 @@
 //!
 //! Layout, every real as its little-endian IEEE-754 bit pattern (a round trip is bit-exact),
 //! every integer as little-endian `i32`: the Real parameters in table order, the integer
-//! parameters in table order, the command `f[1], f[2], tau[1], tau[2]`, the start time, one
-//! byte (1: a site exists), then `q[1], q[2], qd[1], qd[2]`, the site's time and the W-method's
-//! step proposal (zeros when no site exists). Decoding checks the length, every value against
+//! parameters in table order, the command `f[1..N], tau[1..N]` (`f[1], f[2], tau[1], tau[2]`
+//! for two links), the start time, one byte (1: a site exists), then `q[1..N], qd[1..N]`, the
+//! site's time and the W-method's step proposal (zeros when no site exists). Decoding checks the length, every value against
 //! the table (finite, declared bounds, enumeration items) and the dynamic state (finite, a
 //! positive step proposal); the model then rebuilds the site and evaluates it there.
 
@@ -13,7 +13,7 @@ use crate::build::ParameterValues;
 use crate::model::{Dynamics, SiteState};
 use crate::table::{Binding, Table, enum_item};
 use modeldesc::ScalarType;
-use nalgebra::Vector2;
+use teleop_core::Vector;
 use teleop_sim::analytic_plant::JointState;
 use teleop_sim::site::SiteCommand;
 
@@ -22,7 +22,7 @@ fn put(out: &mut Vec<u8>, v: f64) {
 }
 
 /// Appends the payload of `s` to `out`.
-pub fn encode(s: &SiteState, out: &mut Vec<u8>) {
+pub fn encode<const N: usize>(s: &SiteState<Dynamics<N>, N>, out: &mut Vec<u8>) {
     for &v in &s.values.reals {
         put(out, v);
     }
@@ -35,8 +35,8 @@ pub fn encode(s: &SiteState, out: &mut Vec<u8>) {
     put(out, s.start_time);
     let d = s.dynamics.unwrap_or(Dynamics {
         joints: JointState {
-            q: Vector2::zeros(),
-            qd: Vector2::zeros(),
+            q: Vector::<N>::zeros(),
+            qd: Vector::<N>::zeros(),
         },
         time: 0.0,
         next_step: 0.0,
@@ -49,9 +49,11 @@ pub fn encode(s: &SiteState, out: &mut Vec<u8>) {
     put(out, d.next_step);
 }
 
-/// The payload length for `table`.
+/// The payload length for `table` (`N` joints: the command's `2N` reals and the start time,
+/// the flag, the joint state's `2N` reals, the time and the step proposal).
 pub fn payload_len(table: &Table) -> usize {
-    table.real_starts.len() * 8 + table.int_starts.len() * 4 + 5 * 8 + 1 + 6 * 8
+    let n = table.arms.joints();
+    table.real_starts.len() * 8 + table.int_starts.len() * 4 + (2 * n + 1) * 8 + 1 + (2 * n + 2) * 8
 }
 
 struct Reader<'a> {
@@ -80,7 +82,10 @@ impl Reader<'_> {
 }
 
 /// Reads a payload written by [`encode`] for `table`, validating every value.
-pub fn decode(table: &Table, bytes: &[u8]) -> Result<SiteState, String> {
+pub fn decode<const N: usize>(
+    table: &Table,
+    bytes: &[u8],
+) -> Result<SiteState<Dynamics<N>, N>, String> {
     let expected = payload_len(table);
     if bytes.len() != expected {
         return Err(format!(
@@ -124,11 +129,11 @@ pub fn decode(table: &Table, bytes: &[u8]) -> Result<SiteState, String> {
         }
         values.ints[p] = v;
     }
-    let mut command = SiteCommand::ZERO;
-    for i in 0..2 {
+    let mut command = SiteCommand::<N>::zero();
+    for i in 0..N {
         command.f[i] = r.finite("f")?;
     }
-    for i in 0..2 {
+    for i in 0..N {
         command.tau[i] = r.finite("tau")?;
     }
     let start_time = r.finite("start time")?;
@@ -138,8 +143,9 @@ pub fn decode(table: &Table, bytes: &[u8]) -> Result<SiteState, String> {
             "FMU state: the site flag holds the invalid byte {flag}"
         ));
     }
-    let mut j = [0.0; 4];
-    for v in &mut j {
+    let mut q = Vector::<N>::zeros();
+    let mut qd = Vector::<N>::zeros();
+    for v in q.iter_mut().chain(qd.iter_mut()) {
         *v = r.finite("joint state")?;
     }
     let time = r.finite("site time")?;
@@ -151,10 +157,7 @@ pub fn decode(table: &Table, bytes: &[u8]) -> Result<SiteState, String> {
             ));
         }
         Some(Dynamics {
-            joints: JointState {
-                q: Vector2::new(j[0], j[1]),
-                qd: Vector2::new(j[2], j[3]),
-            },
+            joints: JointState { q, qd },
             time,
             next_step,
         })

@@ -39,13 +39,39 @@ pub enum InputId {
 }
 
 impl InputId {
-    /// Position in the flat input array `[f1, f2, tau1, tau2]`.
-    pub fn position(self) -> usize {
+    /// Position in the flat input array `[f[1..n], tau[1..n]]` of an arm with `n` joints
+    /// (`[f1, f2, tau1, tau2]` for two): also the input's value reference.
+    pub fn position(self, n: usize) -> usize {
         match self {
             Self::F(i) => i,
-            Self::Tau(i) => 2 + i,
+            Self::Tau(i) => n + i,
         }
     }
+}
+
+/// Which arms a site FMU's table is for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Arms {
+    /// The paper's two-link point-mass arms (`arm.m1` … `arm.l2`), task space `(x, y)`.
+    TwoLink,
+    /// Planar three-link arms (`arm.link[i].mass|length|com|inertia`), task space
+    /// `(x, y, φ)` with `φ` the tip link's angle ([`crate::three_link`]).
+    ThreeLink,
+}
+
+impl Arms {
+    /// Number of joints (and of task coordinates).
+    pub fn joints(self) -> usize {
+        match self {
+            Self::TwoLink => 2,
+            Self::ThreeLink => 3,
+        }
+    }
+}
+
+/// The unit of task coordinate `i` (0-based): `linear` on `x, y`, `angular` on `φ`.
+fn task_unit(i: usize, linear: &'static str, angular: &'static str) -> &'static str {
+    if i < 2 { linear } else { angular }
 }
 
 /// What an output is.
@@ -103,6 +129,8 @@ pub struct Table {
     pub side: Side,
     /// Which backend.
     pub backend: Backend,
+    /// Which arms.
+    pub arms: Arms,
     /// The model description.
     pub description: ModelDescription,
     /// `bindings[i]` is what `description.variables()[i]` means.
@@ -279,11 +307,11 @@ pub fn enum_item(ty: &str, value: i32) -> Option<&'static str> {
         .map(|(n, _)| *n)
 }
 
-fn units() -> Vec<UnitDefinition> {
+fn units(arms: Arms) -> Vec<UnitDefinition> {
     let u = UnitDefinition::mechanical;
     let mut deg = u("deg", 0, 0, 0, 1);
     deg.factor = std::f64::consts::PI / 180.0;
-    vec![
+    let mut out = vec![
         u("rad", 0, 0, 0, 1),
         u("rad/s", 0, 0, -1, 1),
         u("m", 0, 1, 0, 0),
@@ -300,7 +328,17 @@ fn units() -> Vec<UnitDefinition> {
         u("Hz", 0, 0, -1, 0),
         u("1", 0, 0, 0, 0),
         deg,
-    ]
+    ];
+    if arms == Arms::ThreeLink {
+        // φ's acceleration, the rotational spring, and the links' inertias (appended, so the
+        // two-link list stays as it was).
+        out.extend([
+            u("rad/s2", 0, 0, -2, 1),
+            u("N.m/rad", 1, 2, -2, -1),
+            u("kg.m2", 1, 2, 0, 0),
+        ]);
+    }
+    out
 }
 
 /// One parameter before numbering.
@@ -361,69 +399,122 @@ fn enumeration(name: impl Into<String>, ty: &'static str, description: &str) -> 
 }
 
 fn xy(out: &mut Vec<Param>, name: &str, unit: &'static str, description: &str, min: Option<f64>) {
-    for i in 1..=2 {
-        let mut p = real(format!("{name}[{i}]"), unit, description);
+    vector(out, name, 2, |_| unit, description, min);
+}
+
+/// `name[1]` … `name[n]`, component `i` (0-based) in `unit(i)`.
+fn vector(
+    out: &mut Vec<Param>,
+    name: &str,
+    n: usize,
+    unit: impl Fn(usize) -> &'static str,
+    description: &str,
+    min: Option<f64>,
+) {
+    for i in 0..n {
+        let mut p = real(format!("{name}[{}]", i + 1), unit(i), description);
         p.min = min;
         out.push(p);
     }
 }
 
+/// The true arm's parameters: the two-link point masses, or per link mass, length, centre of
+/// mass and inertia.
+fn arm_parameters(arms: Arms) -> Vec<Param> {
+    match arms {
+        Arms::TwoLink => vec![
+            real(
+                "arm.m1",
+                "kg",
+                "True point mass at the distal end of link 1",
+            )
+            .min(0.0),
+            real("arm.m2", "kg", "True point mass at the end effector").min(0.0),
+            real("arm.l1", "m", "True length of link 1").min(0.0),
+            real("arm.l2", "m", "True length of link 2").min(0.0),
+        ],
+        Arms::ThreeLink => (1..=arms.joints())
+            .flat_map(|i| {
+                let name = |f: &str| format!("arm.link[{i}].{f}");
+                [
+                    real(name("mass"), "kg", format!("True link-{i} mass")).min(0.0),
+                    real(
+                        name("length"),
+                        "m",
+                        format!("True link-{i} length (joint to next joint or tip)"),
+                    )
+                    .min(0.0),
+                    // The centre of mass may lie anywhere on the link's line: no bound.
+                    real(
+                        name("com"),
+                        "m",
+                        format!("True link-{i} centre-of-mass distance from its joint"),
+                    ),
+                    real(
+                        name("inertia"),
+                        "kg.m2",
+                        format!("True link-{i} rotational inertia about its centre of mass"),
+                    )
+                    .min(0.0),
+                ]
+            })
+            .collect(),
+    }
+}
+
 /// The parameters of both sites.
-fn common_parameters() -> Vec<Param> {
-    let mut p = vec![
-        real("gravity", "m/s2", "Gravitational acceleration along -y").min(0.0),
-        real(
-            "arm.m1",
-            "kg",
-            "True point mass at the distal end of link 1",
-        )
-        .min(0.0),
-        real("arm.m2", "kg", "True point mass at the end effector").min(0.0),
-        real("arm.l1", "m", "True length of link 1").min(0.0),
-        real("arm.l2", "m", "True length of link 2").min(0.0),
+fn common_parameters(arms: Arms) -> Vec<Param> {
+    let n = arms.joints();
+    let mut p = vec![real("gravity", "m/s2", "Gravitational acceleration along -y").min(0.0)];
+    p.extend(arm_parameters(arms));
+    p.push(
         real(
             "arm.payload",
             "kg",
             "Extra point mass at the end effector, unknown to the controller",
         )
         .min(0.0),
-    ];
-    xy(
+    );
+    vector(
         &mut p,
         "arm.disturbance",
-        "N",
+        n,
+        |i| task_unit(i, "N", "N.m"),
         "Constant unmeasured Cartesian force on the end effector",
         None,
     );
-    xy(
+    let joints = |p: &mut Vec<Param>, name, unit, what, min| {
+        vector(p, name, n, |_| unit, what, min);
+    };
+    joints(
         &mut p,
         "arm.initialQ",
         "rad",
         "Initial joint angles (the arm starts at rest)",
         None,
     );
-    xy(
+    joints(
         &mut p,
         "friction.coulomb",
         "N.m",
         "Coulomb friction Fc per joint",
         Some(0.0),
     );
-    xy(
+    joints(
         &mut p,
         "friction.static",
         "N.m",
         "Static friction Fs per joint",
         Some(0.0),
     );
-    xy(
+    joints(
         &mut p,
         "friction.viscous",
         "N.m.s/rad",
         "Viscous friction Fv per joint",
         Some(0.0),
     );
-    xy(
+    joints(
         &mut p,
         "friction.stribeckVelocity",
         "rad/s",
@@ -505,33 +596,64 @@ fn profile(out: &mut Vec<Param>, prefix: &str, what: &str) {
     }
 }
 
-fn rest(out: &mut Vec<Param>, prefix: &str) {
+fn rest(out: &mut Vec<Param>, prefix: &str, arms: Arms) {
     out.push(enumeration(
         format!("{prefix}.rest.kind"),
         "RestKind",
         "initial: the rest position is the end effector's initial position; point: rest[i]",
     ));
-    xy(
+    let what = match arms {
+        Arms::TwoLink => "Spring rest position (used when rest.kind = point)",
+        Arms::ThreeLink => {
+            "Spring rest position, rest[3] the rest angle of phi (used when rest.kind = point)"
+        }
+    };
+    vector(
         out,
         &format!("{prefix}.rest"),
-        "m",
-        "Spring rest position (used when rest.kind = point)",
+        arms.joints(),
+        |i| task_unit(i, "m", "rad"),
+        what,
         None,
     );
 }
 
-fn master_parameters() -> Vec<Param> {
+/// The rotational spring-damper on `φ` (three links only: two have no `φ` axis).
+fn rotation(out: &mut Vec<Param>, prefix: &str, arms: Arms, what: &str) {
+    if arms == Arms::TwoLink {
+        return;
+    }
+    out.push(
+        real(
+            format!("{prefix}.rotation.damping"),
+            "N.m.s/rad",
+            format!("{what}rotational damping on phi"),
+        )
+        .min(0.0),
+    );
+    out.push(
+        real(
+            format!("{prefix}.rotation.stiffness"),
+            "N.m/rad",
+            format!("{what}rotational stiffness on phi"),
+        )
+        .min(0.0),
+    );
+}
+
+fn master_parameters(arms: Arms) -> Vec<Param> {
     let mut p = vec![
         real("hand.mass", "kg", "Hand mass mh").min(0.0),
         real("hand.damping", "N.s/m", "Hand damping bh").min(0.0),
         real("hand.stiffness", "N/m", "Hand stiffness kh").min(0.0),
     ];
-    rest(&mut p, "hand");
+    rest(&mut p, "hand", arms);
     profile(&mut p, "hand.exogenous", "fh*(t) of the operator");
+    rotation(&mut p, "hand", arms, "Hand ");
     p
 }
 
-fn slave_parameters() -> Vec<Param> {
+fn slave_parameters(arms: Arms) -> Vec<Param> {
     let mut p = vec![
         enumeration(
             "environment.kind",
@@ -547,7 +669,7 @@ fn slave_parameters() -> Vec<Param> {
         )
         .min(0.0),
     ];
-    rest(&mut p, "environment");
+    rest(&mut p, "environment", arms);
     profile(&mut p, "environment.exogenous", "fe*(t) of the environment");
     xy(
         &mut p,
@@ -579,6 +701,7 @@ fn slave_parameters() -> Vec<Param> {
         )
         .min(0.0),
     );
+    rotation(&mut p, "environment", arms, "spring_damper: ");
     p
 }
 
@@ -654,28 +777,31 @@ fn rapier_parameters() -> Vec<Param> {
     ]
 }
 
-/// Inputs and outputs of a site.
-fn io(side: Side) -> Vec<(Variable, Binding)> {
+/// Inputs and outputs of a site (on `φ`, for three links, forces are torques and positions
+/// angles).
+fn io(side: Side, arms: Arms) -> Vec<(Variable, Binding)> {
+    let n = arms.joints();
     let mut out = Vec::new();
     for (name, unit, what, make) in [
         (
             "f",
-            "N",
+            ["N", "N.m"],
             "Cartesian force on the end effector, applied through the true Jacobian (tau = J^T f + tau)",
             InputId::F as fn(usize) -> InputId,
         ),
         (
             "tau",
-            "N.m",
+            ["N.m", "N.m"],
             "Joint torques applied directly (tau = J^T f + tau)",
             InputId::Tau,
         ),
     ] {
-        for i in 0..2 {
+        for i in 0..n {
             let id = make(i);
+            let unit = task_unit(i, unit[0], unit[1]);
             let v = Variable::new(
                 format!("{name}[{}]", i + 1),
-                id.position() as u32,
+                id.position(n) as u32,
                 ScalarType::Real,
                 Causality::Input,
                 Variability::Continuous,
@@ -715,38 +841,49 @@ fn io(side: Side) -> Vec<(Variable, Binding)> {
         out.push((v, Binding::Output(id)));
         *vr += 1;
     };
-    type Vec2Out = (
+    // Name, units on (x, y) and on φ, description.
+    type VecOut = (
         &'static str,
-        &'static str,
+        [&'static str; 2],
         &'static str,
         fn(usize) -> OutputId,
     );
-    let vectors: [Vec2Out; 8] = [
-        ("q", "rad", "Joint positions", OutputId::Q),
-        ("qd", "rad/s", "Joint velocities", OutputId::Qd),
-        ("x", "m", "End-effector position (base frame)", OutputId::X),
-        ("xd", "m/s", "End-effector velocity", OutputId::Xd),
+    let vectors: [VecOut; 8] = [
+        ("q", ["rad", "rad"], "Joint positions", OutputId::Q),
+        ("qd", ["rad/s", "rad/s"], "Joint velocities", OutputId::Qd),
+        (
+            "x",
+            ["m", "rad"],
+            "End-effector position (base frame)",
+            OutputId::X,
+        ),
+        (
+            "xd",
+            ["m/s", "rad/s"],
+            "End-effector velocity",
+            OutputId::Xd,
+        ),
         (
             "xdd",
-            "m/s2",
+            ["m/s2", "rad/s2"],
             "End-effector acceleration under the current command (depends on f, tau)",
             OutputId::Xdd,
         ),
-        (force.0, "N", force.1, OutputId::Force),
+        (force.0, ["N", "N.m"], force.1, OutputId::Force),
         (
             "friction.tau",
-            "N.m",
+            ["N.m", "N.m"],
             "Joint friction torque at the current velocity",
             OutputId::Friction,
         ),
-        ("exogenous.f", "N", exo, OutputId::Exogenous),
+        ("exogenous.f", ["N", "N.m"], exo, OutputId::Exogenous),
     ];
     for (name, unit, what, make) in vectors {
-        for i in 0..2 {
+        for i in 0..n {
             push(
                 &mut out,
                 format!("{name}[{}]", i + 1),
-                unit,
+                task_unit(i, unit[0], unit[1]),
                 what,
                 make(i),
                 &mut vr,
@@ -763,11 +900,11 @@ fn io(side: Side) -> Vec<(Variable, Binding)> {
     );
     if side == Side::Slave {
         let mut vr = 150;
-        for i in 0..2 {
+        for i in 0..n {
             push(
                 &mut out,
                 format!("contact.force[{}]", i + 1),
-                "N",
+                task_unit(i, "N", "N.m"),
                 "Force of the environment on the end effector (-fe; a wall's penalty force)",
                 OutputId::ContactForce(i),
                 &mut vr,
@@ -785,7 +922,7 @@ fn io(side: Side) -> Vec<(Variable, Binding)> {
     out
 }
 
-/// The identifier of the FMU of `side` and `backend`.
+/// The identifier of the two-link FMU of `side` and `backend`.
 pub fn model_identifier(side: Side, backend: Backend) -> &'static str {
     match (side, backend) {
         (Side::Master, Backend::Analytic) => "master_site",
@@ -795,18 +932,35 @@ pub fn model_identifier(side: Side, backend: Backend) -> &'static str {
     }
 }
 
-/// Builds and checks the table of one site FMU.
+/// Builds and checks the table of one two-link site FMU.
 pub fn build(side: Side, backend: Backend) -> Table {
-    let starts: HashMap<String, Start> = start_values(&paper(), side, backend)
-        .unwrap_or_else(|e| panic!("the paper scenario does not map onto the {side:?} site: {e}"))
-        .into_iter()
-        .collect();
-    let mut rows = io(side);
+    build_for(side, backend, Arms::TwoLink)
+}
+
+/// Builds and checks the table of one site FMU of `arms` (the three-link ones are analytic
+/// only: the rapier plant is two-link).
+pub fn build_for(side: Side, backend: Backend, arms: Arms) -> Table {
+    let starts: HashMap<String, Start> = match arms {
+        Arms::TwoLink => start_values(&paper(), side, backend).unwrap_or_else(|e| {
+            panic!("the paper scenario does not map onto the {side:?} site: {e}")
+        }),
+        Arms::ThreeLink => {
+            assert_eq!(
+                backend,
+                Backend::Analytic,
+                "three-link site FMUs are analytic"
+            );
+            crate::three_link::start_values(side)
+        }
+    }
+    .into_iter()
+    .collect();
+    let mut rows = io(side, arms);
     let mut groups: Vec<(u32, Vec<Param>)> = vec![
-        (200, common_parameters()),
+        (200, common_parameters(arms)),
         match side {
-            Side::Master => (300, master_parameters()),
-            Side::Slave => (400, slave_parameters()),
+            Side::Master => (300, master_parameters(arms)),
+            Side::Slave => (400, slave_parameters(arms)),
         },
     ];
     match backend {
@@ -864,7 +1018,10 @@ pub fn build(side: Side, backend: Backend) -> Table {
     }
     let (variables, bindings): (Vec<Variable>, Vec<Binding>) = rows.into_iter().unzip();
     let structure = model_structure(&variables, &bindings);
-    let identifier = model_identifier(side, backend);
+    let identifier = match arms {
+        Arms::TwoLink => model_identifier(side, backend),
+        Arms::ThreeLink => crate::three_link::model_identifier(side),
+    };
     let enumerations = ENUMERATIONS
         .iter()
         .filter(|(n, _, _)| {
@@ -907,19 +1064,29 @@ pub fn build(side: Side, backend: Backend) -> Table {
                             by rapier's contact solver), stepped with the inputs held"
         }
     };
+    let model_name = match (arms, side, backend) {
+        (Arms::TwoLink, Side::Master, Backend::Analytic) => "MasterSite",
+        (Arms::TwoLink, Side::Slave, Backend::Analytic) => "SlaveSite",
+        (Arms::TwoLink, Side::Master, Backend::Rapier) => "MasterSiteRapier",
+        (Arms::TwoLink, Side::Slave, Backend::Rapier) => "SlaveSiteRapier",
+        (Arms::ThreeLink, Side::Master, _) => "MasterSite3Link",
+        (Arms::ThreeLink, Side::Slave, _) => "SlaveSite3Link",
+    };
+    let description = match arms {
+        Arms::TwoLink => format!(
+            "Planar two-link arm site of the DOB teleoperation project: {what}, {how} \
+             tau = J^T f + tau"
+        ),
+        Arms::ThreeLink => format!(
+            "Planar three-link arm site of the DOB teleoperation project in the task space \
+             (x, y, phi), phi the tip link's angle: {what}, {how} tau = J^T f + tau"
+        ),
+    };
     let spec = Spec {
         identity: Identity {
-            model_name: match (side, backend) {
-                (Side::Master, Backend::Analytic) => "MasterSite".into(),
-                (Side::Slave, Backend::Analytic) => "SlaveSite".into(),
-                (Side::Master, Backend::Rapier) => "MasterSiteRapier".into(),
-                (Side::Slave, Backend::Rapier) => "SlaveSiteRapier".into(),
-            },
+            model_name: model_name.into(),
             model_identifier: identifier.into(),
-            description: format!(
-                "Planar two-link arm site of the DOB teleoperation project: {what}, {how} \
-                 tau = J^T f + tau"
-            ),
+            description,
             version: env!("CARGO_PKG_VERSION").into(),
             generation_tool: "teleop modeldesc".into(),
         },
@@ -928,7 +1095,7 @@ pub fn build(side: Side, backend: Backend) -> Table {
             Backend::Analytic => ANALYTIC_CAPABILITIES,
             Backend::Rapier => RAPIER_CAPABILITIES,
         },
-        units: units(),
+        units: units(arms),
         enumerations,
         log_categories: fmi2_export::logging::categories(),
         default_experiment: Some(DefaultExperiment {
@@ -944,6 +1111,7 @@ pub fn build(side: Side, backend: Backend) -> Table {
     Table {
         side,
         backend,
+        arms,
         description,
         bindings,
         real_starts,

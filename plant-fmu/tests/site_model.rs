@@ -1,12 +1,16 @@
 //! The site models through the layer's safe API (the same checks and messages as the C ABI):
 //! tables and the scenario mapping, bad parameters, state round trips, directional
 //! derivatives against finite differences, step sizes that are not a multiple of the
-//! internal step.
+//! internal step. The generic checks run on the two- and the three-link analytic models
+//! (`plant-fmu/tests/three_link_site_model.rs` has the three-link tables and defaults).
 #![allow(missing_docs)]
 
 use fmi2_export::{Environment, Instance, Model, Status};
 use nalgebra::Vector2;
-use plant_fmu::{Backend, MasterSiteModel, SlaveSiteModel, start_values};
+use plant_fmu::{
+    Backend, MasterSite3LinkModel, MasterSiteModel, SlaveSite3LinkModel, SlaveSiteModel,
+    start_values,
+};
 use std::collections::BTreeSet;
 use teleop_sim::plant::Side;
 use teleop_sim::site::{Site, SiteCommand};
@@ -172,14 +176,17 @@ fn bad_parameters_are_named() {
     );
 }
 
-fn command_sequence(k: usize) -> [f64; 4] {
+/// `[f[1..n], tau[1..n]]` at step `k` (for two links `[f1, f2, tau1, tau2]`; the third link's
+/// are small, its wrist being light).
+fn command_sequence(k: usize, n: usize) -> Vec<f64> {
     let t = k as f64;
-    [
+    let f = [
         3.0 * (0.3 * t).sin(),
         -2.0 + 0.5 * (0.1 * t).cos(),
-        0.4 * (0.2 * t).sin(),
-        -0.1,
-    ]
+        0.02 * (0.4 * t).sin(),
+    ];
+    let tau = [0.4 * (0.2 * t).sin(), -0.1, 0.01 * (0.3 * t).cos()];
+    f[..n].iter().chain(&tau[..n]).copied().collect()
 }
 
 fn io_vrs<M: Model>() -> (Vec<u32>, Vec<u32>) {
@@ -209,7 +216,8 @@ fn state_round_trips_restore_identical_futures() {
             let mut out = Vec::new();
             let mut y = vec![0.0; outputs.len()];
             for k in from..from + n {
-                assert_eq!(fmu.set_real(&inputs, &command_sequence(k)), Status::Ok);
+                let u = command_sequence(k, inputs.len() / 2);
+                assert_eq!(fmu.set_real(&inputs, &u), Status::Ok);
                 let t = fmu.time();
                 assert_eq!(fmu.do_step(t, 1e-3, false), Status::Ok);
                 assert_eq!(fmu.get_real(&outputs, &mut y), Status::Ok);
@@ -243,6 +251,8 @@ fn state_round_trips_restore_identical_futures() {
     }
     check::<MasterSiteModel>();
     check::<SlaveSiteModel>();
+    check::<MasterSite3LinkModel>();
+    check::<SlaveSite3LinkModel>();
 }
 
 /// `∂(xdd, force)/∂(f, tau)` against central differences of fmi2GetReal after fmi2SetReal:
@@ -252,21 +262,26 @@ fn state_round_trips_restore_identical_futures() {
 fn directional_derivatives_match_central_differences() {
     fn check<M: Model>(force: &str, extra: &[&str]) {
         let (inputs, _) = io_vrs::<M>();
+        let n = inputs.len() / 2;
+        // Two links: [1, 2, 0.3, -0.2]; the third link's force and torque small (light wrist).
+        let base: Vec<f64> = [1.0, 2.0, 0.05][..n]
+            .iter()
+            .chain(&[0.3, -0.2, 0.01][..n])
+            .copied()
+            .collect();
         let mut fmu = instance::<M>();
         init(&mut fmu);
-        assert_eq!(fmu.set_real(&inputs, &[1.0, 2.0, 0.3, -0.2]), Status::Ok);
+        assert_eq!(fmu.set_real(&inputs, &base), Status::Ok);
         assert_eq!(fmu.do_step(0.0, 0.05, false), Status::Ok);
-        let mut unknowns: Vec<String> = vec![
-            "xdd[1]".into(),
-            "xdd[2]".into(),
-            format!("{force}[1]"),
-            format!("{force}[2]"),
-            "q[1]".into(),
-            "energy".into(),
-        ];
-        unknowns.extend(extra.iter().map(|s| s.to_string()));
+        let mut unknowns: Vec<String> = vec!["q[1]".into(), "energy".into()];
+        for i in 1..=n {
+            unknowns.push(format!("xdd[{i}]"));
+            unknowns.push(format!("{force}[{i}]"));
+        }
+        for e in extra {
+            unknowns.extend((1..=n).map(|i| format!("{e}[{i}]")));
+        }
         let uv: Vec<u32> = unknowns.iter().map(|n| vr::<M>(n)).collect();
-        let base = [1.0, 2.0, 0.3, -0.2];
         for (j, &known) in inputs.iter().enumerate() {
             let mut dd = vec![0.0; uv.len()];
             assert_eq!(
@@ -274,7 +289,7 @@ fn directional_derivatives_match_central_differences() {
                 Status::Ok
             );
             let mut at = |d: f64| {
-                let mut u = base;
+                let mut u = base.clone();
                 u[j] += d;
                 assert_eq!(fmu.set_real(&inputs, &u), Status::Ok);
                 let mut y = vec![0.0; uv.len()];
@@ -292,12 +307,16 @@ fn directional_derivatives_match_central_differences() {
                 );
             }
             // No dependency declared: exactly zero.
-            assert_eq!(dd[4], 0.0);
-            assert_eq!(dd[5], 0.0);
+            assert_eq!(dd[0], 0.0);
+            assert_eq!(dd[1], 0.0);
+            // Not vacuous: each input moves some x'' (f and tau act through J A⁻¹).
+            assert!(dd.iter().any(|d| d.abs() > 1e-3), "input {j} moves nothing");
         }
     }
     check::<MasterSiteModel>("fh", &[]);
-    check::<SlaveSiteModel>("fe", &["contact.force[1]", "contact.force[2]"]);
+    check::<SlaveSiteModel>("fe", &["contact.force"]);
+    check::<MasterSite3LinkModel>("fh", &[]);
+    check::<SlaveSite3LinkModel>("fe", &["contact.force"]);
 }
 
 /// A step of 2.5 internal steps is two internal steps and one of half the length: the

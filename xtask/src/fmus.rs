@@ -77,6 +77,37 @@ pub const FMUS: &[FmuSpec] = &[
                 to the paper scenario (scenarios/paper.toml).",
     },
     FmuSpec {
+        package: "fmu-master-site-3link",
+        identifier: "master_site_3link",
+        description: plant_fmu::master_3link_description,
+        about: "A planar three-link master arm with the operator's hand (translational \
+                impedance, a rotational spring-damper on phi, exogenous force fh*) on the \
+                analytic equations of motion, in the task space (x, y, phi), phi the tip link's \
+                angle. At each communication point the host sets f[1..3] (f[3] a torque on phi) \
+                and tau[1..3] (applied as J^T f + tau through the true Jacobian); the FMU \
+                integrates the arm exactly for the held inputs and returns q, qd, x, xd, xdd and \
+                the hand force fh, three components each.",
+        usage: "Connect controller.master.f[i] -> f[i] or controller.master.tau[i] -> tau[i] of \
+                dob_teleop_3link, and q, qd, x, xd, xdd, fh back to its master inputs. The true \
+                arm is set per link: arm.link[i].mass, .length, .com, .inertia; the defaults are \
+                dob_teleop_3link's true arms and poses.",
+    },
+    FmuSpec {
+        package: "fmu-slave-site-3link",
+        identifier: "slave_site_3link",
+        description: plant_fmu::slave_3link_description,
+        about: "A planar three-link slave arm with its environment (spring-damper with a \
+                rotational part on phi, compliant wall or free space) on the analytic equations \
+                of motion, in the task space (x, y, phi). At each communication point the host \
+                sets f and tau (three components each); the FMU integrates the arm exactly for \
+                the held inputs and returns q, qd, x, xd, xdd, the environment force fe and the \
+                contact force and penetration.",
+        usage: "Connect controller.slave.f[i] -> f[i] or controller.slave.tau[i] -> tau[i] of \
+                dob_teleop_3link, and q, qd, x, xd, xdd, fe back to its slave inputs. The true \
+                arm is set per link (arm.link[i].*); the defaults are dob_teleop_3link's true \
+                arms and poses.",
+    },
+    FmuSpec {
         package: "fmu-master-site-rapier",
         identifier: "master_site_rapier",
         description: plant_fmu::master_rapier_description,

@@ -1,0 +1,7 @@
+//! The FMU binary `slave_site_3link`: the analytic three-link slave site of `plant-fmu`,
+//! exported with the 34 FMI 2.0 co-simulation symbols of `fmi2-export`.
+
+// No unsafe code of its own: what the macro expands to is written (and audited) in fmi2-export.
+#![deny(unsafe_code)]
+
+fmi2_export::export_fmu!(plant_fmu::SlaveSite3LinkModel);

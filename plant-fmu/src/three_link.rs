@@ -1,0 +1,271 @@
+//! The three-link analytic site FMUs `master_site_3link` and `slave_site_3link`: planar
+//! three-link arms (`[PlanarLink; 3]`, task space `(x, y, φ)` with `φ` the tip link's angle)
+//! with the hand or the environment, from the same table generator, model and payload codec
+//! as the two-link site FMUs.
+//!
+//! Their defaults ([`default_spec`]) are the three-link controller FMU's true arms and
+//! initial poses (`controller_fmu::three_link`: the paper's Section IV arms with a wrist rod as
+//! link 3), and otherwise the paper scenario's (`scenarios/paper.toml`: gravity, the hand and
+//! environment impedances, the Stribeck friction of joints 1–2, the integrator and its step),
+//! with what the paper does not have chosen here: a lighter friction on the wrist joint (the
+//! paper's `Fs/ε` slope on the wrist's small inertia would make RK4 at 1e-4 s unstable) and
+//! rotational spring-dampers on `φ` for the hand and the environment.
+
+use crate::build::{ParameterValues, Reader, site_spec_with};
+use crate::start_values::{Out, profile};
+use crate::table::{Table, enum_value};
+use modeldesc::Start;
+use teleop_core::{CartesianArm, PlanarLink, Vector};
+use teleop_sim::arm_model::ArmParameters;
+use teleop_sim::friction::{JointFriction, StribeckFriction};
+use teleop_sim::integrator::Integrator;
+use teleop_sim::interaction::{Environment, Hand, RotationalImpedance};
+use teleop_sim::plant::{ArmSpec, Side};
+use teleop_sim::site::{SiteInteraction, SiteSpec};
+
+/// Number of links.
+pub const LINKS: usize = 3;
+
+/// The site specification of three planar links.
+pub type ThreeLinkSpec = SiteSpec<LINKS, [PlanarLink; LINKS]>;
+
+/// The native site the FMUs simulate.
+pub type ThreeLinkSite = teleop_sim::analytic_site::AnalyticSite<LINKS, [PlanarLink; LINKS]>;
+
+const DEG: f64 = std::f64::consts::PI / 180.0;
+
+/// A point mass at the link's end.
+const fn point(mass: f64, length: f64) -> PlanarLink {
+    PlanarLink {
+        mass,
+        length,
+        com: length,
+        inertia: 0.0,
+    }
+}
+
+/// A uniform slender rod: `I = m l² / 12` about its centre.
+const fn rod(mass: f64, length: f64) -> PlanarLink {
+    PlanarLink {
+        mass,
+        length,
+        com: length / 2.0,
+        inertia: mass * length * length / 12.0,
+    }
+}
+
+/// True master links: the paper's 2.3 kg, 0.5 m point masses twice and a 0.4 kg, 0.15 m
+/// wrist rod (the three-link controller FMU's `TRUE_MASTER`).
+pub const TRUE_MASTER: [PlanarLink; LINKS] = [point(2.3, 0.5), point(2.3, 0.5), rod(0.4, 0.15)];
+
+/// True slave links: the paper's 1.5 kg, 0.5 m twice and a 0.3 kg, 0.12 m wrist rod
+/// (`TRUE_SLAVE` of the controller FMU).
+pub const TRUE_SLAVE: [PlanarLink; LINKS] = [point(1.5, 0.5), point(1.5, 0.5), rod(0.3, 0.12)];
+
+/// Initial master joint angles `(30°, 135°, −75°)` (rad; the controller FMU's).
+pub const INITIAL_Q_MASTER: [f64; LINKS] = [30.0 * DEG, 135.0 * DEG, -75.0 * DEG];
+
+/// Initial slave joint angles `(0, 90°, 15°)` (rad; the controller FMU's).
+pub const INITIAL_Q_SLAVE: [f64; LINKS] = [0.0, 90.0 * DEG, 15.0 * DEG];
+
+/// The wrist joint's Stribeck friction: `Fc = 0.005`, `Fs = 0.01 N·m`, `Fv = 0.0015
+/// N·m·s/rad` (a hundredth of the paper's Coulomb and viscous levels) with the paper's
+/// Stribeck velocity. With `ε = 1e-3 rad/s` the slope at rest, `Fs/ε = 10 N·m·s/rad`, on the
+/// slave wrist's `m l²/3 = 1.4e-3 kg·m²` is a rate of 7e3 1/s, `h λ = 0.7` at the paper's
+/// RK4 step of 1e-4 s (RK4 is stable to 2.78 on the real axis).
+pub const WRIST_FRICTION: JointFriction = JointFriction {
+    coulomb: 0.005,
+    r#static: 0.01,
+    viscous: 0.0015,
+    stribeck_velocity: 0.189,
+};
+
+/// The hand's rotational spring-damper on `φ`: a wrist held loosely (1 N·m/rad,
+/// 0.1 N·m·s/rad).
+pub const HAND_ROTATION: RotationalImpedance = RotationalImpedance {
+    damping: 0.1,
+    stiffness: 1.0,
+};
+
+/// The environment's rotational spring-damper on `φ` (0.5 N·m/rad, 0.05 N·m·s/rad): small
+/// beside the translational `be = 800 N·s/m`, which already resists the wrist's rotation
+/// through the tip (`be l₃² ≈ 11.5 N·m·s/rad`).
+pub const ENVIRONMENT_ROTATION: RotationalImpedance = RotationalImpedance {
+    damping: 0.05,
+    stiffness: 0.5,
+};
+
+/// The identifier of the three-link FMU of `side`.
+pub fn model_identifier(side: Side) -> &'static str {
+    match side {
+        Side::Master => "master_site_3link",
+        Side::Slave => "slave_site_3link",
+    }
+}
+
+/// The default site of `side` (the FMU's start values), built here without the table.
+pub fn default_spec(side: Side) -> ThreeLinkSpec {
+    let paper = crate::table::paper();
+    let plant = &paper.plant;
+    let (links, q, two) = match side {
+        Side::Master => (TRUE_MASTER, INITIAL_Q_MASTER, &plant.master),
+        Side::Slave => (TRUE_SLAVE, INITIAL_Q_SLAVE, &plant.slave),
+    };
+    let j = &two.friction.joints;
+    let arm = ArmSpec {
+        params: links,
+        payload: two.payload,
+        friction: StribeckFriction {
+            joints: [j[0], j[1], WRIST_FRICTION],
+            epsilon: two.friction.epsilon,
+        },
+        initial_q: Vector::<LINKS>::from(q),
+        disturbance: Vector::<LINKS>::zeros(),
+    };
+    let x0 = arm.arm(plant.gravity).forward_kinematics(&arm.initial_q);
+    let interaction = match side {
+        Side::Master => SiteInteraction::Hand(Hand {
+            impedance: plant.hand.impedance,
+            rest: x0,
+            exogenous: plant.hand.exogenous.clone(),
+            rotation: HAND_ROTATION,
+        }),
+        Side::Slave => {
+            let Environment::SpringDamper {
+                impedance,
+                exogenous,
+                ..
+            } = &plant.environment
+            else {
+                panic!("scenarios/paper.toml has a spring-damper environment")
+            };
+            SiteInteraction::Environment(Environment::SpringDamper {
+                impedance: *impedance,
+                rest: x0,
+                exogenous: exogenous.clone(),
+                rotation: ENVIRONMENT_ROTATION,
+            })
+        }
+    };
+    SiteSpec {
+        gravity: plant.gravity,
+        arm,
+        interaction,
+    }
+}
+
+/// The default integrator and internal step (the paper scenario's).
+pub fn default_integrator() -> (Integrator, f64) {
+    let paper = crate::table::paper();
+    (paper.settings.integrator, paper.settings.step)
+}
+
+/// The default native site of `side`: what the FMU simulates at its start values.
+pub fn default_site(side: Side) -> ThreeLinkSite {
+    let (integrator, step) = default_integrator();
+    ThreeLinkSite::new(&default_spec(side), integrator, step)
+        .unwrap_or_else(|e| panic!("the default three-link {side:?} site: {e}"))
+}
+
+/// The start value of every parameter of the three-link FMU of `side`, by name.
+pub(crate) fn start_values(side: Side) -> Vec<(String, Start)> {
+    let spec = default_spec(side);
+    let paper = crate::table::paper();
+    let mut o = Out(Vec::new());
+    o.real("gravity", spec.gravity);
+    for (i, l) in spec.arm.params.iter().enumerate() {
+        let name = |f: &str| format!("arm.link[{}].{f}", i + 1);
+        o.real(name("mass"), l.mass);
+        o.real(name("length"), l.length);
+        o.real(name("com"), l.com);
+        o.real(name("inertia"), l.inertia);
+    }
+    o.real("arm.payload", spec.arm.payload);
+    o.vector("arm.disturbance", &spec.arm.disturbance);
+    o.vector("arm.initialQ", &spec.arm.initial_q);
+    let j = &spec.arm.friction.joints;
+    let per_joint = |f: fn(&JointFriction) -> f64| Vector::<LINKS>::from_fn(|i, _| f(&j[i]));
+    o.vector("friction.coulomb", &per_joint(|f| f.coulomb));
+    o.vector("friction.static", &per_joint(|f| f.r#static));
+    o.vector("friction.viscous", &per_joint(|f| f.viscous));
+    o.vector(
+        "friction.stribeckVelocity",
+        &per_joint(|f| f.stribeck_velocity),
+    );
+    o.real("friction.epsilon", spec.arm.friction.epsilon);
+    let rest = |o: &mut Out, prefix: &str, rest: &Vector<LINKS>| {
+        o.enumeration(format!("{prefix}.rest.kind"), "RestKind", "initial");
+        o.vector(&format!("{prefix}.rest"), rest);
+    };
+    let rotation = |o: &mut Out, prefix: &str, r: &RotationalImpedance| {
+        o.real(format!("{prefix}.rotation.damping"), r.damping);
+        o.real(format!("{prefix}.rotation.stiffness"), r.stiffness);
+    };
+    match &spec.interaction {
+        SiteInteraction::Hand(h) => {
+            o.real("hand.mass", h.impedance.mass);
+            o.real("hand.damping", h.impedance.damping);
+            o.real("hand.stiffness", h.impedance.stiffness);
+            rest(&mut o, "hand", &h.rest);
+            profile(&mut o, "hand.exogenous", &h.exogenous).expect("a paper hand profile");
+            rotation(&mut o, "hand", &h.rotation);
+        }
+        SiteInteraction::Environment(Environment::SpringDamper {
+            impedance,
+            rest: r,
+            exogenous,
+            rotation: rot,
+        }) => {
+            o.enumeration("environment.kind", "EnvironmentKind", "spring_damper");
+            o.real("environment.mass", impedance.mass);
+            o.real("environment.damping", impedance.damping);
+            o.real("environment.stiffness", impedance.stiffness);
+            rest(&mut o, "environment", r);
+            profile(&mut o, "environment.exogenous", exogenous).expect("a paper profile");
+            // The wall's parameters, unused by a spring-damper, as the two-link FMU's.
+            o.real("environment.wall.point[1]", 0.0);
+            o.real("environment.wall.point[2]", 0.0);
+            o.real("environment.wall.normal[1]", 1.0);
+            o.real("environment.wall.normal[2]", 0.0);
+            o.real("environment.wall.stiffness", 0.0);
+            o.real("environment.wall.damping", 0.0);
+            rotation(&mut o, "environment", rot);
+        }
+        SiteInteraction::Environment(_) => unreachable!("the default is a spring-damper"),
+    }
+    let kind = match paper.settings.integrator {
+        Integrator::Rk4 => "rk4",
+        Integrator::Rosenbrock { .. } => "rosenbrock",
+    };
+    o.0.push((
+        "integrator.kind".into(),
+        Start::Enumeration(enum_value("IntegratorKind", kind)),
+    ));
+    o.real("integrator.step", paper.settings.step);
+    o.real("integrator.tolerance", paper.file.simulation.tolerance);
+    o.0
+}
+
+/// The three-link site specification the parameters define, or why there is none (naming
+/// the variable).
+pub fn site_spec(table: &Table, values: &ParameterValues) -> Result<ThreeLinkSpec, String> {
+    site_spec_with(table, values, |r: &Reader| {
+        let links: [PlanarLink; LINKS] = std::array::from_fn(|i| {
+            let name = |f: &str| format!("arm.link[{}].{f}", i + 1);
+            PlanarLink {
+                mass: r.r(&name("mass")),
+                length: r.r(&name("length")),
+                com: r.r(&name("com")),
+                inertia: r.r(&name("inertia")),
+            }
+        });
+        for i in 0..LINKS {
+            r.positive(&format!("arm.link[{}].mass", i + 1))?;
+            r.positive(&format!("arm.link[{}].length", i + 1))?;
+        }
+        // What remains (finite com, inertia ≥ 0) the layer has checked against the declared
+        // bounds; the arm's own check names the link and field for anything else.
+        ArmParameters::<LINKS>::validate(&links).map_err(|m| format!("arm.link: {m}"))?;
+        Ok(links)
+    })
+}
