@@ -1,8 +1,9 @@
-"""The packaged plant site FMUs (master_site, slave_site and their rapier variants
-master_site_rapier, slave_site_rapier) under fmpy 0.3.32: validation, the
-FMI 2.0 XSD, and a short simulate_fmu run of a free falling slave checked against physics:
-on the analytic site energy is never gained (friction only dissipates); on rapier the energy
-error against the exact trajectory is first order in the step."""
+"""The packaged plant site FMUs (master_site, slave_site, their rapier variants
+master_site_rapier, slave_site_rapier, and the three-link master_site_3link,
+slave_site_3link) under fmpy 0.3.32: validation, the FMI 2.0 XSD, and a short simulate_fmu
+run of a free falling slave checked against physics: on the analytic sites (two and three
+links) energy is never gained (friction only dissipates); on rapier the energy error against
+the exact trajectory is first order in the step."""
 
 import os
 import zipfile
@@ -24,7 +25,14 @@ def site(name):
     return str(path)
 
 
-SITES = ["master_site", "slave_site", "master_site_rapier", "slave_site_rapier"]
+SITES = [
+    "master_site",
+    "slave_site",
+    "master_site_rapier",
+    "slave_site_rapier",
+    "master_site_3link",
+    "slave_site_3link",
+]
 
 
 @pytest.mark.parametrize("name", SITES)
@@ -54,13 +62,29 @@ def free_fall(name, **start):
     return result["energy"]
 
 
-def test_the_analytic_slave_without_environment_loses_energy_to_friction():
+@pytest.mark.parametrize("name", ["slave_site", "slave_site_3link"])
+def test_the_analytic_slave_without_environment_loses_energy_to_friction(name):
     # Only gravity and friction act, so the mechanical energy can only decrease. RK4 at
     # 1e-4 s: a local error of O(h^5) per step, ~1e-9 J over the run at these speeds, so
     # between samples 10 ms apart the energy may not rise by more than 1e-6 J.
-    e = free_fall("slave_site")
+    e = free_fall(name)
     assert np.all(np.diff(e) <= 1e-6)
     assert e[-1] < e[0] - 1e-3, "the arm falls and friction dissipates"
+
+
+@pytest.mark.parametrize("side", ["master", "slave"])
+def test_the_three_link_sites_have_three_components(side):
+    # Structured names with three components and the units of the phi axis, read back by
+    # fmpy from the packaged description.
+    md = fmpy.read_model_description(site(f"{side}_site_3link"))
+    v = {sv.name: sv for sv in md.modelVariables}
+    force = "fh" if side == "master" else "fe"
+    for name in ["f", "tau", "q", "x", "xdd", force]:
+        assert f"{name}[3]" in v and f"{name}[4]" not in v, name
+    assert v["x[3]"].unit == "rad" and v["x[1]"].unit == "m"
+    assert v[f"{force}[3]"].unit == "N.m" and v["f[3]"].unit == "N.m"
+    assert [v[f"tau[{i}]"].valueReference for i in (1, 2, 3)] == [3, 4, 5]
+    assert "arm.link[3].inertia" in v and "arm.m1" not in v
 
 
 def test_the_rapier_slave_energy_converges_at_first_order_to_the_exact_one():
