@@ -153,8 +153,8 @@ fn the_fmus_feedthrough_is_the_native_controllers() {
         c.set_inputs(&inputs).unwrap();
     }
     let (a, b) = (native.feedthrough().unwrap(), f.feedthrough().unwrap());
-    let ControllerFeedthrough(a) = a;
-    let ControllerFeedthrough(b) = b;
+    let (a, b): (ControllerFeedthrough, ControllerFeedthrough) = (a, b);
+    let (a, b) = (a.matrix(), b.matrix());
     // Entries are O(1..10) (forces per acceleration: masses in kg; per force: gains).
     assert!((a - b).amax() < 1e-12 * a.amax().max(1.0), "{a}\n{b}");
     assert!(

@@ -2,61 +2,75 @@
 //! FMU and the site FMUs, with their directional derivatives (the exact coupling on FMUs).
 #![deny(unsafe_code)]
 
-use crate::controller::{FmuController, input_values};
+use crate::controller::FmuController;
 use crate::description::ScalarType;
 use crate::error::HostError;
 use crate::instance::{Fmu, Instance, InstanceOptions};
-use nalgebra::{Matrix4, SMatrix, Vector2};
 use std::path::Path;
+use teleop_core::Vector;
 use teleop_sim::closed_loop::{ControllerOutputs, SimError};
 use teleop_sim::cosim::{
-    Component, ControllerFeedthrough, ControllerInputs, SiteFeedthrough, SiteInputs, SiteOutputs,
+    Component, ControllerComponent, ControllerFeedthrough, ControllerInputs, SiteFeedthrough,
+    SiteInputs, SiteOutputs,
 };
 use teleop_sim::plant::{ContactReport, Side, SideSensors};
 use teleop_ssp::{Parameter, ParameterValue};
 
-/// The controller FMU as a controller component: built in initialization mode
+/// One unit seed per known, the column of the unknowns' derivatives read into `d` by `set`:
+/// `fmi2GetDirectionalDerivative` once per known, into the preallocated `seed` and `column`.
+fn directional_columns(
+    instance: &mut Instance,
+    unknowns: &[u32],
+    knowns: &[u32],
+    seed: &mut [f64],
+    column: &mut [f64],
+    mut set: impl FnMut(usize, usize, f64),
+) -> Result<(), HostError> {
+    for j in 0..knowns.len() {
+        seed.fill(0.0);
+        seed[j] = 1.0;
+        instance.get_directional_derivative(unknowns, knowns, seed, column)?;
+        for (i, v) in column.iter().enumerate() {
+            set(i, j, *v);
+        }
+    }
+    Ok(())
+}
+
+/// The controller FMU (`N` joints) as a controller component: built in initialization mode
 /// (`fmi2SetupExperiment`, `fmi2EnterInitializationMode`, the scenario's parameters), inputs
 /// and outputs by `fmi2SetReal`/`fmi2GetReal`, the feedthrough from
 /// `fmi2GetDirectionalDerivative` (one unit seed per measured acceleration or force), then
 /// `fmi2ExitInitializationMode` and `fmi2DoStep`.
 #[derive(Debug)]
-pub struct FmuControllerComponent {
-    controller: FmuController,
-    /// [`ControllerFeedthrough::ROWS`].
-    unknowns: [u32; 8],
-    /// [`ControllerFeedthrough::COLUMNS`].
-    knowns: [u32; 8],
+pub struct FmuControllerComponent<const N: usize = 2> {
+    controller: FmuController<N>,
+    /// [`ControllerFeedthrough::row_names`].
+    unknowns: Vec<u32>,
+    /// [`ControllerFeedthrough::column_names`].
+    knowns: Vec<u32>,
+    /// The seed and the derivative column of one directional-derivative call (`4N` each).
+    seed: Vec<f64>,
+    column: Vec<f64>,
     running: bool,
     time: f64,
 }
 
-impl FmuControllerComponent {
+impl<const N: usize> FmuControllerComponent<N> {
     /// Puts `controller` (reset first if it ran) into initialization mode at `t0` with its
     /// parameters set.
-    pub fn new(mut controller: FmuController, t0: f64) -> Result<Self, HostError> {
+    pub fn new(mut controller: FmuController<N>, t0: f64) -> Result<Self, HostError> {
         let d = controller.fmu().description();
-        let vrs = |names: [&str; 8]| -> Result<[u32; 8], HostError> {
-            let mut out = [0; 8];
-            for (o, n) in out.iter_mut().zip(names) {
-                *o = d.vr_of(n, ScalarType::Real)?;
-            }
-            Ok(out)
+        let vrs = |names: Vec<String>| -> Result<Vec<u32>, HostError> {
+            names.iter().map(|n| d.vr_of(n, ScalarType::Real)).collect()
         };
-        let unknowns = vrs(ControllerFeedthrough::ROWS)?;
-        let knowns = vrs(ControllerFeedthrough::COLUMNS)?;
-        if controller.initialized {
-            controller.instance.reset()?;
-        }
-        let c = &mut controller;
-        c.instance.setup_experiment(t0, None)?;
-        c.instance.enter_initialization_mode()?;
-        c.instance.set_real(&c.real_params.0, &c.real_params.1)?;
-        c.instance.set_boolean(&c.bool_params.0, &c.bool_params.1)?;
-        c.instance.set_integer(&c.enum_params.0, &c.enum_params.1)?;
-        c.initialized = true;
+        let unknowns = vrs(ControllerFeedthrough::<N>::row_names())?;
+        let knowns = vrs(ControllerFeedthrough::<N>::column_names())?;
+        controller.enter_initialization(t0)?;
         Ok(Self {
             controller,
+            seed: vec![0.0; knowns.len()],
+            column: vec![0.0; unknowns.len()],
             unknowns,
             knowns,
             running: false,
@@ -65,11 +79,11 @@ impl FmuControllerComponent {
     }
 
     /// The controller (its instance and log).
-    pub fn controller(&mut self) -> &mut FmuController {
+    pub fn controller(&mut self) -> &mut FmuController<N> {
         &mut self.controller
     }
 
-    fn sim(&self) -> impl Fn(HostError) -> SimError + use<> {
+    fn sim(&self) -> impl Fn(HostError) -> SimError + use<N> {
         let time = self.time;
         move |e| SimError::External {
             time,
@@ -78,53 +92,36 @@ impl FmuControllerComponent {
     }
 }
 
-impl Component for FmuControllerComponent {
-    type Inputs = ControllerInputs;
-    type Outputs = ControllerOutputs;
-    type Feedthrough = ControllerFeedthrough;
+impl<const N: usize> Component for FmuControllerComponent<N> {
+    type Inputs = ControllerInputs<N>;
+    type Outputs = ControllerOutputs<N>;
+    type Feedthrough = ControllerFeedthrough<N>;
 
-    fn set_inputs(&mut self, inputs: &ControllerInputs) -> Result<(), SimError> {
+    fn set_inputs(&mut self, inputs: &ControllerInputs<N>) -> Result<(), SimError> {
         let err = self.sim();
-        let c = &mut self.controller;
-        c.instance
-            .set_real(&c.inputs, &input_values(&inputs.master, &inputs.slave))
-            .map_err(err)?;
-        Ok(())
+        self.controller
+            .set_measurements(&inputs.master, &inputs.slave)
+            .map_err(err)
     }
 
-    fn outputs(&mut self) -> Result<ControllerOutputs, SimError> {
+    fn outputs(&mut self) -> Result<ControllerOutputs<N>, SimError> {
         let err = self.sim();
-        let c = &mut self.controller;
-        let mut o = [0.0; 12];
-        c.instance.get_real(&c.outputs, &mut o).map_err(err)?;
-        // The order of `output_names`: per side f, tau, dHat.
-        let v = |k: usize| Vector2::new(o[2 * k], o[2 * k + 1]);
-        Ok(ControllerOutputs {
-            fm: v(0),
-            tau_m: v(1),
-            dhat_m: v(2),
-            fs: v(3),
-            tau_s: v(4),
-            dhat_s: v(5),
-        })
+        self.controller.read_outputs().map_err(err)
     }
 
-    fn feedthrough(&mut self) -> Result<ControllerFeedthrough, SimError> {
+    fn feedthrough(&mut self) -> Result<ControllerFeedthrough<N>, SimError> {
         let err = self.sim();
-        let mut d = SMatrix::<f64, 8, 8>::zeros();
-        let mut column = [0.0; 8];
-        for j in 0..8 {
-            let mut seed = [0.0; 8];
-            seed[j] = 1.0;
-            self.controller
-                .instance
-                .get_directional_derivative(&self.unknowns, &self.knowns, &seed, &mut column)
-                .map_err(&err)?;
-            for (i, v) in column.iter().enumerate() {
-                d[(i, j)] = *v;
-            }
-        }
-        Ok(ControllerFeedthrough(d))
+        let mut d = ControllerFeedthrough::zeros();
+        directional_columns(
+            &mut self.controller.instance,
+            &self.unknowns,
+            &self.knowns,
+            &mut self.seed,
+            &mut self.column,
+            |i, j, v| d.set(i, j, v),
+        )
+        .map_err(err)?;
+        Ok(d)
     }
 
     fn exit_initialization(&mut self) -> Result<(), SimError> {
@@ -151,27 +148,35 @@ impl Component for FmuControllerComponent {
     }
 }
 
-/// A site FMU (`master_site`, `slave_site`) as a site component: built in initialization mode
-/// with its parameter values set by name; inputs `f[1..2]`, `tau[1..2]`; outputs `q`, `qd`,
-/// `x`, `xd`, `xdd` and `fh` (master) or `fe` (slave), and on the slave `contact.force[1..2]`,
-/// `contact.penetration`; the feedthrough of `xdd` and the force on `f`, `tau` from
-/// `fmi2GetDirectionalDerivative`.
+/// The FMU exposes no nominal models: the recording evaluates its own (any arms `A`).
+impl<const N: usize, A> ControllerComponent<N, A> for FmuControllerComponent<N> {}
+
+/// A site FMU (`master_site`, `slave_site`; `N` joints) as a site component: built in
+/// initialization mode with its parameter values set by name; inputs `f[1..N]`, `tau[1..N]`;
+/// outputs `q`, `qd`, `x`, `xd`, `xdd` and `fh` (master) or `fe` (slave), and on the slave
+/// `contact.force[1..N]`, `contact.penetration`; the feedthrough of `xdd` and the force on
+/// `f`, `tau` from `fmi2GetDirectionalDerivative`.
 #[derive(Debug)]
-pub struct FmuSite {
+pub struct FmuSite<const N: usize = 2> {
     _fmu: Fmu,
     instance: Instance,
-    /// `f[1..2]`, `tau[1..2]`.
-    inputs: [u32; 4],
+    /// `f[1..N]`, `tau[1..N]`.
+    inputs: Vec<u32>,
     /// The sensors in [`SideSensors`] order, then the contact (slave).
     outputs: Vec<u32>,
-    /// `xdd[1..2]` and the force `[1..2]`.
-    feedthrough: [u32; 4],
+    /// `xdd[1..N]` and the force `[1..N]`.
+    feedthrough: Vec<u32>,
+    /// In-place buffers: the inputs (`2N`), the outputs, one seed and one column (`2N`).
+    input_buffer: Vec<f64>,
+    output_buffer: Vec<f64>,
+    seed: Vec<f64>,
+    column: Vec<f64>,
     slave: bool,
     running: bool,
     time: f64,
 }
 
-impl FmuSite {
+impl<const N: usize> FmuSite<N> {
     /// Opens the site FMU at `path` for `side`, instantiates it as `name`, sets it up at `t0`
     /// and enters initialization mode with `parameters` set.
     pub fn new(
@@ -185,16 +190,24 @@ impl FmuSite {
         let slave = side == Side::Slave;
         let d = fmu.description();
         let vr = |n: &str| d.vr_of(n, ScalarType::Real);
-        let inputs = [vr("f[1]")?, vr("f[2]")?, vr("tau[1]")?, vr("tau[2]")?];
-        let names = crate::system::site_output_names(usize::from(slave));
+        let indexed = |signal: &'static str| (1..=N).map(move |i| format!("{signal}[{i}]"));
+        let inputs = indexed("f")
+            .chain(indexed("tau"))
+            .map(|n| vr(&n))
+            .collect::<Result<Vec<_>, _>>()?;
+        let names = crate::system::site_output_names_for(usize::from(slave), N);
         let outputs = names.iter().map(|n| vr(n)).collect::<Result<Vec<_>, _>>()?;
         let force = if slave { "fe" } else { "fh" };
-        let feedthrough = [
-            vr("xdd[1]")?,
-            vr("xdd[2]")?,
-            vr(&format!("{force}[1]"))?,
-            vr(&format!("{force}[2]"))?,
-        ];
+        let feedthrough = indexed("xdd")
+            .chain(indexed(force))
+            .map(|n| vr(&n))
+            .collect::<Result<Vec<_>, _>>()?;
+        if let Ok(extra) = d.variable(&format!("q[{}]", N + 1)) {
+            return Err(HostError::Argument {
+                function: "FmuSite",
+                what: format!("the FMU has {}: it is not a site of {N} joints", extra.name),
+            });
+        }
         let mut instance = fmu.instantiate(&InstanceOptions::new(name))?;
         instance.setup_experiment(t0, None)?;
         instance.enter_initialization_mode()?;
@@ -227,6 +240,10 @@ impl FmuSite {
         Ok(Self {
             _fmu: fmu,
             instance,
+            input_buffer: vec![0.0; inputs.len()],
+            output_buffer: vec![0.0; outputs.len()],
+            seed: vec![0.0; inputs.len()],
+            column: vec![0.0; feedthrough.len()],
             inputs,
             outputs,
             feedthrough,
@@ -236,7 +253,7 @@ impl FmuSite {
         })
     }
 
-    fn sim(&self) -> impl Fn(HostError) -> SimError + use<> {
+    fn sim(&self) -> impl Fn(HostError) -> SimError + use<N> {
         let time = self.time;
         move |e| SimError::External {
             time,
@@ -245,26 +262,30 @@ impl FmuSite {
     }
 }
 
-impl Component for FmuSite {
-    type Inputs = SiteInputs;
-    type Outputs = SiteOutputs;
-    type Feedthrough = SiteFeedthrough;
+impl<const N: usize> Component for FmuSite<N> {
+    type Inputs = SiteInputs<N>;
+    type Outputs = SiteOutputs<N>;
+    type Feedthrough = SiteFeedthrough<N>;
 
-    fn set_inputs(&mut self, inputs: &SiteInputs) -> Result<(), SimError> {
+    fn set_inputs(&mut self, inputs: &SiteInputs<N>) -> Result<(), SimError> {
         let err = self.sim();
-        let v = [inputs.f[0], inputs.f[1], inputs.tau[0], inputs.tau[1]];
-        self.instance.set_real(&self.inputs, &v).map_err(err)?;
+        for i in 0..N {
+            self.input_buffer[i] = inputs.f[i];
+            self.input_buffer[N + i] = inputs.tau[i];
+        }
+        self.instance
+            .set_real(&self.inputs, &self.input_buffer)
+            .map_err(err)?;
         Ok(())
     }
 
-    fn outputs(&mut self) -> Result<SiteOutputs, SimError> {
+    fn outputs(&mut self) -> Result<SiteOutputs<N>, SimError> {
         let err = self.sim();
-        let mut o = [0.0; 15];
-        let n = self.outputs.len();
         self.instance
-            .get_real(&self.outputs, &mut o[..n])
+            .get_real(&self.outputs, &mut self.output_buffer)
             .map_err(err)?;
-        let v = |k: usize| Vector2::new(o[2 * k], o[2 * k + 1]);
+        let o = &self.output_buffer;
+        let v = |k: usize| Vector::<N>::from_fn(|i, _| o[N * k + i]);
         Ok(SiteOutputs {
             sensors: SideSensors {
                 q: v(0),
@@ -277,7 +298,7 @@ impl Component for FmuSite {
             contact: if self.slave {
                 ContactReport {
                     force: v(6),
-                    penetration: o[14],
+                    penetration: o[7 * N],
                 }
             } else {
                 ContactReport::default()
@@ -285,21 +306,19 @@ impl Component for FmuSite {
         })
     }
 
-    fn feedthrough(&mut self) -> Result<SiteFeedthrough, SimError> {
+    fn feedthrough(&mut self) -> Result<SiteFeedthrough<N>, SimError> {
         let err = self.sim();
-        let mut d = Matrix4::zeros();
-        let mut column = [0.0; 4];
-        for j in 0..4 {
-            let mut seed = [0.0; 4];
-            seed[j] = 1.0;
-            self.instance
-                .get_directional_derivative(&self.feedthrough, &self.inputs, &seed, &mut column)
-                .map_err(&err)?;
-            for (i, v) in column.iter().enumerate() {
-                d[(i, j)] = *v;
-            }
-        }
-        Ok(SiteFeedthrough(d))
+        let mut d = SiteFeedthrough::zeros();
+        directional_columns(
+            &mut self.instance,
+            &self.feedthrough,
+            &self.inputs,
+            &mut self.seed,
+            &mut self.column,
+            |i, j, v| d.set(i, j, v),
+        )
+        .map_err(err)?;
+        Ok(d)
     }
 
     fn exit_initialization(&mut self) -> Result<(), SimError> {

@@ -5,22 +5,22 @@
 use crate::description::ScalarType;
 use crate::error::HostError;
 use crate::instance::{Fmu, Instance, InstanceOptions};
-use nalgebra::Vector2;
 use std::path::Path;
-use teleop_core::{ControllerConfig, Measurement, TwoLinkArm};
+use teleop_core::{ControllerConfig, Measurement, PlanarArm, TwoLinkArm, Vector};
 use teleop_sim::closed_loop::{ControllerOutputs, SampledController, SimError};
 use teleop_sim::scenario::Scenario;
 
 /// The native controller's configuration type (two nominal two-link arms).
 pub type Config = ControllerConfig<2, TwoLinkArm, TwoLinkArm>;
 
-/// Input names in the order [`FmuController`] writes them: per side `q`, `qd`, `x`, `xd`,
-/// `xdd` and the measured force (`fh` on the master, `fe` on the slave), components 1 and 2.
-pub fn input_names() -> Vec<String> {
-    let mut out = Vec::with_capacity(24);
+/// Input names in the order [`FmuController`] writes them for arms of `n` joints: per side
+/// `q`, `qd`, `x`, `xd`, `xdd` and the measured force (`fh` on the master, `fe` on the slave),
+/// components `1..n`.
+pub fn input_names_for(n: usize) -> Vec<String> {
+    let mut out = Vec::with_capacity(12 * n);
     for (side, force) in [("master", "fh"), ("slave", "fe")] {
         for signal in ["q", "qd", "x", "xd", "xdd", force] {
-            for i in 1..=2 {
+            for i in 1..=n {
                 out.push(format!("{side}.{signal}[{i}]"));
             }
         }
@@ -28,12 +28,18 @@ pub fn input_names() -> Vec<String> {
     out
 }
 
-/// Output names in the order of [`FmuController`]'s reads: per side `f`, `tau`, `dHat`.
-pub fn output_names() -> Vec<String> {
-    let mut out = Vec::with_capacity(12);
+/// [`input_names_for`] two joints.
+pub fn input_names() -> Vec<String> {
+    input_names_for(2)
+}
+
+/// Output names in the order of [`FmuController`]'s reads for arms of `n` joints: per side
+/// `f`, `tau`, `dHat`, components `1..n`.
+pub fn output_names_for(n: usize) -> Vec<String> {
+    let mut out = Vec::with_capacity(6 * n);
     for side in ["master", "slave"] {
         for signal in ["f", "tau", "dHat"] {
-            for i in 1..=2 {
+            for i in 1..=n {
                 out.push(format!("{side}.{signal}[{i}]"));
             }
         }
@@ -41,16 +47,45 @@ pub fn output_names() -> Vec<String> {
     out
 }
 
-/// The 24 input values of both measurements, in [`input_names`] order.
-pub fn input_values(master: &Measurement<2>, slave: &Measurement<2>) -> [f64; 24] {
-    let mut v = [0.0; 24];
+/// [`output_names_for`] two joints.
+pub fn output_names() -> Vec<String> {
+    output_names_for(2)
+}
+
+/// Writes the `12N` input values of both measurements into `out`, in [`input_names_for`]
+/// order (`out` has at least `12N` entries).
+pub fn write_input_values<const N: usize>(
+    master: &Measurement<N>,
+    slave: &Measurement<N>,
+    out: &mut [f64],
+) {
     for (k, m) in [master, slave].into_iter().enumerate() {
         for (s, signal) in [m.q, m.qd, m.x, m.xd, m.xdd, m.force].iter().enumerate() {
-            v[12 * k + 2 * s] = signal[0];
-            v[12 * k + 2 * s + 1] = signal[1];
+            for i in 0..N {
+                out[6 * N * k + N * s + i] = signal[i];
+            }
         }
     }
+}
+
+/// The 24 input values of both two-joint measurements, in [`input_names`] order.
+pub fn input_values(master: &Measurement<2>, slave: &Measurement<2>) -> [f64; 24] {
+    let mut v = [0.0; 24];
+    write_input_values(master, slave, &mut v);
     v
+}
+
+/// The controller outputs from the `6N` values read in [`output_names_for`] order.
+pub fn outputs_from<const N: usize>(o: &[f64]) -> ControllerOutputs<N> {
+    let v = |k: usize| Vector::<N>::from_fn(|i, _| o[N * k + i]);
+    ControllerOutputs {
+        fm: v(0),
+        tau_m: v(1),
+        dhat_m: v(2),
+        fs: v(3),
+        tau_s: v(4),
+        dhat_s: v(5),
+    }
 }
 
 /// Real, Boolean and Enumeration (item value) parameter values by variable name.
@@ -84,14 +119,93 @@ pub fn parameters(config: &Config) -> Result<NamedParameters, HostError> {
     Ok((reals, booleans, enums))
 }
 
-/// The packaged FMU driven as a sampled controller.
+/// The FMU parameters (by variable name) that reproduce a native controller of two planar
+/// arms of `N` links (`PlanarArm<N>`, e.g. the three-link FMU `dob_teleop_3link`): the gains
+/// `gains.K[i,j]` and `gains.gamma`, per arm and link `{side}.nominal.link[i].mass`, `length`,
+/// `com`, `inertia`, gravity, the singularity tolerance, the filters and switches, named as
+/// [`controller_fmu::start_values::start_values`] names them for two links (gravity and the
+/// singularity tolerance are one parameter each, so both arms must agree on them; errors name
+/// the field).
+pub fn planar_parameters<const N: usize>(
+    config: &ControllerConfig<N, PlanarArm<N>, PlanarArm<N>>,
+) -> Result<NamedParameters, HostError> {
+    let (m, s) = (&config.master, &config.slave);
+    let err = |what: String| HostError::Argument {
+        function: "FmuController",
+        what,
+    };
+    for (what, a, b) in [
+        ("gravity", m.gravity, s.gravity),
+        (
+            "singularity_tolerance",
+            m.singularity_tolerance,
+            s.singularity_tolerance,
+        ),
+    ] {
+        if a != b {
+            return Err(err(format!(
+                "the FMU has one {what} for both nominal arms; master {a} != slave {b}"
+            )));
+        }
+    }
+    let mut reals = Vec::new();
+    for (name, matrix) in config.gains.matrices() {
+        for i in 0..N {
+            for j in 0..N {
+                reals.push((format!("gains.{name}[{},{}]", i + 1, j + 1), matrix[(i, j)]));
+            }
+        }
+    }
+    reals.push(("gains.gamma".into(), config.gains.gamma));
+    for (side, arm) in [("master", m), ("slave", s)] {
+        for (i, l) in arm.links.iter().enumerate() {
+            for (field, v) in [
+                ("mass", l.mass),
+                ("length", l.length),
+                ("com", l.com),
+                ("inertia", l.inertia),
+            ] {
+                reals.push((format!("{side}.nominal.link[{}].{field}", i + 1), v));
+            }
+        }
+    }
+    reals.push(("gravity".into(), m.gravity));
+    reals.push(("singularityTolerance".into(), m.singularity_tolerance));
+    let f = &config.filters;
+    // The FMU's cutoff 0 means "off", the native `None`.
+    reals.push((
+        "filter.accelerationCutoff".into(),
+        f.acceleration_hz.unwrap_or(0.0),
+    ));
+    reals.push(("filter.forceCutoff".into(), f.force_hz.unwrap_or(0.0)));
+    let (form, period) = match f.form {
+        teleop_core::FilterForm::ZohState => (controller_fmu::table::FILTER_FORM_ZOH_STATE, 1e-3),
+        teleop_core::FilterForm::Digital { period } => {
+            (controller_fmu::table::FILTER_FORM_DIGITAL, period)
+        }
+    };
+    reals.push(("filter.samplePeriod".into(), period));
+    let booleans = vec![
+        ("observer.enabled".into(), config.switches.observer),
+        (
+            "accelerationTerms".into(),
+            config.switches.acceleration_terms,
+        ),
+        ("theorem.violationIsWarning".into(), true),
+    ];
+    Ok((reals, booleans, vec![("filter.form".into(), form)]))
+}
+
+/// The packaged FMU driven as a sampled controller, for arms of `N` joints (the two-link FMU
+/// `dob_teleop` by default, `dob_teleop_3link` for `N = 3`).
 ///
 /// [`SampledController::initialize`] runs `fmi2SetupExperiment`, enters initialization mode,
-/// sets the parameters of the scenario's controller and the first measurements, and exits
+/// sets the parameters (of the scenario's controller) and the first measurements, and exits
 /// initialization mode (observers at zero, filters at the measurements, as the native
-/// controller). [`SampledController::outputs`] sets the 24 inputs and reads the 12 outputs;
-/// [`SampledController::step`] is `fmi2DoStep`. A second `initialize` resets the instance.
-pub struct FmuController {
+/// controller). [`SampledController::outputs`] sets the `12N` inputs and reads the `6N`
+/// outputs; [`SampledController::step`] is `fmi2DoStep`. A second `initialize` resets the
+/// instance. The value references are read from the model description by name.
+pub struct FmuController<const N: usize = 2> {
     fmu: Fmu,
     pub(crate) instance: Instance,
     pub(crate) real_params: (Vec<u32>, Vec<f64>),
@@ -99,20 +213,25 @@ pub struct FmuController {
     pub(crate) enum_params: (Vec<u32>, Vec<i32>),
     pub(crate) inputs: Vec<u32>,
     pub(crate) outputs: Vec<u32>,
+    /// The `12N` input values, written in place before each `fmi2SetReal`.
+    pub(crate) input_buffer: Vec<f64>,
+    /// The `6N` output values, read in place by `fmi2GetReal`.
+    pub(crate) output_buffer: Vec<f64>,
     pub(crate) initialized: bool,
     time: f64,
 }
 
-impl std::fmt::Debug for FmuController {
+impl<const N: usize> std::fmt::Debug for FmuController<N> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("FmuController")
+            .field("joints", &N)
             .field("library", &self.fmu.library_path())
             .field("time", &self.time)
             .finish_non_exhaustive()
     }
 }
 
-impl FmuController {
+impl FmuController<2> {
     /// Opens the FMU at `fmu_path` and prepares it for the scenario's controller.
     pub fn from_scenario(
         fmu_path: impl AsRef<Path>,
@@ -124,8 +243,22 @@ impl FmuController {
 
     /// Instantiates `fmu` (instance name `name`) for `config`.
     pub fn new(fmu: Fmu, config: &Config, name: &str) -> Result<Self, HostError> {
+        Self::with_parameters(fmu, &parameters(config)?, name)
+    }
+}
+
+impl<const N: usize> FmuController<N> {
+    /// Instantiates `fmu` (instance name `name`), an FMU of `N` joints (inputs
+    /// `master.q[1..N]`, …), with the parameter values `params` (by name, set in
+    /// initialization mode; [`parameters`] for two links, [`planar_parameters`] for planar
+    /// arms; parameters not named keep their start values).
+    pub fn with_parameters(
+        fmu: Fmu,
+        params: &NamedParameters,
+        name: &str,
+    ) -> Result<Self, HostError> {
         let d = fmu.description();
-        let (reals, booleans, enums) = parameters(config)?;
+        let (reals, booleans, enums) = params;
         let real_params = reals
             .iter()
             .map(|(n, v)| Ok((d.vr_of(n, ScalarType::Real)?, *v)))
@@ -150,8 +283,18 @@ impl FmuController {
                 .map(|n| d.vr_of(n, ScalarType::Real))
                 .collect::<Result<Vec<_>, _>>()
         };
-        let inputs = vrs(input_names())?;
-        let outputs = vrs(output_names())?;
+        let inputs = vrs(input_names_for(N))?;
+        let outputs = vrs(output_names_for(N))?;
+        // An FMU of more joints would also have these names: refuse it by its next index.
+        if let Ok(extra) = d.variable(&format!("master.q[{}]", N + 1)) {
+            return Err(HostError::Argument {
+                function: "FmuController",
+                what: format!(
+                    "the FMU has {} (value reference {}): it is not for arms of {N} joints",
+                    extra.name, extra.value_reference
+                ),
+            });
+        }
         let instance = fmu.instantiate(&InstanceOptions::new(name))?;
         Ok(Self {
             fmu,
@@ -159,6 +302,8 @@ impl FmuController {
             real_params,
             bool_params,
             enum_params,
+            input_buffer: vec![0.0; inputs.len()],
+            output_buffer: vec![0.0; outputs.len()],
             inputs,
             outputs,
             initialized: false,
@@ -183,12 +328,27 @@ impl FmuController {
         }
     }
 
-    fn init(
+    /// Sets the `12N` inputs of both measurements.
+    pub(crate) fn set_measurements(
         &mut self,
-        t0: f64,
-        master: &Measurement<2>,
-        slave: &Measurement<2>,
+        master: &Measurement<N>,
+        slave: &Measurement<N>,
     ) -> Result<(), HostError> {
+        write_input_values(master, slave, &mut self.input_buffer);
+        self.instance.set_real(&self.inputs, &self.input_buffer)?;
+        Ok(())
+    }
+
+    /// Reads the `6N` outputs.
+    pub(crate) fn read_outputs(&mut self) -> Result<ControllerOutputs<N>, HostError> {
+        self.instance
+            .get_real(&self.outputs, &mut self.output_buffer)?;
+        Ok(outputs_from(&self.output_buffer))
+    }
+
+    /// Sets up the experiment at `t0`, enters initialization mode and sets the parameters
+    /// (resetting the instance first if it ran).
+    pub(crate) fn enter_initialization(&mut self, t0: f64) -> Result<(), HostError> {
         if self.initialized {
             self.instance.reset()?;
         }
@@ -198,19 +358,29 @@ impl FmuController {
         inst.set_real(&self.real_params.0, &self.real_params.1)?;
         inst.set_boolean(&self.bool_params.0, &self.bool_params.1)?;
         inst.set_integer(&self.enum_params.0, &self.enum_params.1)?;
-        inst.set_real(&self.inputs, &input_values(master, slave))?;
-        inst.exit_initialization_mode()?;
         self.initialized = true;
+        Ok(())
+    }
+
+    fn init(
+        &mut self,
+        t0: f64,
+        master: &Measurement<N>,
+        slave: &Measurement<N>,
+    ) -> Result<(), HostError> {
+        self.enter_initialization(t0)?;
+        self.set_measurements(master, slave)?;
+        self.instance.exit_initialization_mode()?;
         Ok(())
     }
 }
 
-impl SampledController for FmuController {
+impl<const N: usize, A> SampledController<N, A> for FmuController<N> {
     fn initialize(
         &mut self,
         t0: f64,
-        master: &Measurement<2>,
-        slave: &Measurement<2>,
+        master: &Measurement<N>,
+        slave: &Measurement<N>,
     ) -> Result<(), SimError> {
         self.time = t0;
         self.init(t0, master, slave).map_err(|e| self.sim_error(e))
@@ -218,24 +388,13 @@ impl SampledController for FmuController {
 
     fn outputs(
         &mut self,
-        master: &Measurement<2>,
-        slave: &Measurement<2>,
-    ) -> Result<ControllerOutputs, SimError> {
-        let mut o = [0.0; 12];
+        master: &Measurement<N>,
+        slave: &Measurement<N>,
+    ) -> Result<ControllerOutputs<N>, SimError> {
         let r = self
-            .instance
-            .set_real(&self.inputs, &input_values(master, slave))
-            .and_then(|_| self.instance.get_real(&self.outputs, &mut o));
-        r.map_err(|e| self.sim_error(e))?;
-        let v = |k: usize| Vector2::new(o[2 * k], o[2 * k + 1]);
-        Ok(ControllerOutputs {
-            fm: v(0),
-            tau_m: v(1),
-            dhat_m: v(2),
-            fs: v(3),
-            tau_s: v(4),
-            dhat_s: v(5),
-        })
+            .set_measurements(master, slave)
+            .and_then(|_| self.read_outputs());
+        r.map_err(|e| self.sim_error(e))
     }
 
     fn step(&mut self, t: f64, h: f64) -> Result<(), SimError> {

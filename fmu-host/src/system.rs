@@ -11,11 +11,18 @@
 //! measurements of the same communication point (the native sampled loop, no extra delay).
 //! Ecos and libcosim transfer all connections at once (Jacobi), where the order is irrelevant.
 
-use crate::controller::{Config, input_names, output_names, parameters};
+use crate::controller::{Config, NamedParameters, input_names, output_names, parameters};
 use crate::error::HostError;
 use std::path::{Path, PathBuf};
-use teleop_sim::closed_loop::Actuation;
+use teleop_core::{CartesianArm, DobController, TwoLinkArm};
+use teleop_sim::closed_loop::{Actuation, NativeSampled, NominalModels, SimError};
+use teleop_sim::cosim::{
+    Component as _, Components, ControllerComponent, ControllerInputs, CosimRun, CosimSettings,
+    Coupling, NativeSite, SiteComponent,
+};
+use teleop_sim::plant::Side;
 use teleop_sim::scenario::{PlantKind, Scenario};
+use teleop_sim::site::Site;
 use teleop_ssp::{
     Component, Connection, ConnectionGroup, Connector, ConnectorKind, ConnectorType,
     DefaultExperiment, Parameter, ParameterSet, ParameterValue, SystemStructure,
@@ -42,25 +49,28 @@ pub fn site_fmus(plant: PlantKind) -> [&'static str; 2] {
     }
 }
 
-/// The site FMUs' output names: the sensors the controller reads (per side `q`, `qd`, `x`,
-/// `xd`, `xdd`, then `fh` on the master, `fe` on the slave, components 1 and 2; the same order
-/// as [`input_names`] without the side prefix) and, on the slave, the contact.
-pub fn site_output_names(side: usize) -> Vec<String> {
+/// The site FMUs' output names for arms of `n` joints: the sensors the controller reads (per
+/// side `q`, `qd`, `x`, `xd`, `xdd`, then `fh` on the master, `fe` on the slave, components
+/// `1..n`; the same order as [`crate::controller::input_names_for`] without the side prefix)
+/// and, on the slave (`side` 1), the contact.
+pub fn site_output_names_for(side: usize, n: usize) -> Vec<String> {
     let force = if side == 0 { "fh" } else { "fe" };
-    let mut out = Vec::with_capacity(15);
+    let mut out = Vec::with_capacity(7 * n + 1);
     for signal in ["q", "qd", "x", "xd", "xdd", force] {
-        for i in 1..=2 {
+        for i in 1..=n {
             out.push(format!("{signal}[{i}]"));
         }
     }
     if side == 1 {
-        out.extend([
-            "contact.force[1]".to_owned(),
-            "contact.force[2]".to_owned(),
-            "contact.penetration".to_owned(),
-        ]);
+        out.extend((1..=n).map(|i| format!("contact.force[{i}]")));
+        out.push("contact.penetration".to_owned());
     }
     out
+}
+
+/// [`site_output_names_for`] two joints.
+pub fn site_output_names(side: usize) -> Vec<String> {
+    site_output_names_for(side, 2)
 }
 
 /// The command a site receives under `actuation`: `f` (N) or `tau` (N·m).
@@ -314,87 +324,164 @@ pub struct SystemParts<'a> {
     pub sites: Option<SiteFmus<'a>>,
 }
 
-/// Runs the scenario's system (the controller and the two sites, each native or an FMU as
-/// `parts` says; the controller's parameters from the scenario) in the project's
-/// co-simulation master with `coupling`, for the scenario's duration at its controller
-/// period, recording at its output interval. This is the one loop of every run that goes
-/// through an FMU or a host's coupling (`teleop run`, `teleop run-fmus`).
-pub fn run_system(
-    scenario: &Scenario,
-    parts: &SystemParts<'_>,
-    coupling: teleop_sim::cosim::Coupling,
-    progress: &mut dyn FnMut(f64),
-) -> Result<teleop_sim::cosim::CosimRun, SystemError> {
-    use crate::components::{FmuControllerComponent, FmuSite};
-    use teleop_sim::closed_loop::NativeSampled;
-    use teleop_sim::cosim::{
-        Component, Components, ControllerComponent, ControllerInputs, CosimSettings, NativeSite,
-        SiteComponent,
-    };
-    use teleop_sim::plant::Side;
-    let s = &scenario.settings;
-    let h = s.controller_period;
-    let ratio = |what: &str, x: f64| -> Result<usize, HostError> {
-        let n = (x / h).round();
-        if n >= 1.0 && (n * h - x).abs() <= 1e-9 * x.abs().max(h) {
-            Ok(n as usize)
-        } else {
-            Err(HostError::Argument {
-                function: "run_system",
-                what: format!("{what} {x} s is not a multiple of the controller period {h} s"),
-            })
+/// The controller of a system built from typed parts ([`run_parts`]).
+pub enum ControllerPart<'a, const N: usize = 2, A = TwoLinkArm> {
+    /// The native controller (`teleop_sim::closed_loop::NativeSampled`), given the FMU's
+    /// input start values, the arms at rest, before the first read
+    /// ([`teleop_sim::cosim::ControllerInputs::at_rest`] of the sites' first outputs).
+    Native(DobController<N, A, A>),
+    /// The controller FMU for arms of `N` joints (`dob_teleop`, `dob_teleop_3link`; value
+    /// references read by name) with its parameter values by name
+    /// ([`crate::controller::parameters`], [`crate::controller::planar_parameters`]).
+    Fmu {
+        /// The `.fmu` file.
+        path: &'a Path,
+        /// Parameter values by name; parameters not named keep their start values.
+        parameters: NamedParameters,
+        /// The FMU instance name.
+        instance_name: &'a str,
+    },
+}
+
+/// One site of a system built from typed parts ([`run_parts`]).
+pub enum SitePart<'a, const N: usize = 2> {
+    /// A native site component built at the start time (e.g. a
+    /// `teleop_sim::cosim::NativeSite` of an `AnalyticSite`; [`SitePart::native`]).
+    Native(Box<dyn SiteComponent<N> + 'a>),
+    /// A site FMU of `N` joints with its parameter values by name (instance name
+    /// [`MASTER`] or [`SLAVE`]).
+    Fmu {
+        /// The `.fmu` file.
+        path: &'a Path,
+        /// Parameter values by name.
+        parameters: &'a [Parameter],
+    },
+}
+
+impl<'a, const N: usize> SitePart<'a, N> {
+    /// A native [`Site`] (analytic or rapier) as a part.
+    pub fn native(site: impl Site<N> + 'a) -> Self {
+        Self::Native(Box::new(NativeSite::<_, N>::new(site)))
+    }
+}
+
+/// The three parts of a system of arms with `N` joints and nominal arm models `A`.
+pub struct Parts<'a, const N: usize = 2, A = TwoLinkArm> {
+    /// The controller.
+    pub controller: ControllerPart<'a, N, A>,
+    /// The master site (the master arm with the operator's hand).
+    pub master: SitePart<'a, N>,
+    /// The slave site (the slave arm with its environment).
+    pub slave: SitePart<'a, N>,
+}
+
+/// The time grid and options of a system run (what [`run_system`] takes from a scenario's
+/// `[simulation]`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SystemGrid {
+    /// Duration (s), a whole multiple of the period.
+    pub duration: f64,
+    /// Communication step, the controller period (s).
+    pub period: f64,
+    /// Interval between recorded samples (s), a whole multiple of the period.
+    pub output_interval: f64,
+    /// Which controller output drives the sites.
+    pub actuation: Actuation,
+    /// A recorded signal whose magnitude exceeds this stops the run as diverged.
+    pub divergence_limit: f64,
+}
+
+impl SystemGrid {
+    /// The grid of a scenario's `[simulation]`.
+    pub fn of(scenario: &Scenario) -> Self {
+        let s = &scenario.settings;
+        Self {
+            duration: s.duration,
+            period: s.controller_period,
+            output_interval: s.output_interval,
+            actuation: s.actuation,
+            divergence_limit: s.divergence_limit,
         }
-    };
-    let periods = ratio("simulation.duration", s.duration)?;
-    let record_every = ratio("simulation.output_interval", s.output_interval)?;
-    let (mut master, mut slave): (Box<dyn SiteComponent>, Box<dyn SiteComponent>) =
-        match parts.sites {
-            Some(f) => (
-                Box::new(FmuSite::new(
-                    f.master,
-                    Side::Master,
-                    MASTER,
-                    &f.parameters.master,
-                    0.0,
-                )?),
-                Box::new(FmuSite::new(
-                    f.slave,
-                    Side::Slave,
-                    SLAVE,
-                    &f.parameters.slave,
-                    0.0,
-                )?),
-            ),
-            None if scenario.file.simulation.plant == PlantKind::Analytic => (
-                Box::new(NativeSite::new(
-                    scenario
-                        .analytic_site(Side::Master)
-                        .map_err(teleop_sim::closed_loop::SimError::Plant)?,
-                )),
-                Box::new(NativeSite::new(
-                    scenario
-                        .analytic_site(Side::Slave)
-                        .map_err(teleop_sim::closed_loop::SimError::Plant)?,
-                )),
-            ),
-            None => {
-                return Err(HostError::Argument {
+    }
+
+    /// The co-simulation settings from time 0 with `coupling`; errors name the key of a
+    /// duration or output interval that is not a multiple of the period.
+    pub fn settings(&self, coupling: Coupling) -> Result<CosimSettings, HostError> {
+        let h = self.period;
+        let ratio = |what: &str, x: f64| -> Result<usize, HostError> {
+            let n = (x / h).round();
+            if n >= 1.0 && (n * h - x).abs() <= 1e-9 * x.abs().max(h) {
+                Ok(n as usize)
+            } else {
+                Err(HostError::Argument {
                     function: "run_system",
-                    what: "the native rapier plant has no sites of its own in the \
-                           co-simulation master: run it in sampled mode (run_sampled) or use \
-                           its site FMUs"
-                        .into(),
-                }
-                .into());
+                    what: format!("{what} {x} s is not a multiple of the controller period {h} s"),
+                })
             }
         };
-    let mut controller: Box<dyn ControllerComponent> = match parts.controller {
-        Some(path) => Box::new(FmuControllerComponent::new(
-            crate::FmuController::from_scenario(path, scenario)?,
-            0.0,
-        )?),
-        None => {
-            let mut c = NativeSampled::new(teleop_sim::run::native_controller(scenario)?);
+        Ok(CosimSettings {
+            coupling,
+            actuation: self.actuation,
+            start_time: 0.0,
+            period: h,
+            periods: ratio("simulation.duration", self.duration)?,
+            record_every: ratio("simulation.output_interval", self.output_interval)?,
+            divergence_limit: self.divergence_limit,
+        })
+    }
+}
+
+/// Runs a system of arms with `N` joints built from typed parts (each part native or an FMU)
+/// in the project's co-simulation master with `coupling` (the exact coupling for `N = 2, 3`)
+/// on `grid`, recording the lumped disturbance with the nominal models `nominal`. The entry
+/// point of every system, of any `N`: [`run_system`] builds the two-link parts from a
+/// scenario and calls it; a three-link system is `run_parts::<3, PlanarArm<3>>(…)` with
+/// `ControllerPart::Native(DobController<3, PlanarArm<3>, PlanarArm<3>>)` or the FMU
+/// `dob_teleop_3link` and three-link sites.
+///
+/// The sites are built first (master, slave), then the controller: an FMU in initialization
+/// mode at time 0 with its parameters set; the native one given the inputs of the arms at
+/// rest.
+pub fn run_parts<const N: usize, A>(
+    parts: Parts<'_, N, A>,
+    nominal: &NominalModels<N, A>,
+    grid: &SystemGrid,
+    coupling: Coupling,
+    progress: &mut dyn FnMut(f64),
+) -> Result<CosimRun<N>, SystemError>
+where
+    A: CartesianArm<N> + Copy + PartialEq,
+{
+    use crate::components::{FmuControllerComponent, FmuSite};
+    let settings = grid.settings(coupling)?;
+    fn site<'a, const N: usize>(
+        part: SitePart<'a, N>,
+        side: Side,
+        name: &str,
+    ) -> Result<Box<dyn SiteComponent<N> + 'a>, HostError> {
+        Ok(match part {
+            SitePart::Native(s) => s,
+            SitePart::Fmu { path, parameters } => {
+                Box::new(FmuSite::<N>::new(path, side, name, parameters, 0.0)?)
+            }
+        })
+    }
+    let mut master = site(parts.master, Side::Master, MASTER)?;
+    let mut slave = site(parts.slave, Side::Slave, SLAVE)?;
+    let mut controller: Box<dyn ControllerComponent<N, A> + '_> = match parts.controller {
+        ControllerPart::Fmu {
+            path,
+            parameters,
+            instance_name,
+        } => {
+            let fmu = crate::Fmu::open(path)?;
+            Box::new(FmuControllerComponent::new(
+                crate::FmuController::<N>::with_parameters(fmu, &parameters, instance_name)?,
+                0.0,
+            )?)
+        }
+        ControllerPart::Native(c) => {
+            let mut c = NativeSampled::new(c);
             // What the FMU answers before any input is set (the Jacobi couplings read it).
             c.set_inputs(&ControllerInputs::at_rest(
                 &master.outputs()?.sensors,
@@ -409,18 +496,75 @@ pub fn run_system(
             master: master.as_mut(),
             slave: slave.as_mut(),
         },
-        &teleop_sim::run::nominal_models(scenario),
-        &CosimSettings {
-            coupling,
-            actuation: s.actuation,
-            start_time: 0.0,
-            period: h,
-            periods,
-            record_every,
-            divergence_limit: s.divergence_limit,
-        },
+        nominal,
+        &settings,
         progress,
     )?)
+}
+
+/// Runs the scenario's system (the controller and the two sites, each native or an FMU as
+/// `parts` says; the controller's parameters from the scenario) in the project's
+/// co-simulation master with `coupling`, for the scenario's duration at its controller
+/// period, recording at its output interval. This is the one loop of every two-link run that
+/// goes through an FMU or a host's coupling (`teleop run`, `teleop run-fmus`): the scenario's
+/// parts for [`run_parts`].
+pub fn run_system(
+    scenario: &Scenario,
+    parts: &SystemParts<'_>,
+    coupling: Coupling,
+    progress: &mut dyn FnMut(f64),
+) -> Result<CosimRun, SystemError> {
+    let grid = SystemGrid::of(scenario);
+    // Checked before any FMU is opened.
+    grid.settings(coupling)?;
+    let (master, slave) = match parts.sites {
+        Some(f) => (
+            SitePart::Fmu {
+                path: f.master,
+                parameters: &f.parameters.master,
+            },
+            SitePart::Fmu {
+                path: f.slave,
+                parameters: &f.parameters.slave,
+            },
+        ),
+        None if scenario.file.simulation.plant == PlantKind::Analytic => {
+            let site = |side| scenario.analytic_site(side).map_err(SimError::Plant);
+            (
+                SitePart::native(site(Side::Master)?),
+                SitePart::native(site(Side::Slave)?),
+            )
+        }
+        None => {
+            return Err(HostError::Argument {
+                function: "run_system",
+                what: "the native rapier plant has no sites of its own in the \
+                       co-simulation master: run it in sampled mode (run_sampled) or use \
+                       its site FMUs"
+                    .into(),
+            }
+            .into());
+        }
+    };
+    let controller = match parts.controller {
+        Some(path) => ControllerPart::Fmu {
+            path,
+            parameters: parameters(&scenario.controller)?,
+            instance_name: &scenario.file.name,
+        },
+        None => ControllerPart::Native(teleop_sim::run::native_controller(scenario)?),
+    };
+    run_parts(
+        Parts {
+            controller,
+            master,
+            slave,
+        },
+        &teleop_sim::run::nominal_models(scenario),
+        &grid,
+        coupling,
+        progress,
+    )
 }
 
 /// Runs the scenario's three FMUs (the files of `fmus`, the controller's parameters from the
@@ -430,9 +574,9 @@ pub fn run_fmus(
     scenario: &Scenario,
     sites: &SiteParameters,
     fmus: &SystemFmus,
-    coupling: teleop_sim::cosim::Coupling,
+    coupling: Coupling,
     progress: &mut dyn FnMut(f64),
-) -> Result<teleop_sim::cosim::CosimRun, SystemError> {
+) -> Result<CosimRun, SystemError> {
     run_system(
         scenario,
         &SystemParts {

@@ -14,15 +14,15 @@
 //!   the observers are advanced exactly over the period.
 //!
 //! Continuous mode is generic in the number of joints `N` (the loop solve is `2N × 2N`, sizes
-//! dispatched for `N = 2, 3`); sampled mode runs through [`crate::cosim`], which is at
-//! `N = 2`.
+//! dispatched for `N = 2, 3`); sampled mode runs through [`crate::cosim`], generic in `N`
+//! too.
 //!
 //! A run stops with [`SimError::Diverged`] naming the time and signal when any signal becomes
 //! non-finite or exceeds the divergence limit; nothing non-finite is ever recorded.
 
 use crate::analytic_plant::{AffineResponse, AnalyticPlant, JointState, add_scaled};
 use crate::arm_model::ArmParameters;
-use crate::cosim::{Component, ControllerFeedthrough, ControllerInputs};
+use crate::cosim::{Component, ControllerComponent, ControllerFeedthrough, ControllerInputs};
 use crate::integrator::{
     Integrator, MechanicalJacobian, StepControl, StepError, StiffSystem, ros34pw2_advance,
 };
@@ -262,60 +262,62 @@ impl<const N: usize> ControllerOutputs<N> {
     }
 }
 
-/// A controller run at sample instants: the native one or an FMU.
-pub trait SampledController {
+/// A controller run at sample instants: the native one or an FMU, for arms of `N` joints with
+/// nominal arm models `A` (the two-link arms by default).
+pub trait SampledController<const N: usize = 2, A = TwoLinkArm> {
     /// Initialises at time `t0` with the first measurements (observers at zero, filters at
     /// these measurements).
     fn initialize(
         &mut self,
         t0: f64,
-        master: &Measurement<2>,
-        slave: &Measurement<2>,
+        master: &Measurement<N>,
+        slave: &Measurement<N>,
     ) -> Result<(), SimError>;
     /// Sets the inputs and returns the outputs at the current time.
     fn outputs(
         &mut self,
-        master: &Measurement<2>,
-        slave: &Measurement<2>,
-    ) -> Result<ControllerOutputs, SimError>;
+        master: &Measurement<N>,
+        slave: &Measurement<N>,
+    ) -> Result<ControllerOutputs<N>, SimError>;
     /// Advances from `t` to `t + h` with the inputs last set held.
     fn step(&mut self, t: f64, h: f64) -> Result<(), SimError>;
     /// The nominal models the last outputs were computed with (with the measurements they
     /// belong to) and the arms they are of, if the controller exposes them: the recording
     /// reuses them for the lumped disturbance ([`NominalModels::lumped_disturbance_reusing`]).
     /// `None` by default (an FMU).
-    fn nominal_terms(&self) -> Option<(NominalModels, &NominalTerms<2>)> {
+    fn nominal_terms(&self) -> Option<(NominalModels<N, A>, &NominalTerms<N>)> {
         None
     }
 }
 
-/// The native controller as a [`SampledController`] and as a co-simulation component
+/// The native controller (`N` joints, nominal arms `A`; the two-link one by default) as a
+/// [`SampledController`] and as a co-simulation component
 /// ([`crate::cosim::ControllerComponent`]) with the FMU's semantics: until initialization ends
 /// its state follows the inputs (observers at zero, filters at the measurements), and
 /// [`Component::exit_initialization`] starts it there.
 #[derive(Debug, Clone)]
-pub struct NativeSampled {
-    controller: NativeController,
+pub struct NativeSampled<const N: usize = 2, A = TwoLinkArm> {
+    controller: DobController<N, A, A>,
     /// The same laws without filters: the feedthrough before initialization ends, when the
     /// filters pass their inputs through.
-    unfiltered: Option<NativeController>,
-    state: ControllerState<2>,
-    inputs: (Measurement<2>, Measurement<2>),
-    evaluation: Option<teleop_core::Evaluation<2>>,
+    unfiltered: Option<DobController<N, A, A>>,
+    state: ControllerState<N>,
+    inputs: (Measurement<N>, Measurement<N>),
+    evaluation: Option<teleop_core::Evaluation<N>>,
     /// The nominal models of the last evaluation (they hold their measurements).
-    terms: Option<NominalTerms<2>>,
+    terms: Option<NominalTerms<N>>,
     initialized: bool,
     time: f64,
 }
 
-impl NativeSampled {
+impl<const N: usize, A: CartesianArm<N> + Copy> NativeSampled<N, A> {
     /// Wraps a controller, in initialization mode at time 0.
-    pub fn new(controller: NativeController) -> Self {
+    pub fn new(controller: DobController<N, A, A>) -> Self {
         let mut plain = *controller.config();
         plain.filters.acceleration_hz = None;
         plain.filters.force_hz = None;
         Self {
-            unfiltered: NativeController::new(plain).ok(),
+            unfiltered: DobController::new(plain).ok(),
             controller,
             state: ControllerState::initial(&Measurement::zeros(), &Measurement::zeros()),
             inputs: (Measurement::zeros(), Measurement::zeros()),
@@ -333,7 +335,7 @@ impl NativeSampled {
     }
 
     /// The evaluation at the current state and inputs (cached until either changes).
-    fn current(&mut self) -> Result<teleop_core::Evaluation<2>, SimError> {
+    fn current(&mut self) -> Result<teleop_core::Evaluation<N>, SimError> {
         if let Some(ev) = self.evaluation {
             return Ok(ev);
         }
@@ -357,7 +359,7 @@ impl NativeSampled {
     }
 
     /// The nominal models of the last evaluation with the controller's arms.
-    fn last_terms(&self) -> Option<(NominalModels, &NominalTerms<2>)> {
+    fn last_terms(&self) -> Option<(NominalModels<N, A>, &NominalTerms<N>)> {
         let c = self.controller.config();
         self.terms.as_ref().map(|t| {
             (
@@ -371,17 +373,17 @@ impl NativeSampled {
     }
 
     /// The controller state.
-    pub fn state(&self) -> &ControllerState<2> {
+    pub fn state(&self) -> &ControllerState<N> {
         &self.state
     }
 }
 
-impl SampledController for NativeSampled {
+impl<const N: usize, A: CartesianArm<N> + Copy> SampledController<N, A> for NativeSampled<N, A> {
     fn initialize(
         &mut self,
         t0: f64,
-        master: &Measurement<2>,
-        slave: &Measurement<2>,
+        master: &Measurement<N>,
+        slave: &Measurement<N>,
     ) -> Result<(), SimError> {
         self.state = ControllerState::initial(master, slave);
         self.inputs = (*master, *slave);
@@ -393,9 +395,9 @@ impl SampledController for NativeSampled {
 
     fn outputs(
         &mut self,
-        master: &Measurement<2>,
-        slave: &Measurement<2>,
-    ) -> Result<ControllerOutputs, SimError> {
+        master: &Measurement<N>,
+        slave: &Measurement<N>,
+    ) -> Result<ControllerOutputs<N>, SimError> {
         self.inputs = (*master, *slave);
         // Built in place: the terms and the evaluation are a few hundred bytes each.
         let terms =
@@ -441,23 +443,23 @@ impl SampledController for NativeSampled {
         Ok(())
     }
 
-    fn nominal_terms(&self) -> Option<(NominalModels, &NominalTerms<2>)> {
+    fn nominal_terms(&self) -> Option<(NominalModels<N, A>, &NominalTerms<N>)> {
         self.last_terms()
     }
 }
 
-impl Component for NativeSampled {
-    type Inputs = ControllerInputs;
-    type Outputs = ControllerOutputs;
-    type Feedthrough = ControllerFeedthrough;
+impl<const N: usize, A: CartesianArm<N> + Copy> Component for NativeSampled<N, A> {
+    type Inputs = ControllerInputs<N>;
+    type Outputs = ControllerOutputs<N>;
+    type Feedthrough = ControllerFeedthrough<N>;
 
-    fn set_inputs(&mut self, inputs: &ControllerInputs) -> Result<(), SimError> {
+    fn set_inputs(&mut self, inputs: &ControllerInputs<N>) -> Result<(), SimError> {
         self.inputs = (inputs.master, inputs.slave);
         self.evaluation = None;
         Ok(())
     }
 
-    fn outputs(&mut self) -> Result<ControllerOutputs, SimError> {
+    fn outputs(&mut self) -> Result<ControllerOutputs<N>, SimError> {
         let o = self.current()?.output;
         Ok(ControllerOutputs {
             fm: o.fm,
@@ -469,7 +471,7 @@ impl Component for NativeSampled {
         })
     }
 
-    fn feedthrough(&mut self) -> Result<ControllerFeedthrough, SimError> {
+    fn feedthrough(&mut self) -> Result<ControllerFeedthrough<N>, SimError> {
         let ev = self.current()?;
         let ft = if self.initialized {
             self.controller.feedthrough(&ev)
@@ -513,8 +515,10 @@ impl Component for NativeSampled {
         self.time = t + h;
         Ok(())
     }
+}
 
-    fn nominal_terms(&self) -> Option<(NominalModels, &NominalTerms<2>)> {
+impl<const N: usize, A: CartesianArm<N> + Copy> ControllerComponent<N, A> for NativeSampled<N, A> {
+    fn nominal_terms(&self) -> Option<(NominalModels<N, A>, &NominalTerms<N>)> {
         self.last_terms()
     }
 }
@@ -625,20 +629,27 @@ pub(crate) fn check<const N: usize>(sample: &Sample<N>, limit: f64) -> Result<()
     Ok(())
 }
 
-/// Runs the sampled loop on any plant with any sampled controller: the co-simulation master
-/// ([`crate::cosim::run`]) with the sampled coupling over the plant's two sites
-/// ([`crate::cosim::PlantSites`]) and the controller ([`crate::cosim::SampledComponent`]).
+/// Runs the sampled loop on any plant of `N` joints per arm with any sampled controller: the
+/// co-simulation master ([`crate::cosim::run`]) with the sampled coupling over the plant's two
+/// sites ([`crate::cosim::PlantSites`]) and the controller
+/// ([`crate::cosim::SampledComponent`]); `nominal` are the models of the recorded lumped
+/// disturbance.
 ///
 /// At each period `t_k` the controller reads the plant (its `x''` and forces realised over the
 /// previous period), and its command is held over `[t_k, t_k+1)` while the plant takes its
 /// substeps. `progress` is called with the current time after each controller period.
-pub fn run_sampled<P: Plant + ?Sized, C: SampledController + ?Sized>(
+pub fn run_sampled<const N: usize, A, P, C>(
     plant: &mut P,
     controller: &mut C,
-    nominal: &NominalModels,
+    nominal: &NominalModels<N, A>,
     settings: &LoopSettings,
     progress: &mut dyn FnMut(f64),
-) -> Result<Trajectory, SimError> {
+) -> Result<Trajectory<N>, SimError>
+where
+    A: CartesianArm<N> + PartialEq,
+    P: Plant<N> + ?Sized,
+    C: SampledController<N, A> + ?Sized,
+{
     use crate::cosim::{Components, CosimSettings, Coupling, PlantSites, SampledComponent};
     let SampledGrid {
         substeps,
@@ -646,9 +657,9 @@ pub fn run_sampled<P: Plant + ?Sized, C: SampledController + ?Sized>(
         periods,
     } = settings.sampled_grid()?;
     let t0 = plant.time();
-    let shared = PlantSites::new(plant, settings.actuation, substeps, settings.step);
+    let shared = PlantSites::<P, N>::new(plant, settings.actuation, substeps, settings.step);
     let [mut master, mut slave] = shared.sites();
-    let mut controller = SampledComponent::new(controller, t0);
+    let mut controller = SampledComponent::<C, N, A>::new(controller, t0);
     let run = crate::cosim::run(
         Components {
             controller: &mut controller,

@@ -40,11 +40,21 @@
 //! outputs `y_p` the components are affine: `y(u) = y_p + D_s (u − u_p)` (site feedthrough:
 //! `∂(x'', force)/∂(f or tau)`, block-diagonal over the two sites) and
 //! `U(y) = U_p + D_c (y − y_p)` (controller feedthrough: `∂(commands)/∂(x'', fh, fe)`). The
-//! fixed point `u = U(y(u))` is the 4×4 linear system `(I − D_c D_s)(u − u_p) = U_p − u_p`.
+//! fixed point `u = U(y(u))` is the `2N × 2N` linear system `(I − D_c D_s)(u − u_p) = U_p − u_p`
+//! (4×4 for two links).
 //! Exact for this system (the laws are affine in these inputs and the sites' outputs affine in
 //! their commands), so the commands at the solution equal the prediction up to round-off
 //! ([`CosimRun::max_loop_residual`]). The commands are then held over the period (zero-order
 //! hold): the result approaches continuous mode at first order in the period.
+//!
+//! **Joints.** Every type is generic in the number of joints `N` of each arm, two by default
+//! (so two-link code reads as before): [`ControllerInputs<N>`], [`ControllerFeedthrough<N>`]
+//! (`4N × 4N`, as `N × N` blocks), [`SiteInputs<N>`], [`SiteOutputs<N>`],
+//! [`SiteFeedthrough<N>`] (`2N × 2N`), [`ControllerComponent<N, A>`] (with the nominal arms
+//! `A` of the lumped disturbance), [`SiteComponent<N>`], [`PlantSites`], [`NativeSite`],
+//! [`SampledComponent`] and [`run`]. The sampled and Jacobi couplings run for any `N`; the
+//! exact coupling's loop solve is dispatched for `N = 2, 3` (as continuous mode's), and the
+//! two-link solve is the same arithmetic as before, bit for bit.
 
 use crate::closed_loop::{
     Actuation, ControllerOutputs, NominalModels, SampledController, SimError, Trajectory, check,
@@ -52,8 +62,9 @@ use crate::closed_loop::{
 };
 use crate::plant::{Command, Commands, ContactReport, Plant, Sensors, SideSensors};
 use crate::site::{Site, SiteCommand};
-use nalgebra::{Matrix4, SMatrix, Vector2, Vector4};
-use teleop_core::{Measurement, NominalTerms};
+use nalgebra::{Const, DimMin, SMatrix, SVector};
+use std::marker::PhantomData;
+use teleop_core::{CartesianArm, Matrix, Measurement, NominalTerms, TwoLinkArm, Vector};
 
 /// A component of the co-simulation: set inputs, get outputs, step; the directional
 /// derivatives of its feedthrough outputs with respect to its feedthrough inputs.
@@ -78,25 +89,28 @@ pub trait Component {
     fn exit_initialization(&mut self) -> Result<(), SimError>;
     /// Advances from `t` to `t + h` with the inputs held.
     fn step(&mut self, t: f64, h: f64) -> Result<(), SimError>;
-    /// A controller's nominal models of its last outputs
-    /// ([`SampledController::nominal_terms`]); `None` for sites and by default.
-    fn nominal_terms(&self) -> Option<(NominalModels, &NominalTerms<2>)> {
-        None
-    }
 }
 
-/// The controller's inputs: both arms' measurements.
+/// The controller's inputs: both arms' measurements (`N` joints each).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ControllerInputs {
+pub struct ControllerInputs<const N: usize = 2> {
     /// Master measurement (`master.q`, …, `master.fh`).
-    pub master: Measurement<2>,
+    pub master: Measurement<N>,
     /// Slave measurement (`slave.q`, …, `slave.fe`).
-    pub slave: Measurement<2>,
+    pub slave: Measurement<N>,
 }
 
-impl ControllerInputs {
+impl<const N: usize> ControllerInputs<N> {
+    /// Both measurements zero.
+    pub fn zeros() -> Self {
+        Self {
+            master: Measurement::zeros(),
+            slave: Measurement::zeros(),
+        }
+    }
+
     /// The inputs the sites' sensors make.
-    pub fn from_sensors(master: &SideSensors, slave: &SideSensors) -> Self {
+    pub fn from_sensors(master: &SideSensors<N>, slave: &SideSensors<N>) -> Self {
         Self {
             master: master.measurement(),
             slave: slave.measurement(),
@@ -108,8 +122,8 @@ impl ControllerInputs {
     /// acceleration or force. A master that reads the controller before setting any input
     /// (the Jacobi couplings' first sweep) then gets the FMU's commands; from zero inputs the
     /// pose would be singular (`|sin q2| = 0`).
-    pub fn at_rest(master: &SideSensors, slave: &SideSensors) -> Self {
-        let pose = |s: &SideSensors| {
+    pub fn at_rest(master: &SideSensors<N>, slave: &SideSensors<N>) -> Self {
+        let pose = |s: &SideSensors<N>| {
             let mut m = Measurement::zeros();
             m.q = s.q;
             m.x = s.x;
@@ -122,16 +136,27 @@ impl ControllerInputs {
     }
 }
 
-/// `∂(commands)/∂(feedthrough measurements)` of the controller.
+/// `∂(commands)/∂(feedthrough measurements)` of the controller: a `4N × 4N` matrix held as
+/// `4 × 4` blocks of `N × N` (stable Rust cannot size a matrix `4N`; no heap).
 ///
-/// Rows ([`ControllerFeedthrough::ROWS`]): `master.f[1..2]`, `slave.f[1..2]`,
-/// `master.tau[1..2]`, `slave.tau[1..2]`; columns ([`ControllerFeedthrough::COLUMNS`]):
-/// `master.xdd[1..2]`, `master.fh[1..2]`, `slave.xdd[1..2]`, `slave.fe[1..2]`.
+/// Block rows ([`ControllerFeedthrough::row_names`]): `master.f`, `slave.f`, `master.tau`,
+/// `slave.tau`; block columns ([`ControllerFeedthrough::column_names`]): `master.xdd`,
+/// `master.fh`, `slave.xdd`, `slave.fe`. Entry `(i, j)` of the whole matrix is entry
+/// `(i mod N, j mod N)` of block `(i / N, j / N)`, so the rows and columns are the names in
+/// order (`master.f[1..N]`, `slave.f[1..N]`, …).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ControllerFeedthrough(pub SMatrix<f64, 8, 8>);
+pub struct ControllerFeedthrough<const N: usize = 2>(pub [[Matrix<N>; 4]; 4]);
 
-impl ControllerFeedthrough {
-    /// Row names (the controller FMU's outputs).
+/// The names `{side}.{signal}[1..n]` for each `(side, signal)`, in order.
+fn indexed_names(parts: &[(&str, &str)], n: usize) -> Vec<String> {
+    parts
+        .iter()
+        .flat_map(|(side, signal)| (1..=n).map(move |i| format!("{side}.{signal}[{i}]")))
+        .collect()
+}
+
+impl ControllerFeedthrough<2> {
+    /// Row names (the controller FMU's outputs) for two joints.
     pub const ROWS: [&'static str; 8] = [
         "master.f[1]",
         "master.f[2]",
@@ -142,7 +167,7 @@ impl ControllerFeedthrough {
         "slave.tau[1]",
         "slave.tau[2]",
     ];
-    /// Column names (the controller FMU's inputs).
+    /// Column names (the controller FMU's inputs) for two joints.
     pub const COLUMNS: [&'static str; 8] = [
         "master.xdd[1]",
         "master.xdd[2]",
@@ -154,83 +179,156 @@ impl ControllerFeedthrough {
         "slave.fe[2]",
     ];
 
+    /// The whole `8 × 8` matrix.
+    pub fn matrix(&self) -> SMatrix<f64, 8, 8> {
+        SMatrix::from_fn(|i, j| self.get(i, j))
+    }
+}
+
+impl<const N: usize> ControllerFeedthrough<N> {
+    /// All blocks zero.
+    pub fn zeros() -> Self {
+        Self([[Matrix::<N>::zeros(); 4]; 4])
+    }
+
+    /// Row names (the controller FMU's outputs), `4N` of them.
+    pub fn row_names() -> Vec<String> {
+        indexed_names(
+            &[
+                ("master", "f"),
+                ("slave", "f"),
+                ("master", "tau"),
+                ("slave", "tau"),
+            ],
+            N,
+        )
+    }
+
+    /// Column names (the controller FMU's inputs), `4N` of them.
+    pub fn column_names() -> Vec<String> {
+        indexed_names(
+            &[
+                ("master", "xdd"),
+                ("master", "fh"),
+                ("slave", "xdd"),
+                ("slave", "fe"),
+            ],
+            N,
+        )
+    }
+
+    /// Entry `(i, j)` of the `4N × 4N` matrix.
+    pub fn get(&self, i: usize, j: usize) -> f64 {
+        self.0[i / N][j / N][(i % N, j % N)]
+    }
+
+    /// Sets entry `(i, j)` of the `4N × 4N` matrix.
+    pub fn set(&mut self, i: usize, j: usize, v: f64) {
+        self.0[i / N][j / N][(i % N, j % N)] = v;
+    }
+
+    /// The whole matrix on the heap (for diagnostics and tests, not the step path).
+    pub fn to_dmatrix(&self) -> nalgebra::DMatrix<f64> {
+        nalgebra::DMatrix::from_fn(4 * N, 4 * N, |i, j| self.get(i, j))
+    }
+
     /// The native controller's blocks: [`teleop_core::Feedthrough`] for the forces, `Ĵᵀ` times
     /// them for the torques (`tau = Ĵᵀ f` through the nominal Jacobians `jm`, `js`).
-    pub fn from_blocks(
-        ft: &teleop_core::Feedthrough<2>,
-        jm: &nalgebra::Matrix2<f64>,
-        js: &nalgebra::Matrix2<f64>,
-    ) -> Self {
-        let mut d = SMatrix::<f64, 8, 8>::zeros();
+    pub fn from_blocks(ft: &teleop_core::Feedthrough<N>, jm: &Matrix<N>, js: &Matrix<N>) -> Self {
+        let mut d = Self::zeros();
         // fm = fm0 + Fm,fh fh + Fm,acc_s x''s + Fm,fe fe; fs likewise with x''m.
-        d.fixed_view_mut::<2, 2>(0, 2).copy_from(&ft.fm_fh);
-        d.fixed_view_mut::<2, 2>(0, 4).copy_from(&ft.fm_acc_s);
-        d.fixed_view_mut::<2, 2>(0, 6).copy_from(&ft.fm_fe);
-        d.fixed_view_mut::<2, 2>(2, 0).copy_from(&ft.fs_acc_m);
-        d.fixed_view_mut::<2, 2>(2, 2).copy_from(&ft.fs_fh);
-        d.fixed_view_mut::<2, 2>(2, 6).copy_from(&ft.fs_fe);
-        let fm_rows: SMatrix<f64, 2, 8> = d.fixed_view::<2, 8>(0, 0).into_owned();
-        let fs_rows: SMatrix<f64, 2, 8> = d.fixed_view::<2, 8>(2, 0).into_owned();
-        d.fixed_view_mut::<2, 8>(4, 0)
-            .copy_from(&(jm.transpose() * fm_rows));
-        d.fixed_view_mut::<2, 8>(6, 0)
-            .copy_from(&(js.transpose() * fs_rows));
-        Self(d)
+        d.0[0][1] = ft.fm_fh;
+        d.0[0][2] = ft.fm_acc_s;
+        d.0[0][3] = ft.fm_fe;
+        d.0[1][0] = ft.fs_acc_m;
+        d.0[1][1] = ft.fs_fh;
+        d.0[1][3] = ft.fs_fe;
+        let (jmt, jst) = (jm.transpose(), js.transpose());
+        for k in 0..4 {
+            d.0[2][k] = jmt * d.0[0][k];
+            d.0[3][k] = jst * d.0[1][k];
+        }
+        d
     }
 }
 
 /// A site's inputs, named like the plant FMUs': the plant applies `τ = Jᵀ f + tau`.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct SiteInputs {
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SiteInputs<const N: usize = 2> {
     /// Cartesian force on the end effector (N), mapped through the true Jacobian.
-    pub f: Vector2<f64>,
+    pub f: Vector<N>,
     /// Joint torques (N·m), applied directly.
-    pub tau: Vector2<f64>,
+    pub tau: Vector<N>,
+}
+
+impl<const N: usize> Default for SiteInputs<N> {
+    fn default() -> Self {
+        Self {
+            f: Vector::<N>::zeros(),
+            tau: Vector::<N>::zeros(),
+        }
+    }
 }
 
 /// A site's outputs: the sensors (`q`, `qd`, `x`, `xd`, `xdd`, `fh` or `fe`) and, for the
 /// slave, the contact.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SiteOutputs {
+pub struct SiteOutputs<const N: usize = 2> {
     /// Sensor readings.
-    pub sensors: SideSensors,
+    pub sensors: SideSensors<N>,
     /// Contact force and penetration (zero on the master).
-    pub contact: ContactReport,
+    pub contact: ContactReport<N>,
 }
 
-/// `∂(x'', force)/∂(f, tau)` of a site: rows `xdd[1..2]`, `fh[1..2]` (or `fe`); columns
-/// `f[1..2]`, `tau[1..2]`.
+/// `∂(x'', force)/∂(f, tau)` of a site, `2N × 2N` as `2 × 2` blocks of `N × N`: block rows
+/// `xdd[1..N]`, `fh[1..N]` (or `fe`); block columns `f[1..N]`, `tau[1..N]`.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SiteFeedthrough(pub Matrix4<f64>);
+pub struct SiteFeedthrough<const N: usize = 2>(pub [[Matrix<N>; 2]; 2]);
 
-/// The controller as a component.
-pub trait ControllerComponent:
+impl<const N: usize> SiteFeedthrough<N> {
+    /// All blocks zero.
+    pub fn zeros() -> Self {
+        Self([[Matrix::<N>::zeros(); 2]; 2])
+    }
+
+    /// Entry `(i, j)` of the `2N × 2N` matrix.
+    pub fn get(&self, i: usize, j: usize) -> f64 {
+        self.0[i / N][j / N][(i % N, j % N)]
+    }
+
+    /// Sets entry `(i, j)` of the `2N × 2N` matrix.
+    pub fn set(&mut self, i: usize, j: usize, v: f64) {
+        self.0[i / N][j / N][(i % N, j % N)] = v;
+    }
+}
+
+/// The controller as a component, with `N` joints per arm and nominal arm models `A`.
+pub trait ControllerComponent<const N: usize = 2, A = TwoLinkArm>:
     Component<
-        Inputs = ControllerInputs,
-        Outputs = ControllerOutputs,
-        Feedthrough = ControllerFeedthrough,
+        Inputs = ControllerInputs<N>,
+        Outputs = ControllerOutputs<N>,
+        Feedthrough = ControllerFeedthrough<N>,
     >
 {
+    /// The controller's nominal models of its last outputs
+    /// ([`SampledController::nominal_terms`]); `None` by default (an FMU).
+    fn nominal_terms(&self) -> Option<(NominalModels<N, A>, &NominalTerms<N>)> {
+        None
+    }
 }
 
-impl<T> ControllerComponent for T where
+/// A site (one arm with its hand or environment, `N` joints) as a component.
+pub trait SiteComponent<const N: usize = 2>:
+    Component<Inputs = SiteInputs<N>, Outputs = SiteOutputs<N>, Feedthrough = SiteFeedthrough<N>>
+{
+}
+
+impl<const N: usize, T> SiteComponent<N> for T where
     T: Component<
-            Inputs = ControllerInputs,
-            Outputs = ControllerOutputs,
-            Feedthrough = ControllerFeedthrough,
+            Inputs = SiteInputs<N>,
+            Outputs = SiteOutputs<N>,
+            Feedthrough = SiteFeedthrough<N>,
         > + ?Sized
-{
-}
-
-/// A site (one arm with its hand or environment) as a component.
-pub trait SiteComponent:
-    Component<Inputs = SiteInputs, Outputs = SiteOutputs, Feedthrough = SiteFeedthrough>
-{
-}
-
-impl<T> SiteComponent for T where
-    T: Component<Inputs = SiteInputs, Outputs = SiteOutputs, Feedthrough = SiteFeedthrough>
-        + ?Sized
 {
 }
 
@@ -284,9 +382,9 @@ pub struct CosimSettings {
 
 /// What a co-simulation produced.
 #[derive(Debug, Clone, PartialEq)]
-pub struct CosimRun {
+pub struct CosimRun<const N: usize = 2> {
     /// The recorded samples.
-    pub trajectory: Trajectory,
+    pub trajectory: Trajectory<N>,
     /// Exact coupling: the largest difference (N or N·m) between the controller's commands
     /// at the solved feedthrough inputs and the affine prediction the solve used (zero up to
     /// round-off when the directional derivatives are exact); 0 for the other couplings.
@@ -304,77 +402,93 @@ pub struct Components<'a, C: ?Sized, M: ?Sized, S: ?Sized> {
 }
 
 /// The sites' inputs made from the controller's commands under `actuation`.
-pub fn site_inputs(out: &ControllerOutputs, actuation: Actuation) -> [SiteInputs; 2] {
+pub fn site_inputs<const N: usize>(
+    out: &ControllerOutputs<N>,
+    actuation: Actuation,
+) -> [SiteInputs<N>; 2] {
+    let zero = Vector::<N>::zeros();
     match actuation {
         Actuation::Cartesian => [
             SiteInputs {
                 f: out.fm,
-                tau: Vector2::zeros(),
+                tau: zero,
             },
             SiteInputs {
                 f: out.fs,
-                tau: Vector2::zeros(),
+                tau: zero,
             },
         ],
         Actuation::JointTorque => [
             SiteInputs {
-                f: Vector2::zeros(),
+                f: zero,
                 tau: out.tau_m,
             },
             SiteInputs {
-                f: Vector2::zeros(),
+                f: zero,
                 tau: out.tau_s,
             },
         ],
     }
 }
 
-/// The four connected commands (master, slave; `f` or `tau`) as one vector.
-fn connected(out: &ControllerOutputs, actuation: Actuation) -> Vector4<f64> {
+/// `(m, s)` stacked into one vector of `M = 2N`.
+fn stack<const N: usize, const M: usize>(m: &Vector<N>, s: &Vector<N>) -> SVector<f64, M> {
+    SVector::<f64, M>::from_fn(|i, _| if i < N { m[i] } else { s[i - N] })
+}
+
+/// The `2N` connected commands (master, slave; `f` or `tau`) as one vector.
+fn connected<const N: usize, const M: usize>(
+    out: &ControllerOutputs<N>,
+    actuation: Actuation,
+) -> SVector<f64, M> {
     let (m, s) = match actuation {
         Actuation::Cartesian => (out.fm, out.fs),
         Actuation::JointTorque => (out.tau_m, out.tau_s),
     };
-    Vector4::new(m[0], m[1], s[0], s[1])
+    stack::<N, M>(&m, &s)
 }
 
 /// The connected commands as site inputs.
-fn inputs_of(u: &Vector4<f64>, actuation: Actuation) -> [SiteInputs; 2] {
-    let m = Vector2::new(u[0], u[1]);
-    let s = Vector2::new(u[2], u[3]);
+fn inputs_of<const N: usize, const M: usize>(
+    u: &SVector<f64, M>,
+    actuation: Actuation,
+) -> [SiteInputs<N>; 2] {
+    let m = Vector::<N>::from_fn(|i, _| u[i]);
+    let s = Vector::<N>::from_fn(|i, _| u[N + i]);
+    let zero = Vector::<N>::zeros();
     match actuation {
         Actuation::Cartesian => [
-            SiteInputs {
-                f: m,
-                tau: Vector2::zeros(),
-            },
-            SiteInputs {
-                f: s,
-                tau: Vector2::zeros(),
-            },
+            SiteInputs { f: m, tau: zero },
+            SiteInputs { f: s, tau: zero },
         ],
         Actuation::JointTorque => [
-            SiteInputs {
-                f: Vector2::zeros(),
-                tau: m,
-            },
-            SiteInputs {
-                f: Vector2::zeros(),
-                tau: s,
-            },
+            SiteInputs { f: zero, tau: m },
+            SiteInputs { f: zero, tau: s },
         ],
     }
 }
 
-/// The values read from the components at one instant.
-#[derive(Debug, Clone, Copy)]
-struct Read {
-    sites: [SiteOutputs; 2],
-    controller: ControllerOutputs,
+/// The connected commands the sites hold, as one vector.
+fn connected_inputs<const N: usize, const M: usize>(
+    held: &[SiteInputs<N>; 2],
+    actuation: Actuation,
+) -> SVector<f64, M> {
+    let pick = |i: &SiteInputs<N>| match actuation {
+        Actuation::Cartesian => i.f,
+        Actuation::JointTorque => i.tau,
+    };
+    stack::<N, M>(&pick(&held[0]), &pick(&held[1]))
 }
 
-impl Read {
-    fn sensors(&self) -> Sensors {
+/// The values read from the components at one instant.
+#[derive(Debug, Clone, Copy)]
+struct Read<const N: usize> {
+    sites: [SiteOutputs<N>; 2],
+    controller: ControllerOutputs<N>,
+}
+
+impl<const N: usize> Read<N> {
+    fn sensors(&self) -> Sensors<N> {
         Sensors {
             master: self.sites[0].sensors,
             slave: self.sites[1].sensors,
@@ -383,31 +497,35 @@ impl Read {
 }
 
 /// The components with what the master knows about them: the inputs the sites hold.
-struct Master<'c, 'a, C: ?Sized, M: ?Sized, S: ?Sized> {
+struct Master<'c, 'a, const N: usize, C: ?Sized, M: ?Sized, S: ?Sized> {
     c: &'c mut Components<'a, C, M, S>,
     actuation: Actuation,
     /// The sites' inputs as last set (their start values, zero, before the first set).
-    held: [SiteInputs; 2],
+    held: [SiteInputs<N>; 2],
 }
 
-impl<C, M, S> Master<'_, '_, C, M, S>
+impl<const N: usize, C, M, S> Master<'_, '_, N, C, M, S>
 where
-    C: ControllerComponent + ?Sized,
-    M: SiteComponent + ?Sized,
-    S: SiteComponent + ?Sized,
+    C: Component<
+            Inputs = ControllerInputs<N>,
+            Outputs = ControllerOutputs<N>,
+            Feedthrough = ControllerFeedthrough<N>,
+        > + ?Sized,
+    M: SiteComponent<N> + ?Sized,
+    S: SiteComponent<N> + ?Sized,
 {
-    fn site_outputs(&mut self) -> Result<[SiteOutputs; 2], SimError> {
+    fn site_outputs(&mut self) -> Result<[SiteOutputs<N>; 2], SimError> {
         Ok([self.c.master.outputs()?, self.c.slave.outputs()?])
     }
 
-    fn set_sites(&mut self, inputs: [SiteInputs; 2]) -> Result<(), SimError> {
+    fn set_sites(&mut self, inputs: [SiteInputs<N>; 2]) -> Result<(), SimError> {
         self.c.master.set_inputs(&inputs[0])?;
         self.c.slave.set_inputs(&inputs[1])?;
         self.held = inputs;
         Ok(())
     }
 
-    fn set_controller(&mut self, sites: &[SiteOutputs; 2]) -> Result<(), SimError> {
+    fn set_controller(&mut self, sites: &[SiteOutputs<N>; 2]) -> Result<(), SimError> {
         self.c
             .controller
             .set_inputs(&ControllerInputs::from_sensors(
@@ -418,7 +536,7 @@ where
 
     /// One pass in connection order: the sites' outputs to the controller, its commands to
     /// the sites (fmpy's container with the plant→controller connections first).
-    fn transfer_in_order(&mut self) -> Result<Read, SimError> {
+    fn transfer_in_order(&mut self) -> Result<Read<N>, SimError> {
         let sites = self.site_outputs()?;
         self.set_controller(&sites)?;
         let controller = self.c.controller.outputs()?;
@@ -427,7 +545,7 @@ where
     }
 
     /// Every output, read before any input is set.
-    fn read_all(&mut self) -> Result<Read, SimError> {
+    fn read_all(&mut self) -> Result<Read<N>, SimError> {
         Ok(Read {
             sites: self.site_outputs()?,
             controller: self.c.controller.outputs()?,
@@ -435,7 +553,7 @@ where
     }
 
     /// Every input, set from values read before (a Jacobi transfer).
-    fn set_all(&mut self, read: &Read) -> Result<(), SimError> {
+    fn set_all(&mut self, read: &Read<N>) -> Result<(), SimError> {
         self.set_controller(&read.sites)?;
         self.set_sites(site_inputs(&read.controller, self.actuation))
     }
@@ -454,33 +572,54 @@ where
 
     /// Solves the loop at the current state (module docs), leaves the consistent commands on
     /// the sites and the consistent measurements on the controller, and returns what was read
-    /// there with the residual of the affine prediction.
-    fn solve_loop(&mut self, time: f64) -> Result<(Read, f64), SimError> {
+    /// there with the residual of the affine prediction. The loop is `2N × 2N`; its size is
+    /// dispatched for `N = 2, 3` (stable Rust cannot compute `2N`, `4N` from `N`).
+    fn solve_loop(&mut self, time: f64) -> Result<(Read<N>, f64), SimError> {
+        match N {
+            2 => self.solve_loop_sized::<4, 8>(time),
+            3 => self.solve_loop_sized::<6, 12>(time),
+            _ => Err(SimError::Settings(format!(
+                "the exact coupling supports arms of 2 or 3 joints, not {N}"
+            ))),
+        }
+    }
+
+    /// [`Self::solve_loop`] with `L = 2N` (the connected commands) and `F = 4N` (the
+    /// feedthrough measurements).
+    fn solve_loop_sized<const L: usize, const F: usize>(
+        &mut self,
+        time: f64,
+    ) -> Result<(Read<N>, f64), SimError>
+    where
+        Const<L>: DimMin<Const<L>, Output = Const<L>>,
+    {
+        debug_assert!(L == 2 * N && F == 4 * N);
         let actuation = self.actuation;
-        let u_p = connected_inputs(&self.held, actuation);
+        let u_p = connected_inputs::<N, L>(&self.held, actuation);
         let sites_p = self.site_outputs()?;
         self.set_controller(&sites_p)?;
         let out_p = self.c.controller.outputs()?;
-        let dc = self.c.controller.feedthrough()?.0;
-        let ds = [
-            self.c.master.feedthrough()?.0,
-            self.c.slave.feedthrough()?.0,
-        ];
-        // The site inputs the actuation connects (f: columns 0..2, tau: 2..4) and the
-        // controller outputs that drive them (f: rows 0..4, tau: 4..8).
+        let dc = self.c.controller.feedthrough()?;
+        let ds = [self.c.master.feedthrough()?, self.c.slave.feedthrough()?];
+        // The site inputs the actuation connects (f: block column 0, tau: 1) and the
+        // controller outputs that drive them (f: block rows 0–1, tau: 2–3).
         let (col, row) = match actuation {
             Actuation::Cartesian => (0, 0),
-            Actuation::JointTorque => (2, 4),
+            Actuation::JointTorque => (1, 2),
         };
-        // D_s: the eight feedthrough outputs (x''m, fh, x''s, fe) per connected command.
-        let mut dsm = SMatrix::<f64, 8, 4>::zeros();
-        for (i, d) in ds.iter().enumerate() {
-            dsm.fixed_view_mut::<4, 2>(4 * i, 2 * i)
-                .copy_from(&d.fixed_view::<4, 2>(0, col));
-        }
-        let dcm: SMatrix<f64, 4, 8> = dc.fixed_view::<4, 8>(row, 0).into_owned();
-        let loop_matrix = Matrix4::identity() - dcm * dsm;
-        let rhs = connected(&out_p, actuation) - u_p;
+        // D_s: the 4N feedthrough outputs (x''m, fh, x''s, fe) per connected command,
+        // block-diagonal over the sites.
+        let dsm = SMatrix::<f64, F, L>::from_fn(|i, j| {
+            let site = i / (2 * N);
+            if j / N == site {
+                ds[site].0[(i % (2 * N)) / N][col][(i % N, j % N)]
+            } else {
+                0.0
+            }
+        });
+        let dcm = SMatrix::<f64, L, F>::from_fn(|i, j| dc.get(row * N + i, j));
+        let loop_matrix = SMatrix::<f64, L, L>::identity() - dcm * dsm;
+        let rhs = connected::<N, L>(&out_p, actuation) - u_p;
         let delta = loop_matrix.lu().solve(&rhs).ok_or(SimError::Diverged {
             time,
             signal: "algebraic loop matrix (singular)",
@@ -488,44 +627,37 @@ where
             limit: 0.0,
         })?;
         let u_star = u_p + delta;
-        self.set_sites(inputs_of(&u_star, actuation))?;
+        self.set_sites(inputs_of::<N, L>(&u_star, actuation))?;
         let sites = self.site_outputs()?;
         self.set_controller(&sites)?;
         let controller = self.c.controller.outputs()?;
-        let residual = (connected(&controller, actuation) - u_star).amax();
+        let residual = (connected::<N, L>(&controller, actuation) - u_star).amax();
         // Hold the controller's own commands (equal to u* up to the residual).
         self.set_sites(site_inputs(&controller, actuation))?;
         Ok((Read { sites, controller }, residual))
     }
 }
 
-/// The connected commands the sites hold, as one vector.
-fn connected_inputs(held: &[SiteInputs; 2], actuation: Actuation) -> Vector4<f64> {
-    let pick = |i: &SiteInputs| match actuation {
-        Actuation::Cartesian => i.f,
-        Actuation::JointTorque => i.tau,
-    };
-    let (m, s) = (pick(&held[0]), pick(&held[1]));
-    Vector4::new(m[0], m[1], s[0], s[1])
-}
-
 /// Runs the system from its start time for `settings.periods` communication steps with the
-/// coupling `settings.coupling` (module docs), recording every `settings.record_every` steps.
+/// coupling `settings.coupling` (module docs), recording every `settings.record_every` steps,
+/// for arms of `N` joints (the exact coupling for `N = 2, 3`).
 ///
 /// The recorded command is the one the sites apply from that instant on, and the lumped
 /// disturbance is the one realised by the command that produced the recorded accelerations
 /// (the previous period's, except in the exact coupling, where they are consistent with the
-/// current one). `progress` is called with the time after each communication step.
-pub fn run<C, M, S>(
+/// current one), with the nominal models `nominal`. `progress` is called with the time after
+/// each communication step.
+pub fn run<const N: usize, A, C, M, S>(
     mut components: Components<'_, C, M, S>,
-    nominal: &NominalModels,
+    nominal: &NominalModels<N, A>,
     settings: &CosimSettings,
     progress: &mut dyn FnMut(f64),
-) -> Result<CosimRun, SimError>
+) -> Result<CosimRun<N>, SimError>
 where
-    C: ControllerComponent + ?Sized,
-    M: SiteComponent + ?Sized,
-    S: SiteComponent + ?Sized,
+    A: CartesianArm<N> + PartialEq,
+    C: ControllerComponent<N, A> + ?Sized,
+    M: SiteComponent<N> + ?Sized,
+    S: SiteComponent<N> + ?Sized,
 {
     let h = settings.period;
     if !(h.is_finite() && h > 0.0) || settings.record_every == 0 {
@@ -568,7 +700,7 @@ where
             r
         }
     };
-    let zero = Vector2::zeros();
+    let zero = Vector::<N>::zeros();
     // The command that produced the sites' current accelerations and forces.
     let mut producing = match settings.coupling {
         Coupling::Exact => read.controller,
@@ -637,8 +769,9 @@ where
     })
 }
 
-/// A [`Plant`] (both arms integrated together) as the two site components of the sampled
-/// coupling: [`PlantSites::sites`] gives the master and the slave site, which share the plant.
+/// A [`Plant`] (both arms integrated together, `N` joints each) as the two site components of
+/// the sampled coupling: [`PlantSites::sites`] gives the master and the slave site, which
+/// share the plant.
 ///
 /// The commands the two sites are given are applied to the plant together, once both are
 /// known (at the next read of an output or the next step), so that the plant sees the same
@@ -647,37 +780,34 @@ where
 /// of [`Plant::sensors`] (`x''` and the forces realised by the last step), so there is no
 /// feedthrough: [`Component::feedthrough`] is refused (the exact coupling of a native plant
 /// is continuous mode).
-pub struct PlantSites<'p, P: Plant + ?Sized> {
+pub struct PlantSites<'p, P: ?Sized, const N: usize = 2> {
     plant: std::cell::RefCell<&'p mut P>,
     actuation: Actuation,
-    commands: std::cell::Cell<Commands>,
+    commands: std::cell::Cell<Commands<N>>,
     dirty: std::cell::Cell<bool>,
     periods: std::cell::Cell<usize>,
     substeps: usize,
     step: f64,
     /// The plant's readings and contact since its last change (commands applied or a step):
     /// both sites' outputs and the contact come from one evaluation per communication point.
-    readings: std::cell::Cell<Option<(Sensors, ContactReport)>>,
+    readings: std::cell::Cell<Option<(Sensors<N>, ContactReport<N>)>>,
 }
 
 /// One side of a [`PlantSites`].
-pub struct PlantSite<'s, 'p, P: Plant + ?Sized> {
-    shared: &'s PlantSites<'p, P>,
+pub struct PlantSite<'s, 'p, P: ?Sized, const N: usize = 2> {
+    shared: &'s PlantSites<'p, P, N>,
     side: usize,
     periods: usize,
 }
 
-impl<'p, P: Plant + ?Sized> PlantSites<'p, P> {
+impl<'p, const N: usize, P: Plant<N> + ?Sized> PlantSites<'p, P, N> {
     /// Shares `plant`, whose commands are `actuation`'s, advanced by `substeps` steps of
     /// `step` (s) per communication step. The plant's commands are zero until set.
     pub fn new(plant: &'p mut P, actuation: Actuation, substeps: usize, step: f64) -> Self {
         Self {
             plant: std::cell::RefCell::new(plant),
             actuation,
-            commands: std::cell::Cell::new(Commands {
-                master: Command::CartesianForce(Vector2::zeros()),
-                slave: Command::CartesianForce(Vector2::zeros()),
-            }),
+            commands: std::cell::Cell::new(Commands::zero()),
             dirty: std::cell::Cell::new(false),
             periods: std::cell::Cell::new(0),
             substeps,
@@ -687,7 +817,7 @@ impl<'p, P: Plant + ?Sized> PlantSites<'p, P> {
     }
 
     /// The master and the slave site.
-    pub fn sites(&self) -> [PlantSite<'_, 'p, P>; 2] {
+    pub fn sites(&self) -> [PlantSite<'_, 'p, P, N>; 2] {
         [0, 1].map(|side| PlantSite {
             shared: self,
             side,
@@ -704,7 +834,7 @@ impl<'p, P: Plant + ?Sized> PlantSites<'p, P> {
     }
 
     /// The plant's readings and contact (computed once after each change).
-    fn readings(&self) -> (Sensors, ContactReport) {
+    fn readings(&self) -> (Sensors<N>, ContactReport<N>) {
         self.flush();
         if let Some(r) = self.readings.get() {
             return r;
@@ -717,12 +847,12 @@ impl<'p, P: Plant + ?Sized> PlantSites<'p, P> {
     }
 }
 
-impl<P: Plant + ?Sized> Component for PlantSite<'_, '_, P> {
-    type Inputs = SiteInputs;
-    type Outputs = SiteOutputs;
-    type Feedthrough = SiteFeedthrough;
+impl<const N: usize, P: Plant<N> + ?Sized> Component for PlantSite<'_, '_, P, N> {
+    type Inputs = SiteInputs<N>;
+    type Outputs = SiteOutputs<N>;
+    type Feedthrough = SiteFeedthrough<N>;
 
-    fn set_inputs(&mut self, inputs: &SiteInputs) -> Result<(), SimError> {
+    fn set_inputs(&mut self, inputs: &SiteInputs<N>) -> Result<(), SimError> {
         let command = match self.shared.actuation {
             Actuation::Cartesian => Command::CartesianForce(inputs.f),
             Actuation::JointTorque => Command::JointTorque(inputs.tau),
@@ -738,7 +868,7 @@ impl<P: Plant + ?Sized> Component for PlantSite<'_, '_, P> {
         Ok(())
     }
 
-    fn outputs(&mut self) -> Result<SiteOutputs, SimError> {
+    fn outputs(&mut self) -> Result<SiteOutputs<N>, SimError> {
         let (sensors, contact) = self.shared.readings();
         Ok(if self.side == 0 {
             SiteOutputs {
@@ -753,7 +883,7 @@ impl<P: Plant + ?Sized> Component for PlantSite<'_, '_, P> {
         })
     }
 
-    fn feedthrough(&mut self) -> Result<SiteFeedthrough, SimError> {
+    fn feedthrough(&mut self) -> Result<SiteFeedthrough<N>, SimError> {
         Err(SimError::Settings(
             "a native plant's readings do not feed through its commands (x'' is the one \
              realised by the last step): the exact coupling of the native plant is continuous \
@@ -782,14 +912,14 @@ impl<P: Plant + ?Sized> Component for PlantSite<'_, '_, P> {
     }
 }
 
-/// A [`Site`] (one arm with its hand or environment, integrated on its own) as a site
-/// component: the command is the site's, its readings feed through the command with the
+/// A [`Site`] of `N` joints (one arm with its hand or environment, integrated on its own) as a
+/// site component: the command is the site's, its readings feed through the command with the
 /// site's exact affine response ([`Site::feedthrough`]), and a step is [`Site::step`].
-pub struct NativeSite<S: Site> {
+pub struct NativeSite<S, const N: usize = 2> {
     site: S,
 }
 
-impl<S: Site> NativeSite<S> {
+impl<const N: usize, S: Site<N>> NativeSite<S, N> {
     /// Wraps `site` (its time is the run's start time).
     pub fn new(site: S) -> Self {
         Self { site }
@@ -801,12 +931,12 @@ impl<S: Site> NativeSite<S> {
     }
 }
 
-impl<S: Site> Component for NativeSite<S> {
-    type Inputs = SiteInputs;
-    type Outputs = SiteOutputs;
-    type Feedthrough = SiteFeedthrough;
+impl<const N: usize, S: Site<N>> Component for NativeSite<S, N> {
+    type Inputs = SiteInputs<N>;
+    type Outputs = SiteOutputs<N>;
+    type Feedthrough = SiteFeedthrough<N>;
 
-    fn set_inputs(&mut self, inputs: &SiteInputs) -> Result<(), SimError> {
+    fn set_inputs(&mut self, inputs: &SiteInputs<N>) -> Result<(), SimError> {
         self.site.set_command(&SiteCommand {
             f: inputs.f,
             tau: inputs.tau,
@@ -814,21 +944,19 @@ impl<S: Site> Component for NativeSite<S> {
         Ok(())
     }
 
-    fn outputs(&mut self) -> Result<SiteOutputs, SimError> {
+    fn outputs(&mut self) -> Result<SiteOutputs<N>, SimError> {
         Ok(SiteOutputs {
             sensors: self.site.sensors(),
             contact: self.site.contact(),
         })
     }
 
-    fn feedthrough(&mut self) -> Result<SiteFeedthrough, SimError> {
+    fn feedthrough(&mut self) -> Result<SiteFeedthrough<N>, SimError> {
         let d = self.site.feedthrough();
-        let mut m = Matrix4::zeros();
-        m.fixed_view_mut::<2, 2>(0, 0).copy_from(&d.xdd_f);
-        m.fixed_view_mut::<2, 2>(0, 2).copy_from(&d.xdd_tau);
-        m.fixed_view_mut::<2, 2>(2, 0).copy_from(&d.force_f);
-        m.fixed_view_mut::<2, 2>(2, 2).copy_from(&d.force_tau);
-        Ok(SiteFeedthrough(m))
+        Ok(SiteFeedthrough([
+            [d.xdd_f, d.xdd_tau],
+            [d.force_f, d.force_tau],
+        ]))
     }
 
     fn exit_initialization(&mut self) -> Result<(), SimError> {
@@ -840,34 +968,33 @@ impl<S: Site> Component for NativeSite<S> {
     }
 }
 
-/// A [`SampledController`] (the native controller or the FMU) as the controller component of
-/// the sampled and Jacobi couplings.
+/// A [`SampledController`] (the native controller or the FMU) of `N` joints with nominal arms
+/// `A` as the controller component of the sampled and Jacobi couplings.
 ///
 /// In initialization mode the controller is initialized at the inputs whenever its outputs
 /// are read (observers at zero, filters at the measurements), and again when initialization
 /// ends if the inputs changed since; it has no feedthrough derivatives (the exact coupling
 /// uses [`crate::closed_loop::NativeSampled`]'s or the FMU's).
-pub struct SampledComponent<'c, C: SampledController + ?Sized> {
+pub struct SampledComponent<'c, C: ?Sized, const N: usize = 2, A = TwoLinkArm> {
     controller: &'c mut C,
     t0: f64,
-    inputs: ControllerInputs,
+    inputs: ControllerInputs<N>,
     /// The inputs the controller was last initialized at (None: not yet).
-    initialized_at: Option<ControllerInputs>,
+    initialized_at: Option<ControllerInputs<N>>,
     running: bool,
+    arms: PhantomData<fn() -> A>,
 }
 
-impl<'c, C: SampledController + ?Sized> SampledComponent<'c, C> {
+impl<'c, const N: usize, A, C: SampledController<N, A> + ?Sized> SampledComponent<'c, C, N, A> {
     /// Wraps `controller`, in initialization mode at `t0`.
     pub fn new(controller: &'c mut C, t0: f64) -> Self {
         Self {
             controller,
             t0,
-            inputs: ControllerInputs {
-                master: Measurement::zeros(),
-                slave: Measurement::zeros(),
-            },
+            inputs: ControllerInputs::zeros(),
             initialized_at: None,
             running: false,
+            arms: PhantomData,
         }
     }
 
@@ -881,17 +1008,19 @@ impl<'c, C: SampledController + ?Sized> SampledComponent<'c, C> {
     }
 }
 
-impl<C: SampledController + ?Sized> Component for SampledComponent<'_, C> {
-    type Inputs = ControllerInputs;
-    type Outputs = ControllerOutputs;
-    type Feedthrough = ControllerFeedthrough;
+impl<const N: usize, A, C: SampledController<N, A> + ?Sized> Component
+    for SampledComponent<'_, C, N, A>
+{
+    type Inputs = ControllerInputs<N>;
+    type Outputs = ControllerOutputs<N>;
+    type Feedthrough = ControllerFeedthrough<N>;
 
-    fn set_inputs(&mut self, inputs: &ControllerInputs) -> Result<(), SimError> {
+    fn set_inputs(&mut self, inputs: &ControllerInputs<N>) -> Result<(), SimError> {
         self.inputs = *inputs;
         Ok(())
     }
 
-    fn outputs(&mut self) -> Result<ControllerOutputs, SimError> {
+    fn outputs(&mut self) -> Result<ControllerOutputs<N>, SimError> {
         if !self.running {
             self.initialize()?;
         }
@@ -899,7 +1028,7 @@ impl<C: SampledController + ?Sized> Component for SampledComponent<'_, C> {
         self.controller.outputs(&i.master, &i.slave)
     }
 
-    fn feedthrough(&mut self) -> Result<ControllerFeedthrough, SimError> {
+    fn feedthrough(&mut self) -> Result<ControllerFeedthrough<N>, SimError> {
         Err(SimError::Settings(
             "a sampled controller has no feedthrough derivatives here: the exact coupling \
              needs the controller component of the native controller or of the FMU"
@@ -921,8 +1050,12 @@ impl<C: SampledController + ?Sized> Component for SampledComponent<'_, C> {
         }
         self.controller.step(t, h)
     }
+}
 
-    fn nominal_terms(&self) -> Option<(NominalModels, &NominalTerms<2>)> {
+impl<const N: usize, A, C: SampledController<N, A> + ?Sized> ControllerComponent<N, A>
+    for SampledComponent<'_, C, N, A>
+{
+    fn nominal_terms(&self) -> Option<(NominalModels<N, A>, &NominalTerms<N>)> {
         self.controller.nominal_terms()
     }
 }
@@ -931,7 +1064,7 @@ impl<C: SampledController + ?Sized> Component for SampledComponent<'_, C> {
 mod tests_support {
     use super::*;
     use crate::closed_loop::Sample;
-    use teleop_core::TwoLinkArm;
+    use nalgebra::{Matrix4, Vector2};
 
     /// A site on one axis: state `p`, outputs `x = p`, `x'' = f + tau + p`, force `2 x''`;
     /// `p' = f + tau` over a step (exact for held inputs: `p += h (f + tau)`).
@@ -985,7 +1118,13 @@ mod tests_support {
                 d[(0, c)] = 1.0;
                 d[(2, c)] = 2.0;
             }
-            Ok(SiteFeedthrough(d))
+            let mut ft = SiteFeedthrough::zeros();
+            for i in 0..4 {
+                for j in 0..4 {
+                    ft.set(i, j, d[(i, j)]);
+                }
+            }
+            Ok(ft)
         }
         fn exit_initialization(&mut self) -> Result<(), SimError> {
             Ok(())
@@ -1054,7 +1193,13 @@ mod tests_support {
             d[(2, 6)] = -0.1; // slave.f[1] on slave.fe[1]
             d[(4, 2)] = -0.2; // master.tau[1]
             d[(6, 6)] = -0.2; // slave.tau[1]
-            Ok(ControllerFeedthrough(d))
+            let mut ft = ControllerFeedthrough::zeros();
+            for i in 0..8 {
+                for j in 0..8 {
+                    ft.set(i, j, d[(i, j)]);
+                }
+            }
+            Ok(ft)
         }
         fn exit_initialization(&mut self) -> Result<(), SimError> {
             self.z = self.state();
@@ -1068,6 +1213,8 @@ mod tests_support {
             Ok(())
         }
     }
+
+    impl ControllerComponent for MockController {}
 
     pub fn nominal() -> NominalModels {
         let arm = TwoLinkArm::new(

@@ -1,0 +1,244 @@
+//! The three-link loop through the packaged three-link controller FMU (`dob_teleop_3link`,
+//! value references read from its model description by name) with native three-link
+//! analytic sites, in the co-simulation master (`fmu_host::system::run_parts::<3, _>`): bit for
+//! bit the native `DobController<3, PlanarArm<3>, PlanarArm<3>>` in the sampled coupling, and
+//! the exact coupling's loop solved from the FMU's directional derivatives.
+//!
+//! The arms are those of `simulation/tests/three_link_sampled.rs` (rods of the paper's kind with
+//! nominal errors, acceleration terms off: stable in continuous and sampled mode).
+
+#[path = "fmu_support.rs"]
+mod support;
+
+use fmu_host::controller::planar_parameters;
+use fmu_host::system::{ControllerPart, Parts, SitePart, SystemGrid, run_parts};
+use nalgebra::Vector3;
+use teleop_core::{
+    CartesianArm, ControllerConfig, DobController, FilterCutoffs, FilterForm, Gains, PlanarArm,
+    PlanarLink, Switches,
+};
+use teleop_sim::analytic_site::AnalyticSite;
+use teleop_sim::closed_loop::{Actuation, NominalModels, Trajectory};
+use teleop_sim::cosim::{CosimRun, Coupling};
+use teleop_sim::friction::{JointFriction, StribeckFriction};
+use teleop_sim::integrator::Integrator;
+use teleop_sim::interaction::{Environment, ForceProfile, Hand, Impedance, RotationalImpedance};
+use teleop_sim::plant::{ArmSpec, PlantSpec, Side};
+use teleop_sim::site::SiteSpec;
+
+const G: f64 = 9.81;
+
+type Links = [PlanarLink; 3];
+
+fn rods(m: [f64; 3], l: [f64; 3]) -> Links {
+    std::array::from_fn(|i| PlanarLink::uniform_rod(m[i], l[i]))
+}
+
+fn arm(links: Links, q_deg: [f64; 3]) -> ArmSpec<3, Links> {
+    let wrist = JointFriction {
+        coulomb: 0.049,
+        r#static: 0.35,
+        viscous: 0.015,
+        stribeck_velocity: 0.189,
+    };
+    ArmSpec {
+        params: links,
+        payload: 0.0,
+        friction: StribeckFriction {
+            joints: [JointFriction::PAPER, JointFriction::PAPER, wrist],
+            epsilon: 1e-3,
+        },
+        initial_q: Vector3::from_fn(|i, _| q_deg[i].to_radians()),
+        disturbance: Vector3::zeros(),
+    }
+}
+
+fn plant() -> PlantSpec<3, Links> {
+    let l = [0.5, 0.5, 0.3];
+    let master = arm(rods([2.3, 2.3, 1.0], l), [30.0, 100.0, -60.0]);
+    let slave = arm(rods([1.5, 1.5, 0.8], l), [0.0, 90.0, -45.0]);
+    let x0 = |a: &ArmSpec<3, Links>| a.arm(G).forward_kinematics(&a.initial_q);
+    PlantSpec {
+        gravity: G,
+        master,
+        slave,
+        hand: Hand {
+            impedance: Impedance::PAPER_HAND,
+            rest: x0(&master),
+            exogenous: ForceProfile::Zero,
+            rotation: RotationalImpedance {
+                damping: 0.5,
+                stiffness: 5.0,
+            },
+        },
+        environment: Environment::SpringDamper {
+            impedance: Impedance::PAPER_ENVIRONMENT,
+            rest: x0(&slave),
+            exogenous: ForceProfile::Zero,
+            rotation: RotationalImpedance {
+                damping: 20.0,
+                stiffness: 25.0,
+            },
+        },
+    }
+}
+
+fn nominal() -> NominalModels<3, PlanarArm<3>> {
+    NominalModels {
+        master: PlanarArm::new(rods([2.82, 2.36, 1.2], [0.55, 0.52, 0.33]), G),
+        slave: PlanarArm::new(rods([1.16, 1.29, 0.65], [0.45, 0.52, 0.28]), G),
+    }
+}
+
+fn config() -> ControllerConfig<3, PlanarArm<3>, PlanarArm<3>> {
+    let p = Gains::<2>::paper();
+    let s = |m: &nalgebra::Matrix2<f64>| nalgebra::Matrix3::identity() * m[(0, 0)];
+    let n = nominal();
+    ControllerConfig {
+        master: n.master,
+        slave: n.slave,
+        gains: Gains {
+            kmv: s(&p.kmv),
+            kmp: s(&p.kmp),
+            ksv: s(&p.ksv),
+            ksp: s(&p.ksp),
+            cmf: s(&p.cmf),
+            csf: s(&p.csf),
+            lm: s(&p.lm),
+            ls: s(&p.ls),
+            gamma: p.gamma,
+        },
+        switches: Switches {
+            observer: true,
+            acceleration_terms: false,
+        },
+        filters: FilterCutoffs {
+            acceleration_hz: Some(20.0),
+            force_hz: Some(20.0),
+            form: FilterForm::ZohState,
+        },
+    }
+}
+
+fn site(side: Side) -> SitePart<'static, 3> {
+    SitePart::native(
+        AnalyticSite::new(&SiteSpec::of(&plant(), side), Integrator::Rk4, 1e-4).unwrap(),
+    )
+}
+
+const GRID: SystemGrid = SystemGrid {
+    duration: 0.2,
+    period: 1e-3,
+    output_interval: 1e-3,
+    actuation: Actuation::Cartesian,
+    divergence_limit: 1e6,
+};
+
+/// The three-link system with the FMU controller (`fmu`) or the native one.
+fn run(fmu: bool, coupling: Coupling, grid: &SystemGrid) -> CosimRun<3> {
+    let path = support::packaged().with_file_name("dob_teleop_3link.fmu");
+    let controller = if fmu {
+        ControllerPart::Fmu {
+            path: &path,
+            parameters: planar_parameters(&config()).unwrap(),
+            instance_name: "controller",
+        }
+    } else {
+        ControllerPart::Native(DobController::new(config()).unwrap())
+    };
+    run_parts::<3, PlanarArm<3>>(
+        Parts {
+            controller,
+            master: site(Side::Master),
+            slave: site(Side::Slave),
+        },
+        &nominal(),
+        grid,
+        coupling,
+        &mut |_| {},
+    )
+    .unwrap()
+}
+
+fn bits(t: &Trajectory<3>) -> Vec<Vec<u64>> {
+    t.samples
+        .iter()
+        .map(|s| s.values_iter().map(f64::to_bits).collect())
+        .collect()
+}
+
+/// The FMU is the native controller's code behind the C ABI, with the same parameters
+/// (`planar_parameters` of the same configuration): in the sampled coupling it sees the same
+/// inputs at every point and must give the same bits, over 200 periods.
+#[test]
+fn fmu_controller_with_native_sites_is_the_native_controller_bit_for_bit() {
+    let native = run(false, Coupling::Sampled, &GRID);
+    let fmu = run(true, Coupling::Sampled, &GRID);
+    assert_eq!(native.trajectory.samples.len(), 201);
+    assert_eq!(bits(&native.trajectory), bits(&fmu.trajectory));
+    // The loop does something: the slave's tip closes on the master's (Δx from 0.50 m in x).
+    let (a, b) = (
+        &native.trajectory.samples[0],
+        native.trajectory.samples.last().unwrap(),
+    );
+    assert!(
+        b.dx[0].abs() < 0.9 * a.dx[0].abs(),
+        "{:?} → {:?}",
+        a.dx,
+        b.dx
+    );
+}
+
+/// The exact coupling through the FMU: the `6 × 6` loop is solved from the FMU's directional
+/// derivatives (`fmi2GetDirectionalDerivative`, one unit seed per measured acceleration or
+/// force) and the sites' feedthrough; the commands at the solution equal the affine
+/// prediction to round-off (entries of order 1–100 N: 1e-9), and the run is the native
+/// controller's exact coupling (its feedthrough from the same blocks, computed in process) to
+/// round-off amplified over 200 periods of a contracting loop: 1e-9 m and N.
+#[test]
+fn exact_coupling_through_the_fmu_solves_the_loop() {
+    let native = run(false, Coupling::Exact, &GRID);
+    let fmu = run(true, Coupling::Exact, &GRID);
+    eprintln!(
+        "loop residuals: native {:e}, FMU {:e}",
+        native.max_loop_residual, fmu.max_loop_residual
+    );
+    assert!(fmu.max_loop_residual < 1e-9, "{:e}", fmu.max_loop_residual);
+    assert!(native.max_loop_residual < 1e-9);
+    let d = native
+        .trajectory
+        .samples
+        .iter()
+        .zip(&fmu.trajectory.samples)
+        .map(|(p, q)| {
+            (p.slave.x - q.slave.x)
+                .amax()
+                .max((p.master.f - q.master.f).amax())
+        })
+        .fold(0.0, f64::max);
+    assert!(d < 1e-9, "exact coupling, native vs FMU: {d:e}");
+    // The exact coupling is not the sampled one (no period of delay in the loop).
+    let sampled = run(true, Coupling::Sampled, &GRID);
+    let (e, s) = (
+        fmu.trajectory.samples.last().unwrap(),
+        sampled.trajectory.samples.last().unwrap(),
+    );
+    assert!((e.slave.x - s.slave.x).amax() > 1e-6);
+}
+
+/// The two-link FMU is refused for three links, naming the variable that gives it away: the
+/// value references are read by name, and a two-link FMU has no `master.q[3]`.
+#[test]
+fn an_fmu_of_another_joint_count_is_refused_by_name() {
+    let two = fmu_host::Fmu::open(support::packaged()).unwrap();
+    let err = fmu_host::FmuController::<3>::with_parameters(two, &Default::default(), "x")
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("master.q[3]"), "{err}");
+    let three =
+        fmu_host::Fmu::open(support::packaged().with_file_name("dob_teleop_3link.fmu")).unwrap();
+    let err = fmu_host::FmuController::<2>::with_parameters(three, &Default::default(), "x")
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("master.q[3]"), "{err}");
+}
