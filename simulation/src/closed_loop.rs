@@ -177,6 +177,45 @@ impl<const N: usize> Sample<N> {
             )
             .chain(std::iter::once(self.contact.penetration))
     }
+
+    /// Whether `pred` holds for every value of [`Self::values_iter`], visited in the same
+    /// order with plain loops: the divergence check runs at every recorded sample, and the
+    /// iterator's chain of flat-maps cost 21M instructions per sampled paper run (callgrind),
+    /// as much as the controller's nominal models. The destructuring names every field, so a
+    /// field added to the sample does not compile until it is placed here.
+    pub fn all_values(&self, mut pred: impl FnMut(f64) -> bool) -> bool {
+        let Self {
+            time,
+            master,
+            slave,
+            dx,
+            dxd: _, // not recorded
+            df,
+            contact: ContactReport { force, penetration },
+        } = self;
+        if !pred(*time) {
+            return false;
+        }
+        let mut side = |s: &SideSample<N>| {
+            let SideSample {
+                q,
+                x,
+                force,
+                f,
+                d,
+                dhat,
+            } = s;
+            [q, x, force, f, d, dhat]
+                .iter()
+                .all(|part| part.iter().all(|&v| pred(v)))
+        };
+        side(master)
+            && side(slave)
+            && [dx, df, force]
+                .iter()
+                .all(|part| part.iter().all(|&v| pred(v)))
+            && pred(*penetration)
+    }
 }
 
 impl Sample {
@@ -615,6 +654,10 @@ impl<const N: usize> Default for Trajectory<N> {
 
 /// Checks every recorded value against the limit.
 pub(crate) fn check<const N: usize>(sample: &Sample<N>, limit: f64) -> Result<(), SimError> {
+    if sample.all_values(|v| v.is_finite() && v.abs() <= limit) {
+        return Ok(());
+    }
+    // Only a failing sample pays for the walk that names the signal.
     let names = crate::record::columns(N).unwrap_or(&[]);
     for (name, v) in names.iter().zip(sample.values_iter()) {
         if !v.is_finite() || v.abs() > limit {
@@ -1324,6 +1367,71 @@ mod tests {
     use crate::scenario::Scenario;
     #[allow(unused_imports)]
     use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
+
+    /// A sample of three joints whose every field holds distinct values (counting up).
+    fn numbered_sample() -> Sample<3> {
+        let mut k = 0.0;
+        let mut next = || {
+            k += 1.0;
+            k
+        };
+        let mut v = || Vector::<3>::from_fn(|_, _| next());
+        let mut side = || SideSample {
+            q: v(),
+            x: v(),
+            force: v(),
+            f: v(),
+            d: v(),
+            dhat: v(),
+        };
+        let (master, slave) = (side(), side());
+        let mut v = || Vector::<3>::from_fn(|_, _| next());
+        Sample {
+            time: -1.0,
+            master,
+            slave,
+            dx: v(),
+            dxd: v(),
+            df: v(),
+            contact: ContactReport {
+                force: v(),
+                penetration: -2.0,
+            },
+        }
+    }
+
+    /// The divergence check's fast path visits exactly the recorded values, in their order:
+    /// every value the CSV has, so a diverging signal cannot slip past it.
+    #[test]
+    fn all_values_visits_the_recorded_values_in_column_order() {
+        let s = numbered_sample();
+        let mut seen = Vec::new();
+        assert!(s.all_values(|v| {
+            seen.push(v);
+            true
+        }));
+        assert_eq!(seen, s.values_iter().collect::<Vec<_>>());
+        assert_eq!(seen.len(), crate::record::COLUMNS_3.len());
+        // Stops at the first failing value.
+        let mut visited = 0;
+        assert!(!s.all_values(|v| {
+            visited += 1;
+            v != 5.0
+        }));
+        assert_eq!(visited, 6, "time, then q[1..3], x[1..2]");
+    }
+
+    /// A NaN anywhere among the recorded values (here the last one) is found and named.
+    #[test]
+    fn check_names_a_nan_in_the_last_recorded_value() {
+        let mut s = numbered_sample();
+        assert!(check(&s, 1e6).is_ok());
+        s.contact.penetration = f64::NAN;
+        match check(&s, 1e6) {
+            Err(SimError::Diverged { signal, .. }) => assert_eq!(signal, "contact.penetration"),
+            other => panic!("{other:?}"),
+        }
+    }
 
     /// The master block of the delayed loop's gain equals the scalar estimate of notes §4,
     /// `G_m = −mh (Mx + mh I)⁻¹ (M̂x Cmf − I)`, computed here from the true and nominal Cartesian
