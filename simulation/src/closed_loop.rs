@@ -1118,20 +1118,89 @@ where
 
 /// Runs continuous mode on the analytic plant with the native controller, fixed steps of
 /// RK4 or of the ROS34PW2 W-method (`settings.integrator`), for arms of 2 or 3 joints.
+///
+/// The controller starts with its observers at zero and its filters at the readings the loop
+/// gives at `t0` under the command of the controller whose filtered signals are still zero.
+/// A sampled controller ([`run_sampled`]) starts its filters at the readings under zero
+/// command instead, and the exact co-simulation coupling at the loop's fixed point (filters
+/// passing their inputs through): with filters on, these initial states differ by `O(1)`, and
+/// so do the runs, whatever the period. [`run_continuous_from`] takes the initial state.
 pub fn run_continuous<const N: usize, P: ArmParameters<N>, A: CartesianArm<N> + Copy>(
     plant: &mut AnalyticPlant<N, P>,
     controller: &DobController<N, A, A>,
     settings: &LoopSettings,
     progress: &mut dyn FnMut(f64),
 ) -> Result<Trajectory<N>, SimError> {
+    run_continuous_with(plant, controller, None, settings, progress)
+}
+
+/// [`run_continuous`] from the controller state `initial` at the plant's time (the filters'
+/// and observers' initial conditions): [`sampled_initial_state`] makes it the state a sampled
+/// controller starts from, so that sampled mode converges to this run as the period shrinks.
+pub fn run_continuous_from<const N: usize, P: ArmParameters<N>, A: CartesianArm<N> + Copy>(
+    plant: &mut AnalyticPlant<N, P>,
+    controller: &DobController<N, A, A>,
+    initial: &ControllerState<N>,
+    settings: &LoopSettings,
+    progress: &mut dyn FnMut(f64),
+) -> Result<Trajectory<N>, SimError> {
+    run_continuous_with(plant, controller, Some(*initial), settings, progress)
+}
+
+/// The controller state a sampled controller ([`run_sampled`]) starts from on `plant`:
+/// observers at zero, filters at the plant's current readings under its current (held)
+/// commands, zero for a plant just built.
+pub fn sampled_initial_state<const N: usize, P: ArmParameters<N>>(
+    plant: &AnalyticPlant<N, P>,
+) -> ControllerState<N> {
+    let s = plant.sensors();
+    ControllerState::initial(&s.master.measurement(), &s.slave.measurement())
+}
+
+/// The controller state the exact co-simulation coupling starts from on `plant`
+/// ([`crate::cosim::Coupling::Exact`]: the loop solved in initialization mode, where the
+/// filters pass their inputs through): observers at zero, filters at the readings of the loop
+/// solved with the filters off, the fixed point of "filter state = reading". With it,
+/// [`run_continuous_from`] is what the exact coupling converges to as the period shrinks.
+pub fn coupled_initial_state<const N: usize, P: ArmParameters<N>, A: CartesianArm<N> + Copy>(
+    plant: &AnalyticPlant<N, P>,
+    controller: &DobController<N, A, A>,
+    actuation: Actuation,
+) -> Result<ControllerState<N>, SimError> {
+    let t0 = plant.time();
+    let mut config = *controller.config();
+    config.filters.acceleration_hz = None;
+    config.filters.force_hz = None;
+    let unfiltered =
+        DobController::new(config).map_err(|source| SimError::Controller { time: t0, source })?;
+    let y0 = LoopState {
+        joints: plant.joint_states(),
+        ctrl: ControllerState::initial(&Measurement::zeros(), &Measurement::zeros()),
+    };
+    let s = evaluate_continuous(plant, &unfiltered, actuation, &y0, t0)?.sensors;
+    Ok(ControllerState::initial(
+        &s.master.measurement(),
+        &s.slave.measurement(),
+    ))
+}
+
+/// [`run_continuous`] (`initial = None`) or [`run_continuous_from`], dispatched on `N`.
+fn run_continuous_with<const N: usize, P: ArmParameters<N>, A: CartesianArm<N> + Copy>(
+    plant: &mut AnalyticPlant<N, P>,
+    controller: &DobController<N, A, A>,
+    initial: Option<ControllerState<N>>,
+    settings: &LoopSettings,
+    progress: &mut dyn FnMut(f64),
+) -> Result<Trajectory<N>, SimError> {
     match N {
-        2 => run_continuous_sized::<N, 4, 20, P, A>(plant, controller, settings, progress),
-        3 => run_continuous_sized::<N, 6, 30, P, A>(plant, controller, settings, progress),
+        2 => run_continuous_sized::<N, 4, 20, P, A>(plant, controller, initial, settings, progress),
+        3 => run_continuous_sized::<N, 6, 30, P, A>(plant, controller, initial, settings, progress),
         _ => Err(unsupported_size(N)),
     }
 }
 
-/// [`run_continuous`] with the loop sizes `M = 2N`, `L = 10N` given.
+/// [`run_continuous`] with the loop sizes `M = 2N`, `L = 10N` given, from `initial` (None:
+/// [`run_continuous`]'s initial state).
 fn run_continuous_sized<
     const N: usize,
     const M: usize,
@@ -1141,6 +1210,7 @@ fn run_continuous_sized<
 >(
     plant: &mut AnalyticPlant<N, P>,
     controller: &DobController<N, A, A>,
+    initial: Option<ControllerState<N>>,
     settings: &LoopSettings,
     progress: &mut dyn FnMut(f64),
 ) -> Result<Trajectory<N>, SimError>
@@ -1164,14 +1234,17 @@ where
         joints: plant.joint_states(),
         ctrl: ControllerState::initial(&Measurement::zeros(), &Measurement::zeros()),
     };
-    let first = evaluate_continuous(plant, controller, settings.actuation, &y0, t0)?;
-    let mut y = LoopState {
-        ctrl: ControllerState::initial(
-            &first.sensors.master.measurement(),
-            &first.sensors.slave.measurement(),
-        ),
-        ..y0
+    let ctrl = match initial {
+        Some(c) => c,
+        None => {
+            let first = evaluate_continuous(plant, controller, settings.actuation, &y0, t0)?;
+            ControllerState::initial(
+                &first.sensors.master.measurement(),
+                &first.sensors.slave.measurement(),
+            )
+        }
     };
+    let mut y = LoopState { ctrl, ..y0 };
     let nominal = NominalModels {
         master: controller.config().master,
         slave: controller.config().slave,

@@ -2,7 +2,9 @@
 //! `DobController<3, PlanarArm<3>, PlanarArm<3>>` on `AnalyticPlant<3, [PlanarLink; 3]>`
 //! through `run_sampled` (the co-simulation master's sampled coupling over the plant's two
 //! sites), against the continuous loop; and the co-simulation master's couplings on the
-//! three-link analytic sites.
+//! three-link analytic sites. Against continuous mode both couplings converge at first order
+//! once the continuous loop starts its filters where they do (`run_continuous_from` with
+//! `sampled_initial_state` or `coupled_initial_state`; issue 10).
 //!
 //! The arms are those of `three_link_loop.rs` (the paper's kind: links of 0.5, 0.5, 0.3 m,
 //! uniform rods, nominal errors of 5–25 %, Stribeck friction on every joint, the paper's hand
@@ -17,7 +19,8 @@ use teleop_core::{
 use teleop_sim::analytic_plant::AnalyticPlant;
 use teleop_sim::analytic_site::AnalyticSite;
 use teleop_sim::closed_loop::{
-    Actuation, LoopSettings, Mode, NativeSampled, NominalModels, Trajectory, run_sampled,
+    Actuation, LoopSettings, Mode, NativeSampled, NominalModels, Trajectory, coupled_initial_state,
+    run_continuous, run_continuous_from, run_sampled, sampled_initial_state,
 };
 use teleop_sim::cosim::{Components, CosimSettings, Coupling, NativeSite, run};
 use teleop_sim::friction::{JointFriction, StribeckFriction};
@@ -214,7 +217,13 @@ fn sites() -> [NativeSite<AnalyticSite<3, Links>, 3>; 2] {
     })
 }
 
-fn cosim(coupling: Coupling, period: f64, duration: f64) -> (Trajectory<3>, f64) {
+/// The co-simulation run over `duration`, recorded every `record_every` periods.
+fn cosim(
+    coupling: Coupling,
+    period: f64,
+    duration: f64,
+    record_every: usize,
+) -> (Trajectory<3>, f64) {
     let (_, nominal) = three_link();
     let [mut m, mut s] = sites();
     let mut c = NativeSampled::new(controller(filters()));
@@ -232,7 +241,7 @@ fn cosim(coupling: Coupling, period: f64, duration: f64) -> (Trajectory<3>, f64)
         start_time: 0.0,
         period,
         periods: (duration / period).round() as usize,
-        record_every: 1,
+        record_every,
         divergence_limit: 1e6,
     };
     let r = run(
@@ -255,8 +264,104 @@ fn cosim(coupling: Coupling, period: f64, duration: f64) -> (Trajectory<3>, f64)
 /// inputs; entries of order 1–100 N: 1e-9). Every recorded command is then consistent.
 #[test]
 fn three_link_exact_coupling_closes_the_loop_to_round_off() {
-    let (t, residual) = cosim(Coupling::Exact, 1e-3, 0.05);
+    let (t, residual) = cosim(Coupling::Exact, 1e-3, 0.05, 1);
     eprintln!("exact coupling, three links: loop residual {residual:e}");
     assert_eq!(t.samples.len(), 51);
     assert!(residual < 1e-9, "{residual:e}");
+}
+
+/// How the continuous loop's controller starts (its filters' initial state).
+#[derive(Clone, Copy)]
+enum Start {
+    /// `run_continuous`'s own: the readings under the command of zero filtered signals.
+    Default,
+    /// A sampled controller's: the readings under zero command (`sampled_initial_state`).
+    Sampled,
+    /// The exact coupling's: the loop's fixed point (`coupled_initial_state`).
+    Coupled,
+}
+
+/// Continuous mode, RK4 at 1e-4 s, recorded every 2 ms, from `start`. Its own error (against
+/// 5e-5 s: 5e-7 m measured) is far below the couplings' `C h` at `h ≥ 0.5 ms` (≥ 2e-4 m).
+fn continuous(start: Start) -> Trajectory<3> {
+    let (spec, _) = three_link();
+    let mut plant = AnalyticPlant::new(&spec).unwrap();
+    let c = controller(filters());
+    let settings = LoopSettings {
+        mode: Mode::Continuous,
+        duration: DURATION,
+        step: 1e-4,
+        controller_period: 1e-3,
+        output_interval: 2e-3,
+        actuation: Actuation::Cartesian,
+        divergence_limit: 1e6,
+        integrator: Integrator::Rk4,
+    };
+    let initial = match start {
+        Start::Default => return run_continuous(&mut plant, &c, &settings, &mut |_| {}).unwrap(),
+        Start::Sampled => sampled_initial_state(&plant),
+        Start::Coupled => coupled_initial_state(&plant, &c, Actuation::Cartesian).unwrap(),
+    };
+    run_continuous_from(&mut plant, &c, &initial, &settings, &mut |_| {}).unwrap()
+}
+
+/// `e(h) = max |x_h − x_continuous|` for `h` = 2, 1, 0.5 ms, and the order check: a
+/// first-order coupling has `e(h) = C h + O(h²)`, so `e(2h)/e(h) = 2 + O(h)`; against the
+/// loop's time scale of ≈ 50 ms (20 Hz filters, `Kv = 10 1/s`) the `O(h)` term is a few tenths
+/// at `h ≤ 1 ms`, so each ratio must lie in [1.6, 2.6] (zeroth order gives ≈ 1, second ≈ 4).
+fn assert_first_order(what: &str, errors: [f64; 3]) {
+    eprintln!("{what}: e(2, 1, 0.5 ms) = {errors:?}");
+    for w in errors.windows(2) {
+        let ratio = w[0] / w[1];
+        assert!(
+            (1.6..=2.6).contains(&ratio),
+            "{what}: ratio {ratio}, {errors:?}"
+        );
+    }
+}
+
+const PERIODS: [f64; 3] = [2e-3, 1e-3, 5e-4];
+
+/// Issue 10, "filter initial state mismatch": sampled mode differed from continuous mode by
+/// ≈ 7e-3 (the master's `φ`) whatever the period, because the two start their filters from
+/// different readings (a sampled controller at the readings under zero command, continuous
+/// mode under its first command): an `O(1)` difference of initial conditions, not of the
+/// dynamics. Started alike (`run_continuous_from` with `sampled_initial_state`), sampled mode
+/// (through the co-simulation master on the plant's sites) converges at first order; from
+/// `run_continuous`'s own start the difference stays (it shrinks by less than a third from 2
+/// to 0.5 ms, measured 8.1e-3 → 6.9e-3; the aligned one by 4.4, 2.1e-3 → 4.9e-4), so that
+/// start is not what sampled mode tends to.
+#[test]
+fn filter_initial_state_mismatch_sampled_mode_converges_to_continuous_at_first_order() {
+    let aligned = continuous(Start::Sampled);
+    let errors = PERIODS.map(|h| max_difference(&sampled(h), &aligned));
+    assert_first_order("sampled vs continuous from the sampled start", errors);
+    let default = continuous(Start::Default);
+    let (first, last) = (
+        max_difference(&sampled(PERIODS[0]), &default),
+        max_difference(&sampled(PERIODS[2]), &default),
+    );
+    eprintln!("sampled vs run_continuous's start: {first:e} → {last:e}");
+    assert!(first / last < 1.5, "{first:e} → {last:e}");
+    assert!(last > 5.0 * errors[2], "{last:e} vs {:e}", errors[2]);
+}
+
+/// The same mismatch for the exact coupling (the three-link analytic sites through
+/// `NativeSite`), which starts its filters at the loop's fixed point (measured against
+/// `run_continuous`: 2.3e-2 → 1.9e-2 from 2 to 0.5 ms): from `coupled_initial_state` the
+/// exact coupling converges to continuous mode at first order (the held commands' zero-order
+/// hold; measured 4.6e-3, 2.1e-3, 1.0e-3).
+#[test]
+fn filter_initial_state_mismatch_exact_coupling_converges_to_continuous_at_first_order() {
+    let aligned = continuous(Start::Coupled);
+    let errors = PERIODS.map(|h| {
+        let (t, residual) = cosim(Coupling::Exact, h, DURATION, (2e-3 / h).round() as usize);
+        // As in the residual test above: round-off of O(100 N) commands.
+        assert!(residual < 1e-9, "{residual:e}");
+        max_difference(&t, &aligned)
+    });
+    assert_first_order(
+        "exact coupling vs continuous from the coupled start",
+        errors,
+    );
 }
