@@ -1159,6 +1159,13 @@ pub enum LinkEnvironmentSection {
         /// Damping (N·s/m).
         damping: f64,
     },
+    /// A rigid collider on `x, y` resolved by rapier's contact solver (no torque on `φ`).
+    RigidWall {
+        /// A point on the surface (m).
+        point: Xy,
+        /// Outward normal (normalised on load).
+        normal: Xy,
+    },
     /// Nothing to touch.
     Free,
 }
@@ -1268,6 +1275,9 @@ pub struct LinkScenarioFile {
     /// How the summary measures settling.
     #[serde(default)]
     pub summary: SummarySection,
+    /// Options of the rapier plant (used when `simulation.plant = "rapier"`).
+    #[serde(default)]
+    pub rapier: RapierSection,
 }
 
 /// The three-link arms' links.
@@ -1607,6 +1617,21 @@ impl LinkScenarioFile {
                 stiffness: positive("environment.stiffness", *stiffness)?,
                 damping: non_negative("environment.damping", *damping)?,
             }),
+            LinkEnvironmentSection::RigidWall { point, normal } => {
+                if sim.plant != PlantKind::Rapier {
+                    return Err(bad(
+                        "environment.kind",
+                        "rigid_wall needs plant = \"rapier\" (the analytic plant has no contact \
+                         solver; use compliant_wall)",
+                    ));
+                }
+                Environment::RigidWall(Wall {
+                    point: finite_xy("environment.point", point)?,
+                    normal: unit_normal("environment.normal", normal)?,
+                    stiffness: 0.0,
+                    damping: 0.0,
+                })
+            }
             LinkEnvironmentSection::Free => Environment::Free,
         };
         let g = &c.gains;

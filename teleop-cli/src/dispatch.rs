@@ -58,26 +58,140 @@ pub fn simulate_three_link(
     s: &ThreeLinkScenario,
     progress: &mut dyn FnMut(f64),
 ) -> Result<Trajectory<3>, CliError> {
+    use fmu_host::system::{ControllerPart, Parts, SitePart, SystemError, SystemGrid};
+    use teleop_sim::analytic_site::AnalyticSite;
+    use teleop_sim::closed_loop::NominalModels;
+    use teleop_sim::plant::Side;
+    use teleop_sim::site::SiteSpec;
     let sim = &s.file.simulation;
-    let two_link_only = |what: &str| {
-        Err(CliError::Scenario(format!(
-            "{}: {what} is two-link only for now (issue 10)",
-            s.file.name
-        )))
+    let scenario = || s.file.name.clone();
+    let sim_err = |source: SimError| CliError::Simulation {
+        scenario: scenario(),
+        source,
     };
-    match (s.settings.mode, sim.plant, sim.controller, sim.sites) {
-        (Mode::Continuous, PlantKind::Analytic, ControllerKind::Native, SitesKind::Native) => {
-            teleop_sim::run::run_three_link(s, progress).map_err(|source| CliError::Simulation {
-                scenario: s.file.name.clone(),
-                source,
-            })
+    let controller = || {
+        teleop_core::DobController::new(s.controller)
+            .map_err(|source| sim_err(SimError::Controller { time: 0.0, source }))
+    };
+    let nominal = NominalModels {
+        master: s.controller.master,
+        slave: s.controller.slave,
+    };
+    if sim.sites == SitesKind::Fmu {
+        return Err(CliError::Scenario(format!(
+            "{}: simulation.sites = \"fmu\" is two-link only for now (issue 10: the three-link \
+             site FMUs exist, the scenario → site-parameter mapping does not yet)",
+            s.file.name
+        )));
+    }
+    let coupling = sim.coupling();
+    match (s.settings.mode, coupling, sim.plant, sim.controller) {
+        (Mode::Continuous, _, PlantKind::Analytic, ControllerKind::Native) => {
+            teleop_sim::run::run_three_link(s, progress).map_err(sim_err)
         }
-        (_, _, _, SitesKind::Fmu) => two_link_only("simulation.sites = \"fmu\" (the site FMUs)"),
-        (_, _, ControllerKind::Fmu, _) => {
-            two_link_only("simulation.controller = \"fmu\" (the controller FMU in a run)")
+        (Mode::Sampled, Coupling::Sampled, plant, ControllerKind::Native) => {
+            let mut c = NativeSampled::new(controller()?);
+            match plant {
+                PlantKind::Analytic => {
+                    let mut p = s.analytic_plant().map_err(|e| CliError::PlantBuild {
+                        plant: "analytic",
+                        message: e.to_string(),
+                    })?;
+                    teleop_sim::closed_loop::run_sampled(
+                        &mut p,
+                        &mut c,
+                        &nominal,
+                        &s.settings,
+                        progress,
+                    )
+                }
+                PlantKind::Rapier => {
+                    let settings = RapierSettings::from(&s.file.rapier);
+                    let mut p =
+                        RapierPlant::<3, teleop_sim::scenario::Links3>::new(&s.plant, settings)
+                            .map_err(|e| CliError::PlantBuild {
+                                plant: "rapier",
+                                message: e.to_string(),
+                            })?;
+                    teleop_sim::closed_loop::run_sampled(
+                        &mut p,
+                        &mut c,
+                        &nominal,
+                        &s.settings,
+                        progress,
+                    )
+                }
+            }
+            .map_err(sim_err)
         }
-        (_, PlantKind::Rapier, _, _) => two_link_only("simulation.plant = \"rapier\""),
-        (Mode::Sampled, _, _, _) => two_link_only("simulation.mode = \"sampled\""),
+        (_, _, PlantKind::Rapier, _) => Err(CliError::Scenario(format!(
+            "{}: simulation.plant = \"rapier\" runs in sampled mode with the native controller \
+             and the sampled coupling (the native rapier plant has no sites of its own in the \
+             co-simulation master)",
+            s.file.name
+        ))),
+        // The controller FMU, or another coupling: the co-simulation master over the
+        // analytic sites, as for two links.
+        (_, coupling, PlantKind::Analytic, kind) => {
+            let site = |side| {
+                AnalyticSite::<3, teleop_sim::scenario::Links3>::new(
+                    &SiteSpec::of(&s.plant, side),
+                    s.settings.integrator,
+                    s.settings.step,
+                )
+                .map(SitePart::native)
+                .map_err(|e| sim_err(SimError::Plant(e)))
+            };
+            let path = fmu_path(sim.fmu.as_deref(), "dob_teleop_3link");
+            let controller = match kind {
+                ControllerKind::Native => ControllerPart::Native(controller()?),
+                ControllerKind::Fmu => {
+                    if !path.is_file() {
+                        return Err(CliError::Io {
+                            path,
+                            source: std::io::Error::new(
+                                std::io::ErrorKind::NotFound,
+                                "no such FMU (package the FMUs with `cargo xtask package`)",
+                            ),
+                        });
+                    }
+                    ControllerPart::Fmu {
+                        path: &path,
+                        parameters: fmu_host::controller::planar_parameters(&s.controller)
+                            .map_err(|e| host_err(scenario(), e))?,
+                        instance_name: &s.file.name,
+                    }
+                }
+            };
+            let grid = SystemGrid {
+                duration: s.settings.duration,
+                period: s.settings.controller_period,
+                output_interval: s.settings.output_interval,
+                actuation: s.settings.actuation,
+                divergence_limit: s.settings.divergence_limit,
+            };
+            let parts = Parts {
+                controller,
+                master: site(Side::Master)?,
+                slave: site(Side::Slave)?,
+            };
+            match fmu_host::system::run_parts(parts, &nominal, &grid, coupling, progress) {
+                Ok(run) => Ok(run.trajectory),
+                Err(SystemError::Simulation(source)) => Err(sim_err(source)),
+                Err(SystemError::Host(e)) => Err(host_err(scenario(), e)),
+            }
+        }
+    }
+}
+
+/// A host error of a run as a simulation error at its start.
+fn host_err(scenario: String, e: fmu_host::HostError) -> CliError {
+    CliError::Simulation {
+        scenario,
+        source: SimError::External {
+            time: 0.0,
+            message: e.to_string(),
+        },
     }
 }
 

@@ -115,21 +115,24 @@ fn three_link_run_writes_the_47_columns_summary_figures_and_animation() {
     assert!(out.join("arms.gif").is_file());
 }
 
-/// Every combination but continuous, native, analytic is two-link only for now (issue 10),
-/// named before anything is written; the two-link-only commands say so.
+/// The site FMUs and the SSP export are two-link only for now (issue 10), named before
+/// anything is written; the native rapier plant outside the sampled coupling is refused with
+/// the reason (continuous mode needs the analytic model's loop solve).
 #[test]
-fn three_link_sampled_rapier_and_fmus_are_named_two_link_only() {
+fn three_link_site_fmus_export_and_rapier_cosim_are_refused_by_name() {
     let tmp = TempDir::new("limits");
-    for (from, to, key) in [
-        (
-            "mode = \"continuous\"",
-            "mode = \"sampled\"\ncontroller_period = 1e-3",
-            "simulation.mode",
-        ),
+    for (from, to, key, says) in [
         (
             "controller = \"native\"",
-            "controller = \"fmu\"",
-            "simulation.controller",
+            "controller = \"native\"\nsites = \"fmu\"",
+            "simulation.sites",
+            "two-link only for now (issue 10",
+        ),
+        (
+            "plant = \"analytic\"",
+            "plant = \"rapier\"",
+            "simulation.mode",
+            "mode = \"sampled\" with the rapier plant",
         ),
     ] {
         let scenario = write(&tmp.0, &short(&[(from, to)]));
@@ -142,10 +145,7 @@ fn three_link_sampled_rapier_and_fmus_are_named_two_link_only() {
         ]);
         let err = text(&o.stderr);
         assert!(!o.status.success());
-        assert!(
-            err.contains(key) && err.contains("two-link only for now (issue 10)"),
-            "{err}"
-        );
+        assert!(err.contains(key) && err.contains(says), "{err}");
         assert!(!out.exists());
     }
     let scenario = write(&tmp.0, &short(&[]));
@@ -159,5 +159,51 @@ fn three_link_sampled_rapier_and_fmus_are_named_two_link_only() {
     assert!(
         !o.status.success() && err.contains("two-link only"),
         "{err}"
+    );
+}
+
+#[path = "../../tests/fmu_support.rs"]
+mod fmu_support;
+
+/// Sampled mode with the three-link controller FMU (`dob_teleop_3link`, packaged from the
+/// current sources) writes the same CSV, byte for byte, as with the native controller: the
+/// FMU runs the same `DobController<3, …>` code on the same inputs at the same instants, and
+/// its outputs cross the C ABI as the same doubles (written with the shortest round-trip
+/// formatting, so equal bits give equal text).
+#[test]
+fn three_link_controller_fmu_in_sampled_mode_writes_the_native_controllers_csv() {
+    let fmu = fmu_support::packaged().with_file_name("dob_teleop_3link.fmu");
+    let tmp = TempDir::new("fmu");
+    let sampled = (
+        "mode = \"continuous\"",
+        "mode = \"sampled\"\ncontroller_period = 1e-3",
+    );
+    let mut csv = Vec::new();
+    for controller in [
+        "controller = \"native\"".to_string(),
+        format!(
+            "controller = \"fmu\"\nfmu = {:?}",
+            fmu.display().to_string()
+        ),
+    ] {
+        let scenario = write(
+            &tmp.0,
+            &short(&[sampled, ("controller = \"native\"", &controller)]),
+        );
+        let out = tmp.0.join("out");
+        let _ = std::fs::remove_dir_all(&out);
+        let o = teleop(&[
+            "run".as_ref(),
+            scenario.as_os_str(),
+            "--out".as_ref(),
+            out.as_os_str(),
+        ]);
+        assert!(o.status.success(), "{controller}: {}", text(&o.stderr));
+        csv.push(std::fs::read_to_string(out.join("trajectory.csv")).unwrap());
+    }
+    assert_eq!(csv[0].lines().count(), 1 + 301, "header and 0.3 s at 1 ms");
+    assert!(
+        csv[0] == csv[1],
+        "the FMU's run differs from the native one"
     );
 }
