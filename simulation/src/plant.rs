@@ -6,8 +6,8 @@
 //! any plant.
 //!
 //! Every type is generic in the number of joints `N` (the task-space dimension, see
-//! [`crate::arm_model`]) and defaults to the paper's two links; the rapier plant and the
-//! co-simulation components are at `N = 2` only.
+//! [`crate::arm_model`]) and defaults to the paper's two links, as are the rapier plant
+//! (`plant_rapier::RapierPlant<N, P>`) and the co-simulation components ([`crate::cosim`]).
 
 use crate::arm_model::ArmParameters;
 use teleop_core::{Measurement, TwoLinkParams, Vector};

@@ -41,21 +41,24 @@ pub fn run_analytic(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<Traje
     }
 }
 
-/// Runs a three-link scenario on the analytic plant with the native controller, in
-/// continuous mode (the 6 × 6 loop solve). Sampled mode is two-link only for now (issue 10).
+/// Runs a three-link scenario on the analytic plant with the native controller in its mode:
+/// continuous (the 6 × 6 loop solve) or sampled.
 pub fn run_three_link(
     s: &ThreeLinkScenario,
     progress: &mut dyn FnMut(f64),
 ) -> Result<Trajectory<THREE>, SimError> {
-    if s.settings.mode != Mode::Continuous {
-        return Err(SimError::Settings(
-            "simulation.mode: sampled mode is two-link only for now (issue 10); three-link \
-             scenarios run in continuous mode"
-                .into(),
-        ));
-    }
     let controller = teleop_core::DobController::new(s.controller)
         .map_err(|source| SimError::Controller { time: 0.0, source })?;
     let mut plant = s.analytic_plant()?;
-    run_continuous(&mut plant, &controller, &s.settings, progress)
+    match s.settings.mode {
+        Mode::Continuous => run_continuous(&mut plant, &controller, &s.settings, progress),
+        Mode::Sampled => {
+            let nominal = NominalModels {
+                master: s.controller.master,
+                slave: s.controller.slave,
+            };
+            let mut c = NativeSampled::new(controller);
+            run_sampled(&mut plant, &mut c, &nominal, &s.settings, progress)
+        }
+    }
 }

@@ -216,9 +216,11 @@ fn length_mismatches_and_foreign_keys_are_named() {
         1,
     ));
     assert!(e.contains("rotation"), "{e}");
-    // Sampled mode is two-link only for now.
+    // Sampled mode runs too: 50 ms at 1 ms periods, recorded every 1 ms from the start pose.
     let mut s = three(WITH);
     s.settings.mode = teleop_sim::closed_loop::Mode::Sampled;
-    let e = run_three_link(&s, &mut |_| {}).unwrap_err().to_string();
-    assert!(e.contains("two-link only") && e.contains("issue 10"), "{e}");
+    s.settings.duration = 0.05;
+    let t = run_three_link(&s, &mut |_| {}).unwrap();
+    assert_eq!(t.samples.len(), 51);
+    assert_eq!(t.samples[0].master.q, s.plant.master.initial_q);
 }

@@ -51,9 +51,10 @@ pub fn simulate(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<Trajector
     }
 }
 
-/// Runs a three-link scenario. Continuous mode with the native controller on the native
-/// analytic plant runs; every other combination is two-link only for now (issue 10): the arms
-/// below are where the sampled mode, the rapier plant and the FMUs of three links go.
+/// Runs a three-link scenario: continuous mode with the native controller on the analytic
+/// plant in one ODE; sampled mode with the native controller on either plant in
+/// `run_sampled`; the controller FMU or another coupling over the analytic sites in the
+/// co-simulation master (`run_parts`). The site FMUs are two-link only for now (issue 10).
 pub fn simulate_three_link(
     s: &ThreeLinkScenario,
     progress: &mut dyn FnMut(f64),
@@ -89,39 +90,24 @@ pub fn simulate_three_link(
         (Mode::Continuous, _, PlantKind::Analytic, ControllerKind::Native) => {
             teleop_sim::run::run_three_link(s, progress).map_err(sim_err)
         }
-        (Mode::Sampled, Coupling::Sampled, plant, ControllerKind::Native) => {
+        (Mode::Sampled, Coupling::Sampled, PlantKind::Analytic, ControllerKind::Native) => {
+            teleop_sim::run::run_three_link(s, progress).map_err(sim_err)
+        }
+        (Mode::Sampled, Coupling::Sampled, PlantKind::Rapier, ControllerKind::Native) => {
+            let settings = RapierSettings::from(&s.file.rapier);
+            let mut plant = RapierPlant::<3, teleop_sim::scenario::Links3>::new(&s.plant, settings)
+                .map_err(|e| CliError::PlantBuild {
+                    plant: "rapier",
+                    message: e.to_string(),
+                })?;
             let mut c = NativeSampled::new(controller()?);
-            match plant {
-                PlantKind::Analytic => {
-                    let mut p = s.analytic_plant().map_err(|e| CliError::PlantBuild {
-                        plant: "analytic",
-                        message: e.to_string(),
-                    })?;
-                    teleop_sim::closed_loop::run_sampled(
-                        &mut p,
-                        &mut c,
-                        &nominal,
-                        &s.settings,
-                        progress,
-                    )
-                }
-                PlantKind::Rapier => {
-                    let settings = RapierSettings::from(&s.file.rapier);
-                    let mut p =
-                        RapierPlant::<3, teleop_sim::scenario::Links3>::new(&s.plant, settings)
-                            .map_err(|e| CliError::PlantBuild {
-                                plant: "rapier",
-                                message: e.to_string(),
-                            })?;
-                    teleop_sim::closed_loop::run_sampled(
-                        &mut p,
-                        &mut c,
-                        &nominal,
-                        &s.settings,
-                        progress,
-                    )
-                }
-            }
+            teleop_sim::closed_loop::run_sampled(
+                &mut plant,
+                &mut c,
+                &nominal,
+                &s.settings,
+                progress,
+            )
             .map_err(sim_err)
         }
         (_, _, PlantKind::Rapier, _) => Err(CliError::Scenario(format!(
