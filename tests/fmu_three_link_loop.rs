@@ -12,102 +12,26 @@ mod support;
 
 use fmu_host::controller::planar_parameters;
 use fmu_host::system::{ControllerPart, Parts, SitePart, SystemGrid, run_parts};
-use nalgebra::Vector3;
 use teleop_core::{
-    CartesianArm, ControllerConfig, DobController, FilterCutoffs, FilterForm, Gains, PlanarArm,
-    PlanarLink, Switches,
+    ControllerConfig, DobController, FilterCutoffs, FilterForm, PlanarArm, Switches,
 };
 use teleop_sim::analytic_site::AnalyticSite;
-use teleop_sim::closed_loop::{Actuation, NominalModels, Trajectory};
+use teleop_sim::closed_loop::{Actuation, Trajectory};
 use teleop_sim::cosim::{CosimRun, Coupling};
-use teleop_sim::friction::{JointFriction, StribeckFriction};
 use teleop_sim::integrator::Integrator;
-use teleop_sim::interaction::{Environment, ForceProfile, Hand, Impedance, RotationalImpedance};
-use teleop_sim::plant::{ArmSpec, PlantSpec, Side};
+use teleop_sim::plant::Side;
 use teleop_sim::site::SiteSpec;
 
-const G: f64 = 9.81;
-
-type Links = [PlanarLink; 3];
-
-fn rods(m: [f64; 3], l: [f64; 3]) -> Links {
-    std::array::from_fn(|i| PlanarLink::uniform_rod(m[i], l[i]))
-}
-
-fn arm(links: Links, q_deg: [f64; 3]) -> ArmSpec<3, Links> {
-    let wrist = JointFriction {
-        coulomb: 0.049,
-        r#static: 0.35,
-        viscous: 0.015,
-        stribeck_velocity: 0.189,
-    };
-    ArmSpec {
-        params: links,
-        payload: 0.0,
-        friction: StribeckFriction {
-            joints: [JointFriction::PAPER, JointFriction::PAPER, wrist],
-            epsilon: 1e-3,
-        },
-        initial_q: Vector3::from_fn(|i, _| q_deg[i].to_radians()),
-        disturbance: Vector3::zeros(),
-    }
-}
-
-fn plant() -> PlantSpec<3, Links> {
-    let l = [0.5, 0.5, 0.3];
-    let master = arm(rods([2.3, 2.3, 1.0], l), [30.0, 100.0, -60.0]);
-    let slave = arm(rods([1.5, 1.5, 0.8], l), [0.0, 90.0, -45.0]);
-    let x0 = |a: &ArmSpec<3, Links>| a.arm(G).forward_kinematics(&a.initial_q);
-    PlantSpec {
-        gravity: G,
-        master,
-        slave,
-        hand: Hand {
-            impedance: Impedance::PAPER_HAND,
-            rest: x0(&master),
-            exogenous: ForceProfile::Zero,
-            rotation: RotationalImpedance {
-                damping: 0.5,
-                stiffness: 5.0,
-            },
-        },
-        environment: Environment::SpringDamper {
-            impedance: Impedance::PAPER_ENVIRONMENT,
-            rest: x0(&slave),
-            exogenous: ForceProfile::Zero,
-            rotation: RotationalImpedance {
-                damping: 20.0,
-                stiffness: 25.0,
-            },
-        },
-    }
-}
-
-fn nominal() -> NominalModels<3, PlanarArm<3>> {
-    NominalModels {
-        master: PlanarArm::new(rods([2.82, 2.36, 1.2], [0.55, 0.52, 0.33]), G),
-        slave: PlanarArm::new(rods([1.16, 1.29, 0.65], [0.45, 0.52, 0.28]), G),
-    }
-}
+#[path = "../simulation/tests/support/three_link_arms.rs"]
+mod arms;
+use arms::{default_plant as plant, gains3, nominal};
 
 fn config() -> ControllerConfig<3, PlanarArm<3>, PlanarArm<3>> {
-    let p = Gains::<2>::paper();
-    let s = |m: &nalgebra::Matrix2<f64>| nalgebra::Matrix3::identity() * m[(0, 0)];
     let n = nominal();
     ControllerConfig {
         master: n.master,
         slave: n.slave,
-        gains: Gains {
-            kmv: s(&p.kmv),
-            kmp: s(&p.kmp),
-            ksv: s(&p.ksv),
-            ksp: s(&p.ksp),
-            cmf: s(&p.cmf),
-            csf: s(&p.csf),
-            lm: s(&p.lm),
-            ls: s(&p.ls),
-            gamma: p.gamma,
-        },
+        gains: gains3(),
         switches: Switches {
             observer: true,
             acceleration_terms: false,

@@ -8,81 +8,27 @@
 
 use nalgebra::{Vector2, Vector3};
 use plant_rapier::{FrictionScheme, RapierPlant, RapierSettings, RapierSite};
-use teleop_core::{CartesianArm, PlanarLink};
+use teleop_core::CartesianArm;
 use teleop_sim::analytic_plant::{AnalyticPlant, JointState};
-use teleop_sim::friction::{JointFriction, StribeckFriction};
-use teleop_sim::interaction::{
-    Environment, ForceProfile, Hand, Impedance, RotationalImpedance, Wall,
-};
-use teleop_sim::plant::{ArmSpec, Command, Commands, Plant, PlantSpec, Side};
+use teleop_sim::friction::JointFriction;
+use teleop_sim::interaction::{Environment, Impedance, RotationalImpedance, Wall};
+use teleop_sim::plant::{Command, Commands, Plant, PlantSpec, Side};
 use teleop_sim::site::{SitePair, SiteSpec};
 
-const G: f64 = 9.81;
+#[path = "../../simulation/tests/support/three_link_arms.rs"]
+mod arms;
+use arms::{FRICTION, G, Links, MASTER_Q_DEG, SLAVE_Q_DEG, x0};
 
-type Links = [PlanarLink; 3];
 type Spec = PlantSpec<3, Links>;
 
-/// The wrist's friction: the paper's coefficients scaled by 1/10 (as in `three_link_loop.rs`).
-const WRIST: JointFriction = JointFriction {
-    coulomb: 0.049,
-    r#static: 0.35,
-    viscous: 0.015,
-    stribeck_velocity: 0.189,
-};
-
-fn rods(m: [f64; 3], l: [f64; 3]) -> Links {
-    std::array::from_fn(|i| PlanarLink::uniform_rod(m[i], l[i]))
-}
-
-fn arm(links: Links, q_deg: [f64; 3], friction: [JointFriction; 3]) -> ArmSpec<3, Links> {
-    ArmSpec {
-        params: links,
-        payload: 0.0,
-        friction: StribeckFriction {
-            joints: friction,
-            epsilon: 1e-3,
-        },
-        initial_q: Vector3::from_fn(|i, _| q_deg[i].to_radians()),
-        disturbance: Vector3::zeros(),
-    }
-}
-
-fn x0(a: &ArmSpec<3, Links>) -> Vector3<f64> {
-    a.arm(G).forward_kinematics(&a.initial_q)
-}
-
-/// The arms of `three_link_loop.rs` with the given friction on every joint (`None`: the paper's
-/// and the wrist's), the paper's hand and environment and rotational spring–dampers on `φ`.
+/// The arms of `three_link_arms.rs` with the given friction on every joint (`None`: the
+/// paper's and the wrist's).
 fn three_link(friction: Option<JointFriction>) -> Spec {
-    let l = [0.5, 0.5, 0.3];
-    let f = friction.map_or([JointFriction::PAPER, JointFriction::PAPER, WRIST], |f| {
-        [f; 3]
-    });
-    let master = arm(rods([2.3, 2.3, 1.0], l), [30.0, 100.0, -60.0], f);
-    let slave = arm(rods([1.5, 1.5, 0.8], l), [0.0, 90.0, -45.0], f);
-    PlantSpec {
-        gravity: G,
-        master,
-        slave,
-        hand: Hand {
-            impedance: Impedance::PAPER_HAND,
-            rest: x0(&master),
-            exogenous: ForceProfile::Zero,
-            rotation: RotationalImpedance {
-                damping: 0.5,
-                stiffness: 5.0,
-            },
-        },
-        environment: Environment::SpringDamper {
-            impedance: Impedance::PAPER_ENVIRONMENT,
-            rest: x0(&slave),
-            exogenous: ForceProfile::Zero,
-            rotation: RotationalImpedance {
-                damping: 20.0,
-                stiffness: 25.0,
-            },
-        },
-    }
+    arms::plant(
+        MASTER_Q_DEG,
+        SLAVE_Q_DEG,
+        friction.map_or(FRICTION, |f| [f; 3]),
+    )
 }
 
 /// No hand, no environment.

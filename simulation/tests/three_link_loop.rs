@@ -1,104 +1,32 @@
 //! The continuous closed loop for arms of three links in the task space `(x, y, φ)`, and the
 //! generic loop against the two-link closed form.
 //!
-//! The three-link arms are of the paper's kind (links of 0.5, 0.5 and 0.2 m; masses of the
+//! The three-link arms are of the paper's kind (links of 0.5, 0.5 and 0.3 m; masses of the
 //! paper's master and slave, as uniform rods) with nominal errors, the paper's Stribeck
 //! friction on every joint, the paper's hand and environment on `x, y` and a rotational
 //! spring–damper on `φ`; the gains are the paper's scalars times `I₃`.
 
 use nalgebra::{Vector2, Vector3};
 use teleop_core::{
-    CartesianArm, ControllerConfig, ControllerState, DobController, FilterCutoffs, Gains,
-    Measurement, PlanarArm, PlanarLink, Switches, TheoremReport,
+    ControllerConfig, ControllerState, DobController, FilterCutoffs, Gains, Measurement, PlanarArm,
+    PlanarLink, Switches, TheoremReport,
 };
 use teleop_sim::analytic_plant::AnalyticPlant;
 use teleop_sim::closed_loop::{
     Actuation, LoopSettings, LoopState, Mode, evaluate_continuous, run_continuous,
 };
-use teleop_sim::friction::{JointFriction, StribeckFriction};
 use teleop_sim::integrator::Integrator;
-use teleop_sim::interaction::{Environment, ForceProfile, Hand, Impedance, RotationalImpedance};
 use teleop_sim::plant::{ArmSpec, PlantSpec};
 use teleop_sim::scenario::Scenario;
 
-const G: f64 = 9.81;
-
-/// A wrist joint's friction: the paper's coefficients scaled by 1/10 (the wrist link is
-/// lighter; with the paper's `Fs/ε = 3500 N·m·s/rad` on its ≈ 0.02 kg·m² the stick regime
-/// would need steps below 1e-5 s).
-const WRIST: JointFriction = JointFriction {
-    coulomb: 0.049,
-    r#static: 0.35,
-    viscous: 0.015,
-    stribeck_velocity: 0.189,
-};
-
-fn rods(m: [f64; 3], l: [f64; 3]) -> [PlanarLink; 3] {
-    std::array::from_fn(|i| PlanarLink::uniform_rod(m[i], l[i]))
-}
-
-fn arm(links: [PlanarLink; 3], q_deg: [f64; 3]) -> ArmSpec<3, [PlanarLink; 3]> {
-    ArmSpec {
-        params: links,
-        payload: 0.0,
-        friction: StribeckFriction {
-            joints: [JointFriction::PAPER, JointFriction::PAPER, WRIST],
-            epsilon: 1e-3,
-        },
-        initial_q: Vector3::from_fn(|i, _| q_deg[i].to_radians()),
-        disturbance: Vector3::zeros(),
-    }
-}
+#[path = "support/three_link_arms.rs"]
+mod arms;
+use arms::{default_plant, gains3, nominal};
 
 /// The three-link plant and the nominal models (true masses and lengths off by 5–25 %).
 fn three_link() -> (PlantSpec<3, [PlanarLink; 3]>, PlanarArm<3>, PlanarArm<3>) {
-    let l = [0.5, 0.5, 0.3];
-    let master = arm(rods([2.3, 2.3, 1.0], l), [30.0, 100.0, -60.0]);
-    let slave = arm(rods([1.5, 1.5, 0.8], l), [0.0, 90.0, -45.0]);
-    let x0 = |a: &ArmSpec<3, [PlanarLink; 3]>| a.arm(G).forward_kinematics(&a.initial_q);
-    let spec = PlantSpec {
-        gravity: G,
-        master,
-        slave,
-        hand: Hand {
-            impedance: Impedance::PAPER_HAND,
-            rest: x0(&master),
-            exogenous: ForceProfile::Zero,
-            rotation: RotationalImpedance {
-                damping: 0.5,
-                stiffness: 5.0,
-            },
-        },
-        environment: Environment::SpringDamper {
-            impedance: Impedance::PAPER_ENVIRONMENT,
-            rest: x0(&slave),
-            exogenous: ForceProfile::Zero,
-            rotation: RotationalImpedance {
-                damping: 20.0,
-                stiffness: 25.0,
-            },
-        },
-    };
-    let nominal_m = PlanarArm::new(rods([2.82, 2.36, 1.2], [0.55, 0.52, 0.33]), G);
-    let nominal_s = PlanarArm::new(rods([1.16, 1.29, 0.65], [0.45, 0.52, 0.28]), G);
-    (spec, nominal_m, nominal_s)
-}
-
-/// The paper's scalar gains times `I₃`.
-fn gains3() -> Gains<3> {
-    let p = Gains::<2>::paper();
-    let s = |m: &nalgebra::Matrix2<f64>| nalgebra::Matrix3::identity() * m[(0, 0)];
-    Gains {
-        kmv: s(&p.kmv),
-        kmp: s(&p.kmp),
-        ksv: s(&p.ksv),
-        ksp: s(&p.ksp),
-        cmf: s(&p.cmf),
-        csf: s(&p.csf),
-        lm: s(&p.lm),
-        ls: s(&p.ls),
-        gamma: p.gamma,
-    }
+    let n = nominal();
+    (default_plant(), n.master, n.slave)
 }
 
 fn controller(observer: bool) -> DobController<3, PlanarArm<3>, PlanarArm<3>> {

@@ -11,10 +11,8 @@
 //! and environment on `x, y` and rotational spring–dampers on `φ`), with the acceleration
 //! terms off: with them on, those arms diverge in continuous mode (being fixed elsewhere).
 
-use nalgebra::Vector3;
 use teleop_core::{
-    CartesianArm, ControllerConfig, DobController, FilterCutoffs, FilterForm, Gains, PlanarArm,
-    PlanarLink, Switches,
+    ControllerConfig, DobController, FilterCutoffs, FilterForm, PlanarArm, Switches,
 };
 use teleop_sim::analytic_plant::AnalyticPlant;
 use teleop_sim::analytic_site::AnalyticSite;
@@ -23,95 +21,20 @@ use teleop_sim::closed_loop::{
     run_continuous, run_continuous_from, run_sampled, sampled_initial_state,
 };
 use teleop_sim::cosim::{Components, CosimSettings, Coupling, NativeSite, run};
-use teleop_sim::friction::{JointFriction, StribeckFriction};
 use teleop_sim::integrator::Integrator;
-use teleop_sim::interaction::{Environment, ForceProfile, Hand, Impedance, RotationalImpedance};
-use teleop_sim::plant::{ArmSpec, PlantSpec, Side};
+use teleop_sim::plant::{PlantSpec, Side};
 use teleop_sim::site::SiteSpec;
 
-const G: f64 = 9.81;
-
-/// The wrist joint's friction of `three_link_loop.rs`: the paper's coefficients over 10.
-const WRIST: JointFriction = JointFriction {
-    coulomb: 0.049,
-    r#static: 0.35,
-    viscous: 0.015,
-    stribeck_velocity: 0.189,
-};
-
-type Links = [PlanarLink; 3];
-
-fn rods(m: [f64; 3], l: [f64; 3]) -> Links {
-    std::array::from_fn(|i| PlanarLink::uniform_rod(m[i], l[i]))
-}
-
-fn arm(links: Links, q_deg: [f64; 3]) -> ArmSpec<3, Links> {
-    ArmSpec {
-        params: links,
-        payload: 0.0,
-        friction: StribeckFriction {
-            joints: [JointFriction::PAPER, JointFriction::PAPER, WRIST],
-            epsilon: 1e-3,
-        },
-        initial_q: Vector3::from_fn(|i, _| q_deg[i].to_radians()),
-        disturbance: Vector3::zeros(),
-    }
-}
+#[path = "support/three_link_arms.rs"]
+mod arms;
+use arms::{FRICTION, Links, MASTER_Q_DEG, gains3, nominal, plant};
 
 /// The plant and the nominal arms: both arms start in the same pose (`Δx = 0`; the links
 /// have the same lengths), so the commands at the start are moderate and the filters'
 /// initialization (at the first measurements) is no large transient; the arms then move under
 /// gravity against the nominal models' errors (5–25 %).
 fn three_link() -> (PlantSpec<3, Links>, NominalModels<3, PlanarArm<3>>) {
-    let l = [0.5, 0.5, 0.3];
-    let master = arm(rods([2.3, 2.3, 1.0], l), [30.0, 100.0, -60.0]);
-    let slave = arm(rods([1.5, 1.5, 0.8], l), [30.0, 100.0, -60.0]);
-    let x0 = |a: &ArmSpec<3, Links>| a.arm(G).forward_kinematics(&a.initial_q);
-    let spec = PlantSpec {
-        gravity: G,
-        master,
-        slave,
-        hand: Hand {
-            impedance: Impedance::PAPER_HAND,
-            rest: x0(&master),
-            exogenous: ForceProfile::Zero,
-            rotation: RotationalImpedance {
-                damping: 0.5,
-                stiffness: 5.0,
-            },
-        },
-        environment: Environment::SpringDamper {
-            impedance: Impedance::PAPER_ENVIRONMENT,
-            rest: x0(&slave),
-            exogenous: ForceProfile::Zero,
-            rotation: RotationalImpedance {
-                damping: 20.0,
-                stiffness: 25.0,
-            },
-        },
-    };
-    let nominal = NominalModels {
-        master: PlanarArm::new(rods([2.82, 2.36, 1.2], [0.55, 0.52, 0.33]), G),
-        slave: PlanarArm::new(rods([1.16, 1.29, 0.65], [0.45, 0.52, 0.28]), G),
-    };
-    (spec, nominal)
-}
-
-/// The paper's scalar gains times `I₃`.
-fn gains3() -> Gains<3> {
-    let p = Gains::<2>::paper();
-    let s = |m: &nalgebra::Matrix2<f64>| nalgebra::Matrix3::identity() * m[(0, 0)];
-    Gains {
-        kmv: s(&p.kmv),
-        kmp: s(&p.kmp),
-        ksv: s(&p.ksv),
-        ksp: s(&p.ksp),
-        cmf: s(&p.cmf),
-        csf: s(&p.csf),
-        lm: s(&p.lm),
-        ls: s(&p.ls),
-        gamma: p.gamma,
-    }
+    (plant(MASTER_Q_DEG, MASTER_Q_DEG, FRICTION), nominal())
 }
 
 /// The controller with the observers on and the acceleration terms off, and `filters`.
