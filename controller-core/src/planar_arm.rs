@@ -49,7 +49,7 @@ pub struct PlanarLink {
 
 impl PlanarLink {
     /// A point mass at the distal end of the link (Craig's model of Section IV).
-    pub fn point_mass(mass: f64, length: f64) -> Self {
+    pub const fn point_mass(mass: f64, length: f64) -> Self {
         Self {
             mass,
             length,
@@ -59,7 +59,7 @@ impl PlanarLink {
     }
 
     /// A uniform slender rod: centre of mass at mid-length, `I = m l² / 12`.
-    pub fn uniform_rod(mass: f64, length: f64) -> Self {
+    pub const fn uniform_rod(mass: f64, length: f64) -> Self {
         Self {
             mass,
             length,

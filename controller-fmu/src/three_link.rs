@@ -24,20 +24,34 @@ pub struct ThreeLink;
 
 /// Nominal master links: the paper's `m̂1m = 2.82 kg, l̂1m = 0.62 m`, `m̂2m = 2.36 kg,
 /// l̂2m = 0.56 m` as end point masses, and a wrist rod of 0.5 kg, 0.15 m.
-pub const NOMINAL_MASTER: [PlanarLink; LINKS] =
-    [point(2.82, 0.62), point(2.36, 0.56), rod(0.5, 0.15)];
+pub const NOMINAL_MASTER: [PlanarLink; LINKS] = [
+    PlanarLink::point_mass(2.82, 0.62),
+    PlanarLink::point_mass(2.36, 0.56),
+    PlanarLink::uniform_rod(0.5, 0.15),
+];
 
 /// Nominal slave links: the paper's `m̂1s = 1.16 kg, l̂1s = 0.38 m`, `m̂2s = 1.29 kg,
 /// l̂2s = 0.52 m`, and a wrist rod of 0.35 kg, 0.12 m.
-pub const NOMINAL_SLAVE: [PlanarLink; LINKS] =
-    [point(1.16, 0.38), point(1.29, 0.52), rod(0.35, 0.12)];
+pub const NOMINAL_SLAVE: [PlanarLink; LINKS] = [
+    PlanarLink::point_mass(1.16, 0.38),
+    PlanarLink::point_mass(1.29, 0.52),
+    PlanarLink::uniform_rod(0.35, 0.12),
+];
 
 /// True master links (the paper's 2.3 kg, 0.5 m twice, and a 0.4 kg, 0.15 m wrist rod): the
 /// arm the measurements come from, used only for the start values of the position inputs.
-pub const TRUE_MASTER: [PlanarLink; LINKS] = [point(2.3, 0.5), point(2.3, 0.5), rod(0.4, 0.15)];
+pub const TRUE_MASTER: [PlanarLink; LINKS] = [
+    PlanarLink::point_mass(2.3, 0.5),
+    PlanarLink::point_mass(2.3, 0.5),
+    PlanarLink::uniform_rod(0.4, 0.15),
+];
 
 /// True slave links (the paper's 1.5 kg, 0.5 m twice, and a 0.3 kg, 0.12 m wrist rod).
-pub const TRUE_SLAVE: [PlanarLink; LINKS] = [point(1.5, 0.5), point(1.5, 0.5), rod(0.3, 0.12)];
+pub const TRUE_SLAVE: [PlanarLink; LINKS] = [
+    PlanarLink::point_mass(1.5, 0.5),
+    PlanarLink::point_mass(1.5, 0.5),
+    PlanarLink::uniform_rod(0.3, 0.12),
+];
 
 /// Initial master joint positions `(30°, 135°, −75°)`: the paper's two-link pose with the
 /// wrist pointing up (`φ = 90°`) (rad).
@@ -48,26 +62,6 @@ pub const INITIAL_Q_MASTER: [f64; LINKS] = [30.0 * DEG, 135.0 * DEG, -75.0 * DEG
 pub const INITIAL_Q_SLAVE: [f64; LINKS] = [0.0, 90.0 * DEG, 15.0 * DEG];
 
 const DEG: f64 = std::f64::consts::PI / 180.0;
-
-/// A point mass at the link's end (`PlanarLink::point_mass`, as a constant).
-const fn point(mass: f64, length: f64) -> PlanarLink {
-    PlanarLink {
-        mass,
-        length,
-        com: length,
-        inertia: 0.0,
-    }
-}
-
-/// A uniform slender rod (`PlanarLink::uniform_rod`, as a constant): `I = m l² / 12`.
-const fn rod(mass: f64, length: f64) -> PlanarLink {
-    PlanarLink {
-        mass,
-        length,
-        com: length / 2.0,
-        inertia: mass * length * length / 12.0,
-    }
-}
 
 /// Every nominal parameter of one arm: per link `mass, length, com, inertia`.
 const NOMINAL_PARAMS: [NominalParam; 4 * LINKS] = {

@@ -34,33 +34,21 @@ pub type ThreeLinkSite = teleop_sim::analytic_site::AnalyticSite<LINKS, [PlanarL
 
 const DEG: f64 = std::f64::consts::PI / 180.0;
 
-/// A point mass at the link's end.
-const fn point(mass: f64, length: f64) -> PlanarLink {
-    PlanarLink {
-        mass,
-        length,
-        com: length,
-        inertia: 0.0,
-    }
-}
-
-/// A uniform slender rod: `I = m l² / 12` about its centre.
-const fn rod(mass: f64, length: f64) -> PlanarLink {
-    PlanarLink {
-        mass,
-        length,
-        com: length / 2.0,
-        inertia: mass * length * length / 12.0,
-    }
-}
-
 /// True master links: the paper's 2.3 kg, 0.5 m point masses twice and a 0.4 kg, 0.15 m
 /// wrist rod (the three-link controller FMU's `TRUE_MASTER`).
-pub const TRUE_MASTER: [PlanarLink; LINKS] = [point(2.3, 0.5), point(2.3, 0.5), rod(0.4, 0.15)];
+pub const TRUE_MASTER: [PlanarLink; LINKS] = [
+    PlanarLink::point_mass(2.3, 0.5),
+    PlanarLink::point_mass(2.3, 0.5),
+    PlanarLink::uniform_rod(0.4, 0.15),
+];
 
 /// True slave links: the paper's 1.5 kg, 0.5 m twice and a 0.3 kg, 0.12 m wrist rod
 /// (`TRUE_SLAVE` of the controller FMU).
-pub const TRUE_SLAVE: [PlanarLink; LINKS] = [point(1.5, 0.5), point(1.5, 0.5), rod(0.3, 0.12)];
+pub const TRUE_SLAVE: [PlanarLink; LINKS] = [
+    PlanarLink::point_mass(1.5, 0.5),
+    PlanarLink::point_mass(1.5, 0.5),
+    PlanarLink::uniform_rod(0.3, 0.12),
+];
 
 /// Initial master joint angles `(30°, 135°, −75°)` (rad; the controller FMU's).
 pub const INITIAL_Q_MASTER: [f64; LINKS] = [30.0 * DEG, 135.0 * DEG, -75.0 * DEG];

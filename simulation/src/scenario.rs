@@ -597,6 +597,42 @@ impl Scenario {
     }
 }
 
+/// `environment.kind = "compliant_wall"` of either arm family.
+fn compliant_wall<const N: usize>(
+    point: &Xy,
+    normal: &Xy,
+    stiffness: f64,
+    damping: f64,
+) -> Result<Environment<N>, ScenarioError> {
+    Ok(Environment::CompliantWall(Wall {
+        point: finite_xy("environment.point", point)?,
+        normal: unit_normal("environment.normal", normal)?,
+        stiffness: positive("environment.stiffness", stiffness)?,
+        damping: non_negative("environment.damping", damping)?,
+    }))
+}
+
+/// `environment.kind = "rigid_wall"` of either arm family: rapier's contact solver only.
+fn rigid_wall<const N: usize>(
+    sim: &SimulationSection,
+    point: &Xy,
+    normal: &Xy,
+) -> Result<Environment<N>, ScenarioError> {
+    if sim.plant != PlantKind::Rapier {
+        return Err(bad(
+            "environment.kind",
+            "rigid_wall needs plant = \"rapier\" (the analytic plant has no contact solver; \
+             use compliant_wall)",
+        ));
+    }
+    Ok(Environment::RigidWall(Wall {
+        point: finite_xy("environment.point", point)?,
+        normal: unit_normal("environment.normal", normal)?,
+        stiffness: 0.0,
+        damping: 0.0,
+    }))
+}
+
 fn positive(field: &str, v: f64) -> Result<f64, ScenarioError> {
     if v.is_finite() && v > 0.0 {
         Ok(v)
@@ -927,27 +963,8 @@ impl ScenarioFile {
                 normal,
                 stiffness,
                 damping,
-            } => Environment::CompliantWall(Wall {
-                point: finite_xy("environment.point", point)?,
-                normal: unit_normal("environment.normal", normal)?,
-                stiffness: positive("environment.stiffness", *stiffness)?,
-                damping: non_negative("environment.damping", *damping)?,
-            }),
-            EnvironmentSection::RigidWall { point, normal } => {
-                if sim.plant != PlantKind::Rapier {
-                    return Err(bad(
-                        "environment.kind",
-                        "rigid_wall needs plant = \"rapier\" (the analytic plant has no contact \
-                         solver; use compliant_wall)",
-                    ));
-                }
-                Environment::RigidWall(Wall {
-                    point: finite_xy("environment.point", point)?,
-                    normal: unit_normal("environment.normal", normal)?,
-                    stiffness: 0.0,
-                    damping: 0.0,
-                })
-            }
+            } => compliant_wall(point, normal, *stiffness, *damping)?,
+            EnvironmentSection::RigidWall { point, normal } => rigid_wall(sim, point, normal)?,
             EnvironmentSection::Free => Environment::Free,
         };
 
@@ -1611,27 +1628,8 @@ impl LinkScenarioFile {
                 normal,
                 stiffness,
                 damping,
-            } => Environment::CompliantWall(Wall {
-                point: finite_xy("environment.point", point)?,
-                normal: unit_normal("environment.normal", normal)?,
-                stiffness: positive("environment.stiffness", *stiffness)?,
-                damping: non_negative("environment.damping", *damping)?,
-            }),
-            LinkEnvironmentSection::RigidWall { point, normal } => {
-                if sim.plant != PlantKind::Rapier {
-                    return Err(bad(
-                        "environment.kind",
-                        "rigid_wall needs plant = \"rapier\" (the analytic plant has no contact \
-                         solver; use compliant_wall)",
-                    ));
-                }
-                Environment::RigidWall(Wall {
-                    point: finite_xy("environment.point", point)?,
-                    normal: unit_normal("environment.normal", normal)?,
-                    stiffness: 0.0,
-                    damping: 0.0,
-                })
-            }
+            } => compliant_wall(point, normal, *stiffness, *damping)?,
+            LinkEnvironmentSection::RigidWall { point, normal } => rigid_wall(sim, point, normal)?,
             LinkEnvironmentSection::Free => Environment::Free,
         };
         let g = &c.gains;
