@@ -34,9 +34,9 @@ pub const RUN_FILES: [&str; 6] = [
 pub const CONTACT_FILE: &str = "contact.png";
 
 /// Whether the scenario's environment is a wall (then [`CONTACT_FILE`] is drawn).
-pub fn has_wall(scenario: &Scenario) -> bool {
+pub fn has_wall<const N: usize>(environment: &teleop_sim::interaction::Environment<N>) -> bool {
     matches!(
-        scenario.plant.environment,
+        environment,
         teleop_sim::interaction::Environment::CompliantWall(_)
             | teleop_sim::interaction::Environment::RigidWall(_)
     )
@@ -45,7 +45,7 @@ pub fn has_wall(scenario: &Scenario) -> bool {
 /// The files a successful run of `scenario` writes.
 pub fn files_written(scenario: &Scenario) -> Vec<&'static str> {
     let mut f = RUN_FILES.to_vec();
-    if has_wall(scenario) {
+    if has_wall(&scenario.plant.environment) {
         f.push(CONTACT_FILE);
     }
     f
@@ -99,10 +99,7 @@ pub fn run_three_link_to_dir_then(
     write_csv_n(&traj, BufWriter::new(f)).map_err(CliError::io(&csv))?;
     write_json(&dir.join("summary.json"), &summary)?;
     figures::draw_run(dir, &scenario.file.name, &traj)?;
-    if matches!(
-        scenario.plant.environment,
-        teleop_sim::interaction::Environment::CompliantWall(_)
-    ) {
+    if has_wall(&scenario.plant.environment) {
         figures::draw_contact(dir, &scenario.file.name, &traj)?;
     }
     more(&traj)?;
@@ -144,7 +141,7 @@ pub fn run_to_dir_then(
     write_csv(&traj, BufWriter::new(f)).map_err(CliError::io(&csv))?;
     write_json(&dir.join("summary.json"), &summary)?;
     figures::draw_run(dir, &scenario.file.name, &traj)?;
-    if has_wall(scenario) {
+    if has_wall(&scenario.plant.environment) {
         figures::draw_contact(dir, &scenario.file.name, &traj)?;
     }
     more(&traj)?;
