@@ -11,7 +11,7 @@
 //! measurements of the same communication point (the native sampled loop, no extra delay).
 //! Ecos and libcosim transfer all connections at once (Jacobi), where the order is irrelevant.
 
-use crate::controller::{Config, NamedParameters, input_names, output_names, parameters};
+use crate::controller::{Config, NamedParameters, input_names_for, output_names_for, parameters};
 use crate::error::HostError;
 use std::path::{Path, PathBuf};
 use teleop_core::{CartesianArm, DobController, TwoLinkArm};
@@ -21,7 +21,7 @@ use teleop_sim::cosim::{
     Coupling, NativeSite, SiteComponent,
 };
 use teleop_sim::plant::Side;
-use teleop_sim::scenario::{PlantKind, Scenario};
+use teleop_sim::scenario::{PlantKind, Scenario, ThreeLinkScenario};
 use teleop_sim::site::Site;
 use teleop_ssp::{
     Component, Connection, ConnectionGroup, Connector, ConnectorKind, ConnectorType,
@@ -41,11 +41,22 @@ pub const PARAMETER_SET: &str = "scenario";
 /// The model identifier (and `.fmu` file stem) of the controller FMU.
 pub const CONTROLLER_FMU: &str = "dob_teleop";
 
+/// The model identifier (and `.fmu` file stem) of the three-link controller FMU.
+pub const CONTROLLER_FMU_3LINK: &str = "dob_teleop_3link";
+
 /// The model identifiers of the master and slave site FMUs for a plant backend.
 pub fn site_fmus(plant: PlantKind) -> [&'static str; 2] {
     match plant {
         PlantKind::Analytic => ["master_site", "slave_site"],
         PlantKind::Rapier => ["master_site_rapier", "slave_site_rapier"],
+    }
+}
+
+/// The model identifiers of the three-link master and slave site FMUs for a plant backend.
+pub fn site_fmus_3link(plant: PlantKind) -> [&'static str; 2] {
+    match plant {
+        PlantKind::Analytic => ["master_site_3link", "slave_site_3link"],
+        PlantKind::Rapier => ["master_site_rapier_3link", "slave_site_rapier_3link"],
     }
 }
 
@@ -83,8 +94,14 @@ pub fn command_name(actuation: Actuation) -> &'static str {
 
 /// The controller FMU's parameter values that reproduce a configuration, as SSP parameters.
 pub fn controller_parameters(config: &Config) -> Result<Vec<Parameter>, HostError> {
-    let (reals, booleans, enumerations) = parameters(config)?;
-    Ok(reals
+    Ok(ssp_parameters(parameters(config)?))
+}
+
+/// Named controller parameters ([`parameters`], [`crate::controller::planar_parameters`]) as
+/// SSP parameters: Reals, then Booleans, then Enumerations.
+pub fn ssp_parameters(named: NamedParameters) -> Vec<Parameter> {
+    let (reals, booleans, enumerations) = named;
+    reals
         .into_iter()
         .map(|(name, v)| Parameter {
             name,
@@ -99,20 +116,27 @@ pub fn controller_parameters(config: &Config) -> Result<Vec<Parameter>, HostErro
             name,
             value: ParameterValue::Integer(v),
         }))
-        .collect())
+        .collect()
 }
 
-/// The connections of the system under `actuation`, plant→controller first (module docs).
+/// The connections of the two-link system under `actuation`, plant→controller first (module
+/// docs).
 pub fn connections(actuation: Actuation) -> Vec<ConnectionGroup> {
+    connections_for(actuation, 2)
+}
+
+/// [`connections`] of a system of arms with `n` joints: the `6n` sensors per side, then the
+/// `n` command components per side.
+pub fn connections_for(actuation: Actuation, n: usize) -> Vec<ConnectionGroup> {
     let conn = |se: &str, sc: String, ee: &str, ec: String| Connection {
         start_element: se.into(),
         start_connector: sc,
         end_element: ee.into(),
         end_connector: ec,
     };
-    let mut measured = Vec::with_capacity(24);
+    let mut measured = Vec::with_capacity(12 * n);
     for (side, site) in [MASTER, SLAVE].into_iter().enumerate() {
-        for name in site_output_names(side).into_iter().take(12) {
+        for name in site_output_names_for(side, n).into_iter().take(6 * n) {
             measured.push(conn(
                 site,
                 name.clone(),
@@ -122,9 +146,9 @@ pub fn connections(actuation: Actuation) -> Vec<ConnectionGroup> {
         }
     }
     let cmd = command_name(actuation);
-    let mut commands = Vec::with_capacity(4);
+    let mut commands = Vec::with_capacity(2 * n);
     for site in [MASTER, SLAVE] {
-        for i in 1..=2 {
+        for i in 1..=n {
             commands.push(conn(
                 CONTROLLER,
                 format!("{site}.{cmd}[{i}]"),
@@ -166,6 +190,29 @@ pub struct SiteParameters {
     pub slave: Vec<Parameter>,
 }
 
+/// What a system structure is made of, for arms of any number of joints: what
+/// [`system_structure`] takes from a two-link scenario and [`three_link_system_structure`]
+/// from a three-link one.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SystemSpec<'a> {
+    /// The structure's name (the scenario's).
+    pub name: &'a str,
+    /// Joints per arm (and task coordinates).
+    pub joints: usize,
+    /// The controller FMU's model identifier.
+    pub controller_fmu: &'a str,
+    /// The master and slave site FMUs' model identifiers.
+    pub site_fmus: [&'a str; 2],
+    /// The controller's parameter values.
+    pub controller_parameters: Vec<Parameter>,
+    /// Which command the sites receive.
+    pub actuation: Actuation,
+    /// The default experiment's stop time (s).
+    pub duration: f64,
+    /// The default experiment's step, the controller period (s).
+    pub period: f64,
+}
+
 /// The system structure of a scenario: the three components with their connectors and
 /// parameter sets, the connections, and the default experiment (the scenario's duration, the
 /// controller period as the communication step).
@@ -173,7 +220,50 @@ pub fn system_structure(
     scenario: &Scenario,
     sites: &SiteParameters,
 ) -> Result<SystemStructure, HostError> {
-    let actuation = scenario.settings.actuation;
+    let s = &scenario.settings;
+    Ok(system_structure_of(
+        &SystemSpec {
+            name: &scenario.file.name,
+            joints: 2,
+            controller_fmu: CONTROLLER_FMU,
+            site_fmus: site_fmus(scenario.file.simulation.plant),
+            controller_parameters: controller_parameters(&scenario.controller)?,
+            actuation: s.actuation,
+            duration: s.duration,
+            period: s.controller_period,
+        },
+        sites,
+    ))
+}
+
+/// The system structure of a three-link scenario: [`system_structure`] with the three-link
+/// FMUs (`dob_teleop_3link`, `master_site_3link`, `slave_site_3link`) and their connectors
+/// `master.x[3]` etc.
+pub fn three_link_system_structure(
+    scenario: &ThreeLinkScenario,
+    sites: &SiteParameters,
+) -> Result<SystemStructure, HostError> {
+    let s = &scenario.settings;
+    Ok(system_structure_of(
+        &SystemSpec {
+            name: &scenario.file.name,
+            joints: 3,
+            controller_fmu: CONTROLLER_FMU_3LINK,
+            site_fmus: site_fmus_3link(scenario.file.simulation.plant),
+            controller_parameters: ssp_parameters(crate::controller::planar_parameters(
+                &scenario.controller,
+            )?),
+            actuation: s.actuation,
+            duration: s.duration,
+            period: s.controller_period,
+        },
+        sites,
+    ))
+}
+
+/// The system structure of `spec` (any number of joints) with the sites' parameter values.
+pub fn system_structure_of(spec: &SystemSpec<'_>, sites: &SiteParameters) -> SystemStructure {
+    let n = spec.joints;
     let real = |name: String, kind| Connector {
         name,
         kind,
@@ -187,38 +277,36 @@ pub fn system_structure(
     };
     let controller = Component {
         name: CONTROLLER.into(),
-        source: format!("resources/{CONTROLLER_FMU}.fmu"),
-        connectors: input_names()
+        source: format!("resources/{}.fmu", spec.controller_fmu),
+        connectors: input_names_for(n)
             .into_iter()
             .map(|n| real(n, ConnectorKind::Input))
             .chain(
-                output_names()
+                output_names_for(n)
                     .into_iter()
                     .map(|n| real(n, ConnectorKind::Output)),
             )
             .collect(),
-        parameters: set(&controller_parameters(&scenario.controller)?),
+        parameters: set(&spec.controller_parameters),
     };
-    let cmd = command_name(actuation);
-    let ids = site_fmus(scenario.file.simulation.plant);
+    let cmd = command_name(spec.actuation);
     let site = |side: usize, name: &str, parameters: &[Parameter]| Component {
         name: name.into(),
-        source: format!("resources/{}.fmu", ids[side]),
+        source: format!("resources/{}.fmu", spec.site_fmus[side]),
         // Only the connected command input: fmpy's readers miswire a declared input that has
         // no connection (hosts.md §2).
-        connectors: (1..=2)
+        connectors: (1..=n)
             .map(|i| real(format!("{cmd}[{i}]"), ConnectorKind::Input))
             .chain(
-                site_output_names(side)
+                site_output_names_for(side, n)
                     .into_iter()
                     .map(|n| real(n, ConnectorKind::Output)),
             )
             .collect(),
         parameters: set(parameters),
     };
-    let s = &scenario.settings;
-    Ok(SystemStructure {
-        name: scenario.file.name.clone(),
+    SystemStructure {
+        name: spec.name.to_owned(),
         description: "The DOB 4-channel bilateral teleoperation system as three FMI 2.0 \
                       co-simulation FMUs (controller, master site, slave site), written by \
                       teleop export-ssp from the scenario the structure is named after."
@@ -229,13 +317,13 @@ pub fn system_structure(
             site(0, MASTER, &sites.master),
             site(1, SLAVE, &sites.slave),
         ],
-        connections: connections(actuation),
+        connections: connections_for(spec.actuation, n),
         default_experiment: Some(DefaultExperiment {
             start_time: 0.0,
-            stop_time: s.duration,
-            step_size: s.controller_period,
+            stop_time: spec.duration,
+            step_size: spec.period,
         }),
-    })
+    }
 }
 
 /// Where the three FMUs are read from.
@@ -252,9 +340,17 @@ pub struct SystemFmus {
 impl SystemFmus {
     /// The packaged FMUs under `dir` (e.g. `target/fmu`) for a plant backend.
     pub fn packaged(dir: &Path, plant: PlantKind) -> Self {
-        let [m, s] = site_fmus(plant);
+        Self::packaged_as(dir, CONTROLLER_FMU, site_fmus(plant))
+    }
+
+    /// The packaged three-link FMUs under `dir` for a plant backend.
+    pub fn packaged_3link(dir: &Path, plant: PlantKind) -> Self {
+        Self::packaged_as(dir, CONTROLLER_FMU_3LINK, site_fmus_3link(plant))
+    }
+
+    fn packaged_as(dir: &Path, controller: &str, [m, s]: [&str; 2]) -> Self {
         Self {
-            controller: dir.join(format!("{CONTROLLER_FMU}.fmu")),
+            controller: dir.join(format!("{controller}.fmu")),
             master: dir.join(format!("{m}.fmu")),
             slave: dir.join(format!("{s}.fmu")),
         }
@@ -269,7 +365,17 @@ pub fn export(
     fmus: &SystemFmus,
     out: &Path,
 ) -> Result<(), HostError> {
-    let structure = system_structure(scenario, sites)?;
+    export_structure(&system_structure(scenario, sites)?, fmus, out)
+}
+
+/// Writes the `.ssp` of `structure` (any number of joints, e.g.
+/// [`three_link_system_structure`]) to `out`, its `.ssv` parameter sets and the three FMUs of
+/// `fmus` under `resources/`.
+pub fn export_structure(
+    structure: &SystemStructure,
+    fmus: &SystemFmus,
+    out: &Path,
+) -> Result<(), HostError> {
     for path in [&fmus.controller, &fmus.master, &fmus.slave] {
         if !path.is_file() {
             return Err(HostError::Argument {
@@ -281,7 +387,7 @@ pub fn export(
             });
         }
     }
-    teleop_ssp::write::write_package(out, &structure, |c| match c.name.as_str() {
+    teleop_ssp::write::write_package(out, structure, |c| match c.name.as_str() {
         CONTROLLER => fmus.controller.clone(),
         MASTER => fmus.master.clone(),
         _ => fmus.slave.clone(),

@@ -6,12 +6,15 @@
 use crate::table::{MAX_PROFILE_POINTS, enum_value};
 use modeldesc::Start;
 use nalgebra::Vector2;
+use teleop_core::{PlanarLink, TwoLinkParams, Vector};
+use teleop_sim::friction::JointFriction;
 use teleop_sim::integrator::Integrator;
-use teleop_sim::interaction::{Environment, ForceProfile};
+use teleop_sim::interaction::{Environment, ForceProfile, RotationalImpedance};
 use teleop_sim::plant::{ArmSpec, Side};
 use teleop_sim::scenario::{
-    EnvironmentSection, FrictionSchemeName, RestName, RestPosition, Scenario,
+    EnvironmentSection, FrictionSchemeName, RapierSection, RestName, RestPosition, Scenario,
 };
+use teleop_sim::site::{SiteInteraction, SiteSpec};
 
 /// The site's simulation backend.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -55,24 +58,62 @@ impl Out {
     }
 }
 
-fn arm(o: &mut Out, gravity: f64, a: &ArmSpec) {
+/// How an arm's true parameters are written as start values: the two-link point masses
+/// (`arm.m1` … `arm.l2`) or a link list (`arm.link[i].mass|length|com|inertia`).
+pub(crate) trait ArmStartValues {
+    /// Appends the arm's parameters, by variable name.
+    fn write(&self, o: &mut Out);
+}
+
+impl ArmStartValues for TwoLinkParams {
+    fn write(&self, o: &mut Out) {
+        o.real("arm.m1", self.m1);
+        o.real("arm.m2", self.m2);
+        o.real("arm.l1", self.l1);
+        o.real("arm.l2", self.l2);
+    }
+}
+
+impl<const N: usize> ArmStartValues for [PlanarLink; N] {
+    fn write(&self, o: &mut Out) {
+        for (i, l) in self.iter().enumerate() {
+            let name = |f: &str| format!("arm.link[{}].{f}", i + 1);
+            o.real(name("mass"), l.mass);
+            o.real(name("length"), l.length);
+            o.real(name("com"), l.com);
+            o.real(name("inertia"), l.inertia);
+        }
+    }
+}
+
+fn arm<const N: usize, P: ArmStartValues>(o: &mut Out, gravity: f64, a: &ArmSpec<N, P>) {
     o.real("gravity", gravity);
-    o.real("arm.m1", a.params.m1);
-    o.real("arm.m2", a.params.m2);
-    o.real("arm.l1", a.params.l1);
-    o.real("arm.l2", a.params.l2);
+    a.params.write(o);
     o.real("arm.payload", a.payload);
-    o.xy("arm.disturbance", &a.disturbance);
-    o.xy("arm.initialQ", &a.initial_q);
+    o.vector("arm.disturbance", &a.disturbance);
+    o.vector("arm.initialQ", &a.initial_q);
     let j = &a.friction.joints;
-    o.arr("friction.coulomb", &[j[0].coulomb, j[1].coulomb]);
-    o.arr("friction.static", &[j[0].r#static, j[1].r#static]);
-    o.arr("friction.viscous", &[j[0].viscous, j[1].viscous]);
-    o.arr(
+    let per_joint = |f: fn(&JointFriction) -> f64| Vector::<N>::from_fn(|i, _| f(&j[i]));
+    o.vector("friction.coulomb", &per_joint(|f| f.coulomb));
+    o.vector("friction.static", &per_joint(|f| f.r#static));
+    o.vector("friction.viscous", &per_joint(|f| f.viscous));
+    o.vector(
         "friction.stribeckVelocity",
-        &[j[0].stribeck_velocity, j[1].stribeck_velocity],
+        &per_joint(|f| f.stribeck_velocity),
     );
     o.real("friction.epsilon", a.friction.epsilon);
+}
+
+/// The rotational spring-damper on `φ` (three links and more; two-link tables have no such
+/// variables).
+fn rotation<const N: usize>(o: &mut Out, prefix: &str, r: &RotationalImpedance) {
+    if N < 3 {
+        return;
+    }
+    o.real(format!("{prefix}.rotation.damping"), r.damping);
+    o.real(format!("{prefix}.rotation.stiffness"), r.stiffness);
+    // A rotational inertia of the hand / environment (branch n3-inertia) goes here, as
+    // `{prefix}.rotation.inertia`, with its variable in `table::rotation`.
 }
 
 /// Every parameter of a profile block: the chosen kind's values, zeros for the others.
@@ -145,7 +186,30 @@ pub(crate) fn profile(o: &mut Out, prefix: &str, p: &ForceProfile) -> Result<(),
     Ok(())
 }
 
-fn rest_kind(r: &RestPosition) -> &'static str {
+/// A site FMU's backend and its settings, as start values take them.
+#[derive(Debug, Clone, Copy)]
+pub enum BackendValues<'a> {
+    /// The analytic backend: the integrator, its internal step (s) and the W-method's
+    /// tolerance (`simulation.tolerance`, written whatever the integrator).
+    Analytic {
+        /// The integrator.
+        integrator: Integrator,
+        /// Internal step (s).
+        step: f64,
+        /// `integrator.tolerance`.
+        tolerance: f64,
+    },
+    /// The rapier backend: its internal step (s) and the scenario's `[rapier]`.
+    Rapier {
+        /// Internal step (s).
+        step: f64,
+        /// `[rapier]` of the scenario.
+        rapier: &'a RapierSection,
+    },
+}
+
+/// `"initial"` or `"point"`: how a scenario gives a spring's rest position.
+pub fn rest_kind(r: &RestPosition) -> &'static str {
     match r {
         RestPosition::Named(RestName::Initial) => "initial",
         RestPosition::Point(_) => "point",
@@ -162,31 +226,57 @@ pub fn start_values(
     side: Side,
     backend: Backend,
 ) -> Result<Vec<(String, Start)>, String> {
-    let plant = &scenario.plant;
+    let rest = match side {
+        Side::Master => rest_kind(&scenario.file.hand.rest),
+        Side::Slave => match &scenario.file.environment {
+            EnvironmentSection::SpringDamper { rest, .. } => rest_kind(rest),
+            _ => "point",
+        },
+    };
+    let backend = match backend {
+        Backend::Analytic => BackendValues::Analytic {
+            integrator: scenario.settings.integrator,
+            step: scenario.settings.step,
+            tolerance: scenario.file.simulation.tolerance,
+        },
+        Backend::Rapier => BackendValues::Rapier {
+            step: scenario.settings.step,
+            rapier: &scenario.file.rapier,
+        },
+    };
+    site_start_values(&SiteSpec::of(&scenario.plant, side), rest, &backend)
+}
+
+/// The start value of every parameter of a site FMU of any arm (`N` joints, parameters `P`)
+/// that simulates `spec`, by variable name, in the table's order: the one mapping behind
+/// [`start_values`] (two links) and the three-link FMUs' (`crate::three_link`). `rest` is
+/// `"initial"` or `"point"` ([`rest_kind`]) for the hand's or the spring-damper
+/// environment's rest (a wall or free space has none: give `"point"`). Unused parameters
+/// get 0; fails, naming the field, for what the FMU cannot represent.
+pub(crate) fn site_start_values<const N: usize, P: ArmStartValues>(
+    spec: &SiteSpec<N, P>,
+    rest: &str,
+    backend: &BackendValues<'_>,
+) -> Result<Vec<(String, Start)>, String> {
     let mut o = Out(Vec::new());
-    match side {
-        Side::Master => {
-            arm(&mut o, plant.gravity, &plant.master);
-            let h = &plant.hand;
+    arm(&mut o, spec.gravity, &spec.arm);
+    match &spec.interaction {
+        SiteInteraction::Hand(h) => {
             o.real("hand.mass", h.impedance.mass);
             o.real("hand.damping", h.impedance.damping);
             o.real("hand.stiffness", h.impedance.stiffness);
-            o.enumeration(
-                "hand.rest.kind",
-                "RestKind",
-                rest_kind(&scenario.file.hand.rest),
-            );
-            o.xy("hand.rest", &h.rest);
+            o.enumeration("hand.rest.kind", "RestKind", rest);
+            o.vector("hand.rest", &h.rest);
             profile(&mut o, "hand.exogenous", &h.exogenous)?;
+            rotation::<N>(&mut o, "hand", &h.rotation);
         }
-        Side::Slave => {
-            arm(&mut o, plant.gravity, &plant.slave);
-            let (kind, mass, damping, stiffness, rest, exo) = match &plant.environment {
+        SiteInteraction::Environment(environment) => {
+            let (kind, mass, damping, stiffness, rest_point, exo, rot) = match environment {
                 Environment::SpringDamper {
                     impedance,
                     rest,
                     exogenous,
-                    ..
+                    rotation,
                 } => (
                     "spring_damper",
                     impedance.mass,
@@ -194,37 +284,30 @@ pub fn start_values(
                     impedance.stiffness,
                     *rest,
                     exogenous.clone(),
+                    *rotation,
                 ),
-                Environment::CompliantWall(_) => (
-                    "compliant_wall",
+                other => (
+                    match other {
+                        Environment::CompliantWall(_) => "compliant_wall",
+                        Environment::RigidWall(_) => "rigid_wall",
+                        _ => "free",
+                    },
                     0.0,
                     0.0,
                     0.0,
-                    Vector2::zeros(),
+                    Vector::<N>::zeros(),
                     ForceProfile::Zero,
+                    RotationalImpedance::NONE,
                 ),
-                Environment::RigidWall(_) => (
-                    "rigid_wall",
-                    0.0,
-                    0.0,
-                    0.0,
-                    Vector2::zeros(),
-                    ForceProfile::Zero,
-                ),
-                Environment::Free => ("free", 0.0, 0.0, 0.0, Vector2::zeros(), ForceProfile::Zero),
             };
             o.enumeration("environment.kind", "EnvironmentKind", kind);
             o.real("environment.mass", mass);
             o.real("environment.damping", damping);
             o.real("environment.stiffness", stiffness);
-            let rk = match &scenario.file.environment {
-                EnvironmentSection::SpringDamper { rest, .. } => rest_kind(rest),
-                _ => "point",
-            };
-            o.enumeration("environment.rest.kind", "RestKind", rk);
-            o.xy("environment.rest", &rest);
+            o.enumeration("environment.rest.kind", "RestKind", rest);
+            o.vector("environment.rest", &rest_point);
             profile(&mut o, "environment.exogenous", &exo)?;
-            let wall = match &plant.environment {
+            let wall = match environment {
                 Environment::CompliantWall(w) | Environment::RigidWall(w) => *w,
                 _ => teleop_sim::interaction::Wall {
                     point: Vector2::zeros(),
@@ -237,21 +320,25 @@ pub fn start_values(
             o.xy("environment.wall.normal", &wall.normal);
             o.real("environment.wall.stiffness", wall.stiffness);
             o.real("environment.wall.damping", wall.damping);
+            rotation::<N>(&mut o, "environment", &rot);
         }
     }
-    match backend {
-        Backend::Analytic => {
-            let kind = match scenario.settings.integrator {
+    match *backend {
+        BackendValues::Analytic {
+            integrator,
+            step,
+            tolerance,
+        } => {
+            let kind = match integrator {
                 Integrator::Rk4 => "rk4",
                 Integrator::Rosenbrock { .. } => "rosenbrock",
             };
             o.enumeration("integrator.kind", "IntegratorKind", kind);
-            o.real("integrator.step", scenario.settings.step);
-            o.real("integrator.tolerance", scenario.file.simulation.tolerance);
+            o.real("integrator.step", step);
+            o.real("integrator.tolerance", tolerance);
         }
-        Backend::Rapier => {
-            let r = &scenario.file.rapier;
-            o.real("integrator.step", scenario.settings.step);
+        BackendValues::Rapier { step, rapier: r } => {
+            o.real("integrator.step", step);
             o.integer("rapier.substeps", r.substeps)?;
             o.integer("rapier.solverIterations", r.solver_iterations)?;
             let scheme = match r.friction_scheme {

@@ -12,8 +12,8 @@
 //! rotational spring-dampers on `φ` for the hand and the environment.
 
 use crate::build::{ParameterValues, Reader, site_spec_with};
-use crate::start_values::{Out, profile};
-use crate::table::{Table, enum_value};
+use crate::start_values::{BackendValues, rest_kind, site_start_values};
+use crate::table::Table;
 use modeldesc::Start;
 use teleop_core::{CartesianArm, PlanarLink, Vector};
 use teleop_sim::arm_model::ArmParameters;
@@ -21,6 +21,7 @@ use teleop_sim::friction::{JointFriction, StribeckFriction};
 use teleop_sim::integrator::Integrator;
 use teleop_sim::interaction::{Environment, Hand, RotationalImpedance};
 use teleop_sim::plant::{ArmSpec, Side};
+use teleop_sim::scenario::{LinkEnvironmentSection, ThreeLinkScenario};
 use teleop_sim::site::{SiteInteraction, SiteSpec};
 
 /// Number of links.
@@ -155,83 +156,42 @@ pub fn default_site(side: Side) -> ThreeLinkSite {
         .unwrap_or_else(|e| panic!("the default three-link {side:?} site: {e}"))
 }
 
-/// The start value of every parameter of the three-link FMU of `side`, by name.
+/// The start value of every parameter of the three-link FMU of `side`, by name: the
+/// default site through the one mapping of every site FMU.
 pub(crate) fn start_values(side: Side) -> Vec<(String, Start)> {
-    let spec = default_spec(side);
-    let paper = crate::table::paper();
-    let mut o = Out(Vec::new());
-    o.real("gravity", spec.gravity);
-    for (i, l) in spec.arm.params.iter().enumerate() {
-        let name = |f: &str| format!("arm.link[{}].{f}", i + 1);
-        o.real(name("mass"), l.mass);
-        o.real(name("length"), l.length);
-        o.real(name("com"), l.com);
-        o.real(name("inertia"), l.inertia);
-    }
-    o.real("arm.payload", spec.arm.payload);
-    o.vector("arm.disturbance", &spec.arm.disturbance);
-    o.vector("arm.initialQ", &spec.arm.initial_q);
-    let j = &spec.arm.friction.joints;
-    let per_joint = |f: fn(&JointFriction) -> f64| Vector::<LINKS>::from_fn(|i, _| f(&j[i]));
-    o.vector("friction.coulomb", &per_joint(|f| f.coulomb));
-    o.vector("friction.static", &per_joint(|f| f.r#static));
-    o.vector("friction.viscous", &per_joint(|f| f.viscous));
-    o.vector(
-        "friction.stribeckVelocity",
-        &per_joint(|f| f.stribeck_velocity),
-    );
-    o.real("friction.epsilon", spec.arm.friction.epsilon);
-    let rest = |o: &mut Out, prefix: &str, rest: &Vector<LINKS>| {
-        o.enumeration(format!("{prefix}.rest.kind"), "RestKind", "initial");
-        o.vector(&format!("{prefix}.rest"), rest);
+    let (integrator, step) = default_integrator();
+    let backend = BackendValues::Analytic {
+        integrator,
+        step,
+        tolerance: crate::table::paper().file.simulation.tolerance,
     };
-    let rotation = |o: &mut Out, prefix: &str, r: &RotationalImpedance| {
-        o.real(format!("{prefix}.rotation.damping"), r.damping);
-        o.real(format!("{prefix}.rotation.stiffness"), r.stiffness);
+    site_start_values(&default_spec(side), "initial", &backend)
+        .unwrap_or_else(|e| panic!("the default three-link {side:?} site: {e}"))
+}
+
+/// The start value of every parameter of the three-link site FMU of `side` for a
+/// three-link scenario, by variable name (the two-link [`crate::start_values()`] for
+/// three links): the scenario's arms, hand or environment with its rotational
+/// spring-damper, integrator and step. Fails, naming the field, for what the FMU cannot
+/// represent (a piecewise-linear profile of more than
+/// [`crate::table::MAX_PROFILE_POINTS`] points).
+pub fn scenario_start_values(
+    scenario: &ThreeLinkScenario,
+    side: Side,
+) -> Result<Vec<(String, Start)>, String> {
+    let rest = match side {
+        Side::Master => rest_kind(&scenario.file.hand.rest),
+        Side::Slave => match &scenario.file.environment {
+            LinkEnvironmentSection::SpringDamper { rest, .. } => rest_kind(rest),
+            _ => "point",
+        },
     };
-    match &spec.interaction {
-        SiteInteraction::Hand(h) => {
-            o.real("hand.mass", h.impedance.mass);
-            o.real("hand.damping", h.impedance.damping);
-            o.real("hand.stiffness", h.impedance.stiffness);
-            rest(&mut o, "hand", &h.rest);
-            profile(&mut o, "hand.exogenous", &h.exogenous).expect("a paper hand profile");
-            rotation(&mut o, "hand", &h.rotation);
-        }
-        SiteInteraction::Environment(Environment::SpringDamper {
-            impedance,
-            rest: r,
-            exogenous,
-            rotation: rot,
-        }) => {
-            o.enumeration("environment.kind", "EnvironmentKind", "spring_damper");
-            o.real("environment.mass", impedance.mass);
-            o.real("environment.damping", impedance.damping);
-            o.real("environment.stiffness", impedance.stiffness);
-            rest(&mut o, "environment", r);
-            profile(&mut o, "environment.exogenous", exogenous).expect("a paper profile");
-            // The wall's parameters, unused by a spring-damper, as the two-link FMU's.
-            o.real("environment.wall.point[1]", 0.0);
-            o.real("environment.wall.point[2]", 0.0);
-            o.real("environment.wall.normal[1]", 1.0);
-            o.real("environment.wall.normal[2]", 0.0);
-            o.real("environment.wall.stiffness", 0.0);
-            o.real("environment.wall.damping", 0.0);
-            rotation(&mut o, "environment", rot);
-        }
-        SiteInteraction::Environment(_) => unreachable!("the default is a spring-damper"),
-    }
-    let kind = match paper.settings.integrator {
-        Integrator::Rk4 => "rk4",
-        Integrator::Rosenbrock { .. } => "rosenbrock",
+    let backend = BackendValues::Analytic {
+        integrator: scenario.settings.integrator,
+        step: scenario.settings.step,
+        tolerance: scenario.file.simulation.tolerance,
     };
-    o.0.push((
-        "integrator.kind".into(),
-        Start::Enumeration(enum_value("IntegratorKind", kind)),
-    ));
-    o.real("integrator.step", paper.settings.step);
-    o.real("integrator.tolerance", paper.file.simulation.tolerance);
-    o.0
+    site_start_values(&SiteSpec::of(&scenario.plant, side), rest, &backend)
 }
 
 /// The three-link site specification the parameters define, or why there is none (naming

@@ -330,3 +330,51 @@ fn the_default_sites_settle_over_the_default_experiment() {
         assert!(s.qd.norm() < 1e-2, "{side:?}: qd = {:?}", s.qd);
     }
 }
+
+/// A three-link scenario maps onto every parameter of each three-link table (and nothing
+/// else), and the site the FMU builds from those values is the scenario's own site
+/// (`SiteSpec::of` of its plant): the arms link by link, friction per joint, the hand and
+/// the environment with their rotational spring-dampers and rests, for
+/// `scenarios/three-link.toml` and its variant with explicit rest points.
+#[test]
+fn a_three_link_scenario_maps_onto_the_site_it_describes() {
+    use plant_fmu::build::ParameterValues;
+    use plant_fmu::table::{Arms, build_for};
+    use std::collections::BTreeSet;
+    let text = include_str!("../../scenarios/three-link.toml");
+    let pointed = text
+        .replacen("rest = \"initial\"", "rest = [0.5, 0.6]", 1)
+        .replacen("rest = \"initial\"", "rest = [0.7, 0.1]", 1);
+    assert_ne!(pointed, text);
+    for text in [text, pointed.as_str()] {
+        let scenario = teleop_sim::scenario::ThreeLinkScenario::parse(text).unwrap();
+        for side in [Side::Master, Side::Slave] {
+            let table = build_for(side, plant_fmu::Backend::Analytic, Arms::ThreeLink);
+            let mapped = three_link::scenario_start_values(&scenario, side).unwrap();
+            let names: BTreeSet<&str> = mapped.iter().map(|(n, _)| n.as_str()).collect();
+            let params: BTreeSet<&str> = table
+                .description
+                .variables()
+                .iter()
+                .filter(|v| v.causality == Causality::Parameter)
+                .map(|v| v.name.as_str())
+                .collect();
+            assert_eq!(params, names, "{side:?}");
+            assert_eq!(mapped.len(), names.len(), "no name mapped twice");
+            let mut values = ParameterValues::start(&table);
+            for (name, v) in &mapped {
+                match v {
+                    Start::Real(x) => values.reals[table.real(name)] = *x,
+                    Start::Integer(k) | Start::Enumeration(k) => values.ints[table.int(name)] = *k,
+                    other => panic!("{name}: {other:?}"),
+                }
+            }
+            let spec = three_link::site_spec(&table, &values).unwrap();
+            assert_eq!(
+                spec,
+                teleop_sim::site::SiteSpec::of(&scenario.plant, side),
+                "{side:?}"
+            );
+        }
+    }
+}

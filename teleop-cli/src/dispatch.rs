@@ -54,7 +54,9 @@ pub fn simulate(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<Trajector
 /// Runs a three-link scenario: continuous mode with the native controller on the analytic
 /// plant in one ODE; sampled mode with the native controller on either plant in
 /// `run_sampled`; the controller FMU or another coupling over the analytic sites in the
-/// co-simulation master (`run_parts`). The site FMUs are two-link only for now (issue 10).
+/// co-simulation master (`run_parts`); the site FMUs (`master_site_3link`,
+/// `slave_site_3link`, parameters from `plant_fmu::three_link::scenario_start_values`) in the
+/// co-simulation master too, with the native controller or its FMU.
 pub fn simulate_three_link(
     s: &ThreeLinkScenario,
     progress: &mut dyn FnMut(f64),
@@ -78,19 +80,33 @@ pub fn simulate_three_link(
         master: s.controller.master,
         slave: s.controller.slave,
     };
-    if sim.sites == SitesKind::Fmu {
+    let native_sites = sim.sites == SitesKind::Native;
+    if !native_sites && sim.plant == PlantKind::Rapier {
         return Err(CliError::Scenario(format!(
-            "{}: simulation.sites = \"fmu\" is two-link only for now (issue 10: the three-link \
-             site FMUs exist, the scenario → site-parameter mapping does not yet)",
+            "{}: simulation.sites = \"fmu\" with simulation.plant = \"rapier\" needs the \
+             three-link rapier site FMUs, which do not exist yet (issue 10); the analytic \
+             three-link site FMUs run with plant = \"analytic\"",
             s.file.name
         )));
     }
+    let site_parameters = if native_sites {
+        None
+    } else {
+        Some(crate::export::three_link_site_parameters(s)?)
+    };
+    let [master_fmu, slave_fmu] = fmu_host::system::site_fmus_3link(sim.plant);
+    let site_paths = [
+        fmu_path(sim.master_site_fmu.as_deref(), master_fmu),
+        fmu_path(sim.slave_site_fmu.as_deref(), slave_fmu),
+    ];
     let coupling = sim.coupling();
     match (s.settings.mode, coupling, sim.plant, sim.controller) {
-        (Mode::Continuous, _, PlantKind::Analytic, ControllerKind::Native) => {
+        (Mode::Continuous, _, PlantKind::Analytic, ControllerKind::Native) if native_sites => {
             teleop_sim::run::run_three_link(s, progress).map_err(sim_err)
         }
-        (Mode::Sampled, Coupling::Sampled, PlantKind::Analytic, ControllerKind::Native) => {
+        (Mode::Sampled, Coupling::Sampled, PlantKind::Analytic, ControllerKind::Native)
+            if native_sites =>
+        {
             teleop_sim::run::run_three_link(s, progress).map_err(sim_err)
         }
         (Mode::Sampled, Coupling::Sampled, PlantKind::Rapier, ControllerKind::Native) => {
@@ -116,38 +132,58 @@ pub fn simulate_three_link(
              co-simulation master)",
             s.file.name
         ))),
-        // The controller FMU, or another coupling: the co-simulation master over the
-        // analytic sites, as for two links.
+        // The controller FMU, the site FMUs or another coupling: the co-simulation master
+        // over the analytic sites or their FMUs, as for two links.
         (_, coupling, PlantKind::Analytic, kind) => {
-            let site = |side| {
-                AnalyticSite::<3, teleop_sim::scenario::Links3>::new(
+            let path = fmu_path(sim.fmu.as_deref(), fmu_host::system::CONTROLLER_FMU_3LINK);
+            let needed = (kind == ControllerKind::Fmu)
+                .then_some(&path)
+                .into_iter()
+                .chain(
+                    site_parameters
+                        .as_ref()
+                        .map(|_| &site_paths)
+                        .into_iter()
+                        .flatten(),
+                );
+            for p in needed {
+                if !p.is_file() {
+                    return Err(CliError::Io {
+                        path: p.clone(),
+                        source: std::io::Error::new(
+                            std::io::ErrorKind::NotFound,
+                            "no such FMU (package the FMUs with `cargo xtask package`)",
+                        ),
+                    });
+                }
+            }
+            let site = |side| match &site_parameters {
+                Some(p) => {
+                    let (path, parameters) = match side {
+                        Side::Master => (&site_paths[0], &p.master),
+                        Side::Slave => (&site_paths[1], &p.slave),
+                    };
+                    Ok(SitePart::Fmu {
+                        path: path.as_path(),
+                        parameters: parameters.as_slice(),
+                    })
+                }
+                None => AnalyticSite::<3, teleop_sim::scenario::Links3>::new(
                     &SiteSpec::of(&s.plant, side),
                     s.settings.integrator,
                     s.settings.step,
                 )
                 .map(SitePart::native)
-                .map_err(|e| sim_err(SimError::Plant(e)))
+                .map_err(|e| sim_err(SimError::Plant(e))),
             };
-            let path = fmu_path(sim.fmu.as_deref(), "dob_teleop_3link");
             let controller = match kind {
                 ControllerKind::Native => ControllerPart::Native(controller()?),
-                ControllerKind::Fmu => {
-                    if !path.is_file() {
-                        return Err(CliError::Io {
-                            path,
-                            source: std::io::Error::new(
-                                std::io::ErrorKind::NotFound,
-                                "no such FMU (package the FMUs with `cargo xtask package`)",
-                            ),
-                        });
-                    }
-                    ControllerPart::Fmu {
-                        path: &path,
-                        parameters: fmu_host::controller::planar_parameters(&s.controller)
-                            .map_err(|e| host_err(scenario(), e))?,
-                        instance_name: &s.file.name,
-                    }
-                }
+                ControllerKind::Fmu => ControllerPart::Fmu {
+                    path: &path,
+                    parameters: fmu_host::controller::planar_parameters(&s.controller)
+                        .map_err(|e| host_err(scenario(), e))?,
+                    instance_name: &s.file.name,
+                },
             };
             let grid = SystemGrid {
                 duration: s.settings.duration,

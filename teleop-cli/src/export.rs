@@ -8,7 +8,7 @@ use modeldesc::variable::Start;
 use plant_fmu::Backend;
 use std::path::Path;
 use teleop_sim::plant::Side;
-use teleop_sim::scenario::{PlantKind, Scenario};
+use teleop_sim::scenario::{PlantKind, Scenario, ThreeLinkScenario};
 use teleop_ssp::{Parameter, ParameterValue};
 
 /// The site FMUs' start values for a scenario as SSP parameters (an Enumeration is set as
@@ -18,8 +18,22 @@ pub fn site_parameters(s: &Scenario) -> Result<SiteParameters, CliError> {
         PlantKind::Analytic => Backend::Analytic,
         PlantKind::Rapier => Backend::Rapier,
     };
+    let side = |side: Side| plant_fmu::start_values(s, side, backend);
+    as_parameters(side)
+}
+
+/// [`site_parameters`] of a three-link scenario: the start values of the three-link site
+/// FMUs (`master_site_3link`, `slave_site_3link`).
+pub fn three_link_site_parameters(s: &ThreeLinkScenario) -> Result<SiteParameters, CliError> {
+    as_parameters(|side| plant_fmu::three_link::scenario_start_values(s, side))
+}
+
+/// Both sides' start values as SSP parameters.
+fn as_parameters(
+    values: impl Fn(Side) -> Result<Vec<(String, Start)>, String>,
+) -> Result<SiteParameters, CliError> {
     let side = |side: Side| -> Result<Vec<Parameter>, CliError> {
-        Ok(plant_fmu::start_values(s, side, backend)
+        Ok(values(side)
             .map_err(CliError::Scenario)?
             .into_iter()
             .map(|(name, start)| Parameter {
@@ -44,4 +58,26 @@ pub fn export_ssp(s: &Scenario, fmu_dir: &Path, out: &Path) -> Result<(), CliErr
     let sites = site_parameters(s)?;
     let fmus = SystemFmus::packaged(fmu_dir, s.file.simulation.plant);
     export(s, &sites, &fmus, out).map_err(|e| CliError::Export(e.to_string()))
+}
+
+/// [`export_ssp`] of a three-link scenario: the three-link FMUs (`dob_teleop_3link`,
+/// `master_site_3link`, `slave_site_3link`) read from `fmu_dir`.
+pub fn export_three_link_ssp(
+    s: &ThreeLinkScenario,
+    fmu_dir: &Path,
+    out: &Path,
+) -> Result<(), CliError> {
+    if s.file.simulation.plant == PlantKind::Rapier {
+        return Err(CliError::Scenario(format!(
+            "{}: simulation.plant = \"rapier\": the three-link rapier site FMUs do not exist \
+             yet (issue 10); the analytic three-link system exports with plant = \"analytic\"",
+            s.file.name
+        )));
+    }
+    let sites = three_link_site_parameters(s)?;
+    let fmus = SystemFmus::packaged_3link(fmu_dir, s.file.simulation.plant);
+    let structure = fmu_host::system::three_link_system_structure(s, &sites)
+        .map_err(|e| CliError::Export(e.to_string()))?;
+    fmu_host::system::export_structure(&structure, &fmus, out)
+        .map_err(|e| CliError::Export(e.to_string()))
 }

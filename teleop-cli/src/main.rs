@@ -332,14 +332,7 @@ fn execute(cli: Cli) -> Result<(), CliError> {
                         Ok(())
                     })?;
                     print!("{}", report::run_table(&summary));
-                    let mut f = outputs::RUN_FILES.to_vec();
-                    if matches!(
-                        s.plant.environment,
-                        teleop_sim::interaction::Environment::CompliantWall(_)
-                    ) {
-                        f.push(outputs::CONTACT_FILE);
-                    }
-                    f
+                    outputs::files_written_three_link(s)
                 }
             };
             print!("{arms_line}");
@@ -368,7 +361,12 @@ fn execute(cli: Cli) -> Result<(), CliError> {
         } => {
             let path =
                 scenario.unwrap_or_else(|| paper::default_scenarios_dir().join("paper.toml"));
-            let base = outputs::load(&path)?;
+            let base = match outputs::load_any(&path)? {
+                AnyScenario::TwoLink(s) => *s,
+                AnyScenario::ThreeLink(_) => {
+                    return Err(CliError::Scenario(stability::three_link_refusal(&path)));
+                }
+            };
             let settings = stability::MapSettings {
                 periods,
                 cutoffs,
@@ -395,35 +393,61 @@ fn execute(cli: Cli) -> Result<(), CliError> {
             // `teleop run` with the three FMUs: the scenario with controller = "fmu",
             // sites = "fmu", the coupling and the FMUs of FMU_DIR (validated again, so an
             // inconsistent coupling is the same error naming the key).
-            let mut file = outputs::load(&scenario)?.file;
             let dir = fmu_dir.unwrap_or_else(default_fmu_dir);
-            let sim = &mut file.simulation;
-            let [m, sl] = fmu_host::system::site_fmus(sim.plant);
-            sim.controller = teleop_sim::scenario::ControllerKind::Fmu;
-            sim.sites = teleop_sim::scenario::SitesKind::Fmu;
-            if let Some(c) = coupling {
-                sim.coupling = Some(teleop_sim::scenario::CouplingName(c));
+            let fmus = |sim: &mut teleop_sim::scenario::SimulationSection,
+                        controller: &str,
+                        [m, sl]: [&str; 2]| {
+                sim.controller = teleop_sim::scenario::ControllerKind::Fmu;
+                sim.sites = teleop_sim::scenario::SitesKind::Fmu;
+                if let Some(c) = coupling {
+                    sim.coupling = Some(teleop_sim::scenario::CouplingName(c));
+                }
+                sim.fmu = Some(dir.join(format!("{controller}.fmu")));
+                sim.master_site_fmu = Some(dir.join(format!("{m}.fmu")));
+                sim.slave_site_fmu = Some(dir.join(format!("{sl}.fmu")));
+            };
+            let invalid = |e: &dyn std::fmt::Display| {
+                CliError::Scenario(format!("{}: {e}", scenario.display()))
+            };
+            match outputs::load_any(&scenario)? {
+                AnyScenario::TwoLink(s) => {
+                    let mut file = s.file;
+                    let ids = fmu_host::system::site_fmus(file.simulation.plant);
+                    fmus(&mut file.simulation, fmu_host::system::CONTROLLER_FMU, ids);
+                    let s = file.build().map_err(|e| invalid(&e))?;
+                    let bar = progress::simulated_time(s.settings.duration, &s.file.name);
+                    let summary = outputs::run_to_dir(&s, &out, &bar)?;
+                    print!("{}", report::run_table(&summary));
+                    let files = outputs::files_written(&s);
+                    println!("wrote {} in {}", files.join(", "), out.display());
+                }
+                AnyScenario::ThreeLink(s) => {
+                    let mut file = s.file;
+                    let ids = fmu_host::system::site_fmus_3link(file.simulation.plant);
+                    fmus(
+                        &mut file.simulation,
+                        fmu_host::system::CONTROLLER_FMU_3LINK,
+                        ids,
+                    );
+                    let s = file.build().map_err(|e| invalid(&e))?;
+                    let bar = progress::simulated_time(s.settings.duration, &s.file.name);
+                    let summary = outputs::run_three_link_to_dir_then(&s, &out, &bar, |_| Ok(()))?;
+                    print!("{}", report::run_table(&summary));
+                    let files = outputs::files_written_three_link(&s);
+                    println!("wrote {} in {}", files.join(", "), out.display());
+                }
             }
-            sim.fmu = Some(dir.join(format!("{}.fmu", fmu_host::system::CONTROLLER_FMU)));
-            sim.master_site_fmu = Some(dir.join(format!("{m}.fmu")));
-            sim.slave_site_fmu = Some(dir.join(format!("{sl}.fmu")));
-            let s = file
-                .build()
-                .map_err(|e| CliError::Scenario(format!("{}: {e}", scenario.display())))?;
-            let bar = progress::simulated_time(s.settings.duration, &s.file.name);
-            let summary = outputs::run_to_dir(&s, &out, &bar)?;
-            print!("{}", report::run_table(&summary));
-            let files = outputs::files_written(&s);
-            println!("wrote {} in {}", files.join(", "), out.display());
         }
         Command::ExportSsp {
             scenario,
             out,
             fmu_dir,
         } => {
-            let s = outputs::load(&scenario)?;
             let dir = fmu_dir.unwrap_or_else(default_fmu_dir);
-            export::export_ssp(&s, &dir, &out)?;
+            match outputs::load_any(&scenario)? {
+                AnyScenario::TwoLink(s) => export::export_ssp(&s, &dir, &out)?,
+                AnyScenario::ThreeLink(s) => export::export_three_link_ssp(&s, &dir, &out)?,
+            }
             println!("wrote {}", out.display());
         }
     }

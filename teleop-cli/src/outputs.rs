@@ -51,6 +51,15 @@ pub fn files_written(scenario: &Scenario) -> Vec<&'static str> {
     f
 }
 
+/// The files a successful run of a three-link `scenario` writes.
+pub fn files_written_three_link(scenario: &ThreeLinkScenario) -> Vec<&'static str> {
+    let mut f = RUN_FILES.to_vec();
+    if has_wall(&scenario.plant.environment) {
+        f.push(CONTACT_FILE);
+    }
+    f
+}
+
 /// Loads a two-link scenario file, mapping the loader's message (which names the file and the
 /// offending key or field) to [`CliError::Scenario`]; a three-link file is an error naming
 /// the command's limit.

@@ -770,6 +770,22 @@ pub fn reference(base: &ScenarioFile, settings: &MapSettings) -> Result<f64, Str
         .fold(0.0, f64::max))
 }
 
+/// Why `teleop stability-map` refuses a three-link base scenario (the file at `path`): a
+/// cell's outcome is `max ‖Δx‖` after the window against `--tolerance` in metres, and a
+/// three-link `Δx = (Δx, Δy, Δφ)` mixes metres with the wrist's radians, so the map's one
+/// quantity has no unit for `N = 3` (a translational-only norm would be a new definition,
+/// not this map); and every sampled three-link run of today's scenario diverges after
+/// about 0.8 s (README "Open problems of three links"), so every cell would be "diverged".
+pub fn three_link_refusal(path: &Path) -> String {
+    format!(
+        "{}: stability-map is two-link only: its outcome is max ‖Δx‖ against --tolerance in \
+         metres, and a three-link Δx mixes metres (x, y) with radians (φ); also every sampled \
+         three-link run diverges after about 0.8 s (README \"Open problems of three links\"). \
+         Run the three-link scenario with `teleop run`",
+        path.display()
+    )
+}
+
 /// Runs the map and writes `stability.csv`, `stability.md` and `stability.png` into `out`.
 pub fn run(
     base: &Scenario,

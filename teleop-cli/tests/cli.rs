@@ -1,35 +1,11 @@
 //! End-to-end tests of the `teleop` binary (std::process::Command only), on short runs.
 
+mod support;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use support::{TempDir, teleop, text};
 
 const PAPER: &str = include_str!("../../scenarios/paper.toml");
 const PAPER_NO_DOB: &str = include_str!("../../scenarios/paper-no-dob.toml");
-
-/// A fresh directory under the system temp dir, removed on drop.
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(name: &str) -> Self {
-        let p = std::env::temp_dir().join(format!("teleop-cli-{}-{name}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&p);
-        std::fs::create_dir_all(&p).unwrap();
-        Self(p)
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
-
-fn teleop(args: &[&std::ffi::OsStr]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_teleop"))
-        .args(args)
-        .output()
-        .expect("the teleop binary runs")
-}
 
 /// A decoded RGB(A) PNG: width, height, pixels as RGB.
 struct Image {
@@ -96,10 +72,6 @@ const BLUE: [u8; 3] = [0, 90, 181];
 const ORANGE: [u8; 3] = [220, 50, 32];
 const GREEN: [u8; 3] = [0, 140, 70];
 const PURPLE: [u8; 3] = [130, 60, 160];
-
-fn text(b: &[u8]) -> String {
-    String::from_utf8_lossy(b).into_owned()
-}
 
 /// The paper scenario shortened to 0.5 s (settling window from 0.25 s) to keep tests fast.
 fn short(text: &str) -> String {

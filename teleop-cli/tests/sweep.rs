@@ -1,26 +1,11 @@
 //! `teleop sweep` end to end: determinism across thread counts, resume after a kill, errors
 //! naming the key (std::process::Command only, short runs).
 
+mod support;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
-
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(name: &str) -> Self {
-        let p = std::env::temp_dir().join(format!("teleop-sweep-{}-{name}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&p);
-        std::fs::create_dir_all(&p).unwrap();
-        Self(p)
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
+use support::{TempDir, text};
 
 fn paper() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/paper.toml")
@@ -49,10 +34,6 @@ fn teleop(args: &[&std::ffi::OsStr], threads: Option<&str>) -> Output {
         c.env("RAYON_NUM_THREADS", t);
     }
     c.output().expect("the teleop binary runs")
-}
-
-fn text(b: &[u8]) -> String {
-    String::from_utf8_lossy(b).into_owned()
 }
 
 fn sweep(file: &Path, out: &Path, threads: Option<&str>) -> Output {

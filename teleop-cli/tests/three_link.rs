@@ -1,38 +1,10 @@
 //! `teleop run` on the three-link scenarios (std::process::Command only), on short runs.
 
+mod support;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use support::{TempDir, teleop, text};
 
 const WITH: &str = include_str!("../../scenarios/three-link.toml");
-
-/// A fresh directory under the system temp dir, removed on drop.
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(name: &str) -> Self {
-        let p = std::env::temp_dir().join(format!("teleop-3link-{}-{name}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&p);
-        std::fs::create_dir_all(&p).unwrap();
-        Self(p)
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
-
-fn teleop(args: &[&std::ffi::OsStr]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_teleop"))
-        .args(args)
-        .output()
-        .expect("the teleop binary runs")
-}
-
-fn text(b: &[u8]) -> String {
-    String::from_utf8_lossy(b).into_owned()
-}
 
 /// The three-link scenario shortened to 0.3 s (settling window from 0.15 s).
 fn short(extra: &[(&str, &str)]) -> String {
@@ -115,26 +87,19 @@ fn three_link_run_writes_the_47_columns_summary_figures_and_animation() {
     assert!(out.join("arms.gif").is_file());
 }
 
-/// The site FMUs and the SSP export are two-link only for now (issue 10), named before
-/// anything is written; the native rapier plant outside the sampled coupling is refused with
-/// the reason (continuous mode needs the analytic model's loop solve).
+/// The native rapier plant outside the sampled coupling is refused with the reason
+/// (continuous mode needs the analytic model's loop solve), before anything is written. (The
+/// site FMUs and the SSP export, refused here before, run: `tests/three_link_fmus.rs`.)
 #[test]
-fn three_link_site_fmus_export_and_rapier_cosim_are_refused_by_name() {
+fn three_link_rapier_cosim_is_refused_by_name() {
     let tmp = TempDir::new("limits");
-    for (from, to, key, says) in [
-        (
-            "controller = \"native\"",
-            "controller = \"native\"\nsites = \"fmu\"",
-            "simulation.sites",
-            "two-link only for now (issue 10",
-        ),
-        (
-            "plant = \"analytic\"",
-            "plant = \"rapier\"",
-            "simulation.mode",
-            "mode = \"sampled\" with the rapier plant",
-        ),
-    ] {
+    let (from, to, key, says) = (
+        "plant = \"analytic\"",
+        "plant = \"rapier\"",
+        "simulation.mode",
+        "mode = \"sampled\" with the rapier plant",
+    );
+    {
         let scenario = write(&tmp.0, &short(&[(from, to)]));
         let out = tmp.0.join("out");
         let o = teleop(&[
@@ -148,18 +113,6 @@ fn three_link_site_fmus_export_and_rapier_cosim_are_refused_by_name() {
         assert!(err.contains(key) && err.contains(says), "{err}");
         assert!(!out.exists());
     }
-    let scenario = write(&tmp.0, &short(&[]));
-    let o = teleop(&[
-        "export-ssp".as_ref(),
-        scenario.as_os_str(),
-        "--out".as_ref(),
-        tmp.0.join("x.ssp").as_os_str(),
-    ]);
-    let err = text(&o.stderr);
-    assert!(
-        !o.status.success() && err.contains("two-link only"),
-        "{err}"
-    );
 }
 
 #[path = "../../tests/fmu_support.rs"]

@@ -1,0 +1,43 @@
+//! Helpers shared by the `teleop` command-line tests: a temporary directory, the binary and
+//! its output as text.
+#![allow(dead_code)] // each test binary uses a subset
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+/// A fresh directory under the system temp dir (named after the test binary, the process and
+/// `name`, so parallel tests and binaries do not collide), removed on drop.
+pub struct TempDir(pub PathBuf);
+
+impl TempDir {
+    /// Creates (or empties) the directory.
+    pub fn new(name: &str) -> Self {
+        let p = std::env::temp_dir().join(format!(
+            "teleop-{}-{}-{name}",
+            env!("CARGO_CRATE_NAME"),
+            std::process::id()
+        ));
+        let _ = std::fs::remove_dir_all(&p);
+        std::fs::create_dir_all(&p).unwrap();
+        Self(p)
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// Runs the `teleop` binary with `args`.
+pub fn teleop(args: &[&std::ffi::OsStr]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_teleop"))
+        .args(args)
+        .output()
+        .expect("the teleop binary runs")
+}
+
+/// Output bytes as text.
+pub fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
