@@ -1,7 +1,11 @@
 // The rapier site FMUs through their C ABI, in-process (the exported `fmi2…` functions of the
-// cdylib crate), included by `fmus/master_site_rapier/tests/c_abi.rs` and
-// `fmus/slave_site_rapier/tests/c_abi.rs` with `fmu` the crate and `SIDE` its arm:
-// - every parameter set from the rigid-wall contact scenario through `plant_fmu::start_values`,
+// cdylib crate), included by `fmus/master_site_rapier/tests/c_abi.rs`,
+// `fmus/slave_site_rapier/tests/c_abi.rs` and their three-link twins
+// (`fmus/*_site_rapier_3link/tests/c_abi.rs`) with `fmu` the crate, `SIDE` its arm, `N` its
+// joints and `contact_case()` the rigid-wall contact scenario's start values (through the one
+// mapping, `plant_fmu::start_values` or `three_link::scenario_start_values`) with the native
+// site they describe:
+// - every parameter set from the rigid-wall contact scenario,
 //   then bit for bit the native `plant_rapier::RapierSite` of that scenario over a recorded
 //   command sequence (the slave pushed into the wall);
 // - FMU state get/set: the future after fmi2SetFMUstate is bit-identical to the one after
@@ -14,10 +18,9 @@
 
 use fmi2_sys::*;
 use modeldesc::Start;
-use plant_rapier::RapierSite;
 use std::ffi::CString;
+type Vector<const M: usize> = nalgebra::SVector<f64, M>;
 use teleop_sim::plant::Side;
-use teleop_sim::scenario::Scenario;
 use teleop_sim::site::{Site, SiteCommand};
 
 include!("counting_allocator.rs");
@@ -33,21 +36,39 @@ fn vr(name: &str) -> u32 {
         .value_reference
 }
 
-fn contact_scenario() -> Scenario {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/contact-rigid.toml");
-    Scenario::load(std::path::Path::new(path)).unwrap()
-}
-
-/// The recorded command sequence: a push of about 30 N along +x (the slave meets the wall
-/// 0.1 m to its right within ~0.3 s), with all four inputs varying.
-fn command(k: usize) -> [f64; 4] {
+/// The recorded command sequence `[f[1..N], tau[1..N]]`: a push of about 30 N along +x (the
+/// slave meets the wall 0.1 m to its right within ~0.3 s), with every input varying (for
+/// `N = 3` a small torque on `φ` and on the wrist joint besides the two-link sequence).
+fn command(k: usize) -> Vec<f64> {
     let t = k as f64 * 1e-3;
-    [
+    let f = [
         30.0 + 5.0 * (3.0 * t).sin(),
         -2.0 + 2.0 * (5.0 * t).cos(),
+        0.05 * (4.0 * t).sin(),
+    ];
+    let tau = [
         0.5 * (2.0 * t).sin(),
         -0.3 * (7.0 * t).cos(),
-    ]
+        0.02 * (3.0 * t).cos(),
+    ];
+    f[..N].iter().chain(&tau[..N]).copied().collect()
+}
+
+/// The input names `f[1..N]`, `tau[1..N]`.
+fn input_names() -> Vec<String> {
+    ["f", "tau"]
+        .iter()
+        .flat_map(|n| (1..=N).map(move |i| format!("{n}[{i}]")))
+        .collect()
+}
+
+/// The native site's command of period `k`.
+fn site_command(k: usize) -> SiteCommand<N> {
+    let u = command(k);
+    SiteCommand {
+        f: Vector::<N>::from_fn(|i, _| u[i]),
+        tau: Vector::<N>::from_fn(|i, _| u[N + i]),
+    }
 }
 
 struct Fmu {
@@ -57,8 +78,9 @@ struct Fmu {
 }
 
 impl Fmu {
-    /// Instantiated with every parameter of `s` (by name, from the one mapping), initialized.
-    fn new(s: &Scenario) -> Self {
+    /// Instantiated with every parameter `starts` gives (by name, from the one mapping),
+    /// initialized.
+    fn new(starts: &[(String, Start)]) -> Self {
         let sink = fmu_host::logging::LogSink::new();
         let functions = Box::new(fmi2CallbackFunctions {
             logger: fmu_host::logging::logger(),
@@ -68,7 +90,6 @@ impl Fmu {
             componentEnvironment: sink.environment(),
         });
         let guid = CString::new(description().guid()).unwrap();
-        let starts = plant_fmu::start_values(s, SIDE, plant_fmu::Backend::Rapier).unwrap();
         // SAFETY: valid strings and callbacks that outlive the instance; one thread; arrays of
         // the stated lengths.
         let c = unsafe {
@@ -82,7 +103,7 @@ impl Fmu {
                 fmi2False,
             );
             assert!(!c.is_null());
-            for (name, start) in &starts {
+            for (name, start) in starts {
                 let r = [vr(name)];
                 let status = match start {
                     Start::Real(v) => fmu::fmi2SetReal(c, r.as_ptr(), 1, [*v].as_ptr()),
@@ -107,15 +128,12 @@ impl Fmu {
 
     /// Sets the command of period `k`, steps 1 ms and returns every output's bits.
     fn step(&self, k: usize, outputs: &[u32]) -> Vec<u64> {
-        let inputs: Vec<u32> = ["f[1]", "f[2]", "tau[1]", "tau[2]"]
-            .iter()
-            .map(|n| vr(n))
-            .collect();
+        let inputs: Vec<u32> = input_names().iter().map(|n| vr(n)).collect();
         let u = command(k);
         let mut y = vec![0.0; outputs.len()];
         // SAFETY: live instance, arrays of the stated lengths.
         unsafe {
-            assert_eq!(fmu::fmi2SetReal(self.c, inputs.as_ptr(), 4, u.as_ptr()), fmi2OK);
+            assert_eq!(fmu::fmi2SetReal(self.c, inputs.as_ptr(), 2 * N, u.as_ptr()), fmi2OK);
             assert_eq!(
                 fmu::fmi2DoStep(self.c, k as f64 * 1e-3, 1e-3, fmi2True),
                 fmi2OK
@@ -143,38 +161,35 @@ fn output_names() -> Vec<String> {
     };
     let mut names: Vec<String> = ["q", "qd", "x", "xd", "xdd", force]
         .iter()
-        .flat_map(|n| [format!("{n}[1]"), format!("{n}[2]")])
+        .flat_map(|n| (1..=N).map(move |i| format!("{n}[{i}]")))
         .collect();
     if SIDE == Side::Slave {
-        names.extend(["contact.force[1]", "contact.force[2]", "contact.penetration"].map(String::from));
+        names.extend((1..=N).map(|i| format!("contact.force[{i}]")));
+        names.push("contact.penetration".into());
     }
     names
 }
 
 #[test]
 fn the_c_abi_equals_the_native_rapier_site_bit_for_bit() {
-    let s = contact_scenario();
-    let f = Fmu::new(&s);
+    let (starts, mut native) = contact_case();
+    let f = Fmu::new(&starts);
     let names = output_names();
     let outputs: Vec<u32> = names.iter().map(|n| vr(n)).collect();
-    let mut native = RapierSite::from_scenario(&s, SIDE).unwrap();
     let mut touched = 0.0f64;
     for k in 0..800 {
-        let u = command(k);
-        native.set_command(&SiteCommand {
-            f: nalgebra::Vector2::new(u[0], u[1]),
-            tau: nalgebra::Vector2::new(u[2], u[3]),
-        });
+        native.set_command(&site_command(k));
         native.step(1e-3).unwrap();
         let y = f.step(k, &outputs);
         let sn = native.sensors();
         let c = native.contact();
         let mut want: Vec<f64> = [sn.q, sn.qd, sn.x, sn.xd, sn.xdd, sn.force]
             .iter()
-            .flat_map(|v| [v[0], v[1]])
+            .flat_map(|v| v.iter().copied())
             .collect();
         if SIDE == Side::Slave {
-            want.extend([c.force[0], c.force[1], c.penetration]);
+            want.extend(c.force.iter().copied());
+            want.push(c.penetration);
         }
         for (j, w) in want.iter().enumerate() {
             assert_eq!(y[j], w.to_bits(), "{} at step {k}", names[j]);
@@ -188,8 +203,7 @@ fn the_c_abi_equals_the_native_rapier_site_bit_for_bit() {
 
 #[test]
 fn a_restored_fmu_state_gives_a_bit_identical_future() {
-    let s = contact_scenario();
-    let f = Fmu::new(&s);
+    let f = Fmu::new(&contact_case().0);
     let outputs: Vec<u32> = output_names().iter().map(|n| vr(n)).collect();
     for k in 0..300 {
         f.step(k, &outputs);
@@ -213,28 +227,27 @@ fn a_restored_fmu_state_gives_a_bit_identical_future() {
 
 #[test]
 fn directional_derivatives_are_the_affine_response_before_the_first_step_and_zero_after() {
-    let s = contact_scenario();
-    let f = Fmu::new(&s);
-    let unknowns: Vec<u32> = ["xdd[1]", "xdd[2]"].iter().map(|n| vr(n)).collect();
+    let (starts, mut native) = contact_case();
+    let f = Fmu::new(&starts);
+    let unknowns: Vec<u32> = (1..=N).map(|i| vr(&format!("xdd[{i}]"))).collect();
     let knowns = [vr("f[1]")];
-    let mut d = [0.0; 2];
-    let mut native = RapierSite::from_scenario(&s, SIDE).unwrap();
+    let mut d = [0.0; N];
     // SAFETY: live instance, arrays of the stated lengths.
     unsafe {
         assert_eq!(
-            fmu::fmi2GetDirectionalDerivative(f.c, unknowns.as_ptr(), 2, knowns.as_ptr(), 1, [1.0].as_ptr(), d.as_mut_ptr()),
+            fmu::fmi2GetDirectionalDerivative(f.c, unknowns.as_ptr(), N, knowns.as_ptr(), 1, [1.0].as_ptr(), d.as_mut_ptr()),
             fmi2OK
         );
     }
     // x'' is affine in f: the response to a unit f[1], from two native evaluations (exact up
-    // to the round-off of two 2×2 products and a difference of accelerations of ~10 m/s²).
+    // to the round-off of two N×N products and a difference of accelerations of ~10 m/s²).
     let a = native.sensors().xdd;
     native.set_command(&SiteCommand {
-        f: nalgebra::Vector2::new(1.0, 0.0),
-        tau: nalgebra::Vector2::zeros(),
+        f: Vector::<N>::from_fn(|i, _| if i == 0 { 1.0 } else { 0.0 }),
+        tau: Vector::<N>::zeros(),
     });
     let b = native.sensors().xdd;
-    for i in 0..2 {
+    for i in 0..N {
         assert!((d[i] - (b[i] - a[i])).abs() < 1e-12 * (1.0 + a.norm()), "{d:?} vs {}", b - a);
     }
     assert!(d[0].abs() > 0.0);
@@ -243,18 +256,19 @@ fn directional_derivatives_are_the_affine_response_before_the_first_step_and_zer
     // SAFETY: as above.
     unsafe {
         assert_eq!(
-            fmu::fmi2GetDirectionalDerivative(f.c, unknowns.as_ptr(), 2, knowns.as_ptr(), 1, [1.0].as_ptr(), d.as_mut_ptr()),
+            fmu::fmi2GetDirectionalDerivative(f.c, unknowns.as_ptr(), N, knowns.as_ptr(), 1, [1.0].as_ptr(), d.as_mut_ptr()),
             fmi2OK
         );
     }
-    assert_eq!(d, [0.0, 0.0], "after a step x'' is realised, not a response");
+    assert_eq!(d, [0.0; N], "after a step x'' is realised, not a response");
 }
 
 #[test]
 fn allocations_per_step_are_rapiers_pipeline_only_and_all_returned() {
-    let s = contact_scenario();
-    let f = Fmu::new(&s);
-    let inputs: Vec<u32> = ["f[1]", "f[2]", "tau[1]", "tau[2]"].iter().map(|n| vr(n)).collect();
+    let f = Fmu::new(&contact_case().0);
+    let inputs: Vec<u32> = input_names().iter().map(|n| vr(n)).collect();
+    // The seed of the directional derivatives: [1, -0.5, 0.25, 0.1] for two joints.
+    let seed: Vec<f64> = [1.0, -0.5, 0.25, 0.1, 0.05, -0.02][..2 * N].to_vec();
     let outputs: Vec<u32> = description()
         .variables()
         .iter()
@@ -273,7 +287,7 @@ fn allocations_per_step_are_rapiers_pipeline_only_and_all_returned() {
         let a0 = allocation_counts();
         // SAFETY: live instance, arrays of the stated lengths.
         unsafe {
-            assert_eq!(fmu::fmi2SetReal(f.c, inputs.as_ptr(), 4, u.as_ptr()), fmi2OK);
+            assert_eq!(fmu::fmi2SetReal(f.c, inputs.as_ptr(), 2 * N, u.as_ptr()), fmi2OK);
             let a1 = allocation_counts();
             assert_eq!(fmu::fmi2DoStep(f.c, k as f64 * 1e-3, 1e-3, fmi2True), fmi2OK);
             let a2 = allocation_counts();
@@ -288,7 +302,7 @@ fn allocations_per_step_are_rapiers_pipeline_only_and_all_returned() {
                     outputs.len(),
                     inputs.as_ptr(),
                     inputs.len(),
-                    [1.0, -0.5, 0.25, 0.1].as_ptr(),
+                    seed.as_ptr(),
                     dy.as_mut_ptr()
                 ),
                 fmi2OK

@@ -4,7 +4,7 @@
 
 use crate::table::{MAX_PROFILE_POINTS, Table, enum_item};
 use nalgebra::Vector2;
-use plant_rapier::{FrictionScheme, RapierSettings, RapierSite};
+use plant_rapier::{FrictionScheme, RapierArmParameters, RapierSettings, RapierSite};
 use teleop_core::{CartesianArm, TwoLinkParams, Vector};
 use teleop_sim::analytic_site::AnalyticSite;
 use teleop_sim::arm_model::ArmParameters;
@@ -354,7 +354,17 @@ pub fn rapier_site(
     values: &ParameterValues,
     start_time: f64,
 ) -> Result<RapierSite, String> {
-    let spec = site_spec(table, values)?;
+    rapier_site_of(table, values, site_spec(table, values)?, start_time)
+}
+
+/// The rapier site of `spec` (any arm rapier builds) with the options the parameters define,
+/// at rest in its initial pose at `start_time`.
+pub(crate) fn rapier_site_of<const N: usize, P: RapierArmParameters<N>>(
+    table: &Table,
+    values: &ParameterValues,
+    spec: SiteSpec<N, P>,
+    start_time: f64,
+) -> Result<RapierSite<N, P>, String> {
     let (settings, step) = rapier_settings(table, values)?;
     RapierSite::new(&spec, settings, step)
         .map_err(|e| e.to_string())?

@@ -5,15 +5,18 @@
 //! by a thin `cdylib` crate (`fmus/master_site`, `fmus/slave_site`, `fmus/master_site_rapier`,
 //! `fmus/slave_site_rapier`). The same for planar three-link arms in the task space
 //! `(x, y, φ)` on the analytic equations: `master_site_3link`, `slave_site_3link`
-//! ([`three_link`], crates `fmus/master_site_3link`, `fmus/slave_site_3link`), every module
-//! below generic in the number of joints.
+//! ([`three_link`], crates `fmus/master_site_3link`, `fmus/slave_site_3link`), and on rapier:
+//! `master_site_rapier_3link`, `slave_site_rapier_3link` (crates
+//! `fmus/master_site_rapier_3link`, `fmus/slave_site_rapier_3link`), every module below
+//! generic in the number of joints.
 //!
 //! - [`table`]: the one generator of the site FMUs' variable tables (shared names and value
 //!   references), enumerations, capabilities and `<ModelStructure>`;
 //! - [`start_values`]: the one mapping from a scenario to the start values by name;
 //! - [`build`]: parameter values → site, each refusal naming the variable;
 //! - [`model`]: [`MasterSiteModel`], [`SlaveSiteModel`], [`MasterSiteRapierModel`],
-//!   [`SlaveSiteRapierModel`], [`MasterSite3LinkModel`], [`SlaveSite3LinkModel`] (the
+//!   [`SlaveSiteRapierModel`], [`MasterSite3LinkModel`], [`SlaveSite3LinkModel`],
+//!   [`MasterSiteRapier3LinkModel`], [`SlaveSiteRapier3LinkModel`] (the
 //!   [`fmi2_export::Model`]s, one generic `SiteModel`);
 //! - [`three_link`]: the three-link arms, their defaults and parameters;
 //! - [`state`]: the FMU-state payload.
@@ -27,8 +30,8 @@ pub mod table;
 pub mod three_link;
 
 pub use model::{
-    MasterSite3LinkModel, MasterSiteModel, MasterSiteRapierModel, SlaveSite3LinkModel,
-    SlaveSiteModel, SlaveSiteRapierModel,
+    MasterSite3LinkModel, MasterSiteModel, MasterSiteRapier3LinkModel, MasterSiteRapierModel,
+    SlaveSite3LinkModel, SlaveSiteModel, SlaveSiteRapier3LinkModel, SlaveSiteRapierModel,
 };
 pub use start_values::{Backend, start_values};
 
@@ -60,4 +63,14 @@ pub fn master_3link_description() -> &'static modeldesc::ModelDescription {
 /// The model description of `slave_site_3link`.
 pub fn slave_3link_description() -> &'static modeldesc::ModelDescription {
     <SlaveSite3LinkModel as fmi2_export::Model>::description()
+}
+
+/// The model description of `master_site_rapier_3link`.
+pub fn master_rapier_3link_description() -> &'static modeldesc::ModelDescription {
+    <MasterSiteRapier3LinkModel as fmi2_export::Model>::description()
+}
+
+/// The model description of `slave_site_rapier_3link`.
+pub fn slave_rapier_3link_description() -> &'static modeldesc::ModelDescription {
+    <SlaveSiteRapier3LinkModel as fmi2_export::Model>::description()
 }

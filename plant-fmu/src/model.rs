@@ -2,9 +2,10 @@
 //! backend ([`SiteBackend`]) and the number of joints `N`: [`MasterSiteModel`] (FMU
 //! `master_site`), [`SlaveSiteModel`] (`slave_site`) on the analytic equations,
 //! [`MasterSiteRapierModel`] (`master_site_rapier`), [`SlaveSiteRapierModel`]
-//! (`slave_site_rapier`) on rapier, and the three-link analytic
+//! (`slave_site_rapier`) on rapier, the three-link analytic
 //! [`MasterSite3LinkModel`] (`master_site_3link`), [`SlaveSite3LinkModel`]
-//! (`slave_site_3link`).
+//! (`slave_site_3link`) and the three-link rapier [`MasterSiteRapier3LinkModel`]
+//! (`master_site_rapier_3link`), [`SlaveSiteRapier3LinkModel`] (`slave_site_rapier_3link`).
 //!
 //! - The parameters are `fixed`: the site is (re)built from them when one changes, lazily,
 //!   before any output is read and at `fmi2ExitInitializationMode` (which refuses values that
@@ -21,12 +22,12 @@
 //!   affine response [`teleop_sim::site::SiteFeedthrough`]). On rapier they are those
 //!   realised by the last step once one has been taken (derivatives then exactly zero).
 
-use crate::build::{ParameterValues, analytic_site_of, rapier_site};
+use crate::build::{ParameterValues, analytic_site_of, rapier_site_of};
 use crate::start_values::Backend;
 use crate::table::{Arms, Binding, InputId, OutputId, Table, build, build_for};
 use fmi2_export::{Environment, Experiment, Log, Model, ModelError, Step};
 use modeldesc::ModelDescription;
-use plant_rapier::{RapierSite, RapierSiteState};
+use plant_rapier::{RapierArmParameters, RapierSite, RapierSiteState};
 use std::marker::PhantomData;
 use std::sync::LazyLock;
 use teleop_core::{PlanarLink, TwoLinkParams, Vector};
@@ -191,11 +192,20 @@ where
 #[derive(Debug, Clone, Copy)]
 pub struct Rapier;
 
-impl SiteBackend for Rapier {
-    const BACKEND: Backend = Backend::Rapier;
-    const MAX_SUBSTEPS: usize = MAX_RAPIER_SUBSTEPS;
-    type Site = RapierSite;
-    type Dynamics = RapierSiteState;
+/// The arms the rapier site FMUs are built for, by number of joints: the two-link point
+/// masses (`N = 2`) and three planar links (`N = 3`, [`crate::three_link`]).
+pub trait RapierArms<const N: usize> {
+    /// The true arm's parameters.
+    type Params: RapierArmParameters<N, Model: Send + 'static> + Send + Sync + 'static;
+    /// The table of the rapier FMU of `side`.
+    fn table(side: Side) -> &'static Table;
+    /// The site specification the parameters define, or why there is none (naming the
+    /// variable).
+    fn spec(table: &Table, values: &ParameterValues) -> Result<SiteSpec<N, Self::Params>, String>;
+}
+
+impl RapierArms<2> for Rapier {
+    type Params = TwoLinkParams;
 
     fn table(side: Side) -> &'static Table {
         match side {
@@ -204,30 +214,71 @@ impl SiteBackend for Rapier {
         }
     }
 
-    fn build(table: &Table, values: &ParameterValues, t0: f64) -> Result<RapierSite, String> {
-        rapier_site(table, values, t0)
+    fn spec(table: &Table, values: &ParameterValues) -> Result<SiteSpec, String> {
+        crate::build::site_spec(table, values)
+    }
+}
+
+impl RapierArms<3> for Rapier {
+    type Params = [PlanarLink; 3];
+
+    fn table(side: Side) -> &'static Table {
+        match side {
+            Side::Master => &MASTER_RAPIER_3LINK_TABLE,
+            Side::Slave => &SLAVE_RAPIER_3LINK_TABLE,
+        }
     }
 
-    fn contact(site: &RapierSite, _sensors: &SideSensors) -> ContactReport {
+    fn spec(
+        table: &Table,
+        values: &ParameterValues,
+    ) -> Result<SiteSpec<3, [PlanarLink; 3]>, String> {
+        crate::three_link::site_spec(table, values)
+    }
+}
+
+impl<const N: usize> SiteBackend<N> for Rapier
+where
+    Rapier: RapierArms<N>,
+{
+    const BACKEND: Backend = Backend::Rapier;
+    const MAX_SUBSTEPS: usize = MAX_RAPIER_SUBSTEPS;
+    type Site = RapierSite<N, <Rapier as RapierArms<N>>::Params>;
+    type Dynamics = RapierSiteState<N>;
+
+    fn table(side: Side) -> &'static Table {
+        <Rapier as RapierArms<N>>::table(side)
+    }
+
+    fn build(table: &Table, values: &ParameterValues, t0: f64) -> Result<Self::Site, String> {
+        let spec = <Rapier as RapierArms<N>>::spec(table, values)?;
+        rapier_site_of(table, values, spec, t0)
+    }
+
+    fn contact(site: &Self::Site, _sensors: &SideSensors<N>) -> ContactReport<N> {
         site.contact()
     }
 
-    fn dynamics(site: &RapierSite) -> RapierSiteState {
+    fn dynamics(site: &Self::Site) -> RapierSiteState<N> {
         site.snapshot()
     }
 
-    fn restore(site: &mut RapierSite, d: &RapierSiteState, _: SiteCommand) -> Result<(), String> {
+    fn restore(
+        site: &mut Self::Site,
+        d: &RapierSiteState<N>,
+        _: SiteCommand<N>,
+    ) -> Result<(), String> {
         // The snapshot holds the command it was taken with, which is the state's.
         site.restore(d);
         Ok(())
     }
 
-    fn encode(_state: &SiteState<RapierSiteState>, _out: &mut Vec<u8>) {
+    fn encode(_state: &SiteState<RapierSiteState<N>, N>, _out: &mut Vec<u8>) {
         // Unreachable: `canSerializeFMUstate` is false (`table::RAPIER_CAPABILITIES`), and
         // the layer refuses fmi2SerializeFMUstate before asking the model.
     }
 
-    fn decode(_table: &Table, _bytes: &[u8]) -> Result<SiteState<RapierSiteState>, String> {
+    fn decode(_table: &Table, _bytes: &[u8]) -> Result<SiteState<RapierSiteState<N>, N>, String> {
         Err(
             "the rapier site FMUs do not deserialize FMU states (canSerializeFMUstate = \
              false: rapier's sets have no serialization in this build)"
@@ -252,6 +303,10 @@ static MASTER_3LINK_TABLE: LazyLock<Table> =
     LazyLock::new(|| build_for(Side::Master, Backend::Analytic, Arms::ThreeLink));
 static SLAVE_3LINK_TABLE: LazyLock<Table> =
     LazyLock::new(|| build_for(Side::Slave, Backend::Analytic, Arms::ThreeLink));
+static MASTER_RAPIER_3LINK_TABLE: LazyLock<Table> =
+    LazyLock::new(|| build_for(Side::Master, Backend::Rapier, Arms::ThreeLink));
+static SLAVE_RAPIER_3LINK_TABLE: LazyLock<Table> =
+    LazyLock::new(|| build_for(Side::Slave, Backend::Rapier, Arms::ThreeLink));
 
 impl SiteKind for Master {
     const SIDE: Side = Side::Master;
@@ -273,6 +328,11 @@ pub type SlaveSiteRapierModel = SiteModel<Slave, Rapier>;
 pub type MasterSite3LinkModel = SiteModel<Master, Analytic, 3>;
 /// The `slave_site_3link` model: a planar three-link slave arm with its environment.
 pub type SlaveSite3LinkModel = SiteModel<Slave, Analytic, 3>;
+/// The `master_site_rapier_3link` model: the three-link master with the hand on rapier.
+pub type MasterSiteRapier3LinkModel = SiteModel<Master, Rapier, 3>;
+/// The `slave_site_rapier_3link` model: the three-link slave with its environment on rapier
+/// (the rigid wall by rapier's contact solver).
+pub type SlaveSiteRapier3LinkModel = SiteModel<Slave, Rapier, 3>;
 
 /// One instance of a site FMU of an arm with `N` joints.
 #[derive(Debug, Clone)]

@@ -7,6 +7,7 @@ use crate::table::{MAX_PROFILE_POINTS, enum_value};
 use modeldesc::Start;
 use nalgebra::Vector2;
 use teleop_core::{PlanarLink, TwoLinkParams, Vector};
+use teleop_sim::closed_loop::LoopSettings;
 use teleop_sim::friction::JointFriction;
 use teleop_sim::integrator::Integrator;
 use teleop_sim::interaction::{Environment, ForceProfile, RotationalImpedance};
@@ -208,6 +209,29 @@ pub enum BackendValues<'a> {
     },
 }
 
+impl<'a> BackendValues<'a> {
+    /// The values of `backend` from a scenario's loop settings (integrator, step),
+    /// `simulation.tolerance` and `[rapier]`.
+    pub fn of(
+        backend: Backend,
+        settings: &LoopSettings,
+        tolerance: f64,
+        rapier: &'a RapierSection,
+    ) -> Self {
+        match backend {
+            Backend::Analytic => Self::Analytic {
+                integrator: settings.integrator,
+                step: settings.step,
+                tolerance,
+            },
+            Backend::Rapier => Self::Rapier {
+                step: settings.step,
+                rapier,
+            },
+        }
+    }
+}
+
 /// `"initial"` or `"point"`: how a scenario gives a spring's rest position.
 pub fn rest_kind(r: &RestPosition) -> &'static str {
     match r {
@@ -233,17 +257,12 @@ pub fn start_values(
             _ => "point",
         },
     };
-    let backend = match backend {
-        Backend::Analytic => BackendValues::Analytic {
-            integrator: scenario.settings.integrator,
-            step: scenario.settings.step,
-            tolerance: scenario.file.simulation.tolerance,
-        },
-        Backend::Rapier => BackendValues::Rapier {
-            step: scenario.settings.step,
-            rapier: &scenario.file.rapier,
-        },
-    };
+    let backend = BackendValues::of(
+        backend,
+        &scenario.settings,
+        scenario.file.simulation.tolerance,
+        &scenario.file.rapier,
+    );
     site_start_values(&SiteSpec::of(&scenario.plant, side), rest, &backend)
 }
 

@@ -937,21 +937,13 @@ pub fn build(side: Side, backend: Backend) -> Table {
     build_for(side, backend, Arms::TwoLink)
 }
 
-/// Builds and checks the table of one site FMU of `arms` (the three-link ones are analytic
-/// only: the rapier plant is two-link).
+/// Builds and checks the table of one site FMU of `arms` and `backend`.
 pub fn build_for(side: Side, backend: Backend, arms: Arms) -> Table {
     let starts: HashMap<String, Start> = match arms {
         Arms::TwoLink => start_values(&paper(), side, backend).unwrap_or_else(|e| {
             panic!("the paper scenario does not map onto the {side:?} site: {e}")
         }),
-        Arms::ThreeLink => {
-            assert_eq!(
-                backend,
-                Backend::Analytic,
-                "three-link site FMUs are analytic"
-            );
-            crate::three_link::start_values(side)
-        }
+        Arms::ThreeLink => crate::three_link::start_values(side, backend),
     }
     .into_iter()
     .collect();
@@ -1020,7 +1012,7 @@ pub fn build_for(side: Side, backend: Backend, arms: Arms) -> Table {
     let structure = model_structure(&variables, &bindings);
     let identifier = match arms {
         Arms::TwoLink => model_identifier(side, backend),
-        Arms::ThreeLink => crate::three_link::model_identifier(side),
+        Arms::ThreeLink => crate::three_link::model_identifier_for(side, backend),
     };
     let enumerations = ENUMERATIONS
         .iter()
@@ -1069,8 +1061,10 @@ pub fn build_for(side: Side, backend: Backend, arms: Arms) -> Table {
         (Arms::TwoLink, Side::Slave, Backend::Analytic) => "SlaveSite",
         (Arms::TwoLink, Side::Master, Backend::Rapier) => "MasterSiteRapier",
         (Arms::TwoLink, Side::Slave, Backend::Rapier) => "SlaveSiteRapier",
-        (Arms::ThreeLink, Side::Master, _) => "MasterSite3Link",
-        (Arms::ThreeLink, Side::Slave, _) => "SlaveSite3Link",
+        (Arms::ThreeLink, Side::Master, Backend::Analytic) => "MasterSite3Link",
+        (Arms::ThreeLink, Side::Slave, Backend::Analytic) => "SlaveSite3Link",
+        (Arms::ThreeLink, Side::Master, Backend::Rapier) => "MasterSiteRapier3Link",
+        (Arms::ThreeLink, Side::Slave, Backend::Rapier) => "SlaveSiteRapier3Link",
     };
     let description = match arms {
         Arms::TwoLink => format!(

@@ -12,7 +12,7 @@
 //! rotational spring-dampers on `φ` for the hand and the environment.
 
 use crate::build::{ParameterValues, Reader, site_spec_with};
-use crate::start_values::{BackendValues, rest_kind, site_start_values};
+use crate::start_values::{Backend, BackendValues, rest_kind, site_start_values};
 use crate::table::Table;
 use modeldesc::Start;
 use teleop_core::{CartesianArm, PlanarLink, Vector};
@@ -84,11 +84,18 @@ pub const ENVIRONMENT_ROTATION: RotationalImpedance = RotationalImpedance {
     stiffness: 0.5,
 };
 
-/// The identifier of the three-link FMU of `side`.
+/// The identifier of the analytic three-link FMU of `side`.
 pub fn model_identifier(side: Side) -> &'static str {
-    match side {
-        Side::Master => "master_site_3link",
-        Side::Slave => "slave_site_3link",
+    model_identifier_for(side, Backend::Analytic)
+}
+
+/// The identifier of the three-link FMU of `side` and `backend`.
+pub fn model_identifier_for(side: Side, backend: Backend) -> &'static str {
+    match (side, backend) {
+        (Side::Master, Backend::Analytic) => "master_site_3link",
+        (Side::Slave, Backend::Analytic) => "slave_site_3link",
+        (Side::Master, Backend::Rapier) => "master_site_rapier_3link",
+        (Side::Slave, Backend::Rapier) => "slave_site_rapier_3link",
     }
 }
 
@@ -156,14 +163,22 @@ pub fn default_site(side: Side) -> ThreeLinkSite {
         .unwrap_or_else(|e| panic!("the default three-link {side:?} site: {e}"))
 }
 
-/// The start value of every parameter of the three-link FMU of `side`, by name: the
-/// default site through the one mapping of every site FMU.
-pub(crate) fn start_values(side: Side) -> Vec<(String, Start)> {
+/// The start value of every parameter of the three-link FMU of `side` and `backend`, by
+/// name: the default site through the one mapping of every site FMU (the paper scenario's
+/// integrator, or its `[rapier]` options).
+pub(crate) fn start_values(side: Side, backend: Backend) -> Vec<(String, Start)> {
+    let paper = crate::table::paper();
     let (integrator, step) = default_integrator();
-    let backend = BackendValues::Analytic {
-        integrator,
-        step,
-        tolerance: crate::table::paper().file.simulation.tolerance,
+    let backend = match backend {
+        Backend::Analytic => BackendValues::Analytic {
+            integrator,
+            step,
+            tolerance: paper.file.simulation.tolerance,
+        },
+        Backend::Rapier => BackendValues::Rapier {
+            step,
+            rapier: &paper.file.rapier,
+        },
     };
     site_start_values(&default_spec(side), "initial", &backend)
         .unwrap_or_else(|e| panic!("the default three-link {side:?} site: {e}"))
@@ -172,12 +187,13 @@ pub(crate) fn start_values(side: Side) -> Vec<(String, Start)> {
 /// The start value of every parameter of the three-link site FMU of `side` for a
 /// three-link scenario, by variable name (the two-link [`crate::start_values()`] for
 /// three links): the scenario's arms, hand or environment with its rotational
-/// spring-damper, integrator and step. Fails, naming the field, for what the FMU cannot
-/// represent (a piecewise-linear profile of more than
-/// [`crate::table::MAX_PROFILE_POINTS`] points).
+/// spring-damper, integrator and step (`backend` analytic) or `[rapier]` options. Fails,
+/// naming the field, for what the FMU cannot represent (a piecewise-linear profile of more
+/// than [`crate::table::MAX_PROFILE_POINTS`] points).
 pub fn scenario_start_values(
     scenario: &ThreeLinkScenario,
     side: Side,
+    backend: Backend,
 ) -> Result<Vec<(String, Start)>, String> {
     let rest = match side {
         Side::Master => rest_kind(&scenario.file.hand.rest),
@@ -186,11 +202,12 @@ pub fn scenario_start_values(
             _ => "point",
         },
     };
-    let backend = BackendValues::Analytic {
-        integrator: scenario.settings.integrator,
-        step: scenario.settings.step,
-        tolerance: scenario.file.simulation.tolerance,
-    };
+    let backend = BackendValues::of(
+        backend,
+        &scenario.settings,
+        scenario.file.simulation.tolerance,
+        &scenario.file.rapier,
+    );
     site_start_values(&SiteSpec::of(&scenario.plant, side), rest, &backend)
 }
 

@@ -55,8 +55,9 @@ pub fn simulate(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<Trajector
 /// plant in one ODE; sampled mode with the native controller on either plant in
 /// `run_sampled`; the controller FMU or another coupling over the analytic sites in the
 /// co-simulation master (`run_parts`); the site FMUs (`master_site_3link`,
-/// `slave_site_3link`, parameters from `plant_fmu::three_link::scenario_start_values`) in the
-/// co-simulation master too, with the native controller or its FMU.
+/// `slave_site_3link`, or `master_site_rapier_3link`, `slave_site_rapier_3link` on rapier;
+/// parameters from `plant_fmu::three_link::scenario_start_values`) in the co-simulation
+/// master too, with the native controller or its FMU.
 pub fn simulate_three_link(
     s: &ThreeLinkScenario,
     progress: &mut dyn FnMut(f64),
@@ -81,14 +82,6 @@ pub fn simulate_three_link(
         slave: s.controller.slave,
     };
     let native_sites = sim.sites == SitesKind::Native;
-    if !native_sites && sim.plant == PlantKind::Rapier {
-        return Err(CliError::Scenario(format!(
-            "{}: simulation.sites = \"fmu\" with simulation.plant = \"rapier\" needs the \
-             three-link rapier site FMUs, which do not exist yet (issue 10); the analytic \
-             three-link site FMUs run with plant = \"analytic\"",
-            s.file.name
-        )));
-    }
     let site_parameters = if native_sites {
         None
     } else {
@@ -109,7 +102,9 @@ pub fn simulate_three_link(
         {
             teleop_sim::run::run_three_link(s, progress).map_err(sim_err)
         }
-        (Mode::Sampled, Coupling::Sampled, PlantKind::Rapier, ControllerKind::Native) => {
+        (Mode::Sampled, Coupling::Sampled, PlantKind::Rapier, ControllerKind::Native)
+            if native_sites =>
+        {
             let settings = RapierSettings::from(&s.file.rapier);
             let mut plant = RapierPlant::<3, teleop_sim::scenario::Links3>::new(&s.plant, settings)
                 .map_err(|e| CliError::PlantBuild {
@@ -126,15 +121,15 @@ pub fn simulate_three_link(
             )
             .map_err(sim_err)
         }
-        (_, _, PlantKind::Rapier, _) => Err(CliError::Scenario(format!(
+        (_, _, PlantKind::Rapier, _) if native_sites => Err(CliError::Scenario(format!(
             "{}: simulation.plant = \"rapier\" runs in sampled mode with the native controller \
              and the sampled coupling (the native rapier plant has no sites of its own in the \
              co-simulation master)",
             s.file.name
         ))),
-        // The controller FMU, the site FMUs or another coupling: the co-simulation master
-        // over the analytic sites or their FMUs, as for two links.
-        (_, coupling, PlantKind::Analytic, kind) => {
+        // The controller FMU, the site FMUs (analytic or rapier) or another coupling: the
+        // co-simulation master over the analytic sites or the site FMUs, as for two links.
+        (_, coupling, _, kind) => {
             let path = fmu_path(sim.fmu.as_deref(), fmu_host::system::CONTROLLER_FMU_3LINK);
             let needed = (kind == ControllerKind::Fmu)
                 .then_some(&path)
@@ -168,6 +163,7 @@ pub fn simulate_three_link(
                         parameters: parameters.as_slice(),
                     })
                 }
+                // Native sites here are analytic: the rapier plant's are refused above.
                 None => AnalyticSite::<3, teleop_sim::scenario::Links3>::new(
                     &SiteSpec::of(&s.plant, side),
                     s.settings.integrator,

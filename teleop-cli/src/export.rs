@@ -23,9 +23,13 @@ pub fn site_parameters(s: &Scenario) -> Result<SiteParameters, CliError> {
 }
 
 /// [`site_parameters`] of a three-link scenario: the start values of the three-link site
-/// FMUs (`master_site_3link`, `slave_site_3link`).
+/// FMUs (`master_site_3link`, `slave_site_3link`, or the rapier ones).
 pub fn three_link_site_parameters(s: &ThreeLinkScenario) -> Result<SiteParameters, CliError> {
-    as_parameters(|side| plant_fmu::three_link::scenario_start_values(s, side))
+    let backend = match s.file.simulation.plant {
+        PlantKind::Analytic => Backend::Analytic,
+        PlantKind::Rapier => Backend::Rapier,
+    };
+    as_parameters(|side| plant_fmu::three_link::scenario_start_values(s, side, backend))
 }
 
 /// Both sides' start values as SSP parameters.
@@ -61,19 +65,13 @@ pub fn export_ssp(s: &Scenario, fmu_dir: &Path, out: &Path) -> Result<(), CliErr
 }
 
 /// [`export_ssp`] of a three-link scenario: the three-link FMUs (`dob_teleop_3link`,
-/// `master_site_3link`, `slave_site_3link`) read from `fmu_dir`.
+/// `master_site_3link`, `slave_site_3link`, or `master_site_rapier_3link`,
+/// `slave_site_rapier_3link` for the rapier plant) read from `fmu_dir`.
 pub fn export_three_link_ssp(
     s: &ThreeLinkScenario,
     fmu_dir: &Path,
     out: &Path,
 ) -> Result<(), CliError> {
-    if s.file.simulation.plant == PlantKind::Rapier {
-        return Err(CliError::Scenario(format!(
-            "{}: simulation.plant = \"rapier\": the three-link rapier site FMUs do not exist \
-             yet (issue 10); the analytic three-link system exports with plant = \"analytic\"",
-            s.file.name
-        )));
-    }
     let sites = three_link_site_parameters(s)?;
     let fmus = SystemFmus::packaged_3link(fmu_dir, s.file.simulation.plant);
     let structure = fmu_host::system::three_link_system_structure(s, &sites)

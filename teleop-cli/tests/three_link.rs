@@ -2,21 +2,7 @@
 
 mod support;
 use std::path::{Path, PathBuf};
-use support::{TempDir, teleop, text};
-
-const WITH: &str = include_str!("../../scenarios/three-link.toml");
-
-/// The three-link scenario shortened to 0.3 s (settling window from 0.15 s).
-fn short(extra: &[(&str, &str)]) -> String {
-    let mut t = WITH
-        .replacen("duration = 10.0", "duration = 0.3", 1)
-        .replacen("settle_time = 5.0", "settle_time = 0.15", 1);
-    for (a, b) in extra {
-        assert!(t.contains(a), "{a}");
-        t = t.replacen(a, b, 1);
-    }
-    t
-}
+use support::{TempDir, teleop, text, three_link_short as short};
 
 fn write(dir: &Path, contents: &str) -> PathBuf {
     let p = dir.join("three.toml");

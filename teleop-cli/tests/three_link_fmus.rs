@@ -7,24 +7,10 @@
 
 mod support;
 use std::path::{Path, PathBuf};
-use support::{TempDir, teleop, text};
+use support::{TempDir, teleop, text, three_link_short as short};
 
 #[path = "../../tests/fmu_support.rs"]
 mod fmu_support;
-
-const WITH: &str = include_str!("../../scenarios/three-link.toml");
-
-/// The three-link scenario shortened to 0.3 s, with `extra` replacements.
-fn short(extra: &[(&str, &str)]) -> String {
-    let mut t = WITH
-        .replacen("duration = 10.0", "duration = 0.3", 1)
-        .replacen("settle_time = 5.0", "settle_time = 0.15", 1);
-    for (a, b) in extra {
-        assert!(t.contains(a), "{a}");
-        t = t.replacen(a, b, 1);
-    }
-    t
-}
 
 /// Sampled mode at the paper's 1 kHz.
 const SAMPLED: (&str, &str) = (
@@ -263,4 +249,42 @@ fn three_link_stability_map_is_refused_with_the_reason() {
         "{err}"
     );
     assert!(!out.exists());
+}
+
+/// On rapier (`plant = "rapier"`, sampled at 1 kHz, rapier step 1e-4 s), the three-link
+/// rapier site FMUs (`master_site_rapier_3link`, `slave_site_rapier_3link`) with the native
+/// controller or its FMU write the CSV of the sampled loop over the native rapier plant:
+/// each FMU steps a `RapierSite<3, …>` (one world per arm) built from the parameters the
+/// scenario maps onto, and the two arms never touch, so their worlds step as the plant's
+/// one world does.
+#[test]
+fn three_link_rapier_site_fmus_write_the_native_rapier_plants_csv() {
+    let tmp = TempDir::new("rapier");
+    let native = "controller = \"native\"";
+    let rapier = [
+        SAMPLED,
+        ("step = 1e-3", "step = 1e-4"),
+        ("plant = \"analytic\"", "plant = \"rapier\""),
+    ];
+    let reference = run_csv(&tmp.0, &short(&rapier));
+    assert_eq!(
+        reference.lines().count(),
+        1 + 301,
+        "header and 0.3 s at 1 ms"
+    );
+    for c in [false, true] {
+        let mut keys = parts(c, false);
+        keys += &format!(
+            "\nsites = \"fmu\"\nmaster_site_fmu = {}\nslave_site_fmu = {}",
+            fmu("master_site_rapier_3link"),
+            fmu("slave_site_rapier_3link")
+        );
+        let mut edits = rapier.to_vec();
+        edits.push((native, &keys));
+        let csv = run_csv(&tmp.0, &short(&edits));
+        assert!(
+            csv == reference,
+            "rapier, controller FMU {c}: the site FMUs differ from the native rapier plant"
+        );
+    }
 }

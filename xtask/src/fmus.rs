@@ -133,6 +133,31 @@ pub const FMUS: &[FmuSpec] = &[
                 rapier options are the parameters rapier.*. Parameters default to the paper \
                 scenario (scenarios/paper.toml).",
     },
+    FmuSpec {
+        package: "fmu-master-site-rapier-3link",
+        identifier: "master_site_rapier_3link",
+        description: plant_fmu::master_rapier_3link_description,
+        about: "The planar three-link master arm with the operator's hand (impedance on x, y, \
+                rotational spring-damper on phi) as a rapier2d-f64 multibody in a world of its \
+                own, in the task space (x, y, phi). At each communication point the host sets f \
+                and tau (three components each); the FMU steps rapier with the inputs held and \
+                returns q, qd, x, xd, the realised xdd and the hand force fh.",
+        usage: "Connected like master_site_3link (same variable names); the rapier options are \
+                the parameters rapier.*. The defaults are master_site_3link's.",
+    },
+    FmuSpec {
+        package: "fmu-slave-site-rapier-3link",
+        identifier: "slave_site_rapier_3link",
+        description: plant_fmu::slave_rapier_3link_description,
+        about: "The planar three-link slave arm with its environment (spring-damper with a \
+                rotational part on phi, compliant wall, rigid wall resolved by rapier's contact \
+                solver, or free space) as a rapier2d-f64 multibody in a world of its own, in the \
+                task space (x, y, phi). The FMU steps rapier with the inputs held and returns q, \
+                qd, x, xd, the realised xdd, the environment force fe and the contact force and \
+                penetration.",
+        usage: "Connected like slave_site_3link (same variable names); the rapier options are \
+                the parameters rapier.*. The defaults are slave_site_3link's.",
+    },
 ];
 
 #[cfg(test)]

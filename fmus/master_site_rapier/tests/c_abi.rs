@@ -5,5 +5,8 @@ use master_site_rapier as fmu;
 
 type SiteFmuModel = plant_fmu::MasterSiteRapierModel;
 const SIDE: teleop_sim::plant::Side = teleop_sim::plant::Side::Master;
+const N: usize = 2;
+
+include!("../../rapier_contact.rs");
 
 include!("../../site_rapier_c_abi.rs");

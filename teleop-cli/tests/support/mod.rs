@@ -41,3 +41,16 @@ pub fn teleop(args: &[&std::ffi::OsStr]) -> Output {
 pub fn text(b: &[u8]) -> String {
     String::from_utf8_lossy(b).into_owned()
 }
+
+/// `scenarios/three-link.toml` shortened to 0.3 s (settling window from 0.15 s), with each
+/// `(from, to)` of `extra` replaced once (each `from` must be there).
+pub fn three_link_short(extra: &[(&str, &str)]) -> String {
+    let mut t = include_str!("../../../scenarios/three-link.toml")
+        .replacen("duration = 10.0", "duration = 0.3", 1)
+        .replacen("settle_time = 5.0", "settle_time = 0.15", 1);
+    for (a, b) in extra {
+        assert!(t.contains(a), "{a}");
+        t = t.replacen(a, b, 1);
+    }
+    t
+}
