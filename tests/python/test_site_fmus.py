@@ -1,6 +1,7 @@
 """The packaged plant site FMUs (master_site, slave_site, their rapier variants
 master_site_rapier, slave_site_rapier, and the three-link master_site_3link,
-slave_site_3link, master_site_rapier_3link, slave_site_rapier_3link) under fmpy 0.3.32: validation, the FMI 2.0 XSD, and a short simulate_fmu
+slave_site_3link, master_site_rapier_3link, slave_site_rapier_3link) under fmpy 0.3.32:
+validation, the FMI 2.0 XSD, and a short simulate_fmu
 run of a free falling slave checked against physics: on the analytic sites (two and three
 links) energy is never gained (friction only dissipates); on rapier the energy error against
 the exact trajectory is first order in the step."""
