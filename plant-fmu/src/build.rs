@@ -136,7 +136,9 @@ impl Reader<'_> {
         if N < 3 {
             return Ok(RotationalImpedance::NONE);
         }
+        // The site FMUs' variable table has no rotational inertia yet (issue 10): 0.
         let rot = RotationalImpedance {
+            inertia: 0.0,
             damping: self.r(&format!("{prefix}.rotation.damping")),
             stiffness: self.r(&format!("{prefix}.rotation.stiffness")),
         };

@@ -71,6 +71,7 @@ pub const WRIST_FRICTION: JointFriction = JointFriction {
 /// The hand's rotational spring-damper on `φ`: a wrist held loosely (1 N·m/rad,
 /// 0.1 N·m·s/rad).
 pub const HAND_ROTATION: RotationalImpedance = RotationalImpedance {
+    inertia: 0.0,
     damping: 0.1,
     stiffness: 1.0,
 };
@@ -79,6 +80,7 @@ pub const HAND_ROTATION: RotationalImpedance = RotationalImpedance {
 /// beside the translational `be = 800 N·s/m`, which already resists the wrist's rotation
 /// through the tip (`be l₃² ≈ 11.5 N·m·s/rad`).
 pub const ENVIRONMENT_ROTATION: RotationalImpedance = RotationalImpedance {
+    inertia: 0.0,
     damping: 0.05,
     stiffness: 0.5,
 };

@@ -34,7 +34,7 @@ pub mod settings;
 pub mod world;
 
 pub use error::BuildError;
-pub use multibody_arm::{AttachedInertia, RapierArmParameters};
+pub use multibody_arm::{AttachedInertia, RapierArmParameters, attached_inertia};
 pub use planar_multibody::PlanarMultibody;
 pub use rapier_plant::{RapierPlant, validate_spec};
 pub use rapier_site::{RapierSite, RapierSiteState};

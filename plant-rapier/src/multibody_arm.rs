@@ -16,11 +16,11 @@
 //!   `mᵢ` at `(rᵢ, 0)` with rotational inertia `Iᵢ` about it (the payload merged into the last
 //!   link by [`links_with_payload`], as the analytic model does). The attached mass cannot be
 //!   merged into the last link here (its weightless share would move the link's weight off its
-//!   centre of mass), so it is a body of its own: mass `m_a` at the tip with zero rotational
-//!   inertia and gravity scale 0, welded to the last link by a fixed (zero-DoF) multibody
-//!   joint. It adds exactly `m_a Jₚᵀ Jₚ` (`Jₚ` the tip's translational rows), the analytic
-//!   plant's point mass. A rotational inertia of the hand or environment on `φ` would be that
-//!   body's angular inertia ([`AttachedInertia`], the one place to add it).
+//!   centre of mass), so it is a body of its own: mass `m_a` at the tip with the hand's or
+//!   environment's rotational inertia `Jφ` as its angular inertia and gravity scale 0, welded
+//!   to the last link by a fixed (zero-DoF) multibody joint. It adds exactly
+//!   `Jᵀ diag(m_a, m_a, Jφ) J` (`m_a Jₚᵀ Jₚ` with `Jₚ` the tip's translational rows when
+//!   `Jφ = 0`), the analytic plant's attached inertia ([`AttachedInertia`]).
 //!
 //! In both, rapier's defaults that would change the model are removed: the 0.1 N·m·s/rad
 //! default damping of every multibody DoF, armature and dry friction are zeroed, bodies never
@@ -41,25 +41,16 @@ use teleop_sim::plant::ArmSpec;
 /// Rapier's angular coordinate of a revolute joint in 2D (after the two linear ones).
 const ANGLE: usize = 2;
 
-/// What the hand or the environment attaches at the end effector as inertia without weight.
-///
-/// [`AttachedInertia::of`] is the one place that reads it from the hand or environment; a
-/// rotational inertia on `φ` (the hand mass's analogue on the angle) would be a field here,
-/// read there and given to the tip body as its angular inertia in
+/// What the hand or the environment attaches at the end effector as inertia without weight:
+/// the simulation's per-axis `diag(m, m, Jφ)` ([`teleop_sim::interaction::AttachedInertia`]),
+/// read from the hand or environment by [`attached_inertia`]. The point mass and, for
+/// `N ≥ 3`, the rotational inertia `Jφ` are the tip body's mass and angular inertia in
 /// [`RapierArmParameters::tip_body`].
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct AttachedInertia {
-    /// Point mass at the tip (kg): `mh` or `me`.
-    pub mass: f64,
-}
+pub use teleop_sim::interaction::AttachedInertia;
 
-impl AttachedInertia {
-    /// The inertia the hand (master) or the environment (slave) attaches at the tip.
-    pub fn of<const N: usize>(interaction: &Interaction<'_, N>) -> Self {
-        Self {
-            mass: interaction.attached_mass(),
-        }
-    }
+/// The inertia the hand (master) or the environment (slave) attaches at the tip.
+pub fn attached_inertia<const N: usize>(interaction: &Interaction<'_, N>) -> AttachedInertia {
+    interaction.attached()
 }
 
 /// The link bodies an arm's parameters build in rapier.
@@ -127,7 +118,15 @@ where
     }
 
     fn tip_body(&self, attached: &AttachedInertia) -> Option<RigidBodyBuilder> {
-        (attached.mass > 0.0).then(|| link_body(0.0, attached.mass, 0.0, 0.0))
+        // The body rotates with the last link at φ' (φ = Σ q), so its angular inertia about
+        // the tip is Jφ of `Jᵀ diag(m, m, Jφ) J`.
+        let rotational = if attached.has_rotation::<N>() {
+            attached.rotational
+        } else {
+            0.0
+        };
+        (attached.mass > 0.0 || rotational > 0.0)
+            .then(|| link_body(0.0, attached.mass, rotational, 0.0))
     }
 }
 
@@ -138,8 +137,8 @@ pub struct MultibodyArm<const N: usize = 2, P: RapierArmParameters<N> = TwoLinkP
     pub model: P::Model,
     /// The arm's specification (friction, initial pose).
     pub spec: ArmSpec<N, P>,
-    /// Mass attached at the tip as inertia only (kg).
-    pub attached_mass: f64,
+    /// Inertia attached at the tip without weight (kg; kg·m² on `φ`).
+    pub attached: AttachedInertia,
     /// The fixed base.
     pub base: RigidBodyHandle,
     /// The links from the base (link `N` ends at the end effector).
@@ -224,7 +223,7 @@ impl<const N: usize, P: RapierArmParameters<N>> MultibodyArm<N, P> {
         Ok(Self {
             model: spec.arm(gravity),
             spec: *spec,
-            attached_mass: attached.mass,
+            attached: *attached,
             base,
             links,
             tip_body,

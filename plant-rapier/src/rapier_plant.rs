@@ -30,7 +30,7 @@
 
 use crate::error::BuildError;
 use crate::joint_friction::friction_slope;
-use crate::multibody_arm::{AttachedInertia, JointReading, MultibodyArm, RapierArmParameters};
+use crate::multibody_arm::{JointReading, MultibodyArm, RapierArmParameters, attached_inertia};
 use crate::settings::{FrictionScheme, RapierSettings};
 use crate::world::World;
 use nalgebra::Vector2;
@@ -185,7 +185,7 @@ impl<const N: usize, P: RapierArmParameters<N>> RapierPlant<N, P> {
         let master = MultibodyArm::build(
             "master",
             &spec.master,
-            &AttachedInertia::of(&Interaction::Hand(&spec.hand)),
+            &attached_inertia(&Interaction::Hand(&spec.hand)),
             spec.gravity,
             &mut world.bodies,
             &mut world.multibody_joints,
@@ -193,7 +193,7 @@ impl<const N: usize, P: RapierArmParameters<N>> RapierPlant<N, P> {
         let slave = MultibodyArm::build(
             "slave",
             &spec.slave,
-            &AttachedInertia::of(&Interaction::Environment(&spec.environment)),
+            &attached_inertia(&Interaction::Environment(&spec.environment)),
             spec.gravity,
             &mut world.bodies,
             &mut world.multibody_joints,
@@ -405,11 +405,9 @@ impl<const N: usize, P: RapierArmParameters<N>> RapierPlant<N, P> {
                 spec: arm.spec,
             };
             let resp = analytic
-                .response(
-                    &JointState { q: r.q, qd: r.qd },
-                    arm.attached_mass,
-                    |x, xd| self.external_force(side, self.time, x, xd),
-                )
+                .response(&JointState { q: r.q, qd: r.qd }, arm.attached, |x, xd| {
+                    self.external_force(side, self.time, x, xd)
+                })
                 .map_err(|source| PlantError::Arm {
                     side: side.name(),
                     time: self.time,

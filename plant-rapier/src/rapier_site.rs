@@ -29,7 +29,7 @@
 
 use crate::error::BuildError;
 use crate::joint_friction::friction_slope;
-use crate::multibody_arm::{AttachedInertia, JointReading, MultibodyArm, RapierArmParameters};
+use crate::multibody_arm::{JointReading, MultibodyArm, RapierArmParameters, attached_inertia};
 use crate::rapier_plant::{
     RapierPlant, RigidWallColliders, validate_arm, validate_wall, wall_impulse_on_tip, zero_sensors,
 };
@@ -162,7 +162,7 @@ impl<const N: usize, P: RapierArmParameters<N>> RapierSite<N, P> {
         let arm = MultibodyArm::build(
             side.name(),
             &spec.arm,
-            &AttachedInertia::of(&spec.interaction.as_interaction()),
+            &attached_inertia(&spec.interaction.as_interaction()),
             spec.gravity,
             &mut world.bodies,
             &mut world.multibody_joints,
@@ -328,7 +328,7 @@ impl<const N: usize, P: RapierArmParameters<N>> RapierSite<N, P> {
         analytic
             .response(
                 &JointState { q: r.q, qd: r.qd },
-                self.arm.attached_mass,
+                self.arm.attached,
                 |x, xd| interaction.force_on_arm(self.time, x, xd),
             )
             .map_err(|source| PlantError::Arm {

@@ -115,6 +115,61 @@ fn mass_matrix_includes_the_payload_and_the_attached_point_mass() {
 
 /// Open-loop commands: a Cartesian force with a torque on φ on the master, joint torques on
 /// the slave.
+#[test]
+fn mass_matrix_includes_the_hand_rotational_inertia_per_axis() {
+    // With a rotational inertia Jφ on the hand (the tip body's angular inertia, turning at
+    // φ' = q1' + q2' + q3'), rapier's M must be M + Jᵀ diag(mh, mh, Jφ) J written out by
+    // hand: mh Jₚᵀ Jₚ plus Jφ j_φᵀ j_φ with j_φ = (1, 1, 1) the φ row of J.
+    let mut spec = three_link(None);
+    spec.hand.rotation.inertia = 0.05;
+    let mut p = plant(&spec, 1);
+    let mut rnd = uniform(47);
+    let mh = spec.hand.impedance.mass;
+    let model = spec.master.arm(G);
+    let jphi = Vector3::new(1.0, 1.0, 1.0);
+    let mut worst: f64 = 0.0;
+    for _ in 0..40 {
+        let q = Vector3::from_fn(|_, _| (rnd() - 0.5) * 6.0);
+        p.set_joint_state(
+            Side::Master,
+            &JointState {
+                q,
+                qd: Vector3::zeros(),
+            },
+        )
+        .unwrap();
+        let j = model.jacobian(&q);
+        // The φ row of the planar Jacobian is (1, 1, 1) (φ = q1 + q2 + q3): kinematics only.
+        assert!((j.row(2).transpose() - jphi).norm() < 1e-15);
+        let jp = j.fixed_rows::<2>(0).into_owned();
+        let expect =
+            model.joint_inertia(&q) + jp.transpose() * jp * mh + jphi * jphi.transpose() * 0.05;
+        let m = p.mass_matrix(Side::Master).unwrap();
+        worst = worst.max((m - expect).abs().max() / expect.abs().max());
+    }
+    // As for the point mass above: rapier's recursion and an LU inverse, cond(M) ≲ 1e3.
+    assert!(worst < 1e-9, "mass matrix with Jφ: {worst:e}");
+    // The analytic plant's per-axis attached inertia gives the same matrix (its response's
+    // inverse inertia, inverted back: the same 1e-9 argument).
+    let analytic = teleop_sim::analytic_plant::AnalyticArm::new(&spec.master, G);
+    let q = Vector3::new(0.3, 1.2, -0.7);
+    let r = analytic
+        .response(
+            &JointState {
+                q,
+                qd: Vector3::zeros(),
+            },
+            spec.hand.attached(),
+            |_, _| Vector3::zeros(),
+        )
+        .unwrap();
+    let jp = model.jacobian(&q).fixed_rows::<2>(0).into_owned();
+    let expect =
+        model.joint_inertia(&q) + jp.transpose() * jp * mh + jphi * jphi.transpose() * 0.05;
+    let a = r.inertia_inv.try_inverse().unwrap();
+    assert!((a - expect).abs().max() / expect.abs().max() < 1e-9);
+}
+
 fn open_loop_commands() -> Commands<3> {
     Commands {
         master: Command::CartesianForce(Vector3::new(6.0, -4.0, 0.6)),

@@ -13,13 +13,15 @@
 //! acceleration is affine in the command, `x'' = P u + c`, which [`crate::closed_loop`] uses to
 //! solve the algebraic loop exactly in continuous mode.
 //!
-//! For `N = 3` the attached mass is a point mass on the translational axes: `m_a Jₚᵀ Jₚ` with
-//! `Jₚ` the `(x, y)` rows of `J` (no rotational inertia on `φ`).
+//! For `N = 3` the attached inertia is per axis, `diag(m_a, m_a, Jφ)`
+//! ([`crate::interaction::AttachedInertia`]): `m_a Jₚᵀ Jₚ + Jφ J_φᵀ J_φ` with `Jₚ` the `(x, y)`
+//! rows of `J` and `J_φ` its `φ` row, and `Jᵀ diag(m_a, m_a, Jφ) J' q'` in the bias (the
+//! `φ` terms skipped when `Jφ = 0`).
 
 use crate::arm_model::{ArmParameters, TrueArm};
 use crate::arm_site::{ArmSite, Interaction, TrigBase, rosenbrock_supports};
 use crate::integrator::Integrator;
-use crate::interaction::{Environment, Hand, embed, planar, translational};
+use crate::interaction::{AttachedInertia, Environment, Hand, embed, planar};
 use crate::plant::{
     ArmSpec, Command, Commands, ContactReport, Plant, PlantError, PlantSpec, Sensors, Side,
     SideSensors,
@@ -121,6 +123,20 @@ fn point_mass_gram<const N: usize>(j: &Matrix<N>) -> Matrix<N> {
     j.transpose() * jp
 }
 
+/// `Jᵀ diag(m, m, Jφ) J`: the attached inertia in joint space, the point-mass Gram matrix
+/// alone (the same bits) when the rotation does not act.
+#[inline]
+fn attached_gram<const N: usize>(j: &Matrix<N>, attached: &AttachedInertia) -> Matrix<N> {
+    let mut a = point_mass_gram(j) * attached.mass;
+    if attached.has_rotation::<N>() {
+        for r in 2..N {
+            let row = j.row(r);
+            a += row.transpose() * row * attached.rotational;
+        }
+    }
+    a
+}
+
 impl<const N: usize, P: ArmParameters<N>> AnalyticArm<N, P> {
     /// The arm of a specification under gravity `g`.
     pub fn new(spec: &ArmSpec<N, P>, gravity: f64) -> Self {
@@ -130,12 +146,12 @@ impl<const N: usize, P: ArmParameters<N>> AnalyticArm<N, P> {
         }
     }
 
-    /// The affine acceleration response at `state`, with `attached_mass` at the end effector
-    /// and the external force `f_ext(x, x')` (without its inertial part).
+    /// The affine acceleration response at `state`, with the inertia `attached` at the end
+    /// effector and the external force `f_ext(x, x')` (without its inertial part).
     pub fn response(
         &self,
         state: &JointState<N>,
-        attached_mass: f64,
+        attached: AttachedInertia,
         f_ext: impl Fn(&Vector<N>, &Vector<N>) -> Vector<N>,
     ) -> Result<AffineResponse<N>, teleop_core::ArmError> {
         let q = &state.q;
@@ -143,7 +159,7 @@ impl<const N: usize, P: ArmParameters<N>> AnalyticArm<N, P> {
             state,
             &std::array::from_fn(|i| q[i].sin_cos()),
             0,
-            attached_mass,
+            attached,
             f_ext,
         )
     }
@@ -158,7 +174,7 @@ impl<const N: usize, P: ArmParameters<N>> AnalyticArm<N, P> {
         state: &JointState<N>,
         trig: &[(f64, f64); N],
         trig_chain: u32,
-        attached_mass: f64,
+        attached: AttachedInertia,
         f_ext: impl Fn(&Vector<N>, &Vector<N>) -> Vector<N>,
     ) -> Result<AffineResponse<N>, teleop_core::ArmError> {
         let (q, qd) = (&state.q, &state.qd);
@@ -170,12 +186,12 @@ impl<const N: usize, P: ArmParameters<N>> AnalyticArm<N, P> {
         let jdot_qd = t.jdot_qd;
         let x = t.x;
         let xd = j * qd;
-        let a = t.inertia + point_mass_gram(&j) * attached_mass;
+        let a = t.inertia + attached_gram(&j, &attached);
         let inertia_inv = a
             .try_inverse()
             .ok_or(teleop_core::ArmError::InertiaNotPositiveDefinite)?;
         let bias = j.transpose()
-            * (f_ext(&x, &xd) + self.spec.disturbance - translational(&jdot_qd) * attached_mass)
+            * (f_ext(&x, &xd) + self.spec.disturbance - attached.times(&jdot_qd))
             - t.coriolis
             - t.gravity
             - if FAST_EXP {
@@ -312,7 +328,7 @@ impl<const N: usize, P: ArmParameters<N>> AnalyticPlant<N, P> {
     ) -> Result<[AffineResponse<N>; 2], PlantError> {
         let m = self
             .master
-            .response(&state[0], self.hand.impedance.mass, |x, xd| {
+            .response(&state[0], self.hand.attached(), |x, xd| {
                 self.hand.force_without_inertia(t, x, xd)
             })
             .map_err(|source| PlantError::Arm {
@@ -323,7 +339,7 @@ impl<const N: usize, P: ArmParameters<N>> AnalyticPlant<N, P> {
         // The environment's force on the slave is −fe.
         let s = self
             .slave
-            .response(&state[1], self.environment.attached_mass(), |x, xd| {
+            .response(&state[1], self.environment.attached(), |x, xd| {
                 -self.environment.force_without_inertia(t, x, xd)
             })
             .map_err(|source| PlantError::Arm {

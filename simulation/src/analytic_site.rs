@@ -244,8 +244,9 @@ impl<const N: usize, P: ArmParameters<N>> Site<N> for AnalyticSite<N, P> {
 
 /// The exact blocks of [`SiteFeedthrough`] from an affine response: `∂x''/∂tau = J A⁻¹`,
 /// `∂x''/∂f = J A⁻¹ Jᵀ`, the measured force `gain · ∂x''` with the interaction's
-/// [`SiteInteraction::force_acceleration_gain`] on the translational rows (a point mass: no
-/// inertia on `φ`), and the contact force `−∂fe` where it is `−fe`.
+/// [`SiteInteraction::force_acceleration_gain`] on the translational rows and
+/// [`SiteInteraction::force_rotation_acceleration_gain`] on `φ` (zero rows without a
+/// rotational inertia), and the contact force `−∂fe` where it is `−fe`.
 pub fn affine_feedthrough<const N: usize>(
     resp: &AffineResponse<N>,
     interaction: &SiteInteraction<N>,
@@ -254,9 +255,15 @@ pub fn affine_feedthrough<const N: usize>(
     let xdd_f = xdd_tau * resp.jacobian.transpose();
     let gain = interaction.force_acceleration_gain();
     let (mut force_f, mut force_tau) = (xdd_f * gain, xdd_tau * gain);
+    let rot_gain = interaction.force_rotation_acceleration_gain();
     for r in 2..N {
-        force_f.row_mut(r).fill(0.0);
-        force_tau.row_mut(r).fill(0.0);
+        if rot_gain == 0.0 {
+            force_f.row_mut(r).fill(0.0);
+            force_tau.row_mut(r).fill(0.0);
+        } else {
+            force_f.set_row(r, &(xdd_f.row(r) * rot_gain));
+            force_tau.set_row(r, &(xdd_tau.row(r) * rot_gain));
+        }
     }
     let (contact_f, contact_tau) = if interaction.contact_is_minus_force() {
         (-force_f, -force_tau)

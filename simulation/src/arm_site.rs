@@ -43,6 +43,14 @@ impl<const N: usize> Interaction<'_, N> {
         }
     }
 
+    /// The inertia attached at the end effector, per axis (`diag(m, m, Jφ)`).
+    pub fn attached(&self) -> crate::interaction::AttachedInertia {
+        match self {
+            Self::Hand(h) => h.attached(),
+            Self::Environment(e) => e.attached(),
+        }
+    }
+
     /// The force on the end effector without the attached mass's inertia (N).
     pub fn force_on_arm(&self, t: f64, x: &Vector<N>, xd: &Vector<N>) -> Vector<N> {
         match self {
@@ -124,7 +132,7 @@ impl<const N: usize, P: ArmParameters<N>> ArmSite<'_, N, P> {
     /// The arm's affine acceleration response at `state`, time `t`.
     pub fn response(&self, state: &JointState<N>, t: f64) -> Result<AffineResponse<N>, ArmError> {
         self.arm
-            .response(state, self.interaction.attached_mass(), |x, xd| {
+            .response(state, self.interaction.attached(), |x, xd| {
                 self.interaction.force_on_arm(t, x, xd)
             })
     }
@@ -145,7 +153,7 @@ impl<const N: usize, P: ArmParameters<N>> ArmSite<'_, N, P> {
             state,
             &trig,
             chain,
-            self.interaction.attached_mass(),
+            self.interaction.attached(),
             |x, xd| self.interaction.force_on_arm(t, x, xd),
         )
     }

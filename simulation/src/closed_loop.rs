@@ -26,6 +26,7 @@ use crate::cosim::{Component, ControllerComponent, ControllerFeedthrough, Contro
 use crate::integrator::{
     Integrator, MechanicalJacobian, StepControl, StepError, StiffSystem, ros34pw2_advance,
 };
+use crate::interaction::AttachedInertia;
 use crate::plant::{Command, Commands, ContactReport, Plant, PlantError, Sensors};
 use nalgebra::{SMatrix, SVector};
 use teleop_core::{
@@ -845,6 +846,40 @@ fn project<const N: usize>(m: &Matrix<N>) -> Matrix<N> {
     }
 }
 
+/// `m` times the rotational projection `diag(0, 0, 1, …)`: the columns a rotational inertia
+/// `Jφ` multiplies ([`crate::interaction::AttachedInertia`]).
+fn rotational_part<const N: usize>(m: &Matrix<N>) -> Matrix<N> {
+    m * Matrix::<N>::from_fn(|i, j| if i == j && i >= 2 { 1.0 } else { 0.0 })
+}
+
+/// The feedthrough blocks `F` of the loop with `fh = fh⁰ − diag(mh, mh, Jh) a_m`,
+/// `fe = fe⁰ + diag(me, me, Je) a_s`: the point-mass terms as before (the same bits), the
+/// rotational ones added only where `Jφ ≠ 0`.
+fn inertial_feedthrough<const N: usize>(
+    ft: &teleop_core::Feedthrough<N>,
+    hand: &AttachedInertia,
+    env: &AttachedInertia,
+) -> [Matrix<N>; 4] {
+    let (mh, me) = (hand.mass, env.mass);
+    let (fm_fh, fm_fe) = (project(&ft.fm_fh), project(&ft.fm_fe));
+    let (fs_fh, fs_fe) = (project(&ft.fs_fh), project(&ft.fs_fe));
+    let mut f = [
+        -(fm_fh * mh),
+        ft.fm_acc_s + fm_fe * me,
+        ft.fs_acc_m - fs_fh * mh,
+        fs_fe * me,
+    ];
+    if hand.has_rotation::<N>() {
+        f[0] -= rotational_part(&ft.fm_fh) * hand.rotational;
+        f[2] -= rotational_part(&ft.fs_fh) * hand.rotational;
+    }
+    if env.has_rotation::<N>() {
+        f[1] += rotational_part(&ft.fm_fe) * env.rotational;
+        f[3] += rotational_part(&ft.fs_fe) * env.rotational;
+    }
+    f
+}
+
 /// Builds [`LoopCoupling`] from the arms' responses and a controller evaluation.
 ///
 /// Continuous mode solves `(I − G) a = r`. A sampled controller that reads the previous
@@ -858,8 +893,8 @@ pub fn loop_coupling<const N: usize, const M: usize, P: ArmParameters<N>, A: Car
     resp: &[AffineResponse<N>; 2],
     ev0: &teleop_core::Evaluation<N>,
 ) -> LoopCoupling<N, M> {
-    let mh = plant.hand.impedance.mass;
-    let me = plant.environment.attached_mass();
+    let (hand, env) = (plant.hand.attached(), plant.environment.attached());
+    let (mh, me) = (hand.mass, env.mass);
     let ft = controller.feedthrough(ev0);
     let k_of = |r: &AffineResponse<N>, nominal: &Matrix<N>| match actuation {
         Actuation::Cartesian => r.jacobian,
@@ -873,12 +908,18 @@ pub fn loop_coupling<const N: usize, const M: usize, P: ArmParameters<N>, A: Car
     // The masses act on the translational axes only ([`project`]).
     let (fm_fh, fm_fe) = (project(&ft.fm_fh), project(&ft.fm_fe));
     let (fs_fh, fs_fe) = (project(&ft.fs_fh), project(&ft.fs_fe));
-    let gain = blocks::<N, M>(
-        &(-(pm * fm_fh) * mh),
-        &(pm * (ft.fm_acc_s + fm_fe * me)),
-        &(ps * (ft.fs_acc_m - fs_fh * mh)),
-        &(ps * fs_fe * me),
-    );
+    let gain = if hand.has_rotation::<N>() || env.has_rotation::<N>() {
+        // The rotational inertia on φ: `G = P F` with the per-axis `F`.
+        let f = inertial_feedthrough(&ft, &hand, &env);
+        blocks::<N, M>(&(pm * f[0]), &(pm * f[1]), &(ps * f[2]), &(ps * f[3]))
+    } else {
+        blocks::<N, M>(
+            &(-(pm * fm_fh) * mh),
+            &(pm * (ft.fm_acc_s + fm_fe * me)),
+            &(ps * (ft.fs_acc_m - fs_fh * mh)),
+            &(ps * fs_fe * me),
+        )
+    };
     LoopCoupling {
         gain,
         km,
@@ -947,8 +988,7 @@ where
     nalgebra::Const<M>: nalgebra::DimMin<nalgebra::Const<M>, Output = nalgebra::Const<M>>,
 {
     let resp = plant.responses(&y.joints, t)?;
-    let mh = plant.hand.impedance.mass;
-    let me = plant.environment.attached_mass();
+    let (hand, env) = (plant.hand.attached(), plant.environment.attached());
     // Measurements at zero acceleration: forces then equal their non-inertial parts.
     let zero_acc = plant.sensors_at_zero_acceleration(&y.joints, &resp, t);
     let m0 = zero_acc.master.measurement();
@@ -974,10 +1014,10 @@ where
     let a_s = Vector::<N>::from_fn(|i, _| acc[N + i]);
     let mut m1 = m0;
     m1.xdd = a_m;
-    m1.force = m0.force - crate::interaction::translational(&a_m) * mh;
+    m1.force = m0.force - hand.times(&a_m);
     let mut s1 = s0;
     s1.xdd = a_s;
-    s1.force = s0.force + crate::interaction::translational(&a_s) * me;
+    s1.force = s0.force + env.times(&a_s);
     let ev = controller.evaluate(&y.ctrl, &m1, &s1).map_err(ctrl_err)?;
     let tau = [km.transpose() * ev.output.fm, ks.transpose() * ev.output.fs];
     let ctrl_rate = controller
@@ -997,7 +1037,10 @@ where
     sensors.slave.force = s1.force;
     let jacobian = if want_jacobian {
         let ft = controller.feedthrough(&ev0);
-        Some(loop_friction_jacobian(plant, y, &resp, &coupling, &ft, mh, me, &lu).ok_or(singular)?)
+        Some(
+            loop_friction_jacobian(plant, y, &resp, &coupling, &ft, &hand, &env, &lu)
+                .ok_or(singular)?,
+        )
     } else {
         None
     };
@@ -1015,15 +1058,16 @@ where
 /// the joint-space bias torques (friction among them) once the algebraic loop is solved.
 ///
 /// `q̈ᵢ = Aᵢ⁻¹ (Kᵢᵀ fᵢ + bᵢ)`, `aᵢ = Jᵢ q̈ᵢ + J̇ᵢ q̇ᵢ`, `f = f⁰ + F a` (the controller's
-/// feedthrough with `fh = fh⁰ − mh a_m`, `fe = fe⁰ + me a_s`) and `G = P F` give
+/// feedthrough with `fh = fh⁰ − diag(mh, mh, Jh) a_m`, `fe = fe⁰ + diag(me, me, Je) a_s`) and
+/// `G = P F` give
 /// `δa = (I − G)⁻¹ J A⁻¹ δb` and `δq̈ = A⁻¹ (Kᵀ F δa + δb)`, so
 /// `R = A⁻¹ + A⁻¹ Kᵀ F (I − G)⁻¹ J A⁻¹` (block-diagonal `A⁻¹`, `K`, `J` over the two arms).
 pub fn loop_bias_response<const N: usize, const M: usize>(
     resp: &[AffineResponse<N>; 2],
     coupling: &LoopCoupling<N, M>,
     ft: &teleop_core::Feedthrough<N>,
-    mh: f64,
-    me: f64,
+    hand: &AttachedInertia,
+    env: &AttachedInertia,
     lu: &nalgebra::LU<f64, nalgebra::Const<M>, nalgebra::Const<M>>,
 ) -> Option<SMatrix<f64, M, M>>
 where
@@ -1034,14 +1078,8 @@ where
     let ainv = blk(&resp[0].inertia_inv, &resp[1].inertia_inv);
     let kt = blk(&coupling.km.transpose(), &coupling.ks.transpose());
     let jac = blk(&resp[0].jacobian, &resp[1].jacobian);
-    let (fm_fh, fm_fe) = (project(&ft.fm_fh), project(&ft.fm_fe));
-    let (fs_fh, fs_fe) = (project(&ft.fs_fh), project(&ft.fs_fe));
-    let f = blocks::<N, M>(
-        &(-(fm_fh * mh)),
-        &(ft.fm_acc_s + fm_fe * me),
-        &(ft.fs_acc_m - fs_fh * mh),
-        &(fs_fe * me),
-    );
+    let [f11, f12, f21, f22] = inertial_feedthrough(ft, hand, env);
+    let f = blocks::<N, M>(&f11, &f12, &f21, &f22);
     let da = lu.solve(&(jac * ainv))?;
     Some(ainv + ainv * kt * f * da)
 }
@@ -1058,14 +1096,14 @@ fn loop_friction_jacobian<const N: usize, const M: usize, P: ArmParameters<N>>(
     resp: &[AffineResponse<N>; 2],
     coupling: &LoopCoupling<N, M>,
     ft: &teleop_core::Feedthrough<N>,
-    mh: f64,
-    me: f64,
+    hand: &AttachedInertia,
+    env: &AttachedInertia,
     lu: &nalgebra::LU<f64, nalgebra::Const<M>, nalgebra::Const<M>>,
 ) -> Option<MechanicalJacobian<M>>
 where
     nalgebra::Const<M>: nalgebra::DimMin<nalgebra::Const<M>, Output = nalgebra::Const<M>>,
 {
-    let r = loop_bias_response(resp, coupling, ft, mh, me, lu)?;
+    let r = loop_bias_response(resp, coupling, ft, hand, env, lu)?;
     let sm = plant.master.spec.friction.slope(&y.joints[0].qd);
     let ss = plant.slave.spec.friction.slope(&y.joints[1].qd);
     let d = SMatrix::<f64, M, M>::from_diagonal(&stack::<N, M>(&sm, &ss));

@@ -14,8 +14,9 @@
 //! The task space has `N` coordinates: `(x, y)` for two joints, `(x, y, φ)` for three
 //! ([`teleop_core::PlanarTaskSpace`]). The impedance [`Impedance`] acts on the translational
 //! axes `x, y`; on `φ` the hand and the spring–damper environment have a rotational stiffness
-//! and damping ([`RotationalImpedance`], N·m/rad and N·m·s/rad) and no inertia (the attached
-//! mass is a point mass). Walls and exogenous force profiles act on `x, y` only (zero torque
+//! and damping ([`RotationalImpedance`], N·m/rad and N·m·s/rad) and an optional rotational
+//! inertia `Jφ` (kg·m², default 0): the attached inertia is `diag(m, m, Jφ)` per axis
+//! ([`AttachedInertia`]). Walls and exogenous force profiles act on `x, y` only (zero torque
 //! on `φ`).
 
 use nalgebra::{Matrix2, Vector2};
@@ -226,10 +227,15 @@ impl Impedance {
     }
 }
 
-/// A rotational spring–damper on the task space's angle `φ` (three links).
+/// A rotational impedance `Jφ s² + bφ s + kφ` on the task space's angle `φ` (three links):
+/// the `φ` analogue of [`Impedance`].
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RotationalImpedance {
+    /// Rotational inertia `Jφ` about the tip (kg·m²), inertia without weight like the
+    /// translational mass; 0 when omitted.
+    #[serde(default)]
+    pub inertia: f64,
     /// Rotational damping (N·m·s/rad).
     pub damping: f64,
     /// Rotational stiffness (N·m/rad).
@@ -237,20 +243,72 @@ pub struct RotationalImpedance {
 }
 
 impl RotationalImpedance {
-    /// No rotational spring or damper (and the only value used with two links).
+    /// No rotational inertia, spring or damper (and the only value used with two links).
     pub const NONE: Self = Self {
+        inertia: 0.0,
         damping: 0.0,
         stiffness: 0.0,
     };
 
-    /// Checks that both are finite and non-negative, naming the field.
+    /// Checks that all three are finite and non-negative, naming the field.
     pub fn validate(&self) -> Result<(), String> {
-        for (n, v) in [("damping", self.damping), ("stiffness", self.stiffness)] {
+        for (n, v) in [
+            ("inertia", self.inertia),
+            ("damping", self.damping),
+            ("stiffness", self.stiffness),
+        ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(format!("{n} = {v} must be finite and ≥ 0"));
             }
         }
         Ok(())
+    }
+}
+
+/// The inertia a hand or an environment attaches at the end effector, without weight: a
+/// point mass on `x, y` and a rotational inertia on `φ` (three links), `diag(m, m, Jφ)`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AttachedInertia {
+    /// The point mass on `x, y` (kg).
+    pub mass: f64,
+    /// The rotational inertia on `φ` (kg·m²; unused for two links).
+    pub rotational: f64,
+}
+
+impl AttachedInertia {
+    /// Nothing attached.
+    pub const ZERO: Self = Self {
+        mass: 0.0,
+        rotational: 0.0,
+    };
+
+    /// Whether the rotational part acts: `N > 2` and `Jφ ≠ 0`. Otherwise every user skips
+    /// it, so that two-link and `Jφ = 0` results keep their bits.
+    #[inline]
+    pub fn has_rotation<const N: usize>(&self) -> bool {
+        N > 2 && self.rotational != 0.0
+    }
+
+    /// `diag(m, m, Jφ) a`: written as `translational(a) m` when the rotation does not act
+    /// (the bits of the point-mass code).
+    #[inline]
+    pub fn times<const N: usize>(&self, a: &Vector<N>) -> Vector<N> {
+        let mut out = translational(a) * self.mass;
+        if self.has_rotation::<N>() {
+            for i in 2..N {
+                out[i] = a[i] * self.rotational;
+            }
+        }
+        out
+    }
+
+    /// The per-axis inertia `diag(m, m, Jφ)` as a task-space matrix.
+    pub fn matrix<const N: usize>(&self) -> Matrix<N> {
+        Matrix::<N>::from_fn(|i, j| match (i == j, i < 2) {
+            (false, _) => 0.0,
+            (true, true) => self.mass,
+            (true, false) => self.rotational,
+        })
     }
 }
 
@@ -303,8 +361,8 @@ pub struct Hand<const N: usize = 2> {
 
 impl<const N: usize> Hand<N> {
     /// The hand force without its inertial part: `fh*(t) − bh x' − kh (x − rest)` (on `φ`
-    /// with the rotational `bφ`, `kφ`). The plant adds `−mh x''` as inertia (a point mass at
-    /// the end effector, no weight, no rotational inertia).
+    /// with the rotational `bφ`, `kφ`). The plant adds `−mh x''` (and `−Jφ φ''`) as inertia
+    /// (no weight).
     pub fn force_without_inertia(&self, t: f64, x: &Vector<N>, xd: &Vector<N>) -> Vector<N> {
         let (damp, spring) = spring_damper(&self.impedance, &self.rotation, x, xd, &self.rest);
         self.exogenous.at::<N>(t) - damp - spring
@@ -312,7 +370,15 @@ impl<const N: usize> Hand<N> {
 
     /// The measured hand force `fh` given the end-effector acceleration.
     pub fn force(&self, t: f64, x: &Vector<N>, xd: &Vector<N>, xdd: &Vector<N>) -> Vector<N> {
-        self.force_without_inertia(t, x, xd) - translational(xdd) * self.impedance.mass
+        self.force_without_inertia(t, x, xd) - self.attached().times(xdd)
+    }
+
+    /// The inertia the hand attaches at the master's end effector: `mh` on `x, y`, `Jφ` on `φ`.
+    pub fn attached(&self) -> AttachedInertia {
+        AttachedInertia {
+            mass: self.impedance.mass,
+            rotational: self.rotation.inertia,
+        }
     }
 
     /// `(K, B)` of the hand's spring and damper per task axis (diagonal).
@@ -395,6 +461,22 @@ impl<const N: usize> Environment<N> {
         }
     }
 
+    /// The inertia the environment attaches at the slave's end effector: `me` on `x, y`,
+    /// `Jφ` on `φ` (spring–damper only; walls and free space attach nothing).
+    pub fn attached(&self) -> AttachedInertia {
+        match self {
+            Self::SpringDamper {
+                impedance,
+                rotation,
+                ..
+            } => AttachedInertia {
+                mass: impedance.mass,
+                rotational: rotation.inertia,
+            },
+            _ => AttachedInertia::ZERO,
+        }
+    }
+
     /// `fe` without its inertial part (for the rigid wall: zero, the engine supplies it).
     /// Walls act on `x, y` only.
     pub fn force_without_inertia(&self, t: f64, x: &Vector<N>, xd: &Vector<N>) -> Vector<N> {
@@ -448,7 +530,7 @@ impl<const N: usize> Environment<N> {
 
     /// The measured `fe` given the end-effector acceleration.
     pub fn force(&self, t: f64, x: &Vector<N>, xd: &Vector<N>, xdd: &Vector<N>) -> Vector<N> {
-        self.force_without_inertia(t, x, xd) + translational(xdd) * self.attached_mass()
+        self.force_without_inertia(t, x, xd) + self.attached().times(xdd)
     }
 }
 

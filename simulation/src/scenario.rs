@@ -11,7 +11,7 @@ use crate::cosim::Coupling;
 use crate::friction::{JointFriction, StribeckFriction};
 use crate::integrator::Integrator;
 use crate::interaction::{
-    Environment, ForceProfile, Hand, Impedance, RotationalImpedance, Wall, Xy,
+    AttachedInertia, Environment, ForceProfile, Hand, Impedance, RotationalImpedance, Wall, Xy,
 };
 use crate::plant::{ArmSpec, PlantSpec};
 use nalgebra::{Matrix2, Vector2};
@@ -1104,11 +1104,14 @@ pub struct LinkArmSection {
     pub constant_disturbance: Option<Vec<f64>>,
 }
 
-/// `rotation = { damping, stiffness }` of the hand or the spring–damper environment: the
-/// rotational spring–damper on `φ` (N·m·s/rad, N·m/rad).
+/// `rotation = { inertia, damping, stiffness }` of the hand or the spring–damper environment:
+/// the rotational impedance on `φ` (kg·m², N·m·s/rad, N·m/rad; `inertia` optional, 0).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RotationSection {
+    /// `Jφ` (kg·m²), 0 when omitted.
+    #[serde(default)]
+    pub inertia: f64,
     /// `bφ` (N·m·s/rad).
     pub damping: f64,
     /// `kφ` (N·m/rad).
@@ -1118,6 +1121,7 @@ pub struct RotationSection {
 impl From<RotationSection> for RotationalImpedance {
     fn from(r: RotationSection) -> Self {
         Self {
+            inertia: r.inertia,
             damping: r.damping,
             stiffness: r.stiffness,
         }
@@ -1413,25 +1417,26 @@ fn links<const N: usize>(
 ///      [−α I + Csf Ih,        M̂xs⁻¹ Mxs + Csf Ie]]
 /// ```
 ///
-/// with `Mx` the true and `M̂x` the nominal Cartesian inertias, `Ih = mh P`, `Ie = me P`
-/// (`P` the translational projection: the hand and environment add mass on `x, y` only) and
+/// with `Mx` the true and `M̂x` the nominal Cartesian inertias, `Ih = diag(mh, mh, Jh)`,
+/// `Ie = diag(me, me, Je)` (the hand's and environment's point masses on `x, y`, their
+/// rotational inertias on `φ`, [`crate::interaction::AttachedInertia`]) and
 /// `α = 1` with the acceleration terms of `C1`, `C4`, else 0. From (1)–(5) with
-/// `fh = fh⁰ − mh P x''m`, `fe = fe⁰ + me P x''s`, the two laws premultiplied by `M̂x⁻¹`
+/// `fh = fh⁰ − Ih x''m`, `fe = fe⁰ + Ie x''s`, the two laws premultiplied by `M̂x⁻¹`
 /// give `E (x''m, x''s) = r(x, x', d, d̂)`, where `r` holds the damping
 /// `D = [[Kmv + Cmf Bh, −Kmv + Cmf Be], [−Ksv + Csf Bh, Ksv + Csf Be]]` on the velocities.
 /// The fast motion is `E v' = −D v`: an eigenvalue of `E` with a negative real part makes
 /// it grow at about `‖D‖/|λ|` (the three-link divergence). With exact nominal models and
-/// `α = 1`, `E` is singular along `φ` (the common rotation of both tips has no inertia in
-/// the loop: neither the hand nor the environment adds any), so the nominal wrist errors
-/// decide the sign of the small eigenvalue. Two links: `Cmf mh = 11.6` keeps it far from
-/// zero.
+/// `α = 1` and `Jh = Je = 0`, `E` is singular along `φ` (the common rotation of both tips
+/// has no inertia in the loop), so the nominal wrist errors decide the sign of the small
+/// eigenvalue; a rotational inertia adds `Cmf Jh + Csf Je` there. Two links:
+/// `Cmf mh = 11.6` keeps it far from zero.
 pub fn loop_inertia<const N: usize, A: CartesianArm<N>>(
     true_arms: [&A; 2],
     nominal: [&A; 2],
     q: [&Vector<N>; 2],
     gains: &Gains<N>,
     acceleration_terms: bool,
-    masses: (f64, f64),
+    attached: (AttachedInertia, AttachedInertia),
 ) -> Result<nalgebra::DMatrix<f64>, teleop_core::ArmError> {
     let z = Vector::<N>::zeros();
     // M̂x⁻¹ Mx of one side.
@@ -1441,8 +1446,7 @@ pub fn loop_inertia<const N: usize, A: CartesianArm<N>>(
         Ok(n.mx_inv * t.mx)
     };
     let (rm, rs) = (ratio(0)?, ratio(1)?);
-    let p = Matrix::<N>::from_fn(|i, j| if i == j && i < 2 { 1.0 } else { 0.0 });
-    let (ih, ie) = (p * masses.0, p * masses.1);
+    let (ih, ie) = (attached.0.matrix::<N>(), attached.1.matrix::<N>());
     let alpha = if acceleration_terms { 1.0 } else { 0.0 };
     let eye = Matrix::<N>::identity();
     let blocks = [
@@ -1491,7 +1495,7 @@ impl ThreeLinkScenario {
             [&p.master.initial_q, &p.slave.initial_q],
             &self.controller.gains,
             self.controller.switches.acceleration_terms,
-            (p.hand.impedance.mass, p.environment.attached_mass()),
+            (p.hand.attached(), p.environment.attached()),
         )
     }
 }

@@ -164,6 +164,15 @@ impl<const N: usize> SiteInteraction<N> {
         }
     }
 
+    /// `∂(measured torque)/∂φ''` on `φ` (three links): `−Jφ` of the hand, `Jφ` of a
+    /// spring–damper environment, zero for walls and free space.
+    pub fn force_rotation_acceleration_gain(&self) -> f64 {
+        match self {
+            Self::Hand(h) => -h.rotation.inertia,
+            Self::Environment(e) => e.attached().rotational,
+        }
+    }
+
     /// The exogenous force `fh*(t)` or `fe*(t)` (N); zero for walls and free space.
     pub fn exogenous_force(&self, t: f64) -> Vector<N> {
         match self {

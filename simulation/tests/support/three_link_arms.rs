@@ -87,6 +87,7 @@ pub fn plant(
             rest: x0(&master),
             exogenous: ForceProfile::Zero,
             rotation: RotationalImpedance {
+                inertia: 0.0,
                 damping: 0.5,
                 stiffness: 5.0,
             },
@@ -96,6 +97,7 @@ pub fn plant(
             rest: x0(&slave),
             exogenous: ForceProfile::Zero,
             rotation: RotationalImpedance {
+                inertia: 0.0,
                 damping: 20.0,
                 stiffness: 25.0,
             },
