@@ -194,7 +194,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         z[k] += e;
         jm.set_column(k, &((period(&z)? - f0) / e));
     }
-    drop(period);
     let rho_map = radius(jm);
     println!(
         "  sampled one-period map ({h:e} s, {} plant substeps): spectral radius {rho_map:.6} \
