@@ -197,6 +197,60 @@ fn open_loop_error(spec: &Spec, dt: f64, reference: &[[JointState<3>; 2]]) -> f6
 }
 
 #[test]
+fn open_loop_with_rotational_inertia_converges_to_the_analytic_plant_at_first_order() {
+    // The same open loop with Jφ = 0.05 kg·m² on the hand and 0.02 kg·m² on the environment
+    // (the tip bodies' angular inertias in rapier, Jᵀ diag(m, m, Jφ) J in the analytic plant):
+    // the two plants must agree at first order in rapier's step as without Jφ (same
+    // semi-implicit Euler argument and the same 1.6–2.5 band for the halving ratio).
+    let mut spec = three_link(None);
+    spec.hand.rotation.inertia = 0.05;
+    if let Environment::SpringDamper { rotation, .. } = &mut spec.environment {
+        rotation.inertia = 0.02;
+    }
+    let mut a = AnalyticPlant::new(&spec).unwrap();
+    a.set_commands(&open_loop_commands());
+    let reference: Vec<[JointState<3>; 2]> = (0..1000)
+        .map(|_| {
+            for _ in 0..100 {
+                a.step(1e-5).unwrap();
+            }
+            a.joint_states()
+        })
+        .collect();
+    let dts = [2e-4, 1e-4, 5e-5];
+    let errs: Vec<f64> = dts
+        .iter()
+        .map(|dt| open_loop_error(&spec, *dt, &reference))
+        .collect();
+    eprintln!("three links with Jφ, open loop 1 s: max |Δq| {errs:?} rad at dt = {dts:?} s");
+    for w in errs.windows(2) {
+        let ratio = w[0] / w[1];
+        assert!(
+            (1.6..2.5).contains(&ratio),
+            "ratio {ratio}, errors {errs:?}"
+        );
+    }
+    // The inertia matters: the analytic motion without the hand's differs by far more than
+    // rapier's error (a rapier tip body without the angular inertia would not converge).
+    let mut no_j = three_link(None);
+    no_j.hand.rotation.inertia = 0.0;
+    let mut b = AnalyticPlant::new(&no_j).unwrap();
+    b.set_commands(&open_loop_commands());
+    let mut gap: f64 = 0.0;
+    for r in &reference {
+        for _ in 0..100 {
+            b.step(1e-5).unwrap();
+        }
+        let s = b.joint_states();
+        for i in 0..2 {
+            gap = gap.max((s[i].q - r[i].q).abs().max());
+        }
+    }
+    eprintln!("analytic with vs without Jφ: max |Δq| {gap} rad");
+    assert!(gap > 10.0 * errs[0], "gap {gap}, errors {errs:?}");
+}
+
+#[test]
 fn open_loop_three_link_motion_converges_to_the_analytic_plant_at_first_order() {
     // Gravity, the paper's friction, hand and environment with their rotational parts, 1 s.
     // Reference: the analytic plant's RK4 at 1e-5 s (its error, ~h⁴, is far below rapier's).
