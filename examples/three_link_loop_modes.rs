@@ -12,6 +12,7 @@
 //! - the spectral radius of the delayed loop gain (`loop_coupling`, README "Sampled
 //!   controller: stable region"), the unfiltered sampled loop's algebraic part.
 //!
+//! `--at=T` linearises the sampled map at the state its own iteration reaches at `T` (s).
 //! Arguments after the file are overrides `KEY=VALUE` of the file's TOML (dotted keys, the
 //! value in TOML syntax), so a scan is a shell loop:
 //!
@@ -87,7 +88,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "usage: three_link_loop_modes SCENARIO.toml [KEY=VALUE …] (a three-link scenario)",
     )?;
     let mut doc: toml::Table = toml::from_str(&std::fs::read_to_string(&path)?)?;
-    let overrides: Vec<String> = args.collect();
+    // `--at=T`: linearise the sampled map at the state its own iteration reaches at T (s).
+    let mut at = 0.0;
+    let mut overrides: Vec<String> = Vec::new();
+    for a in args {
+        match a.strip_prefix("--at=") {
+            Some(t) => at = t.parse()?,
+            None => overrides.push(a),
+        }
+    }
     for o in &overrides {
         let (k, v) = o.split_once('=').ok_or(format!("{o}: not KEY=VALUE"))?;
         set(&mut doc, k, v)?;
@@ -185,6 +194,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             i => e.output.fs[i - STATES - 3],
         }))
     };
+    let mut z0 = z0;
+    for _ in 0..(at / h).round() as usize {
+        z0 = period(&z0)?;
+    }
     let f0 = period(&z0)?;
     let mut jm = DMatrix::<f64>::zeros(SAMPLED, SAMPLED);
     for k in 0..SAMPLED {
@@ -196,9 +209,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let rho_map = radius(jm);
     println!(
-        "  sampled one-period map ({h:e} s, {} plant substeps): spectral radius {rho_map:.6} \
-         (rate ln ρ / h = {:.3} 1/s; > 1 grows)",
+        "  sampled one-period map ({h:e} s, {} plant substeps) at t = {at} s (max |q̇| {:.3} \
+         rad/s): spectral radius {rho_map:.6} (rate ln ρ / h = {:.3} 1/s; > 1 grows)",
         grid.substeps,
+        z0.rows(6, 6).amax(),
         rho_map.ln() / h
     );
 
