@@ -207,7 +207,27 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         z[k] += e;
         jm.set_column(k, &((period(&z)? - f0) / e));
     }
-    let rho_map = radius(jm);
+    let rho_map = radius(jm.clone());
+    // Where the dominant mode lives: 2,000 powers of the map from a uniform vector (the
+    // other modes decay relative to it by (|μ₂|/ρ)^2000), its share per group of states.
+    let mut v = DMatrix::<f64>::from_element(SAMPLED, 1, 1.0);
+    for _ in 0..2000 {
+        v = &jm * v;
+        let n = v.norm();
+        v /= n;
+    }
+    let groups = [
+        "q_m", "q_s", "q̇_m", "q̇_s", "d̂m", "d̂s", "acc_m", "acc_s", "fh", "fe", "fm", "fs",
+    ];
+    let shares: Vec<String> = groups
+        .iter()
+        .enumerate()
+        .map(|(g, name)| format!("{name} {:.2}", v.rows(3 * g, 3).norm()))
+        .collect();
+    println!(
+        "  dominant mode of the map (norm per state group): {}",
+        shares.join(", ")
+    );
     println!(
         "  sampled one-period map ({h:e} s, {} plant substeps) at t = {at} s (max |q̇| {:.3} \
          rad/s): spectral radius {rho_map:.6} (rate ln ρ / h = {:.3} 1/s; > 1 grows)",
