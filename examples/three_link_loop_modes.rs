@@ -228,6 +228,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "  dominant mode of the map (norm per state group): {}",
         shares.join(", ")
     );
+    let axis = |a: usize| (0..12).map(|g| v[3 * g + a].powi(2)).sum::<f64>().sqrt();
+    println!(
+        "  dominant mode per axis: x {:.2}, y {:.2}, φ {:.2}",
+        axis(0),
+        axis(1),
+        axis(2)
+    );
     println!(
         "  sampled one-period map ({h:e} s, {} plant substeps) at t = {at} s (max |q̇| {:.3} \
          rad/s): spectral radius {rho_map:.6} (rate ln ρ / h = {:.3} 1/s; > 1 grows)",
