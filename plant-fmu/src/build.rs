@@ -131,19 +131,18 @@ impl Reader<'_> {
         )
     }
 
-    /// The rotational spring-damper on `φ`: none for two links (no `φ` axis, no variables).
+    /// The rotational inertia and spring-damper on `φ`: none for two links (no `φ` axis, no variables).
     fn rotation<const N: usize>(&self, prefix: &str) -> Result<RotationalImpedance, String> {
         if N < 3 {
             return Ok(RotationalImpedance::NONE);
         }
-        // The site FMUs' variable table has no rotational inertia yet (issue 10): 0.
         let rot = RotationalImpedance {
-            inertia: 0.0,
+            inertia: self.r(&format!("{prefix}.rotation.inertia")),
             damping: self.r(&format!("{prefix}.rotation.damping")),
             stiffness: self.r(&format!("{prefix}.rotation.stiffness")),
         };
         rot.validate()
-            .map_err(|m| format!("{prefix}.rotation.damping/stiffness: {m}"))?;
+            .map_err(|m| format!("{prefix}.rotation.{m}"))?;
         Ok(rot)
     }
 

@@ -105,16 +105,15 @@ fn arm<const N: usize, P: ArmStartValues>(o: &mut Out, gravity: f64, a: &ArmSpec
     o.real("friction.epsilon", a.friction.epsilon);
 }
 
-/// The rotational spring-damper on `φ` (three links and more; two-link tables have no such
+/// The rotational inertia and spring-damper on `φ` (three links and more; two-link tables have no such
 /// variables).
 fn rotation<const N: usize>(o: &mut Out, prefix: &str, r: &RotationalImpedance) {
     if N < 3 {
         return;
     }
+    o.real(format!("{prefix}.rotation.inertia"), r.inertia);
     o.real(format!("{prefix}.rotation.damping"), r.damping);
     o.real(format!("{prefix}.rotation.stiffness"), r.stiffness);
-    // A rotational inertia of the hand / environment (branch n3-inertia) goes here, as
-    // `{prefix}.rotation.inertia`, with its variable in `table::rotation`.
 }
 
 /// Every parameter of a profile block: the chosen kind's values, zeros for the others.

@@ -618,11 +618,19 @@ fn rest(out: &mut Vec<Param>, prefix: &str, arms: Arms) {
     );
 }
 
-/// The rotational spring-damper on `φ` (three links only: two have no `φ` axis).
+/// The rotational inertia and spring-damper on `φ` (three links only: two have no `φ` axis).
 fn rotation(out: &mut Vec<Param>, prefix: &str, arms: Arms, what: &str) {
     if arms == Arms::TwoLink {
         return;
     }
+    out.push(
+        real(
+            format!("{prefix}.rotation.inertia"),
+            "kg.m2",
+            format!("{what}rotational inertia on phi (the phi analogue of the mass)"),
+        )
+        .min(0.0),
+    );
     out.push(
         real(
             format!("{prefix}.rotation.damping"),

@@ -243,6 +243,7 @@ fn bad_three_link_parameters_are_named() {
     refused::<MasterSite3LinkModel>("arm.initialQ[2]", 0.0, "arm.initialQ");
     let mut fmu = instance::<SlaveSite3LinkModel>();
     for name in [
+        "environment.rotation.inertia",
         "environment.rotation.damping",
         "environment.rotation.stiffness",
         "arm.link[1].inertia",
@@ -334,8 +335,8 @@ fn the_default_sites_settle_over_the_default_experiment() {
 /// A three-link scenario maps onto every parameter of each three-link table (and nothing
 /// else), and the site the FMU builds from those values is the scenario's own site
 /// (`SiteSpec::of` of its plant): the arms link by link, friction per joint, the hand and
-/// the environment with their rotational spring-dampers and rests, for
-/// `scenarios/three-link.toml` and its variant with explicit rest points.
+/// the environment with their rotational inertias, spring-dampers and rests, for
+/// `scenarios/three-link.toml` and its variant with explicit rest points and inertias.
 #[test]
 fn a_three_link_scenario_maps_onto_the_site_it_describes() {
     use plant_fmu::build::ParameterValues;
@@ -344,7 +345,13 @@ fn a_three_link_scenario_maps_onto_the_site_it_describes() {
     let text = include_str!("../../scenarios/three-link.toml");
     let pointed = text
         .replacen("rest = \"initial\"", "rest = [0.5, 0.6]", 1)
-        .replacen("rest = \"initial\"", "rest = [0.7, 0.1]", 1);
+        .replacen("rest = \"initial\"", "rest = [0.7, 0.1]", 1)
+        // The rotational inertias (0 in the file) must reach the site too.
+        .replacen(
+            "rotation = { damping",
+            "rotation = { inertia = 0.02, damping",
+            2,
+        );
     assert_ne!(pointed, text);
     for text in [text, pointed.as_str()] {
         let scenario = teleop_sim::scenario::ThreeLinkScenario::parse(text).unwrap();
