@@ -53,6 +53,19 @@ impl<const N: usize> Measurement<N> {
         }
     }
 
+    /// Whether every signal is finite ([`Self::first_non_finite`] is `None`), tested without a
+    /// branch per value: the controller checks both measurements at every evaluation.
+    #[inline]
+    pub fn all_finite(&self) -> bool {
+        let mut ok = true;
+        for v in [&self.q, &self.qd, &self.x, &self.xd, &self.xdd, &self.force] {
+            for e in v.iter() {
+                ok &= e.is_finite();
+            }
+        }
+        ok
+    }
+
     /// The name of the first non-finite signal, if any.
     pub fn first_non_finite(&self) -> Option<&'static str> {
         let fields = [
@@ -468,17 +481,20 @@ impl<const N: usize, AM: CartesianArm<N>, AS: CartesianArm<N>> DobController<N, 
         master: &Measurement<N>,
         slave: &Measurement<N>,
     ) -> Result<NominalTerms<N>, ControllerError> {
-        if let Some(signal) = master.first_non_finite() {
-            return Err(ControllerError::NonFinite {
-                side: "master",
-                signal,
-            });
-        }
-        if let Some(signal) = slave.first_non_finite() {
-            return Err(ControllerError::NonFinite {
-                side: "slave",
-                signal,
-            });
+        // The named search only when a value is not finite.
+        if !(master.all_finite() && slave.all_finite()) {
+            if let Some(signal) = master.first_non_finite() {
+                return Err(ControllerError::NonFinite {
+                    side: "master",
+                    signal,
+                });
+            }
+            if let Some(signal) = slave.first_non_finite() {
+                return Err(ControllerError::NonFinite {
+                    side: "slave",
+                    signal,
+                });
+            }
         }
         let nominal_master = self
             .config
@@ -1314,6 +1330,33 @@ mod tests {
         );
         let msg = ControllerError::DigitalFilterInContinuousTime.to_string();
         assert!(msg.contains("zoh_state"), "{msg}");
+    }
+
+    /// `all_finite` is `first_non_finite().is_none()`: a NaN or an infinity in any element
+    /// of any signal makes it false.
+    #[test]
+    fn all_finite_agrees_with_the_named_search() {
+        let m = meas(0.5);
+        assert!(m.all_finite() && m.first_non_finite().is_none());
+        for field in 0..6 {
+            for elem in 0..2 {
+                for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                    let mut b = m;
+                    let v = [
+                        &mut b.q,
+                        &mut b.qd,
+                        &mut b.x,
+                        &mut b.xd,
+                        &mut b.xdd,
+                        &mut b.force,
+                    ];
+                    let target = v.into_iter().nth(field).unwrap();
+                    target[elem] = bad;
+                    assert!(!b.all_finite(), "field {field}[{elem}] = {bad}");
+                    assert!(b.first_non_finite().is_some());
+                }
+            }
+        }
     }
 
     #[test]

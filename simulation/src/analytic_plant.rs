@@ -53,6 +53,9 @@ pub struct AffineResponse<const N: usize = 2> {
     /// The joint angles the response was evaluated at with their sines and cosines: the next
     /// W-method interval's base for angle addition ([`crate::arm_site`]).
     pub(crate) trig: TrigBase<N>,
+    /// The friction's slope `∂τ_friction/∂q̇` at this state when the evaluation computed it
+    /// with the torque (the W-method's end points, whose Jacobian needs it): `None` otherwise.
+    pub(crate) friction_slope: Option<Vector<N>>,
 }
 
 impl AffineResponse<2> {
@@ -65,6 +68,7 @@ impl AffineResponse<2> {
         x: nalgebra::Vector2::new(0.0, 0.0),
         xd: nalgebra::Vector2::new(0.0, 0.0),
         trig: TrigBase::ZERO_2,
+        friction_slope: None,
     };
 }
 
@@ -79,6 +83,7 @@ impl<const N: usize> AffineResponse<N> {
             x: Vector::<N>::zeros(),
             xd: Vector::<N>::zeros(),
             trig: TrigBase::at(&Vector::<N>::zeros()),
+            friction_slope: None,
         }
     }
 
@@ -139,7 +144,7 @@ impl<const N: usize, P: ArmParameters<N>> AnalyticArm<N, P> {
         f_ext: impl Fn(&Vector<N>, &Vector<N>) -> Vector<N>,
     ) -> Result<AffineResponse<N>, teleop_core::ArmError> {
         let q = &state.q;
-        self.response_with_trig::<false>(
+        self.response_with_trig::<false, false>(
             state,
             &std::array::from_fn(|i| q[i].sin_cos()),
             0,
@@ -151,9 +156,11 @@ impl<const N: usize, P: ArmParameters<N>> AnalyticArm<N, P> {
     /// [`Self::response`] with the sines and cosines of the joint angles given,
     /// `trig[i] = (sin qᵢ, cos qᵢ)` ([`TrueArm::joint_terms_with_trig`]), `trig_chain` angle
     /// additions away from a `sin_cos`. With `FAST_EXP` the friction takes
-    /// [`crate::friction::StribeckFriction::torque_fast`] (the W-method's stages).
+    /// [`crate::friction::StribeckFriction::torque_fast`] (the W-method's stages), and with
+    /// `SLOPE` as well its slope from the same exponentials
+    /// ([`crate::friction::StribeckFriction::torque_and_slope_fast`], the W-method's end points).
     #[inline(always)]
-    pub(crate) fn response_with_trig<const FAST_EXP: bool>(
+    pub(crate) fn response_with_trig<const FAST_EXP: bool, const SLOPE: bool>(
         &self,
         state: &JointState<N>,
         trig: &[(f64, f64); N],
@@ -174,15 +181,19 @@ impl<const N: usize, P: ArmParameters<N>> AnalyticArm<N, P> {
         let inertia_inv = a
             .try_inverse()
             .ok_or(teleop_core::ArmError::InertiaNotPositiveDefinite)?;
+        let (friction, friction_slope) = match (FAST_EXP, SLOPE) {
+            (true, true) => {
+                let (tau, slope) = self.spec.friction.torque_and_slope_fast(qd);
+                (tau, Some(slope))
+            }
+            (true, false) => (self.spec.friction.torque_fast(qd), None),
+            (false, _) => (self.spec.friction.torque(qd), None),
+        };
         let bias = j.transpose()
             * (f_ext(&x, &xd) + self.spec.disturbance - translational(&jdot_qd) * attached_mass)
             - t.coriolis
             - t.gravity
-            - if FAST_EXP {
-                self.spec.friction.torque_fast(qd)
-            } else {
-                self.spec.friction.torque(qd)
-            };
+            - friction;
         Ok(AffineResponse {
             jacobian: j,
             inertia_inv,
@@ -195,6 +206,7 @@ impl<const N: usize, P: ArmParameters<N>> AnalyticArm<N, P> {
                 trig: *trig,
                 chain: trig_chain,
             },
+            friction_slope,
         })
     }
 }

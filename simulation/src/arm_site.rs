@@ -133,15 +133,16 @@ impl<const N: usize, P: ArmParameters<N>> ArmSite<'_, N, P> {
     /// friction's [`crate::friction::fast_exp`] (the W-method's evaluations). Inlined into
     /// each caller, so that a stage keeps only what its rate needs in registers instead of
     /// returning the whole response through memory.
+    /// With `SLOPE` the response carries the friction's slope for [`Self::jacobian`].
     #[inline(always)]
-    fn response_near(
+    fn response_near<const SLOPE: bool>(
         &self,
         state: &JointState<N>,
         t: f64,
         base: &TrigBase<N>,
     ) -> Result<AffineResponse<N>, ArmError> {
         let (trig, chain) = base.near(&state.q);
-        self.arm.response_with_trig::<true>(
+        self.arm.response_with_trig::<true, SLOPE>(
             state,
             &trig,
             chain,
@@ -181,7 +182,12 @@ impl<const N: usize, P: ArmParameters<N>> ArmSite<'_, N, P> {
     ) -> MechanicalJacobian<N> {
         let j = resp.jacobian;
         let (k, b) = self.interaction.stiffness_damping(&resp.x, &resp.xd);
-        let d = Matrix::<N>::from_diagonal(&self.arm.spec.friction.slope(&state.qd));
+        // The slope the response computed with its torque, if it did (W-method end points).
+        let slope = match resp.friction_slope {
+            Some(s) => s,
+            None => self.arm.spec.friction.slope(&state.qd),
+        };
+        let d = Matrix::<N>::from_diagonal(&slope);
         MechanicalJacobian {
             wvp: -(resp.inertia_inv * (j.transpose() * k * j)),
             wvv: -(resp.inertia_inv * (d + j.transpose() * b * j)),
@@ -242,7 +248,7 @@ impl<const N: usize, P: ArmParameters<N>> ArmSite<'_, N, P> {
             }
         };
         let r = match &base {
-            Some(b) => self.response_near(&next, t + dt, b),
+            Some(b) => self.response_near::<true>(&next, t + dt, b),
             None => self.response(&next, t + dt),
         }
         .map_err(at_time(t + dt))?;
@@ -428,13 +434,15 @@ impl<const N: usize, const D: usize, P: ArmParameters<N>> StiffSystem<D> for Sta
 
     fn rate(&mut self, t: f64, y: &SVector<f64, D>) -> Result<SVector<f64, D>, ArmError> {
         let s = unpack::<N, D>(y);
-        let q = self.site.qdd(&self.site.response_near(&s, t, &self.base)?);
+        let q = self
+            .site
+            .qdd(&self.site.response_near::<false>(&s, t, &self.base)?);
         Ok(pack_rate(&s.qd, &q))
     }
 
     fn jacobian(&mut self, t: f64, y: &SVector<f64, D>) -> Result<MechanicalJacobian<N>, ArmError> {
         let s = unpack::<N, D>(y);
-        let r = self.site.response_near(&s, t, &self.base)?;
+        let r = self.site.response_near::<true>(&s, t, &self.base)?;
         Ok(self.site.jacobian(&s, &r))
     }
 
@@ -444,7 +452,7 @@ impl<const N: usize, const D: usize, P: ArmParameters<N>> StiffSystem<D> for Sta
         y: &SVector<f64, D>,
     ) -> Result<(SVector<f64, D>, MechanicalJacobian<N>), ArmError> {
         let s = unpack::<N, D>(y);
-        let r = self.site.response_near(&s, t, &self.base)?;
+        let r = self.site.response_near::<true>(&s, t, &self.base)?;
         let q = self.site.qdd(&r);
         Ok((pack_rate(&s.qd, &q), self.site.jacobian(&s, &r)))
     }

@@ -654,7 +654,19 @@ impl<const N: usize> Default for Trajectory<N> {
 
 /// Checks every recorded value against the limit.
 pub(crate) fn check<const N: usize>(sample: &Sample<N>, limit: f64) -> Result<(), SimError> {
-    if sample.all_values(|v| v.is_finite() && v.abs() <= limit) {
+    // With a finite limit `|v| ≤ limit` alone fails for NaN and ±∞ too: one comparison per
+    // value, and-ed without a branch per value (the check runs at every recorded sample).
+    let within = if limit.is_finite() {
+        let mut ok = true;
+        sample.all_values(|v| {
+            ok &= v.abs() <= limit;
+            true
+        });
+        ok
+    } else {
+        sample.all_values(|v| v.is_finite() && v.abs() <= limit)
+    };
+    if within {
         return Ok(());
     }
     // Only a failing sample pays for the walk that names the signal.
@@ -1503,6 +1515,31 @@ mod tests {
         match check(&s, 1e6) {
             Err(SimError::Diverged { signal, .. }) => assert_eq!(signal, "contact.penetration"),
             other => panic!("{other:?}"),
+        }
+    }
+
+    /// The branch-free test with a finite limit and the test with an infinite one agree with
+    /// the definition (finite and `|v| ≤ limit`): an infinity, a value just above the limit
+    /// and a NaN in the middle of the sample each fail and are named; the limit itself passes.
+    #[test]
+    fn check_finds_infinities_and_excess_with_finite_and_infinite_limits() {
+        let base = numbered_sample();
+        let largest = base.values_iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        assert!(check(&base, largest).is_ok(), "the limit itself is allowed");
+        for limit in [largest, f64::INFINITY] {
+            for bad in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN, largest * 2.0] {
+                let mut s = base;
+                s.slave.d[1] = bad;
+                let r = check(&s, limit);
+                if bad == largest * 2.0 && limit.is_infinite() {
+                    assert!(r.is_ok(), "a finite value under an infinite limit: {r:?}");
+                    continue;
+                }
+                match r {
+                    Err(SimError::Diverged { signal, .. }) => assert_eq!(signal, "slave.d[2]"),
+                    other => panic!("limit {limit}, value {bad}: {other:?}"),
+                }
+            }
         }
     }
 

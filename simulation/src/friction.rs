@@ -63,6 +63,43 @@ impl<const N: usize> StribeckFriction<N> {
         self.torque_using(qd, fast_exp)
     }
 
+    /// [`Self::torque_fast`] and the slope `∂τ_friction/∂qd` of [`Self::slope`] from the same
+    /// `tanh(qd/ε)` and Stribeck factor: the W-method evaluates the slope (its Jacobian's stiff
+    /// diagonal) at points where it evaluates the torque anyway, and the two exponentials per
+    /// joint were most of the slope's cost. The torque is [`Self::torque_fast`]'s bit for bit;
+    /// the slope equals [`Self::slope`] to rounding (its factor `2q̇/vs²` is formed as
+    /// `2 (q̇/vs)/vs`, the torque's ratio).
+    #[inline]
+    pub fn torque_and_slope_fast(&self, qd: &Vector<N>) -> (Vector<N>, Vector<N>) {
+        let inv_eps = if self.epsilon > 0.0 {
+            1.0 / self.epsilon
+        } else {
+            0.0
+        };
+        let mut torque = Vector::<N>::zeros();
+        let mut slope = Vector::<N>::zeros();
+        for i in 0..N {
+            let j = &self.joints[i];
+            let v = qd[i];
+            // The same expressions, in the same order, as `torque_using` with `fast_exp`.
+            let (sgn, dsgn) = if inv_eps > 0.0 {
+                let s = tanh_using(v * inv_eps, fast_exp);
+                (s, (1.0 - s * s) * inv_eps)
+            } else if v == 0.0 {
+                (0.0, 0.0)
+            } else {
+                (v.signum(), 0.0)
+            };
+            let r = v / j.stribeck_velocity;
+            let stribeck = exp_neg_using(r * r, fast_exp);
+            let drop = j.r#static - j.coulomb;
+            torque[i] = sgn * (j.coulomb + drop * stribeck) + j.viscous * v;
+            let dlevel = -drop * stribeck * 2.0 * r / j.stribeck_velocity;
+            slope[i] = dsgn * (j.coulomb + drop * stribeck) + sgn * dlevel + j.viscous;
+        }
+        (torque, slope)
+    }
+
     /// The torque with `exp` as the exponential.
     #[inline(always)]
     fn torque_using(&self, qd: &Vector<N>, exp: impl Fn(f64) -> f64) -> Vector<N> {
@@ -418,6 +455,32 @@ mod tests {
         }
         // At rest: Fs/ε + Fv = 3500.15 (the stiffness the README quotes).
         assert!((f.slope(&Vector2::zeros())[0] - 3500.15).abs() < 1e-9);
+    }
+
+    /// The shared evaluation gives [`StribeckFriction::torque_fast`] bit for bit and
+    /// [`StribeckFriction::slope`] to rounding, over stick and slip velocities and with the
+    /// exact sign (`ε = 0`).
+    #[test]
+    fn torque_and_slope_equal_the_separate_evaluations() {
+        for eps in [1e-3, 0.0] {
+            let f = paper(eps);
+            let mut v = -2.0;
+            while v < 2.0 {
+                let q = Vector2::new(v, -v * 1e-3);
+                let (t, s) = f.torque_and_slope_fast(&q);
+                assert_eq!(t, f.torque_fast(&q), "v = {v}");
+                let e = f.slope(&q);
+                for i in 0..2 {
+                    // Slopes up to Fs/ε = 3500: the factor 2q̇/vs² formed another way and
+                    // the products differ by a few ulp of the largest term, 16 ulp of 3500.
+                    assert!(
+                        (s[i] - e[i]).abs() <= 16.0 * f64::EPSILON * e[i].abs().max(1.0),
+                        "ε = {eps}, v = {v}: {s} vs {e}"
+                    );
+                }
+                v += 1.37e-5;
+            }
+        }
     }
 
     #[test]
