@@ -156,7 +156,7 @@ impl<const N: usize, P: ArmParameters<N>> AnalyticArm<N, P> {
     /// [`Self::response`] with the sines and cosines of the joint angles given,
     /// `trig[i] = (sin qᵢ, cos qᵢ)` ([`TrueArm::joint_terms_with_trig`]), `trig_chain` angle
     /// additions away from a `sin_cos`. With `FAST_EXP` the friction takes
-    /// [`crate::friction::StribeckFriction::torque_fast`] (the W-method's stages), and with
+    /// [`crate::friction::StribeckFriction::torque_branch_free`] (the W-method's stages), and with
     /// `SLOPE` as well its slope from the same exponentials
     /// ([`crate::friction::StribeckFriction::torque_and_slope_fast`], the W-method's end points).
     #[inline(always)]
@@ -186,7 +186,7 @@ impl<const N: usize, P: ArmParameters<N>> AnalyticArm<N, P> {
                 let (tau, slope) = self.spec.friction.torque_and_slope_fast(qd);
                 (tau, Some(slope))
             }
-            (true, false) => (self.spec.friction.torque_fast(qd), None),
+            (true, false) => (self.spec.friction.torque_branch_free(qd), None),
             (false, _) => (self.spec.friction.torque(qd), None),
         };
         let bias = j.transpose()

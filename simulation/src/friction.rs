@@ -63,39 +63,73 @@ impl<const N: usize> StribeckFriction<N> {
         self.torque_using(qd, fast_exp)
     }
 
-    /// [`Self::torque_fast`] and the slope `∂τ_friction/∂qd` of [`Self::slope`] from the same
-    /// `tanh(qd/ε)` and Stribeck factor: the W-method evaluates the slope (its Jacobian's stiff
-    /// diagonal) at points where it evaluates the torque anyway, and the two exponentials per
-    /// joint were most of the slope's cost. The torque is [`Self::torque_fast`]'s bit for bit;
-    /// the slope equals [`Self::slope`] to rounding (its factor `2q̇/vs²` is formed as
-    /// `2 (q̇/vs)/vs`, the torque's ratio).
-    #[inline]
+    /// [`Self::torque_fast`] without a branch per joint, for the W-method's stage rates (the
+    /// plant's hottest evaluation): `tanh(q̇/ε)` of `|q̇/ε|` clamped at 19.1 (where the formula
+    /// gives exactly ±1, as the signum above it does) and the Stribeck factor by [`fast_exp`]
+    /// of `−min((q̇/vs)², 700)` instead of the stick phase's polynomial (both within 2 ulp of
+    /// `e^{−u}`; below `e^{−700}` the factor cannot change `Fc + (Fs − Fc) e` in its last bit).
+    /// The same operations on every joint let the compiler compute the joints of an arm
+    /// together in SIMD registers: about half the instructions of [`Self::torque_fast`], and
+    /// equal to it to a few ulp (test below). With `ε = 0` (the exact sign): [`Self::torque_fast`].
+    #[inline(never)]
+    pub fn torque_branch_free(&self, qd: &Vector<N>) -> Vector<N> {
+        if self.epsilon.is_nan() || self.epsilon <= 0.0 {
+            return self.torque_fast(qd);
+        }
+        let inv_eps = 1.0 / self.epsilon;
+        // Both exponentials of every joint as one batch, each step a loop over the batch.
+        let x: [f64; N] = std::array::from_fn(|i| qd[i] * inv_eps);
+        let r: [f64; N] = std::array::from_fn(|i| qd[i] / self.joints[i].stribeck_velocity);
+        let mut arg = [[0.0; N]; 2];
+        for i in 0..N {
+            arg[0][i] = 2.0 * x[i].abs().min(19.1);
+            arg[1][i] = -(r[i] * r[i]).min(700.0);
+        }
+        let [e2, stribeck] = exp_batch(&arg);
+        let mut torque = Vector::<N>::zeros();
+        for i in 0..N {
+            let j = &self.joints[i];
+            let t = 1.0 - 2.0 / (e2[i] + 1.0);
+            let sgn = if x[i] < 0.0 { -t } else { t };
+            torque[i] =
+                sgn * (j.coulomb + (j.r#static - j.coulomb) * stribeck[i]) + j.viscous * qd[i];
+        }
+        torque
+    }
+
+    /// [`Self::torque_branch_free`] and the slope `∂τ_friction/∂qd` of [`Self::slope`] from
+    /// the same `tanh(qd/ε)` and Stribeck factor: the W-method evaluates the slope (its
+    /// Jacobian's stiff diagonal) at points where it evaluates the torque anyway, and the two
+    /// exponentials per joint were most of the slope's cost. The torque is
+    /// [`Self::torque_branch_free`]'s bit for bit; the slope equals [`Self::slope`] to rounding
+    /// (its factor `2q̇/vs²` is formed as `2 (q̇/vs)/vs`, the torque's ratio). With `ε = 0`:
+    /// [`Self::torque_fast`] and [`Self::slope`].
+    #[inline(never)]
     pub fn torque_and_slope_fast(&self, qd: &Vector<N>) -> (Vector<N>, Vector<N>) {
-        let inv_eps = if self.epsilon > 0.0 {
-            1.0 / self.epsilon
-        } else {
-            0.0
-        };
+        if self.epsilon.is_nan() || self.epsilon <= 0.0 {
+            return (self.torque_fast(qd), self.slope(qd));
+        }
+        let inv_eps = 1.0 / self.epsilon;
+        // The same batch as `torque_branch_free`, the same operations in the same order.
+        let x: [f64; N] = std::array::from_fn(|i| qd[i] * inv_eps);
+        let r: [f64; N] = std::array::from_fn(|i| qd[i] / self.joints[i].stribeck_velocity);
+        let mut arg = [[0.0; N]; 2];
+        for i in 0..N {
+            arg[0][i] = 2.0 * x[i].abs().min(19.1);
+            arg[1][i] = -(r[i] * r[i]).min(700.0);
+        }
+        let [e2, stribeck] = exp_batch(&arg);
         let mut torque = Vector::<N>::zeros();
         let mut slope = Vector::<N>::zeros();
         for i in 0..N {
             let j = &self.joints[i];
-            let v = qd[i];
-            // The same expressions, in the same order, as `torque_using` with `fast_exp`.
-            let (sgn, dsgn) = if inv_eps > 0.0 {
-                let s = tanh_using(v * inv_eps, fast_exp);
-                (s, (1.0 - s * s) * inv_eps)
-            } else if v == 0.0 {
-                (0.0, 0.0)
-            } else {
-                (v.signum(), 0.0)
-            };
-            let r = v / j.stribeck_velocity;
-            let stribeck = exp_neg_using(r * r, fast_exp);
+            let t = 1.0 - 2.0 / (e2[i] + 1.0);
+            let sgn = if x[i] < 0.0 { -t } else { t };
             let drop = j.r#static - j.coulomb;
-            torque[i] = sgn * (j.coulomb + drop * stribeck) + j.viscous * v;
-            let dlevel = -drop * stribeck * 2.0 * r / j.stribeck_velocity;
-            slope[i] = dsgn * (j.coulomb + drop * stribeck) + sgn * dlevel + j.viscous;
+            let level = j.coulomb + drop * stribeck[i];
+            torque[i] = sgn * level + j.viscous * qd[i];
+            let dlevel = -drop * stribeck[i] * 2.0 * r[i] / j.stribeck_velocity;
+            slope[i] = (1.0 - sgn * sgn) * inv_eps * level + sgn * dlevel + j.viscous;
         }
         (torque, slope)
     }
@@ -291,6 +325,49 @@ pub fn fast_exp(x: f64) -> f64 {
     if !(x.abs() <= 700.0) {
         return x.exp();
     }
+    fast_exp_in_range(x)
+}
+
+/// [`fast_exp_in_range`] of every element, each step of the computation a loop over all of
+/// them (the form the compiler turns into SIMD operations); the same operations, so the same
+/// bits.
+#[inline(always)]
+fn exp_batch<const N: usize, const M: usize>(x: &[[f64; N]; M]) -> [[f64; N]; M] {
+    const SHIFT: f64 = 6_755_399_441_055_744.0;
+    const INV_LN2_32: f64 = 32.0 / std::f64::consts::LN_2;
+    #[allow(clippy::excessive_precision)]
+    const LN2_HI_32: f64 = 6.931_471_803_691_238_164_90e-1 / 32.0;
+    #[allow(clippy::excessive_precision)]
+    const LN2_LO_32: f64 = 1.908_214_929_270_587_700_02e-10 / 32.0;
+    let mut k = [[0i64; N]; M];
+    let mut y = [[0.0; N]; M];
+    for m in 0..M {
+        for i in 0..N {
+            let shifted = x[m][i] * INV_LN2_32 + SHIFT;
+            k[m][i] = (shifted.to_bits() as i64).wrapping_sub(SHIFT.to_bits() as i64);
+            let n = shifted - SHIFT;
+            let r = (x[m][i] - n * LN2_HI_32) - n * LN2_LO_32;
+            y[m][i] = r
+                * (1.0
+                    + r * (1.0 / 2.0
+                        + r * (1.0 / 6.0
+                            + r * (1.0 / 24.0 + r * (1.0 / 120.0 + r * (1.0 / 720.0))))));
+        }
+    }
+    for m in 0..M {
+        for i in 0..N {
+            let t = EXP2_32THS[(k[m][i] & 31) as usize];
+            let e = t + t * y[m][i];
+            y[m][i] =
+                f64::from_bits((e.to_bits() as i64).wrapping_add((k[m][i] >> 5) << 52) as u64);
+        }
+    }
+    y
+}
+
+/// [`fast_exp`] for `|x| ≤ 700` (not checked: the caller clamps), without a branch.
+#[inline(always)]
+fn fast_exp_in_range(x: f64) -> f64 {
     // 1.5 · 2^52: adding it rounds to an integer held in the low bits of the mantissa.
     const SHIFT: f64 = 6_755_399_441_055_744.0;
     const INV_LN2_32: f64 = 32.0 / std::f64::consts::LN_2;
@@ -457,7 +534,45 @@ mod tests {
         assert!((f.slope(&Vector2::zeros())[0] - 3500.15).abs() < 1e-9);
     }
 
-    /// The shared evaluation gives [`StribeckFriction::torque_fast`] bit for bit and
+    /// The branch-free torque equals [`StribeckFriction::torque_fast`] to a few ulp of the
+    /// torque's size (the Stribeck factor by `fast_exp` instead of the polynomial, 2 ulp each),
+    /// over stick and slip velocities, beyond `tanh`'s clamp at 19.1 ε and far into the slip
+    /// (`(q̇/vs)² > 700`), and is exactly ±Fc ± Fv q̇ there.
+    #[test]
+    fn branch_free_torque_matches_the_fast_torque() {
+        let f = paper(1e-3);
+        let mut v = -2.0;
+        while v < 2.0 {
+            let q = Vector2::new(v, -v * 1e-3);
+            let (a, b) = (f.torque_branch_free(&q), f.torque_fast(&q));
+            for i in 0..2 {
+                // Up to 3.5 N·m: 8 ulp of 4 is 7e-15.
+                assert!(
+                    (a[i] - b[i]).abs() <= 8.0 * f64::EPSILON * 4.0,
+                    "v = {v}: {a} vs {b}"
+                );
+            }
+            v += 1.37e-5;
+        }
+        // At the clamp and beyond: tanh is exactly ±1.
+        for x in [19.1, 19.2, 25.0, 1e6] {
+            let q = Vector2::new(x * 1e-3, -x * 1e-3);
+            assert_eq!(f.torque_branch_free(&q), f.torque_fast(&q), "q̇/ε = {x}");
+        }
+        // (q̇/vs)² far above 700: the Stribeck term vanishes (Fc + Fv q̇ exactly).
+        let q = Vector2::new(10.0, -10.0);
+        let t = f.torque_branch_free(&q);
+        assert_eq!(t[0], 0.49 + 0.15 * 10.0);
+        assert_eq!(t, f.torque_fast(&q));
+        // At rest: zero.
+        assert_eq!(f.torque_branch_free(&Vector2::zeros()), Vector2::zeros());
+        // The exact sign takes the fast torque.
+        let f0 = paper(0.0);
+        let q = Vector2::new(1e-4, -0.3);
+        assert_eq!(f0.torque_branch_free(&q), f0.torque_fast(&q));
+    }
+
+    /// The shared evaluation gives [`StribeckFriction::torque_branch_free`] bit for bit and
     /// [`StribeckFriction::slope`] to rounding, over stick and slip velocities and with the
     /// exact sign (`ε = 0`).
     #[test]
@@ -468,7 +583,7 @@ mod tests {
             while v < 2.0 {
                 let q = Vector2::new(v, -v * 1e-3);
                 let (t, s) = f.torque_and_slope_fast(&q);
-                assert_eq!(t, f.torque_fast(&q), "v = {v}");
+                assert_eq!(t, f.torque_branch_free(&q), "v = {v}");
                 let e = f.slope(&q);
                 for i in 0..2 {
                     // Slopes up to Fs/ε = 3500: the factor 2q̇/vs² formed another way and
