@@ -57,8 +57,9 @@ impl<const N: usize> StribeckFriction<N> {
     }
 
     /// [`Self::torque`] with [`fast_exp`] in place of libm's `exp` (in `tanh(qd/ε)` and the
-    /// Stribeck factor): within a few ulp of it, at about half the instructions. The W-method's
-    /// stage evaluations use it; RK4 and the rapier plant keep [`Self::torque`], bit for bit.
+    /// Stribeck factor): within a few ulp of it, at about half the instructions. The W-method
+    /// evaluates [`Self::torque_branch_free`] (equal to this to a few ulp; this with `ε = 0`);
+    /// RK4 and the rapier plant keep [`Self::torque`], bit for bit.
     pub fn torque_fast(&self, qd: &Vector<N>) -> Vector<N> {
         self.torque_using(qd, fast_exp)
     }
@@ -69,7 +70,8 @@ impl<const N: usize> StribeckFriction<N> {
     /// of `−min((q̇/vs)², 700)` instead of the stick phase's polynomial (both within 2 ulp of
     /// `e^{−u}`; below `e^{−700}` the factor cannot change `Fc + (Fs − Fc) e` in its last bit).
     /// The same operations on every joint let the compiler compute the joints of an arm
-    /// together in SIMD registers: about half the instructions of [`Self::torque_fast`], and
+    /// together in SIMD registers: about two thirds of the instructions of
+    /// [`Self::torque_fast`] (≈ 120 instead of ≈ 180 for two joints, callgrind), and
     /// equal to it to a few ulp (test below). With `ε = 0` (the exact sign): [`Self::torque_fast`].
     #[inline(never)]
     pub fn torque_branch_free(&self, qd: &Vector<N>) -> Vector<N> {
