@@ -55,6 +55,9 @@ pub struct AffineResponse<const N: usize = 2> {
     /// The joint angles the response was evaluated at with their sines and cosines: the next
     /// W-method interval's base for angle addition ([`crate::arm_site`]).
     pub(crate) trig: TrigBase<N>,
+    /// The friction's slope `∂τ_friction/∂q̇` at this state when the evaluation computed it
+    /// with the torque (the W-method's end points, whose Jacobian needs it): `None` otherwise.
+    pub(crate) friction_slope: Option<Vector<N>>,
 }
 
 impl AffineResponse<2> {
@@ -67,6 +70,7 @@ impl AffineResponse<2> {
         x: nalgebra::Vector2::new(0.0, 0.0),
         xd: nalgebra::Vector2::new(0.0, 0.0),
         trig: TrigBase::ZERO_2,
+        friction_slope: None,
     };
 }
 
@@ -81,6 +85,7 @@ impl<const N: usize> AffineResponse<N> {
             x: Vector::<N>::zeros(),
             xd: Vector::<N>::zeros(),
             trig: TrigBase::at(&Vector::<N>::zeros()),
+            friction_slope: None,
         }
     }
 
@@ -155,7 +160,7 @@ impl<const N: usize, P: ArmParameters<N>> AnalyticArm<N, P> {
         f_ext: impl Fn(&Vector<N>, &Vector<N>) -> Vector<N>,
     ) -> Result<AffineResponse<N>, teleop_core::ArmError> {
         let q = &state.q;
-        self.response_with_trig::<false>(
+        self.response_with_trig::<false, false>(
             state,
             &std::array::from_fn(|i| q[i].sin_cos()),
             0,
@@ -167,9 +172,11 @@ impl<const N: usize, P: ArmParameters<N>> AnalyticArm<N, P> {
     /// [`Self::response`] with the sines and cosines of the joint angles given,
     /// `trig[i] = (sin qᵢ, cos qᵢ)` ([`TrueArm::joint_terms_with_trig`]), `trig_chain` angle
     /// additions away from a `sin_cos`. With `FAST_EXP` the friction takes
-    /// [`crate::friction::StribeckFriction::torque_fast`] (the W-method's stages).
+    /// [`crate::friction::StribeckFriction::torque_branch_free`] (the W-method's stages), and with
+    /// `SLOPE` as well its slope from the same exponentials
+    /// ([`crate::friction::StribeckFriction::torque_and_slope_fast`], the W-method's end points).
     #[inline(always)]
-    pub(crate) fn response_with_trig<const FAST_EXP: bool>(
+    pub(crate) fn response_with_trig<const FAST_EXP: bool, const SLOPE: bool>(
         &self,
         state: &JointState<N>,
         trig: &[(f64, f64); N],
@@ -190,15 +197,19 @@ impl<const N: usize, P: ArmParameters<N>> AnalyticArm<N, P> {
         let inertia_inv = a
             .try_inverse()
             .ok_or(teleop_core::ArmError::InertiaNotPositiveDefinite)?;
+        let (friction, friction_slope) = match (FAST_EXP, SLOPE) {
+            (true, true) => {
+                let (tau, slope) = self.spec.friction.torque_and_slope_fast(qd);
+                (tau, Some(slope))
+            }
+            (true, false) => (self.spec.friction.torque_branch_free(qd), None),
+            (false, _) => (self.spec.friction.torque(qd), None),
+        };
         let bias = j.transpose()
             * (f_ext(&x, &xd) + self.spec.disturbance - attached.times(&jdot_qd))
             - t.coriolis
             - t.gravity
-            - if FAST_EXP {
-                self.spec.friction.torque_fast(qd)
-            } else {
-                self.spec.friction.torque(qd)
-            };
+            - friction;
         Ok(AffineResponse {
             jacobian: j,
             inertia_inv,
@@ -211,6 +222,7 @@ impl<const N: usize, P: ArmParameters<N>> AnalyticArm<N, P> {
                 trig: *trig,
                 chain: trig_chain,
             },
+            friction_slope,
         })
     }
 }
