@@ -146,3 +146,32 @@ fn three_link_controller_fmu_in_sampled_mode_writes_the_native_controllers_csv()
         "the FMU's run differs from the native one"
     );
 }
+
+/// The three-link rigid-wall run on rapier (`scenarios/three-link-contact-rigid.toml`, cut to
+/// 3 s: in contact from ≈ 2.2 s) writes `contact.png` as the two-link contact runs do
+/// (`outputs::has_wall` serves both arm families), with the contact force in the CSV.
+#[test]
+fn three_link_rigid_wall_run_draws_the_contact() {
+    let tmp = TempDir::new("contact");
+    let file = include_str!("../../scenarios/three-link-contact-rigid.toml")
+        .replacen("duration = 10.0", "duration = 3.0", 1)
+        .replacen("settle_time = 5.0", "settle_time = 2.5", 1);
+    let scenario = write(&tmp.0, &file);
+    let out = tmp.0.join("out");
+    let o = teleop(&[
+        "run".as_ref(),
+        scenario.as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    assert!(out.join("contact.png").is_file());
+    assert!(text(&o.stdout).contains("contact.png"));
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let k = header.iter().position(|c| *c == "contact.force[1]").unwrap();
+    let last: f64 = lines.last().unwrap().split(',').nth(k).unwrap().parse().unwrap();
+    // Pushing into the wall at 3 s: the wall pushes back along its normal −x.
+    assert!(last < -1.0, "contact.force[1] = {last}");
+}
