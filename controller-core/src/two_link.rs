@@ -65,6 +65,63 @@ pub struct TwoLinkArm {
     pub gravity: f64,
     /// Smallest `|sin(q2)|` for which the Cartesian model is evaluated.
     pub singularity_tolerance: f64,
+    /// The constant factors of the joint-space terms, computed once by [`Self::new`].
+    /// Build a changed arm with [`Self::new`]: changing `params` or `gravity` in place
+    /// leaves these stale (debug builds assert against it).
+    products: ConstantProducts,
+}
+
+/// The products of masses, lengths and gravity in the joint-space terms (module docs), each
+/// evaluated in the same order as written there so that the terms are bit-identical to the
+/// expressions evaluated in full.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct ConstantProducts {
+    /// `l2 · l2 · m2` (`M22`, and the constant part of `M11`, `M12`).
+    l2l2m2: f64,
+    /// `l1 · l2 · m2` (the `c2` factor of `M12`).
+    l1l2m2: f64,
+    /// `2 · l1 · l2 · m2` (the `c2` factor of `M11`).
+    two_l1l2m2: f64,
+    /// `l1 · l1 · (m1 + m2)` (in `M11`).
+    l1l1m12: f64,
+    /// `m2 · l1 · l2` (the `s2` factor of `V`; rounded differently from `l1l2m2`).
+    m2l1l2: f64,
+    /// `m2 · l2 · g` (the `c12` factor of `G`).
+    m2l2g: f64,
+    /// `(m1 + m2) · l1 · g` (the `c1` factor of `G1`).
+    m12l1g: f64,
+}
+
+impl ConstantProducts {
+    fn of(p: &TwoLinkParams, g: f64) -> Self {
+        let TwoLinkParams { m1, m2, l1, l2 } = *p;
+        Self {
+            l2l2m2: l2 * l2 * m2,
+            l1l2m2: l1 * l2 * m2,
+            two_l1l2m2: 2.0 * l1 * l2 * m2,
+            l1l1m12: l1 * l1 * (m1 + m2),
+            m2l1l2: m2 * l1 * l2,
+            m2l2g: m2 * l2 * g,
+            m12l1g: (m1 + m2) * l1 * g,
+        }
+    }
+
+    /// Bit-equality, so that NaN parameters (an FMU before its start values) compare equal.
+    fn same_bits(&self, other: &Self) -> bool {
+        let bits = |p: &Self| {
+            [
+                p.l2l2m2,
+                p.l1l2m2,
+                p.two_l1l2m2,
+                p.l1l1m12,
+                p.m2l1l2,
+                p.m2l2g,
+                p.m12l1g,
+            ]
+            .map(f64::to_bits)
+        };
+        bits(self) == bits(other)
+    }
 }
 
 impl TwoLinkArm {
@@ -74,6 +131,7 @@ impl TwoLinkArm {
             params,
             gravity,
             singularity_tolerance: DEFAULT_SINGULARITY_TOLERANCE,
+            products: ConstantProducts::of(&params, gravity),
         }
     }
 
@@ -91,9 +149,14 @@ impl TwoLinkArm {
     /// pose); `joint_terms` is this with `sin_cos` of `q`, bit for bit.
     #[inline]
     pub fn joint_terms_from_trig(&self, trig: &[(f64, f64); 2], qd: &Vector<2>) -> JointTerms<2> {
-        // The same expressions as the individual methods, with each sine and cosine once.
-        let TwoLinkParams { m1, m2, l1, l2 } = self.params;
-        let g = self.gravity;
+        // The same expressions as the individual methods, with each sine and cosine once and
+        // the constant products once per arm (bit for bit: the same order of evaluation).
+        let TwoLinkParams { l1, l2, .. } = self.params;
+        let p = &self.products;
+        debug_assert!(
+            p.same_bits(&ConstantProducts::of(&self.params, self.gravity)),
+            "params or gravity changed in place: build the arm with TwoLinkArm::new"
+        );
         let [(s1, c1), (s2, c2)] = *trig;
         // Angle addition instead of a third sin_cos: exact to a few ulp.
         let (s12, c12) = (s1 * c2 + c1 * s2, c1 * c2 - s1 * s2);
@@ -105,26 +168,18 @@ impl TwoLinkArm {
             -l1 * s1 * w1 - l2 * s12 * w12,
             -l2 * s12 * w12,
         );
-        let m12 = l2 * l2 * m2 + l1 * l2 * m2 * c2;
-        let h = m2 * l1 * l2 * s2;
+        let m12 = p.l2l2m2 + p.l1l2m2 * c2;
+        let h = p.m2l1l2 * s2;
         JointTerms {
             x: Vector2::new(l1 * c1 + l2 * c12, l1 * s1 + l2 * s12),
             jacobian,
             jdot_qd: jdot * qd,
-            inertia: Matrix2::new(
-                l2 * l2 * m2 + 2.0 * l1 * l2 * m2 * c2 + l1 * l1 * (m1 + m2),
-                m12,
-                m12,
-                l2 * l2 * m2,
-            ),
+            inertia: Matrix2::new(p.l2l2m2 + p.two_l1l2m2 * c2 + p.l1l1m12, m12, m12, p.l2l2m2),
             coriolis: Vector2::new(
                 -h * qd[1] * qd[1] - 2.0 * h * qd[0] * qd[1],
                 h * qd[0] * qd[0],
             ),
-            gravity: Vector2::new(
-                m2 * l2 * g * c12 + (m1 + m2) * l1 * g * c1,
-                m2 * l2 * g * c12,
-            ),
+            gravity: Vector2::new(p.m2l2g * c12 + p.m12l1g * c1, p.m2l2g * c12),
         }
     }
 }
@@ -471,6 +526,29 @@ mod tests {
         }
     }
 
+    /// The products computed once per arm change no bit: `M`, `V` and `G` against the
+    /// module-doc formulas evaluated in full, left to right, from the same sines and cosines.
+    #[test]
+    fn constant_products_leave_the_joint_terms_bit_identical() {
+        let arm = TwoLinkArm::new(master().params.with_payload(0.37), 9.81);
+        let TwoLinkParams { m1, m2, l1, l2 } = arm.params;
+        let g = arm.gravity;
+        for (q, qd) in poses(30) {
+            let trig = [q[0].sin_cos(), q[1].sin_cos()];
+            let [(s1, c1), (s2, c2)] = trig;
+            let c12 = c1 * c2 - s1 * s2;
+            let t = arm.joint_terms_from_trig(&trig, &qd);
+            let m11 = l2 * l2 * m2 + 2.0 * l1 * l2 * m2 * c2 + l1 * l1 * (m1 + m2);
+            let m12 = l2 * l2 * m2 + l1 * l2 * m2 * c2;
+            assert_eq!(t.inertia, Matrix2::new(m11, m12, m12, l2 * l2 * m2));
+            let v1 = -m2 * l1 * l2 * s2 * qd[1] * qd[1] - 2.0 * (m2 * l1 * l2 * s2) * qd[0] * qd[1];
+            let v2 = m2 * l1 * l2 * s2 * qd[0] * qd[0];
+            assert_eq!(t.coriolis, Vector2::new(v1, v2));
+            let g2 = m2 * l2 * g * c12;
+            assert_eq!(t.gravity, Vector2::new(g2 + (m1 + m2) * l1 * g * c1, g2));
+        }
+    }
+
     #[test]
     fn singular_pose_is_a_typed_error_not_a_huge_number() {
         let arm = master();
@@ -563,8 +641,13 @@ mod tests {
             );
         }
         // A non-physical mass makes M indefinite: both refuse it.
-        let mut bad = arm;
-        bad.params.m2 = -1.0;
+        let bad = TwoLinkArm::new(
+            TwoLinkParams {
+                m2: -1.0,
+                ..arm.params
+            },
+            arm.gravity,
+        );
         let q = Vector2::new(0.3, 1.2);
         assert_eq!(
             bad.cartesian(&q, &z),
@@ -575,8 +658,13 @@ mod tests {
             Err(ArmError::InertiaNotPositiveDefinite)
         );
         // m1 < −m2 s2² also (det M < 0 while M22 > 0).
-        let mut bad = arm;
-        bad.params.m1 = -3.0;
+        let bad = TwoLinkArm::new(
+            TwoLinkParams {
+                m1: -3.0,
+                ..arm.params
+            },
+            arm.gravity,
+        );
         assert_eq!(
             bad.cartesian(&q, &z),
             Err(ArmError::InertiaNotPositiveDefinite)
@@ -586,8 +674,13 @@ mod tests {
             Err(ArmError::InertiaNotPositiveDefinite)
         );
         // A zero length makes J singular.
-        let mut bad = arm;
-        bad.params.l1 = 0.0;
+        let bad = TwoLinkArm::new(
+            TwoLinkParams {
+                l1: 0.0,
+                ..arm.params
+            },
+            arm.gravity,
+        );
         assert!(matches!(
             bad.cartesian(&q, &z),
             Err(ArmError::Singular { what: "det(J)", .. })

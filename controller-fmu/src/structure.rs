@@ -285,10 +285,19 @@ mod tests {
                 if let Some(v) = <TwoLink as ArmFamily<2>>::param_mut(&mut arm.params, param) {
                     *v = real();
                 }
+                // Rebuilt, so that its constant products follow the parameter.
+                let tolerance = arm.singularity_tolerance;
+                *arm = TwoLinkArm::new(arm.params, arm.gravity);
+                arm.singularity_tolerance = tolerance;
             }
             Binding::Gravity => {
-                cfg.master.gravity = real();
-                cfg.slave.gravity = real();
+                // Rebuilt, so that their constant products follow gravity.
+                let g = real();
+                for arm in [&mut cfg.master, &mut cfg.slave] {
+                    let tolerance = arm.singularity_tolerance;
+                    *arm = TwoLinkArm::new(arm.params, g);
+                    arm.singularity_tolerance = tolerance;
+                }
             }
             Binding::SingularityTolerance => {
                 cfg.master.singularity_tolerance = real();

@@ -80,11 +80,9 @@ impl ArmFamily<2> for TwoLink {
     }
 
     fn arm(params: TwoLinkParams, gravity: f64, singularity_tolerance: f64) -> TwoLinkArm {
-        TwoLinkArm {
-            params,
-            gravity,
-            singularity_tolerance,
-        }
+        let mut arm = TwoLinkArm::new(params, gravity);
+        arm.singularity_tolerance = singularity_tolerance;
+        arm
     }
 
     fn default_gains() -> Gains<2> {

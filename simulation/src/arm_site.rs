@@ -575,7 +575,7 @@ mod tests {
     #[test]
     fn jacobian_velocity_block_matches_finite_differences_at_rest() {
         let mut arm = slave_arm();
-        arm.model.gravity = 0.0;
+        arm.model = arm.spec.arm(0.0);
         let env = environment();
         let site = ArmSite {
             arm: &arm,
