@@ -470,31 +470,54 @@ impl<const N: usize, P: ArmParameters<N>> Plant<N> for AnalyticPlant<N, P> {
         }
         // Each site on its own: the arms are decoupled under held commands (per arm, RK4 takes
         // the same stages as on both arms at once, so the bits are those of a joint RK4).
+        // Each side's result is written in place of its own state and response (no copy of
+        // the result); if the slave fails, the master has advanced already (the run ends).
         let t = self.time;
-        let mut h = self.next_step;
-        // The plant changes only when both sites have stepped (no copy of the old responses:
-        // each side's result is built in place of its own).
-        let mut step = |i: usize, side: Side| {
-            self.site(side)
-                .step(
-                    self.integrator,
-                    &self.state[i],
-                    &self.resp[i],
-                    t,
-                    dt,
-                    &mut h[i],
-                )
-                .map_err(|f| PlantError::Arm {
-                    side: side.name(),
-                    time: f.time,
-                    source: f.source,
-                })
-        };
-        let (master, master_resp) = step(0, Side::Master)?;
-        let (slave, slave_resp) = step(1, Side::Slave)?;
-        self.state = [master, slave];
-        self.resp = [master_resp, slave_resp];
-        self.next_step = h;
+        let Self {
+            master,
+            slave,
+            hand,
+            environment,
+            state,
+            commands,
+            resp,
+            integrator,
+            next_step,
+            ..
+        } = self;
+        let sites = [
+            (
+                Side::Master,
+                ArmSite {
+                    arm: &*master,
+                    interaction: Interaction::Hand(hand),
+                    command: commands.master.into(),
+                },
+            ),
+            (
+                Side::Slave,
+                ArmSite {
+                    arm: &*slave,
+                    interaction: Interaction::Environment(environment),
+                    command: commands.slave.into(),
+                },
+            ),
+        ];
+        for (i, (side, site)) in sites.iter().enumerate() {
+            site.step_in_place(
+                *integrator,
+                &mut state[i],
+                &mut resp[i],
+                t,
+                dt,
+                &mut next_step[i],
+            )
+            .map_err(|f| PlantError::Arm {
+                side: side.name(),
+                time: f.time,
+                source: f.source,
+            })?;
+        }
         self.time = t + dt;
         Ok(())
     }

@@ -214,6 +214,56 @@ impl<const N: usize, P: ArmParameters<N>> ArmSite<'_, N, P> {
         dt: f64,
         next_step: &mut f64,
     ) -> Result<(JointState<N>, AffineResponse<N>), StepFailure> {
+        let (next, base) = self.next_state(integrator, state, resp, t, dt, next_step)?;
+        let r = self.end_response(&next, t + dt, &base)?;
+        Ok((next, r))
+    }
+
+    /// [`Self::step`] in place: `state` and `resp` become the new state and its response
+    /// (no copy of the result on the plant's hot path). On an error both are unchanged.
+    pub fn step_in_place(
+        &self,
+        integrator: Integrator,
+        state: &mut JointState<N>,
+        resp: &mut AffineResponse<N>,
+        t: f64,
+        dt: f64,
+        next_step: &mut f64,
+    ) -> Result<(), StepFailure> {
+        let (next, base) = self.next_state(integrator, state, resp, t, dt, next_step)?;
+        *resp = self.end_response(&next, t + dt, &base)?;
+        *state = next;
+        Ok(())
+    }
+
+    /// The response at the end point `next` (time `t`): near the W-method's base, or from
+    /// `sin_cos` after RK4.
+    #[inline(always)]
+    fn end_response(
+        &self,
+        next: &JointState<N>,
+        t: f64,
+        base: &Option<TrigBase<N>>,
+    ) -> Result<AffineResponse<N>, StepFailure> {
+        match base {
+            Some(b) => self.response_near::<true>(next, t, b),
+            None => self.response(next, t),
+        }
+        .map_err(|source| StepFailure { source, time: t })
+    }
+
+    /// The state of [`Self::step`] at `t + dt`, with the W-method's trigonometric base (RK4:
+    /// none) for its response.
+    #[inline(always)]
+    fn next_state(
+        &self,
+        integrator: Integrator,
+        state: &JointState<N>,
+        resp: &AffineResponse<N>,
+        t: f64,
+        dt: f64,
+        next_step: &mut f64,
+    ) -> Result<(JointState<N>, Option<TrigBase<N>>), StepFailure> {
         let at_time = |time: f64| move |source: ArmError| StepFailure { source, time };
         // The W-method's stage points and end point are within |q̇| dt of the start: their
         // sines and cosines follow from the start's by angle addition (`TrigBase`).
@@ -255,12 +305,7 @@ impl<const N: usize, P: ArmParameters<N>> ArmSite<'_, N, P> {
                 }
             }
         };
-        let r = match &base {
-            Some(b) => self.response_near::<true>(&next, t + dt, b),
-            None => self.response(&next, t + dt),
-        }
-        .map_err(at_time(t + dt))?;
-        Ok((next, r))
+        Ok((next, base))
     }
 }
 

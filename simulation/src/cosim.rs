@@ -544,6 +544,17 @@ where
         Ok(Read { sites, controller })
     }
 
+    /// [`Self::transfer_in_order`] into `read` (each output written in its place, not
+    /// returned and copied: the sampled loop's per-period pass). On an error `read` is partly
+    /// overwritten.
+    fn transfer_in_order_into(&mut self, read: &mut Read<N>) -> Result<(), SimError> {
+        read.sites[0] = self.c.master.outputs()?;
+        read.sites[1] = self.c.slave.outputs()?;
+        self.set_controller(&read.sites)?;
+        read.controller = self.c.controller.outputs()?;
+        self.set_sites(site_inputs(&read.controller, self.actuation))
+    }
+
     /// Every output, read before any input is set.
     fn read_all(&mut self) -> Result<Read<N>, SimError> {
         Ok(Read {
@@ -719,20 +730,19 @@ where
     for k in 0..=settings.periods {
         let t = t0 + k as f64 * h;
         if k > 0 {
-            read = match settings.coupling {
-                Coupling::Sampled => m.transfer_in_order()?,
+            match settings.coupling {
+                Coupling::Sampled => m.transfer_in_order_into(&mut read)?,
                 Coupling::Jacobi { .. } => {
-                    let r = m.read_all()?;
-                    m.set_all(&r)?;
-                    r
+                    read = m.read_all()?;
+                    m.set_all(&read)?;
                 }
                 Coupling::Exact => {
                     let (r, res) = m.solve_loop(t)?;
                     residual = residual.max(res);
                     producing = r.controller;
-                    r
+                    read = r;
                 }
-            };
+            }
         }
         let sensors = read.sensors();
         let out = &read.controller;
@@ -790,7 +800,7 @@ pub struct PlantSites<'p, P: ?Sized, const N: usize = 2> {
     step: f64,
     /// The plant's readings and contact since its last change (commands applied or a step):
     /// both sites' outputs and the contact come from one evaluation per communication point.
-    readings: std::cell::Cell<Option<(Sensors<N>, ContactReport<N>)>>,
+    readings: std::cell::RefCell<Option<(Sensors<N>, ContactReport<N>)>>,
 }
 
 /// One side of a [`PlantSites`].
@@ -812,7 +822,7 @@ impl<'p, const N: usize, P: Plant<N> + ?Sized> PlantSites<'p, P, N> {
             periods: std::cell::Cell::new(0),
             substeps,
             step,
-            readings: std::cell::Cell::new(None),
+            readings: std::cell::RefCell::new(None),
         }
     }
 
@@ -829,21 +839,23 @@ impl<'p, const N: usize, P: Plant<N> + ?Sized> PlantSites<'p, P, N> {
     fn flush(&self) {
         if self.dirty.replace(false) {
             self.plant.borrow_mut().set_commands(&self.commands.get());
-            self.readings.set(None);
+            *self.readings.borrow_mut() = None;
         }
     }
 
-    /// The plant's readings and contact (computed once after each change).
-    fn readings(&self) -> (Sensors<N>, ContactReport<N>) {
+    /// The plant's readings and contact (computed once after each change), borrowed: each
+    /// site copies only its own side out of them.
+    fn readings(&self) -> std::cell::Ref<'_, (Sensors<N>, ContactReport<N>)> {
         self.flush();
-        if let Some(r) = self.readings.get() {
-            return r;
+        if self.readings.borrow().is_none() {
+            let plant = self.plant.borrow();
+            let sensors = plant.sensors();
+            let contact = plant.contact_from(&sensors);
+            *self.readings.borrow_mut() = Some((sensors, contact));
         }
-        let plant = self.plant.borrow();
-        let sensors = plant.sensors();
-        let r = (sensors, plant.contact_from(&sensors));
-        self.readings.set(Some(r));
-        r
+        std::cell::Ref::map(self.readings.borrow(), |r| {
+            r.as_ref().expect("the readings were computed above")
+        })
     }
 }
 
@@ -869,7 +881,8 @@ impl<const N: usize, P: Plant<N> + ?Sized> Component for PlantSite<'_, '_, P, N>
     }
 
     fn outputs(&mut self) -> Result<SiteOutputs<N>, SimError> {
-        let (sensors, contact) = self.shared.readings();
+        let r = self.shared.readings();
+        let (sensors, contact) = &*r;
         Ok(if self.side == 0 {
             SiteOutputs {
                 sensors: sensors.master,
@@ -878,7 +891,7 @@ impl<const N: usize, P: Plant<N> + ?Sized> Component for PlantSite<'_, '_, P, N>
         } else {
             SiteOutputs {
                 sensors: sensors.slave,
-                contact,
+                contact: *contact,
             }
         })
     }
@@ -902,7 +915,7 @@ impl<const N: usize, P: Plant<N> + ?Sized> Component for PlantSite<'_, '_, P, N>
         if shared.periods.get() < self.periods {
             shared.flush();
             let mut plant = shared.plant.borrow_mut();
-            shared.readings.set(None);
+            *shared.readings.borrow_mut() = None;
             for _ in 0..shared.substeps {
                 plant.step(shared.step)?;
             }
@@ -1024,8 +1037,9 @@ impl<const N: usize, A, C: SampledController<N, A> + ?Sized> Component
         if !self.running {
             self.initialize()?;
         }
-        let i = self.inputs;
-        self.controller.outputs(&i.master, &i.slave)
+        // Borrowed, not copied: the fields are disjoint.
+        self.controller
+            .outputs(&self.inputs.master, &self.inputs.slave)
     }
 
     fn feedthrough(&mut self) -> Result<ControllerFeedthrough<N>, SimError> {
