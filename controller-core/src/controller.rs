@@ -514,6 +514,38 @@ impl<const N: usize, AM: CartesianArm<N>, AS: CartesianArm<N>> DobController<N, 
         })
     }
 
+    /// [`Self::nominal_terms`] written into `terms` (a sampled loop's per-period slot: the
+    /// terms are a few hundred bytes, built in place instead of returned and copied). On an
+    /// error `terms` is unchanged, so it still belongs to the measurements it holds.
+    #[inline]
+    pub fn nominal_terms_into(
+        &self,
+        master: &Measurement<N>,
+        slave: &Measurement<N>,
+        terms: &mut NominalTerms<N>,
+    ) -> Result<(), ControllerError> {
+        if !(master.all_finite() && slave.all_finite()) {
+            // The named error of `nominal_terms` (which has it for every non-finite value).
+            *terms = self.nominal_terms(master, slave)?;
+            return Ok(());
+        }
+        let nominal_master = self
+            .config
+            .master
+            .cartesian(&master.q, &master.qd)
+            .map_err(ControllerError::Master)?;
+        let nominal_slave = self
+            .config
+            .slave
+            .cartesian(&slave.q, &slave.qd)
+            .map_err(ControllerError::Slave)?;
+        terms.master = *master;
+        terms.slave = *slave;
+        terms.nominal_master = nominal_master;
+        terms.nominal_slave = nominal_slave;
+        Ok(())
+    }
+
     /// The state-dependent part of an evaluation: the laws (4)–(5) with the nominal models
     /// of `terms` (computed by this controller for the measurements they hold) and the
     /// observer and filter states of `state`.
@@ -1357,6 +1389,26 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The in-place terms are the returned ones, bit for bit (the same models, written in
+    /// place); an error leaves the slot as it was and is the same named error.
+    #[test]
+    fn nominal_terms_into_equals_nominal_terms_and_keeps_the_slot_on_error() {
+        let c = controller(Switches::default(), FilterCutoffs::default());
+        let (m, s) = (meas(0.5), meas(1.5));
+        let mut slot = c.nominal_terms(&meas(0.2), &meas(0.9)).unwrap();
+        c.nominal_terms_into(&m, &s, &mut slot).unwrap();
+        assert_eq!(slot, c.nominal_terms(&m, &s).unwrap());
+        let before = slot;
+        let mut bad = s;
+        bad.xdd[0] = f64::NAN;
+        assert_eq!(
+            c.nominal_terms_into(&m, &bad, &mut slot),
+            c.nominal_terms(&m, &bad).map(|_| ())
+        );
+        assert!(c.nominal_terms_into(&m, &bad, &mut slot).is_err());
+        assert_eq!(slot, before);
     }
 
     #[test]

@@ -440,18 +440,30 @@ impl<const N: usize, A: CartesianArm<N> + Copy> SampledController<N, A> for Nati
     ) -> Result<ControllerOutputs<N>, SimError> {
         self.inputs = (*master, *slave);
         // Built in place: the terms and the evaluation are a few hundred bytes each.
-        let terms =
-            self.terms.insert(
+        let time = self.time;
+        let error = |source| SimError::Controller { time, source };
+        let terms = match &mut self.terms {
+            Some(terms) => {
+                self.controller
+                    .nominal_terms_into(master, slave, terms)
+                    .map_err(error)?;
+                terms
+            }
+            None => self.terms.insert(
                 self.controller
                     .nominal_terms(master, slave)
-                    .map_err(|source| SimError::Controller {
-                        time: self.time,
-                        source,
-                    })?,
-            );
-        let ev = self
-            .evaluation
-            .insert(self.controller.evaluate_with(terms, &self.state));
+                    .map_err(error)?,
+            ),
+        };
+        let ev = match &mut self.evaluation {
+            Some(ev) => {
+                *ev = self.controller.evaluate_with(terms, &self.state);
+                ev
+            }
+            None => self
+                .evaluation
+                .insert(self.controller.evaluate_with(terms, &self.state)),
+        };
         let o = &ev.output;
         Ok(ControllerOutputs {
             fm: o.fm,
