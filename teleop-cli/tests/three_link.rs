@@ -170,8 +170,18 @@ fn three_link_rigid_wall_run_draws_the_contact() {
     let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let k = header.iter().position(|c| *c == "contact.force[1]").unwrap();
-    let last: f64 = lines.last().unwrap().split(',').nth(k).unwrap().parse().unwrap();
+    let k = header
+        .iter()
+        .position(|c| *c == "contact.force[1]")
+        .unwrap();
+    let last: f64 = lines
+        .last()
+        .unwrap()
+        .split(',')
+        .nth(k)
+        .unwrap()
+        .parse()
+        .unwrap();
     // Pushing into the wall at 3 s: the wall pushes back along its normal −x.
     assert!(last < -1.0, "contact.force[1] = {last}");
 }
