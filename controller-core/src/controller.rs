@@ -496,16 +496,7 @@ impl<const N: usize, AM: CartesianArm<N>, AS: CartesianArm<N>> DobController<N, 
                 });
             }
         }
-        let nominal_master = self
-            .config
-            .master
-            .cartesian(&master.q, &master.qd)
-            .map_err(ControllerError::Master)?;
-        let nominal_slave = self
-            .config
-            .slave
-            .cartesian(&slave.q, &slave.qd)
-            .map_err(ControllerError::Slave)?;
+        let (nominal_master, nominal_slave) = self.nominal_models(master, slave)?;
         Ok(NominalTerms {
             master: *master,
             slave: *slave,
@@ -529,6 +520,22 @@ impl<const N: usize, AM: CartesianArm<N>, AS: CartesianArm<N>> DobController<N, 
             *terms = self.nominal_terms(master, slave)?;
             return Ok(());
         }
+        let (nominal_master, nominal_slave) = self.nominal_models(master, slave)?;
+        terms.master = *master;
+        terms.slave = *slave;
+        terms.nominal_master = nominal_master;
+        terms.nominal_slave = nominal_slave;
+        Ok(())
+    }
+
+    /// Both arms' nominal Cartesian models at the measured joint states (the measurements
+    /// already checked finite), each failure named by its side.
+    #[inline(always)]
+    fn nominal_models(
+        &self,
+        master: &Measurement<N>,
+        slave: &Measurement<N>,
+    ) -> Result<(CartesianModel<N>, CartesianModel<N>), ControllerError> {
         let nominal_master = self
             .config
             .master
@@ -539,11 +546,7 @@ impl<const N: usize, AM: CartesianArm<N>, AS: CartesianArm<N>> DobController<N, 
             .slave
             .cartesian(&slave.q, &slave.qd)
             .map_err(ControllerError::Slave)?;
-        terms.master = *master;
-        terms.slave = *slave;
-        terms.nominal_master = nominal_master;
-        terms.nominal_slave = nominal_slave;
-        Ok(())
+        Ok((nominal_master, nominal_slave))
     }
 
     /// The state-dependent part of an evaluation: the laws (4)–(5) with the nominal models

@@ -78,16 +78,9 @@ impl<const N: usize> StribeckFriction<N> {
         if self.epsilon.is_nan() || self.epsilon <= 0.0 {
             return self.torque_fast(qd);
         }
-        let inv_eps = 1.0 / self.epsilon;
-        // Both exponentials of every joint as one batch, each step a loop over the batch.
-        let x: [f64; N] = std::array::from_fn(|i| qd[i] * inv_eps);
-        let r: [f64; N] = std::array::from_fn(|i| qd[i] / self.joints[i].stribeck_velocity);
-        let mut arg = [[0.0; N]; 2];
-        for i in 0..N {
-            arg[0][i] = 2.0 * x[i].abs().min(19.1);
-            arg[1][i] = -(r[i] * r[i]).min(700.0);
-        }
-        let [e2, stribeck] = exp_batch(&arg);
+        let Exponentials {
+            x, e2, stribeck, ..
+        } = self.exponentials(qd);
         let mut torque = Vector::<N>::zeros();
         for i in 0..N {
             let j = &self.joints[i];
@@ -112,15 +105,8 @@ impl<const N: usize> StribeckFriction<N> {
             return (self.torque_fast(qd), self.slope(qd));
         }
         let inv_eps = 1.0 / self.epsilon;
-        // The same batch as `torque_branch_free`, the same operations in the same order.
-        let x: [f64; N] = std::array::from_fn(|i| qd[i] * inv_eps);
-        let r: [f64; N] = std::array::from_fn(|i| qd[i] / self.joints[i].stribeck_velocity);
-        let mut arg = [[0.0; N]; 2];
-        for i in 0..N {
-            arg[0][i] = 2.0 * x[i].abs().min(19.1);
-            arg[1][i] = -(r[i] * r[i]).min(700.0);
-        }
-        let [e2, stribeck] = exp_batch(&arg);
+        // The same batch as `torque_branch_free`: the torque's bits are its bits.
+        let Exponentials { x, r, e2, stribeck } = self.exponentials(qd);
         let mut torque = Vector::<N>::zeros();
         let mut slope = Vector::<N>::zeros();
         for i in 0..N {
@@ -134,6 +120,24 @@ impl<const N: usize> StribeckFriction<N> {
             slope[i] = (1.0 - sgn * sgn) * inv_eps * level + sgn * dlevel + j.viscous;
         }
         (torque, slope)
+    }
+
+    /// The exponentials of the branch-free torque (ε > 0): `x = q̇/ε`, `r = q̇/vs`,
+    /// `e2 = exp(2 min(|x|, 19.1))` (for `tanh |x| = 1 − 2/(e2 + 1)`, exactly ±1 beyond the
+    /// clamp) and the Stribeck factor `exp(−min(r², 700))`, both exponentials of every joint
+    /// as one batch (each step a loop over the batch, which the compiler vectorises).
+    #[inline(always)]
+    fn exponentials(&self, qd: &Vector<N>) -> Exponentials<N> {
+        let inv_eps = 1.0 / self.epsilon;
+        let x: [f64; N] = std::array::from_fn(|i| qd[i] * inv_eps);
+        let r: [f64; N] = std::array::from_fn(|i| qd[i] / self.joints[i].stribeck_velocity);
+        let mut arg = [[0.0; N]; 2];
+        for i in 0..N {
+            arg[0][i] = 2.0 * x[i].abs().min(19.1);
+            arg[1][i] = -(r[i] * r[i]).min(700.0);
+        }
+        let [e2, stribeck] = exp_batch(&arg);
+        Exponentials { x, r, e2, stribeck }
     }
 
     /// The torque with `exp` as the exponential.
@@ -392,6 +396,14 @@ fn fast_exp_in_range(x: f64) -> f64 {
     let y = t + t * q;
     // Times 2^m, m = k >> 5 (arithmetic shift: floor division), on the exponent field.
     f64::from_bits((y.to_bits() as i64).wrapping_add((k >> 5) << 52) as u64)
+}
+
+/// What [`StribeckFriction`]'s branch-free evaluations share, per joint.
+struct Exponentials<const N: usize> {
+    x: [f64; N],
+    r: [f64; N],
+    e2: [f64; N],
+    stribeck: [f64; N],
 }
 
 #[cfg(test)]
