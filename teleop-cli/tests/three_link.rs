@@ -104,19 +104,10 @@ fn three_link_rapier_cosim_is_refused_by_name() {
 #[path = "../../tests/fmu_support.rs"]
 mod fmu_support;
 
-/// Sampled mode with the three-link controller FMU (`dob_teleop_3link`, packaged from the
-/// current sources) writes the same CSV, byte for byte, as with the native controller: the
-/// FMU runs the same `DobController<3, …>` code on the same inputs at the same instants, and
-/// its outputs cross the C ABI as the same doubles (written with the shortest round-trip
-/// formatting, so equal bits give equal text).
-#[test]
-fn three_link_controller_fmu_in_sampled_mode_writes_the_native_controllers_csv() {
+/// The CSVs of `file` run with the native controller and with the three-link controller FMU
+/// (`dob_teleop_3link`, packaged from the current sources), in that order.
+fn native_and_fmu_csv(tmp: &TempDir, file: &str) -> Vec<String> {
     let fmu = fmu_support::packaged().with_file_name("dob_teleop_3link.fmu");
-    let tmp = TempDir::new("fmu");
-    let sampled = (
-        "mode = \"continuous\"",
-        "mode = \"sampled\"\ncontroller_period = 1e-3",
-    );
     let mut csv = Vec::new();
     for controller in [
         "controller = \"native\"".to_string(),
@@ -127,7 +118,7 @@ fn three_link_controller_fmu_in_sampled_mode_writes_the_native_controllers_csv()
     ] {
         let scenario = write(
             &tmp.0,
-            &short(&[sampled, ("controller = \"native\"", &controller)]),
+            &file.replacen("controller = \"native\"", &controller, 1),
         );
         let out = tmp.0.join("out");
         let _ = std::fs::remove_dir_all(&out);
@@ -140,10 +131,40 @@ fn three_link_controller_fmu_in_sampled_mode_writes_the_native_controllers_csv()
         assert!(o.status.success(), "{controller}: {}", text(&o.stderr));
         csv.push(std::fs::read_to_string(out.join("trajectory.csv")).unwrap());
     }
+    csv
+}
+
+/// Sampled mode with the three-link controller FMU writes the same CSV, byte for byte, as
+/// with the native controller: the FMU runs the same `DobController<3, …>` code on the same
+/// inputs at the same instants, and its outputs cross the C ABI as the same doubles (written
+/// with the shortest round-trip formatting, so equal bits give equal text). On
+/// `three-link.toml` cut to 0.3 s, and on the whole 10 s of `three-link-sampled.toml` (the
+/// sampled loop that stays stable: filters, the push, contact with the environment).
+#[test]
+fn three_link_controller_fmu_in_sampled_mode_writes_the_native_controllers_csv() {
+    let tmp = TempDir::new("fmu");
+    let sampled = (
+        "mode = \"continuous\"",
+        "mode = \"sampled\"\ncontroller_period = 1e-3",
+    );
+    let csv = native_and_fmu_csv(&tmp, &short(&[sampled]));
     assert_eq!(csv[0].lines().count(), 1 + 301, "header and 0.3 s at 1 ms");
     assert!(
         csv[0] == csv[1],
         "the FMU's run differs from the native one"
+    );
+    let csv = native_and_fmu_csv(
+        &tmp,
+        include_str!("../../scenarios/three-link-sampled.toml"),
+    );
+    assert_eq!(
+        csv[0].lines().count(),
+        1 + 10_001,
+        "header and 10 s at 1 ms"
+    );
+    assert!(
+        csv[0] == csv[1],
+        "three-link-sampled: the FMU's run differs from the native one"
     );
 }
 
