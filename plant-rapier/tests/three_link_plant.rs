@@ -73,17 +73,17 @@ fn uniform(seed: u64) -> impl FnMut() -> f64 {
     }
 }
 
-#[test]
-fn mass_matrix_includes_the_payload_and_the_attached_point_mass() {
-    // Rapier's M of the distributed links with a payload (merged into the last link, with
-    // weight) and the hand's mass welded to the tip as a body of its own (no weight, no
-    // rotational inertia) must be the analytic M(payload) + m_a Jₚᵀ Jₚ, Jₚ the (x, y) rows.
-    let mut spec = three_link(None);
-    spec.master.payload = 0.35;
-    let mut p = plant(&spec, 1);
-    let mut rnd = uniform(31);
-    let mh = spec.hand.impedance.mass;
+/// The largest relative difference between rapier's master mass matrix and `expect(q, J)` over
+/// 40 random poses (`seed`), `J` the analytic (x, y, φ) Jacobian; at each pose the tip Jacobian
+/// and the tip, kinematics only, must equal the analytic ones to round-off.
+fn worst_mass_matrix_error(
+    p: &mut RapierPlant<3, Links>,
+    spec: &Spec,
+    seed: u64,
+    expect: impl Fn(&Vector3<f64>, &nalgebra::Matrix3<f64>) -> nalgebra::Matrix3<f64>,
+) -> f64 {
     let model = spec.master.arm(G);
+    let mut rnd = uniform(seed);
     let mut worst: f64 = 0.0;
     for _ in 0..40 {
         let q = Vector3::from_fn(|_, _| (rnd() - 0.5) * 6.0);
@@ -96,15 +96,30 @@ fn mass_matrix_includes_the_payload_and_the_attached_point_mass() {
         )
         .unwrap();
         let j = model.jacobian(&q);
-        let jp = j.fixed_rows::<2>(0).into_owned();
-        let expect = model.joint_inertia(&q) + jp.transpose() * jp * mh;
+        let expect = expect(&q, &j);
         let m = p.mass_matrix(Side::Master).unwrap();
         worst = worst.max((m - expect).abs().max() / expect.abs().max());
-        // The tip Jacobian (x, y, φ) and the tip are kinematics only: round-off.
         assert!((p.rapier_tip_jacobian(Side::Master) - j).abs().max() < 1e-12);
         let x = model.forward_kinematics(&q);
         assert!((p.rapier_tip(Side::Master) - Vector2::new(x[0], x[1])).norm() < 1e-12);
     }
+    worst
+}
+
+#[test]
+fn mass_matrix_includes_the_payload_and_the_attached_point_mass() {
+    // Rapier's M of the distributed links with a payload (merged into the last link, with
+    // weight) and the hand's mass welded to the tip as a body of its own (no weight, no
+    // rotational inertia) must be the analytic M(payload) + m_a Jₚᵀ Jₚ, Jₚ the (x, y) rows.
+    let mut spec = three_link(None);
+    spec.master.payload = 0.35;
+    let mh = spec.hand.impedance.mass;
+    let model = spec.master.arm(G);
+    let mut p = plant(&spec, 1);
+    let worst = worst_mass_matrix_error(&mut p, &spec, 31, |q, j| {
+        let jp = j.fixed_rows::<2>(0).into_owned();
+        model.joint_inertia(q) + jp.transpose() * jp * mh
+    });
     // Sums of products of O(1) numbers through rapier's recursion and an LU inverse and back
     // (cond(M) ≲ 1e3 with the 11.6 kg hand): 1e-9 relative, as for two links.
     assert!(worst < 1e-9, "mass matrix: {worst:e}");
@@ -113,8 +128,6 @@ fn mass_matrix_includes_the_payload_and_the_attached_point_mass() {
     }
 }
 
-/// Open-loop commands: a Cartesian force with a torque on φ on the master, joint torques on
-/// the slave.
 #[test]
 fn mass_matrix_includes_the_hand_rotational_inertia_per_axis() {
     // With a rotational inertia Jφ on the hand (the tip body's angular inertia, turning at
@@ -122,31 +135,16 @@ fn mass_matrix_includes_the_hand_rotational_inertia_per_axis() {
     // hand: mh Jₚᵀ Jₚ plus Jφ j_φᵀ j_φ with j_φ = (1, 1, 1) the φ row of J.
     let mut spec = three_link(None);
     spec.hand.rotation.inertia = 0.05;
-    let mut p = plant(&spec, 1);
-    let mut rnd = uniform(47);
     let mh = spec.hand.impedance.mass;
     let model = spec.master.arm(G);
     let jphi = Vector3::new(1.0, 1.0, 1.0);
-    let mut worst: f64 = 0.0;
-    for _ in 0..40 {
-        let q = Vector3::from_fn(|_, _| (rnd() - 0.5) * 6.0);
-        p.set_joint_state(
-            Side::Master,
-            &JointState {
-                q,
-                qd: Vector3::zeros(),
-            },
-        )
-        .unwrap();
-        let j = model.jacobian(&q);
+    let mut p = plant(&spec, 1);
+    let worst = worst_mass_matrix_error(&mut p, &spec, 47, |q, j| {
         // The φ row of the planar Jacobian is (1, 1, 1) (φ = q1 + q2 + q3): kinematics only.
         assert!((j.row(2).transpose() - jphi).norm() < 1e-15);
         let jp = j.fixed_rows::<2>(0).into_owned();
-        let expect =
-            model.joint_inertia(&q) + jp.transpose() * jp * mh + jphi * jphi.transpose() * 0.05;
-        let m = p.mass_matrix(Side::Master).unwrap();
-        worst = worst.max((m - expect).abs().max() / expect.abs().max());
-    }
+        model.joint_inertia(q) + jp.transpose() * jp * mh + jphi * jphi.transpose() * 0.05
+    });
     // As for the point mass above: rapier's recursion and an LU inverse, cond(M) ≲ 1e3.
     assert!(worst < 1e-9, "mass matrix with Jφ: {worst:e}");
     // The analytic plant's per-axis attached inertia gives the same matrix (its response's
@@ -170,6 +168,8 @@ fn mass_matrix_includes_the_hand_rotational_inertia_per_axis() {
     assert!((a - expect).abs().max() / expect.abs().max() < 1e-9);
 }
 
+/// Open-loop commands: a Cartesian force with a torque on φ on the master, joint torques on
+/// the slave.
 fn open_loop_commands() -> Commands<3> {
     Commands {
         master: Command::CartesianForce(Vector3::new(6.0, -4.0, 0.6)),
