@@ -112,3 +112,46 @@ fn native_controller_step_does_not_allocate() {
         assert_eq!(after - before, 0, "heap allocations on the step path");
     }
 }
+
+/// The split controller's step path (each side's message, law, feedthrough and advance)
+/// allocates nothing either, in both filter forms.
+#[test]
+fn split_controller_step_does_not_allocate() {
+    use teleop_core::split::{SideState, split};
+    for form in [FilterForm::ZohState, FilterForm::Digital { period: 1e-3 }] {
+        let (master, slave) = split(ControllerConfig {
+            master: arm(2.82, 2.36, 0.62, 0.56),
+            slave: arm(1.16, 1.29, 0.38, 0.52),
+            gains: Gains::paper(),
+            switches: Switches::default(),
+            filters: FilterCutoffs {
+                acceleration_hz: Some(20.0),
+                force_hz: Some(30.0),
+                form,
+            },
+        })
+        .unwrap();
+        let mut m = Measurement::zeros();
+        let mut s = Measurement::zeros();
+        let (mut sm, mut ss) = (SideState::initial(&m), SideState::initial(&s));
+        let before = allocations();
+        let mut checksum = 0.0;
+        for k in 0..5000 {
+            let t = k as f64 * 1e-3;
+            m.q = Vector2::new(0.5 + 0.1 * t.sin(), 2.3 + 0.05 * t.cos());
+            m.xdd = Vector2::new(t.cos(), -t.sin());
+            s.q = Vector2::new(0.1 * t.cos(), 1.5 + 0.1 * t.sin());
+            s.force = Vector2::new(-10.0 * t.sin(), 3.0);
+            let (to_slave, to_master) = (master.message(&sm, &m), slave.message(&ss, &s));
+            let em = master.evaluate(&sm, &m, &to_master).unwrap();
+            let es = slave.evaluate(&ss, &s, &to_slave).unwrap();
+            let feed = master.feedthrough(&em);
+            sm = master.advance(&sm, &m, &em, 1e-3).unwrap();
+            ss = slave.advance(&ss, &s, &es, 1e-3).unwrap();
+            checksum += em.f[0] + es.f[1] + feed.own_force[(0, 0)] + sm.dhat[1];
+        }
+        let after = allocations();
+        std::hint::black_box(checksum);
+        assert_eq!(after - before, 0, "heap allocations on the split step path");
+    }
+}

@@ -20,6 +20,7 @@
 use crate::arm::{ArmError, CartesianArm, CartesianModel, Matrix, Vector};
 use crate::filter::{self, FilterCutoffs, FilterForm};
 use crate::gains::{DerivedGains, GainError, Gains};
+use crate::law::{self, SideName, Signals};
 use crate::theorem::TheoremReport;
 use std::sync::OnceLock;
 
@@ -164,6 +165,14 @@ pub enum ControllerError {
          derivative: simulate continuous time with the zoh_state form"
     )]
     DigitalFilterInContinuousTime,
+    /// A signal received from the other side is NaN or infinite.
+    #[error("non-finite {signal} in the message from the {from}")]
+    NonFiniteMessage {
+        /// The side that sent it (`"master"` or `"slave"`).
+        from: &'static str,
+        /// The signal (`x`, `xd`, `acc` or `force`).
+        signal: &'static str,
+    },
 }
 
 /// The controller's continuous state.
@@ -353,55 +362,24 @@ impl<const N: usize, AM: PartialEq, AS: PartialEq> PartialEq for DobController<N
     }
 }
 
-/// What [`DobController::advance`] needs for one step size `h`: `e^{−Lh}` and
-/// `Φ(h) = ∫₀ʰ e^{−Ls} ds` of both observers and the filters' blends `1 − e^{−ωc h}`.
+/// What [`DobController::advance`] needs for one step size `h`, per side
+/// ([`law::SideStep`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct StepConstants<const N: usize> {
-    /// The step size these are for (s).
-    h: f64,
-    /// `e^{−Lm h}`.
-    em: Matrix<N>,
-    /// `Φm(h)`.
-    phim: Matrix<N>,
-    /// `e^{−Ls h}`.
-    es: Matrix<N>,
-    /// `Φs(h)`.
-    phis: Matrix<N>,
-    /// Blend of the acceleration filters (0 when off).
-    acc_blend: f64,
-    /// Blend of the force filters (0 when off).
-    force_blend: f64,
+    master: law::SideStep<N>,
+    slave: law::SideStep<N>,
 }
 
 impl<const N: usize> StepConstants<N> {
     fn new(gains: &Gains<N>, filters: &FilterCutoffs, h: f64) -> Self {
-        let (em, phim) = zoh_matrices(&gains.lm, h);
+        let master = law::SideStep::new(&gains.lm, filters, h);
         // The paper's Lm = Ls: one computation serves both.
-        let (es, phis) = if gains.ls == gains.lm {
-            (em, phim)
+        let slave = if gains.ls == gains.lm {
+            master
         } else {
-            zoh_matrices(&gains.ls, h)
+            law::SideStep::new(&gains.ls, filters, h)
         };
-        // Only the zoh_state form moves its filters by h-dependent blends.
-        let blend = |fc: Option<f64>| match (fc, filters.form) {
-            (Some(fc), FilterForm::ZohState) => filter::zoh_blend(fc, h),
-            _ => 0.0,
-        };
-        let acc_blend = blend(filters.acceleration_hz);
-        let force_blend = if filters.force_hz == filters.acceleration_hz {
-            acc_blend
-        } else {
-            blend(filters.force_hz)
-        };
-        Self {
-            h,
-            em,
-            phim,
-            es,
-            phis,
-            acc_blend,
-            force_blend,
-        }
+        Self { master, slave }
     }
 }
 
@@ -410,20 +388,8 @@ impl<const N: usize, AM: CartesianArm<N>, AS: CartesianArm<N>> DobController<N, 
     ///
     /// Gains that violate the theorems' conditions are accepted: see [`Self::report`].
     pub fn new(config: ControllerConfig<N, AM, AS>) -> Result<Self, ControllerError> {
-        let derived = config.gains.derived()?;
-        config
-            .filters
-            .validate()
-            .map_err(|(name, value)| match name {
-                "period" => ControllerError::FilterPeriod(value),
-                _ => ControllerError::Filter { name, value },
-            })?;
-        let f = &config.filters;
-        let feed = [f.acceleration_hz, f.force_hz].map(|fc| match (fc, f.form) {
-            (None, _) => 1.0,
-            (Some(_), FilterForm::ZohState) => 0.0,
-            (Some(fc), FilterForm::Digital { period }) => filter::zoh_blend(fc, period),
-        });
+        let derived = checked_derived(&config.gains, &config.filters)?;
+        let feed = law::feed_weights(&config.filters);
         let acc_terms = if config.switches.acceleration_terms {
             1.0
         } else {
@@ -569,14 +535,22 @@ impl<const N: usize, AM: CartesianArm<N>, AS: CartesianArm<N>> DobController<N, 
         } else {
             (Vector::zeros(), Vector::zeros())
         };
-        let dx = master.x - slave.x;
-        let dxd = master.xd - slave.xd;
-        let df = fh - fe;
-        // (4) and (5) with (8)-(10) substituted.
-        let fm =
-            nm.mx * (acc_s * alpha - g.kmv * dxd - g.kmp * dx + g.cmf * df) + nm.nx - fh - dhat_m;
-        let fs =
-            ns.mx * (acc_m * alpha + g.ksv * dxd + g.ksp * dx + g.csf * df) + ns.nx + fe - dhat_s;
+        let sm = Signals {
+            x: master.x,
+            xd: master.xd,
+            acc: acc_m,
+            force: fh,
+        };
+        let ss = Signals {
+            x: slave.x,
+            xd: slave.xd,
+            acc: acc_s,
+            force: fe,
+        };
+        // (4) and (5) with (8)-(10) substituted; both sides compute the same Δx, Δx', Δf.
+        let m = law::command(SideName::Master, g, alpha, nm, &sm, &ss, &dhat_m);
+        let fs = law::command(SideName::Slave, g, alpha, ns, &ss, &sm, &dhat_s).f;
+        let fm = m.f;
         let output = Output {
             fm,
             fs,
@@ -584,9 +558,9 @@ impl<const N: usize, AM: CartesianArm<N>, AS: CartesianArm<N>> DobController<N, 
             tau_s: ns.jacobian.transpose() * fs,
             dhat_m,
             dhat_s,
-            dx,
-            dxd,
-            df,
+            dx: m.dx,
+            dxd: m.dxd,
+            df: m.df,
         };
         Evaluation {
             output,
@@ -609,11 +583,7 @@ impl<const N: usize, AM: CartesianArm<N>, AS: CartesianArm<N>> DobController<N, 
         slave: &Measurement<N>,
     ) -> [Vector<N>; 4] {
         let f = &self.config.filters;
-        let pick = |on: Option<f64>, w: f64, y: &Vector<N>, u: &Vector<N>| match (on, f.form) {
-            (None, _) => *u,
-            (Some(_), FilterForm::ZohState) => *y,
-            (Some(_), FilterForm::Digital { .. }) => y + (u - y) * w,
-        };
+        let pick = |on, w, y, u| law::filter_read(f.form, on, w, y, u);
         let [wa, wf] = self.feed;
         [
             pick(f.acceleration_hz, wa, &state.acc_m, &master.xdd),
@@ -658,10 +628,27 @@ impl<const N: usize, AM: CartesianArm<N>, AS: CartesianArm<N>> DobController<N, 
         applied_fs: &Vector<N>,
     ) -> [Vector<N>; 4] {
         let (psi_m, psi_s) = self.psi(ev);
-        let e = ev.output.dxd + ev.output.dx * self.config.gains.gamma;
-        let wm = ev.nominal_master.mx * ev.acc_m + ev.nominal_master.nx - ev.fh - applied_fm;
-        let ws = ev.nominal_slave.mx * ev.acc_s + ev.nominal_slave.nx + ev.fe - applied_fs;
-        [wm, ws, psi_m.transpose() * e, -(psi_s.transpose() * e)]
+        let gamma = self.config.gains.gamma;
+        let errors = (&ev.output.dx, &ev.output.dxd);
+        let (wm, cm) = law::observer_terms(
+            SideName::Master,
+            gamma,
+            &psi_m,
+            &ev.nominal_master,
+            (&ev.acc_m, &ev.fh),
+            applied_fm,
+            errors,
+        );
+        let (ws, cs) = law::observer_terms(
+            SideName::Slave,
+            gamma,
+            &psi_s,
+            &ev.nominal_slave,
+            (&ev.acc_s, &ev.fe),
+            applied_fs,
+            errors,
+        );
+        [wm, ws, cm, cs]
     }
 
     /// Time derivative of the state for continuous-time simulation: observers (18)–(19) with
@@ -674,12 +661,7 @@ impl<const N: usize, AM: CartesianArm<N>, AS: CartesianArm<N>> DobController<N, 
         slave: &Measurement<N>,
         ev: &Evaluation<N>,
     ) -> Result<ControllerState<N>, ControllerError> {
-        let f = &self.config.filters;
-        if matches!(f.form, FilterForm::Digital { .. })
-            && (f.acceleration_hz.is_some() || f.force_hz.is_some())
-        {
-            return Err(ControllerError::DigitalFilterInContinuousTime);
-        }
+        check_continuous(&self.config.filters)?;
         let g = &self.config.gains;
         let mut rate = ControllerState {
             dhat_m: Vector::zeros(),
@@ -691,8 +673,8 @@ impl<const N: usize, AM: CartesianArm<N>, AS: CartesianArm<N>> DobController<N, 
         };
         if self.config.switches.observer {
             let [wm, ws, cm, cs] = self.observer_terms(ev, &ev.output.fm, &ev.output.fs);
-            rate.dhat_m = g.lm * (wm - state.dhat_m) + cm;
-            rate.dhat_s = g.ls * (ws - state.dhat_s) + cs;
+            rate.dhat_m = law::observer_rate(&g.lm, &state.dhat_m, (&wm, &cm));
+            rate.dhat_s = law::observer_rate(&g.ls, &state.dhat_s, (&ws, &cs));
         }
         if let Some(fc) = self.config.filters.acceleration_hz {
             let w = filter::angular(fc);
@@ -725,59 +707,93 @@ impl<const N: usize, AM: CartesianArm<N>, AS: CartesianArm<N>> DobController<N, 
         ev: &Evaluation<N>,
         h: f64,
     ) -> Result<ControllerState<N>, ControllerError> {
-        if !(h.is_finite() && h > 0.0) {
-            return Err(ControllerError::StepSize(h));
-        }
+        check_step(&self.config.filters, h)?;
         let filters = &self.config.filters;
-        if let FilterForm::Digital { period } = filters.form
-            && (filters.acceleration_hz.is_some() || filters.force_hz.is_some())
-            && (h - period).abs() > 1e-9 * period
-        {
-            return Err(ControllerError::SamplePeriod { period, step: h });
-        }
         let g = &self.config.gains;
-        let cached = self
-            .step
-            .get_or_init(|| StepConstants::new(g, &self.config.filters, h));
-        let fresh;
-        let c = if cached.h.to_bits() == h.to_bits() {
-            cached
-        } else {
-            fresh = StepConstants::new(g, &self.config.filters, h);
-            &fresh
-        };
+        Ok(law::with_step(
+            &self.step,
+            h,
+            |c| c.master.h,
+            || StepConstants::new(g, filters, h),
+            |c| self.advance_with(c, state, master, slave, ev),
+        ))
+    }
+
+    /// [`Self::advance`] with the constants of the step.
+    #[inline(always)]
+    fn advance_with(
+        &self,
+        c: &StepConstants<N>,
+        state: &ControllerState<N>,
+        master: &Measurement<N>,
+        slave: &Measurement<N>,
+        ev: &Evaluation<N>,
+    ) -> ControllerState<N> {
+        let (g, filters) = (&self.config.gains, &self.config.filters);
         let mut next = *state;
         if self.config.switches.observer {
             let [wm, ws, cm, cs] = self.observer_terms(ev, &ev.output.fm, &ev.output.fs);
-            next.dhat_m = c.em * state.dhat_m + c.phim * (g.lm * wm + cm);
-            next.dhat_s = c.es * state.dhat_s + c.phis * (g.ls * ws + cs);
+            next.dhat_m = law::observer_step(&c.master, &g.lm, &state.dhat_m, (&wm, &cm));
+            next.dhat_s = law::observer_step(&c.slave, &g.ls, &state.dhat_s, (&ws, &cs));
         }
-        match filters.form {
-            FilterForm::ZohState => {
-                if filters.acceleration_hz.is_some() {
-                    let k = c.acc_blend;
-                    next.acc_m += (master.xdd - state.acc_m) * k;
-                    next.acc_s += (slave.xdd - state.acc_s) * k;
-                }
-                if filters.force_hz.is_some() {
-                    let k = c.force_blend;
-                    next.fh += (master.force - state.fh) * k;
-                    next.fe += (slave.force - state.fe) * k;
-                }
-            }
-            // y_k, computed as the evaluation computed it (the same expression, the same bits).
-            FilterForm::Digital { .. } => {
-                let [acc_m, acc_s, fh, fe] = self.filtered(state, master, slave);
-                if filters.acceleration_hz.is_some() {
-                    (next.acc_m, next.acc_s) = (acc_m, acc_s);
-                }
-                if filters.force_hz.is_some() {
-                    (next.fh, next.fe) = (fh, fe);
-                }
-            }
-        }
-        Ok(next)
+        // Digital filters take y_k, computed as the evaluation computed it (the same
+        // expression, the same bits).
+        let [acc_m, acc_s, fh, fe] = self.filtered(state, master, slave);
+        [next.acc_m, next.fh] = law::filters_advance(
+            filters,
+            &c.master,
+            [&state.acc_m, &state.fh],
+            [&master.xdd, &master.force],
+            [&acc_m, &fh],
+        );
+        [next.acc_s, next.fe] = law::filters_advance(
+            filters,
+            &c.slave,
+            [&state.acc_s, &state.fe],
+            [&slave.xdd, &slave.force],
+            [&acc_s, &fe],
+        );
+        next
     }
+}
+
+/// Refuses a step size that is not positive and finite, and with digital filters on, one that
+/// is not their period (to 1e-9 relative: a period computed as a difference of times passes).
+pub(crate) fn check_step(filters: &FilterCutoffs, h: f64) -> Result<(), ControllerError> {
+    if !(h.is_finite() && h > 0.0) {
+        return Err(ControllerError::StepSize(h));
+    }
+    if let FilterForm::Digital { period } = filters.form
+        && (filters.acceleration_hz.is_some() || filters.force_hz.is_some())
+        && (h - period).abs() > 1e-9 * period
+    {
+        return Err(ControllerError::SamplePeriod { period, step: h });
+    }
+    Ok(())
+}
+
+/// Refuses continuous time with a digital filter on: it has no time derivative.
+pub(crate) fn check_continuous(filters: &FilterCutoffs) -> Result<(), ControllerError> {
+    if matches!(filters.form, FilterForm::Digital { .. })
+        && (filters.acceleration_hz.is_some() || filters.force_hz.is_some())
+    {
+        return Err(ControllerError::DigitalFilterInContinuousTime);
+    }
+    Ok(())
+}
+
+/// The derived gains (14)–(17), after checking that they exist and that the filters are
+/// valid: what every controller (centralised or one side) is built on.
+pub(crate) fn checked_derived<const N: usize>(
+    gains: &Gains<N>,
+    filters: &FilterCutoffs,
+) -> Result<DerivedGains<N>, ControllerError> {
+    let derived = gains.derived()?;
+    filters.validate().map_err(|(name, value)| match name {
+        "period" => ControllerError::FilterPeriod(value),
+        _ => ControllerError::Filter { name, value },
+    })?;
+    Ok(derived)
 }
 
 /// `E = e^{−L h}` and `Φ = ∫₀ʰ e^{−L s} ds` for any square `L`, without allocation.

@@ -14,7 +14,10 @@
 //! - [`theorem`]: the conditions of Theorems 1 and 2 and the rate bound of Remark 4;
 //! - [`filter`]: first-order low-pass filters on measured accelerations and forces, in the
 //!   `zoh_state` and `digital` forms;
-//! - [`controller`]: the control laws (4)–(5) and observers (18)–(19).
+//! - [`controller`]: the control laws (4)–(5) and observers (18)–(19);
+//! - [`law`]: one side's law, observer and filters, the arithmetic every controller runs;
+//! - [`split`]: the law split into a master side and a slave side that exchange messages
+//!   over a network.
 //!
 //! The step path ([`controller::DobController::evaluate`], [`controller::DobController::advance`])
 //! works on statically sized `nalgebra` types and never allocates.
@@ -24,7 +27,9 @@ pub mod arm;
 pub mod controller;
 pub mod filter;
 pub mod gains;
+pub mod law;
 pub mod planar_arm;
+pub mod split;
 pub mod theorem;
 pub mod two_link;
 
@@ -35,6 +40,7 @@ pub use controller::{
 };
 pub use filter::{FilterCutoffs, FilterForm};
 pub use gains::{DerivedGains, GainError, Gains};
+pub use law::{SideName, Signals};
 pub use planar_arm::{LinkPoses, PlanarArm, PlanarLink, PlanarTaskSpace, TaskCoordinate};
 pub use theorem::{Condition, TheoremReport};
 pub use two_link::{TwoLinkArm, TwoLinkParams};
