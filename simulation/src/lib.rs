@@ -14,6 +14,10 @@
 //! - [`cosim`]: the co-simulation master (controller and two sites; sampled, Jacobi and
 //!   exact couplings);
 //! - [`friction`]: the paper's Stribeck joint friction;
+//! - [`channel`]: one direction of a network link (delay, jitter, order, loss, rate);
+//! - [`network`]: the split controller's two sides with a channel each way, as one sampled
+//!   controller;
+//! - [`random`]: counter-based random draws (the channel's and the sweeps');
 //! - [`interaction`]: the human hand, the environment (spring–damper or walls) and exogenous
 //!   forces.
 #![forbid(unsafe_code)]
@@ -22,12 +26,15 @@ pub mod analytic_plant;
 pub mod analytic_site;
 pub mod arm_model;
 pub mod arm_site;
+pub mod channel;
 pub mod closed_loop;
 pub mod cosim;
 pub mod friction;
 pub mod integrator;
 pub mod interaction;
+pub mod network;
 pub mod plant;
+pub mod random;
 pub mod record;
 pub mod run;
 pub mod scenario;

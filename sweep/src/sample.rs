@@ -1,26 +1,11 @@
 //! Counter-based random numbers and the parameter distributions.
 //!
-//! A draw is a pure function of `(seed, run, parameter)`: SplitMix64 (Steele, Lea & Flood
-//! 2014) of a key that mixes the three, so any run can be computed on its own, on any thread
-//! or machine, in any order. Uniforms are the top 53 bits over 2⁵³, in `[0, 1)`; normals use
+//! A draw is a pure function of `(seed, run, parameter)` ([`teleop_sim::random`], shared
+//! with the network channel), so any run can be computed on its own, on any thread or
+//! machine, in any order. Uniforms are the top 53 bits over 2⁵³, in `[0, 1)`; normals use
 //! Box–Muller with the first uniform moved to `(0, 1]`.
 
-/// SplitMix64's output function of a 64-bit state.
-pub fn splitmix64(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
-/// Two independent uniforms in `[0, 1)` for `(seed, run, parameter)`.
-pub fn uniforms(seed: u64, run: u64, parameter: u64) -> (f64, f64) {
-    let key = splitmix64(seed ^ splitmix64(run ^ splitmix64(parameter.wrapping_add(0x5EED))));
-    let a = splitmix64(key);
-    let b = splitmix64(key ^ 0xD1B5_4A32_D192_ED03);
-    let u = |x: u64| (x >> 11) as f64 * (1.0 / (1u64 << 53) as f64);
-    (u(a), u(b))
-}
+pub use teleop_sim::random::uniforms;
 
 /// A standard normal from two uniforms (Box–Muller).
 pub fn standard_normal(u1: f64, u2: f64) -> f64 {
@@ -31,21 +16,6 @@ pub fn standard_normal(u1: f64, u2: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn splitmix_matches_the_reference_sequence() {
-        // Reference: the first outputs of SplitMix64 seeded with 1234567 (state advanced by the
-        // golden gamma before each output), from the published C implementation's algorithm.
-        let mut s: u64 = 1234567;
-        let mut next = || {
-            let out = splitmix64(s);
-            s = s.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            out
-        };
-        assert_eq!(next(), 6457827717110365317);
-        assert_eq!(next(), 3203168211198807973);
-        assert_eq!(next(), 9817491932198370423);
-    }
 
     #[test]
     fn uniforms_are_uniform_and_normals_standard() {
