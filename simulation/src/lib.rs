@@ -13,6 +13,8 @@
 //! - [`integrator`]: the integrator choice and the ROS34PW2 Rosenbrock–W method;
 //! - [`cosim`]: the co-simulation master (controller and two sites; sampled, Jacobi and
 //!   exact couplings);
+//! - [`delay_stability`]: the critical round-trip delay, predicted from the linearised loop
+//!   and found in simulation;
 //! - [`friction`]: the paper's Stribeck joint friction;
 //! - [`channel`]: one direction of a network link (delay, jitter, order, loss, rate);
 //! - [`network`]: the split controller's two sides with a channel each way, as one sampled
@@ -29,6 +31,7 @@ pub mod arm_site;
 pub mod channel;
 pub mod closed_loop;
 pub mod cosim;
+pub mod delay_stability;
 pub mod friction;
 pub mod integrator;
 pub mod interaction;
