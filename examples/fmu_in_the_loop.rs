@@ -2,7 +2,7 @@
 //!
 //! Build the FMU first: `cargo xtask package`, then
 //! `cargo run --release -p teleop-examples --example fmu_in_the_loop`.
-use fmu_host::{FmuController, default_fmu_path};
+use teleop_system::{FmuController, default_fmu_path};
 use teleop_sim::analytic_plant::AnalyticPlant;
 use teleop_sim::closed_loop::{NativeSampled, run_sampled};
 use teleop_sim::run::{native_controller, nominal_models};

@@ -22,9 +22,9 @@ fn vr(name: &str) -> u32 {
 
 #[test]
 fn the_step_path_and_every_accessor_allocate_nothing() {
-    let sink = fmu_host::logging::LogSink::new();
+    let sink = fmi2_import::logging::LogSink::new();
     let functions = fmi2CallbackFunctions {
-        logger: fmu_host::logging::logger(),
+        logger: fmi2_import::logging::logger(),
         allocateMemory: None,
         freeMemory: None,
         stepFinished: None,

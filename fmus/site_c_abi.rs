@@ -55,7 +55,7 @@ fn command(k: usize) -> [f64; 2 * N] {
 
 struct Fmu {
     c: fmi2Component,
-    _sink: std::sync::Arc<fmu_host::logging::LogSink>,
+    _sink: std::sync::Arc<fmi2_import::logging::LogSink>,
     _functions: Box<fmi2CallbackFunctions>,
 }
 
@@ -66,9 +66,9 @@ impl Fmu {
 
     /// An initialized instance with `reals` and `ints` set in initialization mode.
     fn with(reals: &[(&str, f64)], ints: &[(&str, i32)]) -> Self {
-        let sink = fmu_host::logging::LogSink::new();
+        let sink = fmi2_import::logging::LogSink::new();
         let functions = Box::new(fmi2CallbackFunctions {
-            logger: fmu_host::logging::logger(),
+            logger: fmi2_import::logging::logger(),
             allocateMemory: None,
             freeMemory: None,
             stepFinished: None,

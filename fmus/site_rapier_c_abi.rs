@@ -73,7 +73,7 @@ fn site_command(k: usize) -> SiteCommand<N> {
 
 struct Fmu {
     c: fmi2Component,
-    _sink: std::sync::Arc<fmu_host::logging::LogSink>,
+    _sink: std::sync::Arc<fmi2_import::logging::LogSink>,
     _functions: Box<fmi2CallbackFunctions>,
 }
 
@@ -81,9 +81,9 @@ impl Fmu {
     /// Instantiated with every parameter `starts` gives (by name, from the one mapping),
     /// initialized.
     fn new(starts: &[(String, Start)]) -> Self {
-        let sink = fmu_host::logging::LogSink::new();
+        let sink = fmi2_import::logging::LogSink::new();
         let functions = Box::new(fmi2CallbackFunctions {
-            logger: fmu_host::logging::logger(),
+            logger: fmi2_import::logging::logger(),
             allocateMemory: None,
             freeMemory: None,
             stepFinished: None,
@@ -342,9 +342,9 @@ fn allocations_per_step_are_rapiers_pipeline_only_and_all_returned() {
 /// fmi2OK. An unsupported state function must answer fmi2Error and change no state.
 #[test]
 fn an_unsupported_deserialize_with_a_null_buffer_changes_no_state() {
-    let sink = fmu_host::logging::LogSink::new();
+    let sink = fmi2_import::logging::LogSink::new();
     let functions = Box::new(fmi2CallbackFunctions {
-        logger: fmu_host::logging::logger(),
+        logger: fmi2_import::logging::logger(),
         allocateMemory: None,
         freeMemory: None,
         stepFinished: None,

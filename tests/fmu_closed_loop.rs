@@ -6,8 +6,8 @@
 #[path = "fmu_support.rs"]
 mod support;
 
-use fmu_host::FmuController;
-use fmu_host::system::{SiteFmus, SiteParameters, SystemFmus, SystemParts, run_system};
+use teleop_system::FmuController;
+use teleop_system::system::{SiteFmus, SiteParameters, SystemFmus, SystemParts, run_system};
 use teleop_sim::analytic_plant::AnalyticPlant;
 use teleop_sim::closed_loop::{NativeSampled, Trajectory, run_continuous, run_sampled};
 use teleop_sim::cosim::Coupling;

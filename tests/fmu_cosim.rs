@@ -7,8 +7,8 @@
 #[path = "fmu_support.rs"]
 mod support;
 
-use fmu_host::FmuController;
-use fmu_host::components::FmuControllerComponent;
+use teleop_system::FmuController;
+use teleop_system::components::FmuControllerComponent;
 use teleop_sim::closed_loop::{NativeSampled, Trajectory};
 use teleop_sim::cosim::{
     Component, Components, ControllerFeedthrough, ControllerInputs, CosimSettings, Coupling,
@@ -165,7 +165,7 @@ fn the_fmus_feedthrough_is_the_native_controllers() {
 
 /// The site FMUs' parameter values for a scenario (their own mapping), as `teleop
 /// export-ssp` writes them.
-fn site_parameters(s: &Scenario) -> fmu_host::system::SiteParameters {
+fn site_parameters(s: &Scenario) -> teleop_system::system::SiteParameters {
     use modeldesc::Start;
     use teleop_ssp::{Parameter, ParameterValue};
     let side = |side| {
@@ -183,7 +183,7 @@ fn site_parameters(s: &Scenario) -> fmu_host::system::SiteParameters {
             })
             .collect()
     };
-    fmu_host::system::SiteParameters {
+    teleop_system::system::SiteParameters {
         master: side(Side::Master),
         slave: side(Side::Slave),
     }
@@ -195,7 +195,7 @@ fn the_three_fmus_in_the_master_equal_the_native_components() {
     // continuous mode of `teleop run` through FMUs) and the sampled coupling.
     let dir = support::packaged().parent().unwrap().to_path_buf();
     let fmus =
-        fmu_host::system::SystemFmus::packaged(&dir, teleop_sim::scenario::PlantKind::Analytic);
+        teleop_system::system::SystemFmus::packaged(&dir, teleop_sim::scenario::PlantKind::Analytic);
     for (filters, coupling) in [
         ("", Coupling::Exact),
         (
@@ -207,7 +207,7 @@ fn the_three_fmus_in_the_master_equal_the_native_components() {
         let mut native = NativeSampled::new(native_controller(&s).unwrap());
         let (a, _) = cosim(&s, &mut native, coupling);
         let run =
-            fmu_host::system::run_fmus(&s, &site_parameters(&s), &fmus, coupling, &mut |_| {})
+            teleop_system::system::run_fmus(&s, &site_parameters(&s), &fmus, coupling, &mut |_| {})
                 .unwrap();
         let d = worst(&a, &run.trajectory);
         eprintln!("{coupling:?}: three FMUs vs native components, max relative difference {d:.2e}");

@@ -1,4 +1,4 @@
-//! The packaged FMU through the C ABI (dlopen via `fmu-host`, function types of `fmi2-sys`):
+//! The packaged FMU through the C ABI (dlopen via `fmi2-import`, function types of `fmi2-sys`):
 //! life cycles, several instances and threads, FMU states, every error case of the FMU's
 //! brief, equality with the native controller, directional derivatives, exported symbols.
 
@@ -6,7 +6,7 @@
 mod support;
 
 use fmi2_sys::{fmi2DoStepStatus, fmi2LastSuccessfulTime, fmi2ModelExchange};
-use fmu_host::{HostError, Instance, InstanceOptions, Status};
+use fmi2_import::{HostError, Instance, InstanceOptions, Status};
 use nalgebra::Vector2;
 use support::*;
 use teleop_core::{
@@ -15,7 +15,7 @@ use teleop_core::{
 };
 
 /// The failed call of a result that must be an FMI error.
-fn call_error<T: std::fmt::Debug>(r: Result<T, HostError>) -> fmu_host::CallError {
+fn call_error<T: std::fmt::Debug>(r: Result<T, HostError>) -> fmi2_import::CallError {
     match r {
         Err(HostError::Call(c)) => c,
         other => panic!("expected an FMI call error, got {other:?}"),
@@ -26,7 +26,7 @@ fn call_error<T: std::fmt::Debug>(r: Result<T, HostError>) -> fmu_host::CallErro
 fn assert_error<T: std::fmt::Debug>(
     r: Result<T, HostError>,
     needles: &[&str],
-) -> fmu_host::CallError {
+) -> fmi2_import::CallError {
     let c = call_error(r);
     assert_eq!(c.status, Status::Error, "{c}");
     for n in needles {
@@ -476,7 +476,7 @@ fn instantiate_refuses_other_types_and_foreign_guids_and_messages_are_well_forme
     assert!(log.iter().all(|m| !m.unformatted_conversions), "{log:?}");
     // componentEnvironment came back: no message of these instances went astray.
     assert!(
-        fmu_host::logging::stray_messages()
+        fmi2_import::logging::stray_messages()
             .iter()
             .all(|m| m.instance_name != "copied-name-%d" && m.instance_name != "foreign-guid")
     );

@@ -2,7 +2,7 @@
 //! instance, input trajectories, value references by name.
 #![allow(dead_code)] // each test binary uses a subset
 
-use fmu_host::{Fmu, Instance, InstanceOptions};
+use fmi2_import::{Fmu, Instance, InstanceOptions};
 use std::path::PathBuf;
 use std::sync::OnceLock;
 
@@ -33,7 +33,7 @@ pub fn packaged() -> &'static PathBuf {
             out.status,
             String::from_utf8_lossy(&out.stderr)
         );
-        let path = fmu_host::default_fmu_path();
+        let path = teleop_system::default_fmu_path();
         assert!(path.is_file(), "{cmd:?} did not write {}", path.display());
         path
     })
@@ -58,9 +58,9 @@ pub fn vrs(names: &[String]) -> Vec<u32> {
     names.iter().map(|n| vr(n)).collect()
 }
 
-/// Every input name, in the order of `fmu_host::controller::input_names`.
+/// Every input name, in the order of `teleop_system::controller::input_names`.
 pub fn inputs() -> Vec<String> {
-    fmu_host::controller::input_names()
+    teleop_system::controller::input_names()
 }
 
 /// Every output name (all nine signals, both components).

@@ -1,5 +1,5 @@
 //! The packaged three-link controller FMU `dob_teleop_3link` through the C ABI (dlopen via
-//! `fmu-host`): identity and exported symbols, equality with the native
+//! `fmi2-import`): identity and exported symbols, equality with the native
 //! `DobController<3, PlanarArm<3>, PlanarArm<3>>` built independently from the documented
 //! defaults, directional derivatives against central differences, FMU states, refusals naming
 //! the variable (the two-link FMU's tests: `fmu_ffi.rs`).
@@ -8,7 +8,7 @@
 mod support;
 
 use fmi2_sys::fmi2LastSuccessfulTime;
-use fmu_host::{Fmu, HostError, Instance, InstanceOptions, Status};
+use fmi2_import::{Fmu, HostError, Instance, InstanceOptions, Status};
 use std::sync::OnceLock;
 use teleop_core::{
     ControllerConfig, ControllerState, DobController, FilterCutoffs, FilterForm, Gains, Matrix,

@@ -1,6 +1,6 @@
 //! The three-link loop through the packaged three-link controller FMU (`dob_teleop_3link`,
 //! value references read from its model description by name) with native three-link
-//! analytic sites, in the co-simulation master (`fmu_host::system::run_parts::<3, _>`): bit for
+//! analytic sites, in the co-simulation master (`teleop_system::system::run_parts::<3, _>`): bit for
 //! bit the native `DobController<3, PlanarArm<3>, PlanarArm<3>>` in the sampled coupling, and
 //! the exact coupling's loop solved from the FMU's directional derivatives.
 //!
@@ -10,8 +10,8 @@
 #[path = "fmu_support.rs"]
 mod support;
 
-use fmu_host::controller::planar_parameters;
-use fmu_host::system::{ControllerPart, Parts, SitePart, SystemGrid, run_parts};
+use teleop_system::controller::planar_parameters;
+use teleop_system::system::{ControllerPart, Parts, SitePart, SystemGrid, run_parts};
 use teleop_core::{
     ControllerConfig, DobController, FilterCutoffs, FilterForm, PlanarArm, Switches,
 };
@@ -154,14 +154,14 @@ fn exact_coupling_through_the_fmu_solves_the_loop() {
 /// value references are read by name, and a two-link FMU has no `master.q[3]`.
 #[test]
 fn an_fmu_of_another_joint_count_is_refused_by_name() {
-    let two = fmu_host::Fmu::open(support::packaged()).unwrap();
-    let err = fmu_host::FmuController::<3>::with_parameters(two, &Default::default(), "x")
+    let two = fmi2_import::Fmu::open(support::packaged()).unwrap();
+    let err = teleop_system::FmuController::<3>::with_parameters(two, &Default::default(), "x")
         .unwrap_err()
         .to_string();
     assert!(err.contains("master.q[3]"), "{err}");
     let three =
-        fmu_host::Fmu::open(support::packaged().with_file_name("dob_teleop_3link.fmu")).unwrap();
-    let err = fmu_host::FmuController::<2>::with_parameters(three, &Default::default(), "x")
+        fmi2_import::Fmu::open(support::packaged().with_file_name("dob_teleop_3link.fmu")).unwrap();
+    let err = teleop_system::FmuController::<2>::with_parameters(three, &Default::default(), "x")
         .unwrap_err()
         .to_string();
     assert!(err.contains("master.q[3]"), "{err}");

@@ -1,6 +1,6 @@
 //! The one mapping from a native controller configuration (what a scenario's `[controller]`
 //! builds) to the controller FMU's parameter start values, by variable name and typed: the
-//! SSP exporter, the FMU master and `fmu-host` all call it.
+//! SSP exporter, the FMU master and `teleop-system` all call it.
 
 use modeldesc::Start;
 use teleop_core::{ControllerConfig, FilterForm, TwoLinkArm};

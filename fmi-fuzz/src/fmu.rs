@@ -3,22 +3,22 @@
 //! with every FMI 2.0 common and co-simulation function resolved.
 
 use crate::error::FuzzError;
-use fmu_host::{ModelDescription, ScalarType, archive};
+use fmi2_import::{ModelDescription, ScalarType, archive};
 use quick_xml::events::Event;
 use std::path::{Path, PathBuf};
 
-/// The library loader is the host's (`fmu_host::library`): the fuzzer loads with
+/// The library loader is the host's (`fmi2_import::library`): the fuzzer loads with
 /// [`Library::load_resident`] so that valgrind can still name the FMU's code at exit.
-pub use fmu_host::library::{Functions, Library};
+pub use fmi2_import::library::{Functions, Library};
 
 /// [`Library::load_resident`] with the host's error as the fuzzer's.
 pub fn load_library(path: &Path) -> Result<Library, FuzzError> {
     Library::load_resident(path).map_err(|e| match e {
-        fmu_host::HostError::MissingFunction { path, function } => FuzzError::MissingFunction {
+        fmi2_import::HostError::MissingFunction { path, function } => FuzzError::MissingFunction {
             library: path,
             function,
         },
-        fmu_host::HostError::Load { path, message } => FuzzError::Load {
+        fmi2_import::HostError::Load { path, message } => FuzzError::Load {
             library: path,
             message,
         },
@@ -113,7 +113,7 @@ pub struct FmuFile {
     _dir: Option<archive::TempDir>,
 }
 
-/// Reads what `fmu_host::ModelDescription` does not: the log category names and whether a
+/// Reads what `fmi2_import::ModelDescription` does not: the log category names and whether a
 /// `<ModelExchange>` element exists.
 fn extra_description(xml: &str) -> Result<(Vec<String>, bool), FuzzError> {
     let mut reader = quick_xml::Reader::from_str(xml);

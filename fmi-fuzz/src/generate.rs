@@ -15,7 +15,7 @@ use crate::executor::{MAX_SLOTS, World};
 use crate::fmu::{Capabilities, FmuFile};
 use crate::oracle::{self, Func, Life};
 use crate::rng::Rng;
-use fmu_host::ScalarType;
+use fmi2_import::ScalarType;
 
 /// Variables of one type, by role.
 #[derive(Debug, Clone, Default)]

@@ -71,8 +71,9 @@ pub fn cycles(fmu: &FmuFile, count: u64) -> Result<(), String> {
 /// The directory `cargo xtask package` writes FMUs to: `$CARGO_TARGET_DIR/fmu` or
 /// `<workspace>/target/fmu`.
 pub fn default_fmu_dir() -> std::path::PathBuf {
-    fmu_host::default_fmu_path()
-        .parent()
-        .map(std::path::Path::to_path_buf)
-        .unwrap_or_default()
+    let workspace = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    // A relative CARGO_TARGET_DIR is relative to the workspace root, where cargo is run.
+    std::env::var_os("CARGO_TARGET_DIR")
+        .map_or_else(|| workspace.join("target"), |d| workspace.join(d))
+        .join("fmu")
 }

@@ -97,7 +97,7 @@ mod tests {
 
     #[test]
     fn a_written_file_reads_back_and_bad_lines_are_named() {
-        let dir = fmu_host::archive::TempDir::new("fmi-fuzz-test").unwrap();
+        let dir = fmi2_import::archive::TempDir::new("fmi-fuzz-test").unwrap();
         let path = dir.path().join("a.jsonl");
         let header = Header {
             fmi_fuzz_replay: FORMAT,

@@ -5,7 +5,7 @@
 use crate::action::*;
 use crate::fmu::FmuFile;
 use crate::rng::Rng;
-use fmu_host::ScalarType;
+use fmi2_import::ScalarType;
 
 fn valid_instantiate(slot: u8, name: &str, logging_on: bool) -> Call {
     Call::Instantiate {

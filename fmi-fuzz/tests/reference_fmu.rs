@@ -93,7 +93,7 @@ fn fuzz(fmu: &Path, out: &Path, calls: u64, watchdog: f64) -> RunReport {
 
 #[test]
 fn a_conforming_fmu_gives_no_finding_and_is_covered() {
-    let dir = fmu_host::archive::TempDir::new("fmi-fuzz-reference").unwrap();
+    let dir = fmi2_import::archive::TempDir::new("fmi-fuzz-reference").unwrap();
     let fmu = build(0, dir.path());
     let r = fuzz(&fmu, dir.path(), 20_000, 5.0);
     let found: Vec<String> = r.findings.values().map(|o| o.finding.to_string()).collect();
@@ -136,7 +136,7 @@ fn a_conforming_fmu_gives_no_finding_and_is_covered() {
 
 #[test]
 fn every_planted_defect_is_found() {
-    let dir = fmu_host::archive::TempDir::new("fmi-fuzz-reference").unwrap();
+    let dir = fmi2_import::archive::TempDir::new("fmi-fuzz-reference").unwrap();
     let cases: [(u32, &[&str], &str); 10] = [
         (
             1,

@@ -44,7 +44,7 @@ fn a_seed_reproduces_its_sequence_and_a_replay_its_findings() {
             a.actions.len(),
             a.end
         );
-        let dir = fmu_host::archive::TempDir::new("fmi-fuzz-replay-test").unwrap();
+        let dir = fmi2_import::archive::TempDir::new("fmi-fuzz-replay-test").unwrap();
         let file = dir.path().join("seq.jsonl");
         let header = Header {
             fmi_fuzz_replay: replay::FORMAT,

@@ -1,11 +1,11 @@
 //! The C boundary of the layer, exported with `export_fmu!` for the `Accumulator` test model
-//! and called as C would, with the host's C-variadic logger (`fmu_host::logging`), and a
+//! and called as C would, with the host's C-variadic logger (`fmi2_import::logging`), and a
 //! counting global allocator (allocations and live bytes of the test's own thread).
 
 mod support;
 
 use fmi2_export::sys::*;
-use fmu_host::logging::{LogMessage, LogSink, logger};
+use fmi2_import::logging::{LogMessage, LogSink, logger};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::ffi::{CStr, CString};
@@ -279,7 +279,7 @@ fn instantiate_refuses_bad_arguments_with_a_reason() {
         // printed as they were.
         assert_eq!(
             (m.status, m.category.as_str()),
-            (fmu_host::Status::Error, "logStatusError")
+            (fmi2_import::Status::Error, "logStatusError")
         );
         assert!(m.raw.contains("GUID {%%s%%n} does not match"), "{m:?}");
         assert!(m.message.contains("GUID {%s%n} does not match"), "{m:?}");
@@ -512,7 +512,7 @@ fn a_panic_is_fatal_and_free_releases_every_state() {
         assert_eq!(fmi2DoStep(c, 0.0, 0.5, 0), fmi2Fatal);
     }
     let m = host.last();
-    assert_eq!(m.status, fmu_host::Status::Fatal);
+    assert_eq!(m.status, fmi2_import::Status::Fatal);
     // The panic message's `%` arrives escaped and is printed as it was.
     assert!(
         m.message

@@ -8,7 +8,7 @@
 //!   is one match arm in [`build_plant`] or [`build_controller`].
 //! - Everything else (site FMUs, `simulation.coupling` other than the mode's default on the
 //!   native plant, continuous mode through the controller FMU) runs in the co-simulation
-//!   master through [`fmu_host::system::run_system`], each part native or an FMU. Continuous
+//!   master through [`teleop_system::system::run_system`], each part native or an FMU. Continuous
 //!   mode there is the exact coupling: the acceleration/force loop solved at every
 //!   communication point from the components' directional derivatives, the commands held
 //!   over the controller period.
@@ -62,7 +62,7 @@ pub fn simulate_three_link(
     s: &ThreeLinkScenario,
     progress: &mut dyn FnMut(f64),
 ) -> Result<Trajectory<3>, CliError> {
-    use fmu_host::system::{ControllerPart, Parts, SitePart, SystemError, SystemGrid};
+    use teleop_system::system::{ControllerPart, Parts, SitePart, SystemError, SystemGrid};
     use teleop_sim::analytic_site::AnalyticSite;
     use teleop_sim::closed_loop::NominalModels;
     use teleop_sim::plant::Side;
@@ -87,7 +87,7 @@ pub fn simulate_three_link(
     } else {
         Some(crate::export::three_link_site_parameters(s)?)
     };
-    let [master_fmu, slave_fmu] = fmu_host::system::site_fmus_3link(sim.plant);
+    let [master_fmu, slave_fmu] = teleop_system::system::site_fmus_3link(sim.plant);
     let site_paths = [
         fmu_path(sim.master_site_fmu.as_deref(), master_fmu),
         fmu_path(sim.slave_site_fmu.as_deref(), slave_fmu),
@@ -130,7 +130,7 @@ pub fn simulate_three_link(
         // The controller FMU, the site FMUs (analytic or rapier) or another coupling: the
         // co-simulation master over the analytic sites or the site FMUs, as for two links.
         (_, coupling, _, kind) => {
-            let path = fmu_path(sim.fmu.as_deref(), fmu_host::system::CONTROLLER_FMU_3LINK);
+            let path = fmu_path(sim.fmu.as_deref(), teleop_system::system::CONTROLLER_FMU_3LINK);
             let needed = (kind == ControllerKind::Fmu)
                 .then_some(&path)
                 .into_iter()
@@ -176,7 +176,7 @@ pub fn simulate_three_link(
                 ControllerKind::Native => ControllerPart::Native(controller()?),
                 ControllerKind::Fmu => ControllerPart::Fmu {
                     path: &path,
-                    parameters: fmu_host::controller::planar_parameters(&s.controller)
+                    parameters: teleop_system::controller::planar_parameters(&s.controller)
                         .map_err(|e| host_err(scenario(), e))?,
                     instance_name: &s.file.name,
                 },
@@ -193,7 +193,7 @@ pub fn simulate_three_link(
                 master: site(Side::Master)?,
                 slave: site(Side::Slave)?,
             };
-            match fmu_host::system::run_parts(parts, &nominal, &grid, coupling, progress) {
+            match teleop_system::system::run_parts(parts, &nominal, &grid, coupling, progress) {
                 Ok(run) => Ok(run.trajectory),
                 Err(SystemError::Simulation(source)) => Err(sim_err(source)),
                 Err(SystemError::Host(e)) => Err(host_err(scenario(), e)),
@@ -203,7 +203,7 @@ pub fn simulate_three_link(
 }
 
 /// A host error of a run as a simulation error at its start.
-fn host_err(scenario: String, e: fmu_host::HostError) -> CliError {
+fn host_err(scenario: String, e: fmi2_import::HostError) -> CliError {
     CliError::Simulation {
         scenario,
         source: SimError::External {
@@ -220,10 +220,10 @@ fn co_simulate(
     coupling: Coupling,
     progress: &mut dyn FnMut(f64),
 ) -> Result<Trajectory, CliError> {
-    use fmu_host::system::{SiteFmus, SystemError, SystemParts, site_fmus};
+    use teleop_system::system::{SiteFmus, SystemError, SystemParts, site_fmus};
     let sim = &s.file.simulation;
     let controller = (sim.controller == ControllerKind::Fmu)
-        .then(|| fmu_path(sim.fmu.as_deref(), fmu_host::system::CONTROLLER_FMU));
+        .then(|| fmu_path(sim.fmu.as_deref(), teleop_system::system::CONTROLLER_FMU));
     let [m, sl] = site_fmus(sim.plant);
     let site_paths = (sim.sites == SitesKind::Fmu).then(|| {
         (
@@ -261,7 +261,7 @@ fn co_simulate(
             }),
     };
     let scenario = s.file.name.clone();
-    match fmu_host::system::run_system(s, &parts, coupling, progress) {
+    match teleop_system::system::run_system(s, &parts, coupling, progress) {
         Ok(run) => Ok(run.trajectory),
         Err(SystemError::Simulation(source)) => Err(CliError::Simulation { scenario, source }),
         Err(SystemError::Host(e)) => Err(CliError::Simulation {
@@ -284,7 +284,7 @@ fn fmu_path(explicit: Option<&Path>, name: &str) -> PathBuf {
         if local.is_file() {
             local
         } else {
-            fmu_host::default_fmu_path().with_file_name(file)
+            teleop_system::default_fmu_path().with_file_name(file)
         }
     })
 }
@@ -324,11 +324,11 @@ pub fn build_controller(s: &Scenario) -> Result<Box<dyn SampledController>, CliE
         ControllerKind::Fmu => {
             let path = fmu_path(
                 s.file.simulation.fmu.as_deref(),
-                fmu_host::system::CONTROLLER_FMU,
+                teleop_system::system::CONTROLLER_FMU,
             );
-            match fmu_host::FmuController::from_scenario(&path, s) {
+            match teleop_system::FmuController::from_scenario(&path, s) {
                 Ok(c) => Ok(Box::new(c)),
-                Err(fmu_host::HostError::Io { source, .. }) => Err(CliError::Io { path, source }),
+                Err(fmi2_import::HostError::Io { source, .. }) => Err(CliError::Io { path, source }),
                 Err(e) => Err(CliError::Simulation {
                     scenario: s.file.name.clone(),
                     source: SimError::External {

@@ -1,9 +1,9 @@
 //! `teleop export-ssp`: a scenario's three-FMU system as an SSP 1.0 package, with the start
-//! values of the controller (`fmu_host::controller::parameters`) and of the site FMUs
+//! values of the controller (`teleop_system::controller::parameters`) and of the site FMUs
 //! (`plant_fmu::start_values`) from the one mapping each FMU has.
 
 use crate::error::CliError;
-use fmu_host::system::{SiteParameters, SystemFmus, export};
+use teleop_system::system::{SiteParameters, SystemFmus, export};
 use modeldesc::variable::Start;
 use plant_fmu::Backend;
 use std::path::Path;
@@ -74,8 +74,8 @@ pub fn export_three_link_ssp(
 ) -> Result<(), CliError> {
     let sites = three_link_site_parameters(s)?;
     let fmus = SystemFmus::packaged_3link(fmu_dir, s.file.simulation.plant);
-    let structure = fmu_host::system::three_link_system_structure(s, &sites)
+    let structure = teleop_system::system::three_link_system_structure(s, &sites)
         .map_err(|e| CliError::Export(e.to_string()))?;
-    fmu_host::system::export_structure(&structure, &fmus, out)
+    teleop_system::system::export_structure(&structure, &fmus, out)
         .map_err(|e| CliError::Export(e.to_string()))
 }

@@ -412,8 +412,8 @@ fn execute(cli: Cli) -> Result<(), CliError> {
             match outputs::load_any(&scenario)? {
                 AnyScenario::TwoLink(s) => {
                     let mut file = s.file;
-                    let ids = fmu_host::system::site_fmus(file.simulation.plant);
-                    fmus(&mut file.simulation, fmu_host::system::CONTROLLER_FMU, ids);
+                    let ids = teleop_system::system::site_fmus(file.simulation.plant);
+                    fmus(&mut file.simulation, teleop_system::system::CONTROLLER_FMU, ids);
                     let s = file.build().map_err(|e| invalid(&e))?;
                     let bar = progress::simulated_time(s.settings.duration, &s.file.name);
                     let summary = outputs::run_to_dir(&s, &out, &bar)?;
@@ -423,10 +423,10 @@ fn execute(cli: Cli) -> Result<(), CliError> {
                 }
                 AnyScenario::ThreeLink(s) => {
                     let mut file = s.file;
-                    let ids = fmu_host::system::site_fmus_3link(file.simulation.plant);
+                    let ids = teleop_system::system::site_fmus_3link(file.simulation.plant);
                     fmus(
                         &mut file.simulation,
-                        fmu_host::system::CONTROLLER_FMU_3LINK,
+                        teleop_system::system::CONTROLLER_FMU_3LINK,
                         ids,
                     );
                     let s = file.build().map_err(|e| invalid(&e))?;
@@ -456,7 +456,7 @@ fn execute(cli: Cli) -> Result<(), CliError> {
 
 /// The workspace's `target/fmu` (or `$CARGO_TARGET_DIR/fmu`).
 fn default_fmu_dir() -> PathBuf {
-    fmu_host::default_fmu_path()
+    teleop_system::default_fmu_path()
         .parent()
         .map(std::path::Path::to_path_buf)
         .unwrap_or_default()

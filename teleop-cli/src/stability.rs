@@ -18,7 +18,7 @@
 //!
 //! **Per coupling** (`--coupling`, issue 8 item 5). Without it each run is the scenario's own
 //! sampled loop (`teleop run`). With it, each run is the co-simulation master
-//! ([`teleop_sim::cosim::run`], through [`fmu_host::system::run_system`], the one builder of
+//! ([`teleop_sim::cosim::run`], through [`teleop_system::system::run_system`], the one builder of
 //! every co-simulation run) with that coupling over the native components: the native
 //! controller ([`teleop_sim::closed_loop::NativeSampled`]) and the two analytic sites
 //! ([`teleop_sim::cosim::NativeSite`]). These are the
@@ -205,9 +205,9 @@ fn coupling_description(coupling: Coupling) -> String {
 }
 
 /// One run of `s` in the co-simulation master with `coupling` over the native controller and
-/// the analytic sites (module docs): [`fmu_host::system::run_system`] with every part native.
+/// the analytic sites (module docs): [`teleop_system::system::run_system`] with every part native.
 pub fn simulate_coupled(s: &Scenario, coupling: Coupling) -> Result<Trajectory, SimError> {
-    use fmu_host::system::{SystemError, SystemParts, run_system};
+    use teleop_system::system::{SystemError, SystemParts, run_system};
     let native = SystemParts {
         controller: None,
         sites: None,

@@ -22,8 +22,8 @@ mod support;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use fmi2_sys::*;
-use fmu_host::library::{Functions, Library};
-use fmu_host::logging::{LogSink, logger};
+use fmi2_import::library::{Functions, Library};
+use fmi2_import::logging::{LogSink, logger};
 use nalgebra::Vector2;
 use std::ffi::CString;
 use std::hint::black_box;
@@ -40,7 +40,7 @@ struct Raw {
     _callbacks: Box<fmi2CallbackFunctions>,
     sink: Arc<LogSink>,
     _lib: Library,
-    _dir: Option<fmu_host::archive::TempDir>,
+    _dir: Option<fmi2_import::archive::TempDir>,
 }
 
 impl Raw {
@@ -52,9 +52,9 @@ impl Raw {
     /// As [`Raw::open`], with `starts` (parameter name, start value) set before
     /// initialization.
     fn open_with(path: &std::path::Path, starts: &[(String, modeldesc::Start)]) -> Self {
-        let dir = fmu_host::archive::extract(path).expect("unpacks");
+        let dir = fmi2_import::archive::extract(path).expect("unpacks");
         let xml = std::fs::read_to_string(dir.path().join("modelDescription.xml")).unwrap();
-        let md = fmu_host::ModelDescription::parse(&xml).unwrap();
+        let md = fmi2_import::ModelDescription::parse(&xml).unwrap();
         let so = dir
             .path()
             .join("binaries/linux64")

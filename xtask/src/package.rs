@@ -8,7 +8,7 @@
 //! ```
 //!
 //! The archive is deterministic: fixed entry order, DOS timestamp 1980-01-01 00:00, fixed
-//! permissions, deflate compression. Each archive is then opened with `fmu-host` (dlopen,
+//! permissions, deflate compression. Each archive is then opened with `fmi2-import` (dlopen,
 //! the 34 functions resolved by name) and instantiated: with the GUID of the description it
 //! carries (must succeed) and with another (must be refused), so a binary and a description
 //! that disagree never leave xtask.
@@ -193,7 +193,7 @@ fn check_archive(fmu: &Path, guid: &str) -> Result<(), XtaskError> {
         fmu: fmu.to_path_buf(),
         detail,
     };
-    let opened = fmu_host::Fmu::open(fmu).map_err(|e| fail(e.to_string()))?;
+    let opened = fmi2_import::Fmu::open(fmu).map_err(|e| fail(e.to_string()))?;
     if opened.description().guid != guid {
         return Err(fail(format!(
             "the packaged description has GUID {}, not {guid}",
@@ -201,13 +201,13 @@ fn check_archive(fmu: &Path, guid: &str) -> Result<(), XtaskError> {
         )));
     }
     opened
-        .instantiate(&fmu_host::InstanceOptions::new("xtask package check"))
+        .instantiate(&fmi2_import::InstanceOptions::new("xtask package check"))
         .map_err(|e| {
             fail(format!(
                 "the binary refuses the GUID of its description: {e}"
             ))
         })?;
-    let mut other = fmu_host::InstanceOptions::new("xtask package check");
+    let mut other = fmi2_import::InstanceOptions::new("xtask package check");
     other.guid = Some("{00000000-0000-0000-0000-000000000000}".into());
     if opened.instantiate(&other).is_ok() {
         return Err(fail("the binary accepts a foreign GUID".into()));

@@ -137,18 +137,18 @@ fn quarantined<T>(mode: Mode, f: impl FnOnce() -> T) -> (T, usize) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// The host's C-variadic logger (fmu-host), recording into a sink given as componentEnvironment;
+// The host's C-variadic logger (fmi2-import), recording into a sink given as componentEnvironment;
 // a hook may act on each message (call back into the instance, free it).
 
 struct Log {
-    sink: std::sync::Arc<fmu_host::logging::LogSink>,
+    sink: std::sync::Arc<fmi2_import::logging::LogSink>,
     component: Mutex<Option<usize>>,
 }
 
 impl Default for Log {
     fn default() -> Self {
         Self {
-            sink: fmu_host::logging::LogSink::new(),
+            sink: fmi2_import::logging::LogSink::new(),
             component: Mutex::new(None),
         }
     }
@@ -171,7 +171,7 @@ impl Log {
 
 fn callbacks(log: &Log) -> fmi2CallbackFunctions {
     fmi2CallbackFunctions {
-        logger: fmu_host::logging::logger(),
+        logger: fmi2_import::logging::logger(),
         allocateMemory: None,
         freeMemory: None,
         stepFinished: None,

@@ -2,9 +2,9 @@
 //! files run the packaged FMU instead of the in-process controller.
 #![deny(unsafe_code)]
 
-use crate::description::ScalarType;
-use crate::error::HostError;
-use crate::instance::{Fmu, Instance, InstanceOptions};
+use fmi2_import::ScalarType;
+use fmi2_import::HostError;
+use fmi2_import::{Fmu, Instance, InstanceOptions};
 use std::path::Path;
 use teleop_core::{ControllerConfig, Measurement, PlanarArm, TwoLinkArm, Vector};
 use teleop_sim::closed_loop::{ControllerOutputs, SampledController, SimError};

@@ -60,7 +60,7 @@ pub fn extract(fmu: &Path) -> Result<TempDir, HostError> {
         path: shown.clone(),
         message: e.to_string(),
     })?;
-    let dir = TempDir::new("fmu-host")?;
+    let dir = TempDir::new("fmi2-import")?;
     zip.extract(dir.path()).map_err(|e| HostError::Archive {
         path: shown,
         message: e.to_string(),
@@ -74,8 +74,8 @@ mod tests {
 
     #[test]
     fn temp_dirs_are_distinct_and_removed_on_drop() {
-        let a = TempDir::new("fmu-host-test").unwrap();
-        let b = TempDir::new("fmu-host-test").unwrap();
+        let a = TempDir::new("fmi2-import-test").unwrap();
+        let b = TempDir::new("fmi2-import-test").unwrap();
         assert_ne!(a.path(), b.path());
         std::fs::write(a.path().join("f"), b"x").unwrap();
         let p = a.path().to_path_buf();
@@ -85,7 +85,7 @@ mod tests {
 
     #[test]
     fn a_file_that_is_not_a_zip_is_refused_naming_it() {
-        let d = TempDir::new("fmu-host-test").unwrap();
+        let d = TempDir::new("fmi2-import-test").unwrap();
         let f = d.path().join("not.fmu");
         std::fs::write(&f, b"definitely not a zip archive").unwrap();
         let e = extract(&f).unwrap_err();

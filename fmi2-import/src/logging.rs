@@ -2,7 +2,7 @@
 //!
 //! FMI's logger is a printf-style C-variadic function. Stable Rust cannot define one, so the
 //! callback is C (`csrc/logger.c`, built with the `cc` crate): it formats the FMU's format
-//! with its arguments (`vsnprintf`) and forwards the text to [`fmu_host_log_forward`] here.
+//! with its arguments (`vsnprintf`) and forwards the text to [`fmi2_import_log_forward`] here.
 //!
 //! `componentEnvironment` is the address of the instance's [`LogSink`]. The forwarder looks
 //! the address up in a registry of live sinks before touching it, so a wrong environment
@@ -151,7 +151,7 @@ fn text(p: *const c_char) -> String {
 
 /// Called by the C logger with the formatted message.
 #[unsafe(no_mangle)]
-pub extern "C" fn fmu_host_log_forward(
+pub extern "C" fn fmi2_import_log_forward(
     environment: *mut c_void,
     instance_name: *const c_char,
     status: fmi2Status,
@@ -191,7 +191,7 @@ pub extern "C" fn fmu_host_log_forward(
 
 unsafe extern "C" {
     /// `csrc/logger.c`.
-    fn fmu_host_logger(
+    fn fmi2_import_logger(
         environment: fmi2ComponentEnvironment,
         instance_name: fmi2String,
         status: fmi2Status,
@@ -203,7 +203,7 @@ unsafe extern "C" {
 
 /// The callback to put into `fmi2CallbackFunctions::logger`: the C-variadic logger.
 pub fn logger() -> fmi2CallbackLogger {
-    Some(fmu_host_logger)
+    Some(fmi2_import_logger)
 }
 
 #[cfg(test)]

@@ -7,5 +7,5 @@ fn main() {
         .file("csrc/logger.c")
         .warnings(true)
         .extra_warnings(true)
-        .compile("fmu_host_logger");
+        .compile("fmi2_import_logger");
 }

@@ -1,24 +1,24 @@
 /*
  * The host's fmi2CallbackLogger: a real C-variadic function. It formats the FMU's printf
  * format with its arguments (vsnprintf into a stack buffer, or a heap buffer when the message
- * is longer) and forwards the text to Rust (fmu_host_log_forward in src/logging.rs).
+ * is longer) and forwards the text to Rust (fmi2_import_log_forward in src/logging.rs).
  */
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 
 /* Defined in Rust; receives the formatted message and the format as passed. */
-void fmu_host_log_forward(void *environment, const char *instance_name, int status,
-                          const char *category, const char *message, const char *format);
+void fmi2_import_log_forward(void *environment, const char *instance_name, int status,
+                             const char *category, const char *message, const char *format);
 
-void fmu_host_logger(void *environment, const char *instance_name, int status,
-                     const char *category, const char *format, ...) {
+void fmi2_import_logger(void *environment, const char *instance_name, int status,
+                        const char *category, const char *format, ...) {
     char stack[1024];
     va_list args;
     va_list again;
     int needed;
     if (format == NULL) {
-        fmu_host_log_forward(environment, instance_name, status, category, "", NULL);
+        fmi2_import_log_forward(environment, instance_name, status, category, "", NULL);
         return;
     }
     va_start(args, format);
@@ -27,13 +27,13 @@ void fmu_host_logger(void *environment, const char *instance_name, int status,
     va_end(args);
     if (needed < 0) {
         va_end(again);
-        fmu_host_log_forward(environment, instance_name, status, category,
-                             "(the FMU's message could not be formatted)", format);
+        fmi2_import_log_forward(environment, instance_name, status, category,
+                                "(the FMU's message could not be formatted)", format);
         return;
     }
     if ((size_t)needed < sizeof stack) {
         va_end(again);
-        fmu_host_log_forward(environment, instance_name, status, category, stack, format);
+        fmi2_import_log_forward(environment, instance_name, status, category, stack, format);
         return;
     }
     {
@@ -41,12 +41,12 @@ void fmu_host_logger(void *environment, const char *instance_name, int status,
         if (heap == NULL) {
             va_end(again);
             /* Out of memory: the first 1023 bytes are better than nothing. */
-            fmu_host_log_forward(environment, instance_name, status, category, stack, format);
+            fmi2_import_log_forward(environment, instance_name, status, category, stack, format);
             return;
         }
         vsnprintf(heap, (size_t)needed + 1, format, again);
         va_end(again);
-        fmu_host_log_forward(environment, instance_name, status, category, heap, format);
+        fmi2_import_log_forward(environment, instance_name, status, category, heap, format);
         free(heap);
     }
 }

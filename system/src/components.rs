@@ -3,9 +3,9 @@
 #![deny(unsafe_code)]
 
 use crate::controller::FmuController;
-use crate::description::ScalarType;
-use crate::error::HostError;
-use crate::instance::{Fmu, Instance, InstanceOptions};
+use fmi2_import::ScalarType;
+use fmi2_import::HostError;
+use fmi2_import::{Fmu, Instance, InstanceOptions};
 use std::path::Path;
 use teleop_core::Vector;
 use teleop_sim::closed_loop::{ControllerOutputs, SimError};

@@ -148,9 +148,6 @@ pub enum HostError {
     /// An FMI call failed.
     #[error(transparent)]
     Call(#[from] CallError),
-    /// An SSP package could not be written or read.
-    #[error("SSP: {0}")]
-    Package(#[from] teleop_ssp::SspError),
 }
 
 impl HostError {

@@ -12,7 +12,7 @@
 //! Ecos and libcosim transfer all connections at once (Jacobi), where the order is irrelevant.
 
 use crate::controller::{Config, NamedParameters, input_names_for, output_names_for, parameters};
-use crate::error::HostError;
+use fmi2_import::HostError;
 use std::path::{Path, PathBuf};
 use teleop_core::{CartesianArm, DobController, TwoLinkArm};
 use teleop_sim::closed_loop::{Actuation, NativeSampled, NominalModels, SimError};
@@ -364,7 +364,7 @@ pub fn export(
     sites: &SiteParameters,
     fmus: &SystemFmus,
     out: &Path,
-) -> Result<(), HostError> {
+) -> Result<(), ExportError> {
     export_structure(&system_structure(scenario, sites)?, fmus, out)
 }
 
@@ -375,16 +375,16 @@ pub fn export_structure(
     structure: &SystemStructure,
     fmus: &SystemFmus,
     out: &Path,
-) -> Result<(), HostError> {
+) -> Result<(), ExportError> {
     for path in [&fmus.controller, &fmus.master, &fmus.slave] {
         if !path.is_file() {
-            return Err(HostError::Argument {
+            return Err(ExportError::Host(HostError::Argument {
                 function: "export-ssp",
                 what: format!(
                     "{} is missing: package the FMUs with `cargo xtask package`",
                     path.display()
                 ),
-            });
+            }));
         }
     }
     teleop_ssp::write::write_package(out, structure, |c| match c.name.as_str() {
@@ -392,7 +392,19 @@ pub fn export_structure(
         MASTER => fmus.master.clone(),
         _ => fmus.slave.clone(),
     })
-    .map_err(HostError::from)
+    .map_err(ExportError::from)
+}
+
+/// Why an SSP package of the system could not be written: its parameters or FMUs, or the
+/// package itself.
+#[derive(Debug, thiserror::Error)]
+pub enum ExportError {
+    /// A parameter mapping failed or an FMU of the package is missing.
+    #[error(transparent)]
+    Host(#[from] HostError),
+    /// The SSP package could not be written.
+    #[error("SSP: {0}")]
+    Package(#[from] teleop_ssp::SspError),
 }
 
 /// Why a run of the system failed: building a component, or the simulation itself (with
@@ -580,9 +592,9 @@ where
             parameters,
             instance_name,
         } => {
-            let fmu = crate::Fmu::open(path)?;
+            let fmu = fmi2_import::Fmu::open(path)?;
             Box::new(FmuControllerComponent::new(
-                crate::FmuController::<N>::with_parameters(fmu, &parameters, instance_name)?,
+                crate::controller::FmuController::<N>::with_parameters(fmu, &parameters, instance_name)?,
                 0.0,
             )?)
         }

@@ -4,7 +4,7 @@
 //! creates before the Rust tests), and consistent: every connection joins a declared output to
 //! a declared input, every controller input is fed, the sensors are listed before the commands.
 
-use fmu_host::system::{CONTROLLER, MASTER, SLAVE, SiteParameters, connections, system_structure};
+use teleop_system::system::{CONTROLLER, MASTER, SLAVE, SiteParameters, connections, system_structure};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use teleop_sim::closed_loop::Actuation;
@@ -145,7 +145,7 @@ fn check_consistent(s: &SystemStructure, command: &str) {
 
 #[test]
 fn every_scenario_gives_a_valid_consistent_system_structure() {
-    let dir = std::env::temp_dir().join(format!("fmu-host-system-ssp-{}", std::process::id()));
+    let dir = std::env::temp_dir().join(format!("teleop-system-ssp-{}", std::process::id()));
     let zoh = ("form = \"digital\"", "form = \"zoh_state\"");
     let torque = ("actuation = \"cartesian\"", "actuation = \"joint_torque\"");
     type Edits<'a> = Vec<(&'a str, &'a str)>;
@@ -263,7 +263,7 @@ fn the_digital_filter_form_reaches_the_controller_parameter_set() {
 #[test]
 fn the_validator_refuses_an_invalid_structure() {
     // The check above can fail: a connector kind outside the schema's enumeration is refused.
-    let dir = std::env::temp_dir().join(format!("fmu-host-system-bad-{}", std::process::id()));
+    let dir = std::env::temp_dir().join(format!("teleop-system-bad-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let s = system_structure(&scenario("paper.toml", &[]), &sites()).unwrap();
     let ssd =
