@@ -22,10 +22,13 @@ pub trait ArmFamily<const N: usize>:
     /// The arm's physical parameters (the hatted ones), without gravity and tolerance.
     type Params: Debug + Clone + Copy + PartialEq + Send + Sync + 'static;
 
+    /// The family's name (`"two_link"`): what an FMU folder's metadata names it by.
+    const NAME: &'static str;
     /// `modelName`.
     const MODEL_NAME: &'static str;
-    /// `modelIdentifier`: the shared library's base name.
-    const MODEL_IDENTIFIER: &'static str;
+    /// What the family appends to every model identifier (`""`, `"_3link"`): the
+    /// controller FMU is `dob_teleop{suffix}` ([`crate::table::model_identifier`]).
+    const IDENTIFIER_SUFFIX: &'static str;
     /// The `description` attribute of the model.
     const DESCRIPTION: &'static str;
     /// The nominal parameters of one arm, in value-reference (and payload) order.

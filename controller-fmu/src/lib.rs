@@ -56,11 +56,19 @@ pub use family::ArmFamily;
 pub use model::{ControllerModel, DobModel, ThreeLinkModel};
 pub use parameters::{BuildError, Controller, ControllerOf, Parameters};
 pub use state::Snapshot;
-pub use table::{MODEL_IDENTIFIER, description};
+pub use table::description;
 
-/// The three-link controller FMU's model description.
-pub fn three_link_description() -> &'static modeldesc::ModelDescription {
-    &<ThreeLink as ArmFamily<3>>::table().description
+/// The model description of the controller FMU of the arm family named `family` (an
+/// [`ArmFamily::NAME`]), `None` if there is no such family.
+pub fn description_of(family: &str) -> Option<&'static modeldesc::ModelDescription> {
+    if family == TwoLink::NAME {
+        Some(&<TwoLink as ArmFamily<2>>::table().description)
+    } else if family == ThreeLink::NAME {
+        Some(&<ThreeLink as ArmFamily<3>>::table().description)
+    } else {
+        None
+    }
 }
 
 use three_link::ThreeLink;
+use two_link::TwoLink;

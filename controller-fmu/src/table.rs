@@ -54,8 +54,15 @@ pub const DIM: usize = 2;
 
 /// `modelName` of the two-link FMU.
 pub const MODEL_NAME: &str = TwoLink::MODEL_NAME;
-/// `modelIdentifier` of the two-link FMU: the shared library's base name.
-pub const MODEL_IDENTIFIER: &str = TwoLink::MODEL_IDENTIFIER;
+
+/// What every controller FMU's identifier starts with.
+pub const IDENTIFIER_STEM: &str = "dob_teleop";
+
+/// `modelIdentifier` of the controller FMU of the family `F`: [`IDENTIFIER_STEM`] and the
+/// family's suffix (`dob_teleop`, `dob_teleop_3link`), the shared library's base name.
+pub fn model_identifier<const N: usize, F: ArmFamily<N>>() -> String {
+    format!("{IDENTIFIER_STEM}{}", F::IDENTIFIER_SUFFIX)
+}
 
 /// The capabilities of this FMU.
 pub const CAPABILITIES: CoSimulationCapabilities = CoSimulationCapabilities {
@@ -127,7 +134,7 @@ pub fn build_table<const N: usize, F: ArmFamily<N>>() -> Table {
     let spec = Spec {
         identity: Identity {
             model_name: F::MODEL_NAME.into(),
-            model_identifier: F::MODEL_IDENTIFIER.into(),
+            model_identifier: model_identifier::<N, F>(),
             description: F::DESCRIPTION.into(),
             version: env!("CARGO_PKG_VERSION").into(),
             generation_tool: "teleop modeldesc".into(),

@@ -83,8 +83,9 @@ impl ArmFamily<LINKS> for ThreeLink {
     type Arm = PlanarArm<LINKS>;
     type Params = [PlanarLink; LINKS];
 
+    const NAME: &'static str = "three_link";
     const MODEL_NAME: &'static str = "DobTeleoperationController3Link";
-    const MODEL_IDENTIFIER: &'static str = "dob_teleop_3link";
+    const IDENTIFIER_SUFFIX: &'static str = "_3link";
     const DESCRIPTION: &'static str = "Disturbance-observer-based 4-channel bilateral \
         teleoperation controller for two planar three-link arms (master and slave) in the task \
         space (x, y, phi): control laws (4)-(5), disturbance observers (18)-(19), conditions \

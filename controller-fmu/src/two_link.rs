@@ -15,8 +15,9 @@ impl ArmFamily<2> for TwoLink {
     type Arm = TwoLinkArm;
     type Params = TwoLinkParams;
 
+    const NAME: &'static str = "two_link";
     const MODEL_NAME: &'static str = "DobTeleoperationController";
-    const MODEL_IDENTIFIER: &'static str = "dob_teleop";
+    const IDENTIFIER_SUFFIX: &'static str = "";
     const DESCRIPTION: &'static str = "Disturbance-observer-based 4-channel bilateral \
         teleoperation controller for two planar two-link arms (master and slave): control \
         laws (4)-(5), disturbance observers (18)-(19), conditions of Theorems 1-2";

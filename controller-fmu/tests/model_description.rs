@@ -521,7 +521,7 @@ fn write_model_description_writes_the_same_text() {
 /// units it adds with their SI exponents, and `<ModelStructure>` pointing at its outputs.
 #[test]
 fn three_link_description_reads_back_through_both_readers() {
-    let desc = controller_fmu::three_link_description();
+    let desc = controller_fmu::description_of("three_link").unwrap();
     let text = desc.xml();
     let md = Fmi2ModelDescription::from_str(text).expect("fmi-schema parses the XML");
     assert_eq!(md.model_name, "DobTeleoperationController3Link");
@@ -529,7 +529,7 @@ fn three_link_description_reads_back_through_both_readers() {
     assert_ne!(md.guid, controller_fmu::description().guid());
     assert_eq!(md.variable_naming_convention.as_deref(), Some("structured"));
     let cs = md.co_simulation.as_ref().expect("CoSimulation");
-    assert_eq!(cs.model_identifier, "dob_teleop_3link");
+    assert_eq!(cs.model_identifier, desc.model_identifier());
     assert_eq!(cs.can_get_and_set_fmu_state, Some(true));
     assert_eq!(cs.can_serialize_fmu_state, Some(true));
     assert_eq!(cs.provides_directional_derivative, Some(true));

@@ -35,42 +35,14 @@ pub use model::{
 };
 pub use start_values::{Backend, start_values};
 
-/// The model description of `master_site`.
-pub fn master_description() -> &'static modeldesc::ModelDescription {
-    <MasterSiteModel as fmi2_export::Model>::description()
-}
-
-/// The model description of `slave_site`.
-pub fn slave_description() -> &'static modeldesc::ModelDescription {
-    <SlaveSiteModel as fmi2_export::Model>::description()
-}
-
-/// The model description of `master_site_rapier`.
-pub fn master_rapier_description() -> &'static modeldesc::ModelDescription {
-    <MasterSiteRapierModel as fmi2_export::Model>::description()
-}
-
-/// The model description of `slave_site_rapier`.
-pub fn slave_rapier_description() -> &'static modeldesc::ModelDescription {
-    <SlaveSiteRapierModel as fmi2_export::Model>::description()
-}
-
-/// The model description of `master_site_3link`.
-pub fn master_3link_description() -> &'static modeldesc::ModelDescription {
-    <MasterSite3LinkModel as fmi2_export::Model>::description()
-}
-
-/// The model description of `slave_site_3link`.
-pub fn slave_3link_description() -> &'static modeldesc::ModelDescription {
-    <SlaveSite3LinkModel as fmi2_export::Model>::description()
-}
-
-/// The model description of `master_site_rapier_3link`.
-pub fn master_rapier_3link_description() -> &'static modeldesc::ModelDescription {
-    <MasterSiteRapier3LinkModel as fmi2_export::Model>::description()
-}
-
-/// The model description of `slave_site_rapier_3link`.
-pub fn slave_rapier_3link_description() -> &'static modeldesc::ModelDescription {
-    <SlaveSiteRapier3LinkModel as fmi2_export::Model>::description()
+/// The model description of the site FMU of the arm family named `family` (`"two_link"`,
+/// `"three_link"`: [`table::Arms::name`]), `side` and `backend`; `None` if there is no such
+/// family.
+pub fn description_of(
+    family: &str,
+    side: teleop_sim::plant::Side,
+    backend: Backend,
+) -> Option<&'static modeldesc::ModelDescription> {
+    let arms = table::Arms::ALL.into_iter().find(|a| a.name() == family)?;
+    Some(&model::table_of(arms, side, backend).description)
 }

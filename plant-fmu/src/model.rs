@@ -308,6 +308,16 @@ static MASTER_RAPIER_3LINK_TABLE: LazyLock<Table> =
 static SLAVE_RAPIER_3LINK_TABLE: LazyLock<Table> =
     LazyLock::new(|| build_for(Side::Slave, Backend::Rapier, Arms::ThreeLink));
 
+/// The table of the site FMU of `arms`, `side` and `backend`.
+pub fn table_of(arms: Arms, side: Side, backend: Backend) -> &'static Table {
+    match (arms, backend) {
+        (Arms::TwoLink, Backend::Analytic) => <Analytic as SiteBackend<2>>::table(side),
+        (Arms::TwoLink, Backend::Rapier) => <Rapier as SiteBackend<2>>::table(side),
+        (Arms::ThreeLink, Backend::Analytic) => <Analytic as SiteBackend<3>>::table(side),
+        (Arms::ThreeLink, Backend::Rapier) => <Rapier as SiteBackend<3>>::table(side),
+    }
+}
+
 impl SiteKind for Master {
     const SIDE: Side = Side::Master;
 }

@@ -60,11 +60,31 @@ pub enum Arms {
 }
 
 impl Arms {
+    /// Every family of arms.
+    pub const ALL: [Self; 2] = [Self::TwoLink, Self::ThreeLink];
+
     /// Number of joints (and of task coordinates).
     pub fn joints(self) -> usize {
         match self {
             Self::TwoLink => 2,
             Self::ThreeLink => 3,
+        }
+    }
+
+    /// The family's name (`"two_link"`, `"three_link"`): what an FMU folder's metadata names
+    /// it by.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::TwoLink => "two_link",
+            Self::ThreeLink => "three_link",
+        }
+    }
+
+    /// What the family appends to every model identifier (`""`, `"_3link"`).
+    pub fn identifier_suffix(self) -> &'static str {
+        match self {
+            Self::TwoLink => "",
+            Self::ThreeLink => "_3link",
         }
     }
 }
@@ -930,14 +950,14 @@ fn io(side: Side, arms: Arms) -> Vec<(Variable, Binding)> {
     out
 }
 
-/// The identifier of the two-link FMU of `side` and `backend`.
-pub fn model_identifier(side: Side, backend: Backend) -> &'static str {
-    match (side, backend) {
-        (Side::Master, Backend::Analytic) => "master_site",
-        (Side::Slave, Backend::Analytic) => "slave_site",
-        (Side::Master, Backend::Rapier) => "master_site_rapier",
-        (Side::Slave, Backend::Rapier) => "slave_site_rapier",
-    }
+/// The model identifier of the site FMU of `arms`, `side` and `backend`:
+/// `{side}_site{_rapier}{suffix}` (`master_site`, `slave_site_rapier_3link`).
+pub fn model_identifier(arms: Arms, side: Side, backend: Backend) -> String {
+    let backend = match backend {
+        Backend::Analytic => "",
+        Backend::Rapier => "_rapier",
+    };
+    format!("{}_site{backend}{}", side.name(), arms.identifier_suffix())
 }
 
 /// Builds and checks the table of one two-link site FMU.
@@ -1018,10 +1038,7 @@ pub fn build_for(side: Side, backend: Backend, arms: Arms) -> Table {
     }
     let (variables, bindings): (Vec<Variable>, Vec<Binding>) = rows.into_iter().unzip();
     let structure = model_structure(&variables, &bindings);
-    let identifier = match arms {
-        Arms::TwoLink => model_identifier(side, backend),
-        Arms::ThreeLink => crate::three_link::model_identifier_for(side, backend),
-    };
+    let identifier = model_identifier(arms, side, backend);
     let enumerations = ENUMERATIONS
         .iter()
         .filter(|(n, _, _)| {
@@ -1087,7 +1104,7 @@ pub fn build_for(side: Side, backend: Backend, arms: Arms) -> Table {
     let spec = Spec {
         identity: Identity {
             model_name: model_name.into(),
-            model_identifier: identifier.into(),
+            model_identifier: identifier.clone(),
             description,
             version: env!("CARGO_PKG_VERSION").into(),
             generation_tool: "teleop modeldesc".into(),

@@ -86,21 +86,6 @@ pub const ENVIRONMENT_ROTATION: RotationalImpedance = RotationalImpedance {
     stiffness: 0.5,
 };
 
-/// The identifier of the analytic three-link FMU of `side`.
-pub fn model_identifier(side: Side) -> &'static str {
-    model_identifier_for(side, Backend::Analytic)
-}
-
-/// The identifier of the three-link FMU of `side` and `backend`.
-pub fn model_identifier_for(side: Side, backend: Backend) -> &'static str {
-    match (side, backend) {
-        (Side::Master, Backend::Analytic) => "master_site_3link",
-        (Side::Slave, Backend::Analytic) => "slave_site_3link",
-        (Side::Master, Backend::Rapier) => "master_site_rapier_3link",
-        (Side::Slave, Backend::Rapier) => "slave_site_rapier_3link",
-    }
-}
-
 /// The default site of `side` (the FMU's start values), built here without the table.
 pub fn default_spec(side: Side) -> ThreeLinkSpec {
     let paper = crate::table::paper();

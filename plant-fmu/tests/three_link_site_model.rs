@@ -7,7 +7,7 @@
 use fmi2_export::{Environment, Instance, Model, Status};
 use modeldesc::{Causality, Start};
 use plant_fmu::three_link::{self, LINKS};
-use plant_fmu::{MasterSite3LinkModel, SlaveSite3LinkModel};
+use plant_fmu::{Backend, MasterSite3LinkModel, SlaveSite3LinkModel};
 use teleop_core::{CartesianArm, PlanarArm};
 use teleop_sim::plant::Side;
 use teleop_sim::site::Site;
@@ -50,19 +50,27 @@ fn unit<M: Model>(name: &str) -> String {
 #[test]
 fn the_two_link_descriptions_are_unchanged() {
     assert_eq!(
-        plant_fmu::master_description().guid(),
+        plant_fmu::description_of("two_link", Side::Master, Backend::Analytic)
+            .unwrap()
+            .guid(),
         "{eb360458-fa0f-ea56-42b1-8160b6503b3b}"
     );
     assert_eq!(
-        plant_fmu::slave_description().guid(),
+        plant_fmu::description_of("two_link", Side::Slave, Backend::Analytic)
+            .unwrap()
+            .guid(),
         "{389762bc-a90d-c2b2-0a7e-5bd9eb044f4e}"
     );
     assert_eq!(
-        plant_fmu::master_rapier_description().guid(),
+        plant_fmu::description_of("two_link", Side::Master, Backend::Rapier)
+            .unwrap()
+            .guid(),
         "{27c4e209-e732-fec9-0ee7-c7a720c63820}"
     );
     assert_eq!(
-        plant_fmu::slave_rapier_description().guid(),
+        plant_fmu::description_of("two_link", Side::Slave, Backend::Rapier)
+            .unwrap()
+            .guid(),
         "{b567c10f-3bfb-78c8-3b28-a8a524098299}"
     );
 }

@@ -241,7 +241,7 @@ pub fn render(info: &ModelInfo, rows: &[Row]) -> String {
 }
 
 /// The capability flags under their `modelDescription.xml` attribute names.
-fn capabilities(c: &modeldesc::CoSimulationCapabilities) -> Vec<(&'static str, String)> {
+pub fn capabilities(c: &modeldesc::CoSimulationCapabilities) -> Vec<(&'static str, String)> {
     vec![
         ("needsExecutionTool", c.needs_execution_tool.to_string()),
         (

@@ -29,6 +29,14 @@ pub enum XtaskError {
     /// `cargo metadata` output lacked something expected.
     #[error("cargo metadata: {0}")]
     Metadata(String),
+    /// An FMU folder's declaration is missing, malformed or disagrees with its model.
+    #[error("{}: {detail}", manifest.display())]
+    FmuFolder {
+        /// The folder's `Cargo.toml`.
+        manifest: PathBuf,
+        /// What is wrong.
+        detail: String,
+    },
     /// A pinned header's content does not match its SHA-256.
     #[error(
         "header `{file}` has SHA-256 {actual}, expected {expected} (fmi-sys 0.6.0 as pinned); \

@@ -3,9 +3,11 @@
 //! - `bindgen [--check]`: regenerate `fmi2-sys/src/bindings.rs` from the pinned FMI 2.0.4
 //!   headers, or (with `--check`) regenerate in memory and fail if the committed file differs.
 //! - `package [--release|--debug] [--check-symbols]`: build the cdylib of every FMU of the
-//!   workspace ([`fmus::FMUS`]) and write `<target>/fmu/<modelIdentifier>.fmu`; with
-//!   `--check-symbols` also verify each binary's exported symbols.
-//! - `readme [--check]`: rewrite (or check) the generated tables of README.md.
+//!   workspace (each folder `fmus/<modelIdentifier>/` declares one: [`fmus`]) and write
+//!   `<target>/fmu/<modelIdentifier>.fmu`; with `--check-symbols` also verify each binary's
+//!   exported symbols.
+//! - `readme [--check]`: rewrite (or check) the generated documentation: README.md's table of
+//!   allowed states and each FMU's page `fmus/<modelIdentifier>/README.md`.
 //!
 //! The implementation is plain Rust (no shell); external programs run are `cargo` (build,
 //! metadata) and `nm` (symbol check).
@@ -37,12 +39,14 @@ commands:
       <venv>/lib/python3.11/site-packages/clang/native); <workspace>/.venv is searched if unset.
   package [--release|--debug] [--check-symbols]
       Build every FMU of the workspace (release by default) and write
-      <target>/fmu/<modelIdentifier>.fmu for each (xtask/src/fmus.rs); each archive is then
+      <target>/fmu/<modelIdentifier>.fmu for each (one folder fmus/<modelIdentifier>/ per FMU,
+      declared in its Cargo.toml under [package.metadata.fmu]); each archive is then
       loaded and instantiated with its own GUID (and refused with another) as a check.
       --check-symbols: also fail unless each .so exports exactly the FMI 2.0 common +
       co-simulation functions.
   readme [--check]
-      Rewrite the generated tables of README.md (allowed states per FMI function, each FMU's
+      Rewrite the generated documentation: README.md's table of allowed states per FMI
+      function and each FMU's page fmus/<modelIdentifier>/README.md (what it is, its
       variables); --check: fail if they drifted.
   help
       Print this text.";
@@ -139,7 +143,7 @@ fn run(cmd: Command) -> Result<(), XtaskError> {
             check_symbols,
         } => {
             let ws = workspace::Workspace::discover()?;
-            for built in package::package(&ws, fmus::FMUS, profile)? {
+            for built in package::package(&ws, &ws.fmus()?, profile)? {
                 println!("wrote {} (loaded and instantiated)", built.fmu.display());
                 if check_symbols {
                     symbols::check_exports(&built.shared_library)?;
@@ -154,7 +158,7 @@ fn run(cmd: Command) -> Result<(), XtaskError> {
         }
         Command::Readme { check } => {
             let ws = workspace::Workspace::discover()?;
-            readme::run(&ws, check)
+            readme::run(&ws, &ws.fmus()?, check)
         }
     }
 }

@@ -1,5 +1,6 @@
-//! `cargo xtask package [--release|--debug]`: builds the `cdylib` of every FMU of
-//! [`crate::fmus::FMUS`] and writes the FMU archive `<target>/fmu/<modelIdentifier>.fmu`:
+//! `cargo xtask package [--release|--debug]`: builds the `cdylib` of every FMU of the
+//! workspace ([`crate::fmus::discover`]) and writes the FMU archive
+//! `<target>/fmu/<modelIdentifier>.fmu`:
 //!
 //! ```text
 //! modelDescription.xml                   the model's description (linked from its rlib)
@@ -17,14 +18,13 @@ use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use serde_json::Value;
 use zip::write::SimpleFileOptions;
 use zip::{CompressionMethod, DateTime, ZipWriter};
 
 use crate::docs_html;
 use crate::error::XtaskError;
 use crate::fmus::FmuSpec;
-use crate::workspace::{Workspace, cargo, cargo_metadata};
+use crate::workspace::{Workspace, cargo};
 
 /// FMI 2.0 platform directory of the binary.
 pub const PLATFORM_DIR: &str = "binaries/linux64";
@@ -57,43 +57,12 @@ pub struct Packaged {
     pub shared_library: PathBuf,
 }
 
-/// The library name of the cdylib target of `package` (cargo metadata; dashes become
-/// underscores in artefact names).
-fn cdylib_name(meta: &Value, package: &str) -> Result<String, XtaskError> {
-    let target = meta
-        .get("packages")
-        .and_then(Value::as_array)
-        .and_then(|ps| {
-            ps.iter()
-                .find(|p| p.get("name").and_then(Value::as_str) == Some(package))
-        })
-        .and_then(|p| p.get("targets"))
-        .and_then(Value::as_array)
-        .and_then(|ts| {
-            ts.iter().find(|t| {
-                t.get("crate_types")
-                    .and_then(Value::as_array)
-                    .is_some_and(|k| k.iter().any(|k| k.as_str() == Some("cdylib")))
-            })
-        })
-        .ok_or_else(|| {
-            XtaskError::Metadata(format!(
-                "package `{package}` has no cdylib target (needs crate-type = [\"cdylib\", ...])"
-            ))
-        })?;
-    let name = target
-        .get("name")
-        .and_then(Value::as_str)
-        .ok_or_else(|| XtaskError::Metadata(format!("cdylib target of `{package}` has no name")))?;
-    Ok(name.replace('-', "_"))
-}
-
 /// Builds the cdylibs of `fmus` with one cargo invocation (inheriting `CARGO_TARGET_DIR`).
 fn build_cdylibs(ws: &Workspace, fmus: &[FmuSpec], profile: Profile) -> Result<(), XtaskError> {
     let mut cmd = cargo();
     cmd.current_dir(&ws.root).arg("build");
     for f in fmus {
-        cmd.arg("-p").arg(f.package);
+        cmd.arg("-p").arg(&f.identifier);
     }
     if profile == Profile::Release {
         cmd.arg("--release");
@@ -101,7 +70,7 @@ fn build_cdylibs(ws: &Workspace, fmus: &[FmuSpec], profile: Profile) -> Result<(
     eprintln!(
         "building {} ({})",
         fmus.iter()
-            .map(|f| f.package)
+            .map(|f| f.identifier.as_str())
             .collect::<Vec<_>>()
             .join(", "),
         profile.dir_name()
@@ -221,16 +190,6 @@ pub fn package(
     fmus: &[FmuSpec],
     profile: Profile,
 ) -> Result<Vec<Packaged>, XtaskError> {
-    let meta = cargo_metadata(&ws.root.join("Cargo.toml"), &["--no-deps"])?;
-    for f in fmus {
-        let name = cdylib_name(&meta, f.package)?;
-        if name != f.identifier {
-            return Err(XtaskError::Metadata(format!(
-                "the cdylib of `{}` is named `{name}`, not the model identifier `{}`",
-                f.package, f.identifier
-            )));
-        }
-    }
     build_cdylibs(ws, fmus, profile)?;
     let mut out = Vec::new();
     for f in fmus {
@@ -239,15 +198,15 @@ pub fn package(
             .join(profile.dir_name())
             .join(format!("lib{}.so", f.identifier));
         let so = fs::read(&shared_library).map_err(XtaskError::io("reading", &shared_library))?;
-        let md = (f.description)();
-        let html = docs_html::index_html(md, f.about, f.usage);
+        let md = f.description;
+        let html = docs_html::index_html(md, &f.about, &f.usage);
         let fmu = ws
             .target_dir
             .join("fmu")
             .join(format!("{}.fmu", f.identifier));
         write_zip(
             &fmu,
-            &fmu_entries(f.identifier, md.xml().to_owned(), html, so),
+            &fmu_entries(&f.identifier, md.xml().to_owned(), html, so),
         )?;
         check_archive(&fmu, md.guid())?;
         out.push(Packaged {

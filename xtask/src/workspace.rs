@@ -97,6 +97,13 @@ impl Workspace {
         })
     }
 
+    /// Every FMU of the workspace, as the folders under `fmus/` declare them (checked against
+    /// their models: [`crate::fmus::discover`]).
+    pub fn fmus(&self) -> Result<Vec<crate::fmus::FmuSpec>, XtaskError> {
+        let meta = cargo_metadata(&self.root.join("Cargo.toml"), &["--no-deps"])?;
+        crate::fmus::discover(&self.root, &meta)
+    }
+
     /// `<target>/xtask`: scratch space of xtask (throwaway projects, staged headers).
     pub fn scratch_dir(&self) -> PathBuf {
         self.target_dir.join("xtask")

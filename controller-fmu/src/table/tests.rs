@@ -173,20 +173,12 @@ fn the_table_fits_the_layer() {
 }
 
 #[test]
-fn readme_variable_table_is_up_to_date() {
-    use modeldesc::markdown;
-    let readme = include_str!("../../../README.md");
-    let section = markdown::section(
-        readme,
-        &markdown::variables_begin(MODEL_IDENTIFIER),
-        &markdown::variables_end(MODEL_IDENTIFIER),
-    )
-    .expect("README has the dob_teleop variable markers");
-    assert_eq!(
-        section,
-        markdown::variable_table(description()).trim(),
-        "README variable table drifted: cargo xtask readme"
-    );
+fn the_identifier_is_the_stem_and_the_familys_name_finds_the_description() {
+    // The two-link family appends nothing.
+    assert_eq!(description().model_identifier(), IDENTIFIER_STEM);
+    let found = crate::description_of("two_link").map(|d| d.guid());
+    assert_eq!(found, Some(description().guid()));
+    assert!(crate::description_of("four_link").is_none());
 }
 
 /// The three-link table: the same generator with `N = 3` and the planar links' parameters.
@@ -324,20 +316,10 @@ mod three_link {
     }
 
     #[test]
-    fn readme_variable_table_is_up_to_date() {
-        use modeldesc::markdown;
-        let readme = include_str!("../../../README.md");
-        let id = ThreeLink::MODEL_IDENTIFIER;
-        let section = markdown::section(
-            readme,
-            &markdown::variables_begin(id),
-            &markdown::variables_end(id),
-        )
-        .expect("README has the dob_teleop_3link variable markers");
-        assert_eq!(
-            section,
-            markdown::variable_table(&table().description).trim(),
-            "README variable table drifted: cargo xtask readme"
-        );
+    fn the_identifier_is_the_stem_with_the_suffix_and_the_name_finds_it() {
+        let md = &table().description;
+        assert_eq!(md.model_identifier(), format!("{IDENTIFIER_STEM}_3link"));
+        let found = crate::description_of("three_link").map(|d| d.guid());
+        assert_eq!(found, Some(md.guid()));
     }
 }

@@ -1,4 +1,4 @@
-//! The FMU binary `master_site_rapier_3link`: the three-link rapier master site of
+//! An FMU binary (named after the model identifier, see `Cargo.toml`): the three-link rapier master site of
 //! `plant-fmu` (one rapier2d-f64 world of its own, task space `(x, y, φ)`), exported with the
 //! 34 FMI 2.0 co-simulation symbols of `fmi2-export`.
 

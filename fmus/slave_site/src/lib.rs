@@ -1,4 +1,4 @@
-//! The FMU binary `slave_site`: the analytic slave site of `plant-fmu`, exported with the
+//! An FMU binary (named after the model identifier, see `Cargo.toml`): the analytic slave site of `plant-fmu`, exported with the
 //! 34 FMI 2.0 co-simulation symbols of `fmi2-export`.
 
 // No unsafe code of its own: what the macro expands to is written (and audited) in fmi2-export.

@@ -1,4 +1,4 @@
-//! The FMU binary `slave_site_rapier`: the rapier slave site of `plant-fmu` (one
+//! An FMU binary (named after the model identifier, see `Cargo.toml`): the rapier slave site of `plant-fmu` (one
 //! rapier2d-f64 world of its own), exported with the 34 FMI 2.0 co-simulation symbols of
 //! `fmi2-export`.
 
