@@ -1,54 +1,20 @@
-//! The native controller's real-time step path allocates nothing on the heap (the FMU's step
-//! path through the C ABI: `fmus/dob_teleop/tests/step_path_allocations.rs`).
+//! The native controller's real-time step path allocates nothing on the heap (the FMUs' step
+//! paths through the C ABI: `tests/fmu_c_abi.rs`).
 //!
-//! A counting global allocator wraps the system allocator and counts, per thread, every
-//! allocation; the count of the test's thread must not move across thousands of controller
+//! A counting global allocator (`support/counting.rs`) wraps the system allocator and counts,
+//! per thread, every allocation; the count of the test's thread must not move across thousands of controller
 //! steps (evaluate the laws, advance the observers, with filters on and off and with a varying
 //! step size). Per-thread counting keeps the test harness's own threads out of the figure.
 
+#[path = "support/counting.rs"]
+mod counting;
+
+use counting::allocations;
 use nalgebra::Vector2;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use teleop_core::{
     ControllerConfig, ControllerState, DobController, FilterCutoffs, FilterForm, Gains,
     Measurement, Switches, TwoLinkArm, TwoLinkParams,
 };
-
-struct Counting;
-
-thread_local! {
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
-
-fn count() {
-    // `try_with`: the thread-local may already be gone while a thread shuts down.
-    let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-}
-
-fn allocations() -> usize {
-    ALLOCATIONS.with(Cell::get)
-}
-
-// SAFETY: forwards to the system allocator unchanged; only counts calls.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count();
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: `ptr` came from `System.alloc` with this layout.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count();
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
 
 fn arm(m1: f64, m2: f64, l1: f64, l2: f64) -> TwoLinkArm {
     TwoLinkArm::new(TwoLinkParams { m1, m2, l1, l2 }, 9.81)

@@ -75,18 +75,6 @@ pub fn variable_table(md: &ModelDescription) -> String {
     out
 }
 
-/// The marker line before the variable table of the FMU `identifier` in a README.
-pub fn variables_begin(identifier: &str) -> String {
-    format!(
-        "<!-- {identifier} variables:begin (generated from its model description: cargo xtask readme) -->"
-    )
-}
-
-/// The marker line after the variable table of the FMU `identifier`.
-pub fn variables_end(identifier: &str) -> String {
-    format!("<!-- {identifier} variables:end -->")
-}
-
 /// The text between the line `begin` and the line `end` of `text` (both must occur once, in
 /// this order), trimmed.
 pub fn section<'a>(text: &'a str, begin: &str, end: &str) -> Result<&'a str, String> {

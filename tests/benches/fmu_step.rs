@@ -234,9 +234,12 @@ fn bench_site(
 fn benches(c: &mut Criterion) {
     let path = support::packaged();
     let fmu = Raw::open(path);
-    let vr = |n: &str| support::vr(n);
-    let inputs: Vec<u32> = support::inputs().iter().map(|n| vr(n)).collect();
-    let outputs: Vec<u32> = support::outputs().iter().map(|n| vr(n)).collect();
+    let described = fmu_host::Fmu::open(path).unwrap();
+    let vrs = |causality: &str| -> Vec<u32> {
+        let names = support::names_of(&described, causality);
+        names.iter().map(|n| described.vr(n).unwrap()).collect()
+    };
+    let (inputs, outputs) = (vrs("input"), vrs("output"));
     assert_eq!((inputs.len(), outputs.len()), (24, 18));
     let mut base = [0.0; 24];
     // SAFETY: a live instance; arrays of 24.

@@ -9,8 +9,10 @@ use std::cell::{Cell, RefCell};
 use std::ffi::{CStr, CString};
 use std::sync::Mutex;
 
+// The controller model's C ABI, exported by this test binary as by the FMU binary.
+fmi2_export::export_fmu!(controller_fmu::ControllerModel);
+
 mod fmu {
-    pub use dob_teleop::*;
     pub use fmi2_sys::*;
     pub fn guid() -> std::ffi::CString {
         std::ffi::CString::new(controller_fmu::description().guid()).unwrap()
@@ -23,7 +25,7 @@ mod fmu {
     /// The source files of the C boundary (checked by the audit test).
     pub const ABI_SOURCES: &[&str] = &[concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../../fmi2-export/src/abi.rs"
+        "/../fmi2-export/src/abi.rs"
     )];
 }
 use fmu::*;

@@ -1,8 +1,8 @@
-// A counting global allocator for the FMU crates' C-ABI tests, included by
-// `fmus/controller_step_path.rs`, `fmus/site_c_abi.rs` and `fmus/site_rapier_c_abi.rs`. It counts
-// the allocation calls (alloc and realloc) and the live bytes of the current thread only (a
-// `const`-initialised thread-local, which itself never allocates), so other tests running in
-// parallel cannot disturb the count.
+//! A counting global allocator for the tests of heap use: it counts the allocation calls
+//! (alloc and realloc) and the live bytes of the current thread only (a `const`-initialised
+//! thread-local, which itself never allocates), so that other tests running in parallel
+//! cannot disturb the count. A test binary installs it with
+//! `#[path = "support/counting.rs"] mod counting;`.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -15,6 +15,7 @@ thread_local! {
 }
 
 fn count(calls: usize, bytes: isize) {
+    // `try_with`: the thread-local may already be gone while a thread shuts down.
     let _ = ALLOCATIONS.try_with(|c| {
         let (n, b) = c.get();
         c.set((n + calls, b + bytes));
@@ -45,13 +46,12 @@ unsafe impl GlobalAlloc for Counting {
 static GLOBAL: Counting = Counting;
 
 /// Allocation calls of this thread so far.
-#[allow(dead_code)] // not every includer reads both counters
-fn allocations() -> usize {
+pub fn allocations() -> usize {
     ALLOCATIONS.with(Cell::get).0
 }
 
 /// (allocation calls, live bytes) of this thread so far.
-#[allow(dead_code)] // not every includer reads both counters
-fn allocation_counts() -> (usize, isize) {
+#[allow(dead_code)] // not every test binary reads the live bytes
+pub fn allocation_counts() -> (usize, isize) {
     ALLOCATIONS.with(Cell::get)
 }
