@@ -6,18 +6,22 @@
 //!   workspace (each folder `fmus/<modelIdentifier>/` declares one: [`fmus`]) and write
 //!   `<target>/fmu/<modelIdentifier>.fmu`; with `--check-symbols` also verify each binary's
 //!   exported symbols.
-//! - `readme [--check]`: rewrite (or check) the generated documentation: README.md's table of
+//! - `readme [--check]`: rewrite (or check) the generated documentation: the book's table of
 //!   allowed states and each FMU's page `fmus/<modelIdentifier>/README.md`.
+//! - `docs`: build the book (`docs/`, mdBook) and fail on a broken internal link or anchor of
+//!   the book or of README.md.
 //!
 //! The implementation is plain Rust (no shell); external programs run are `cargo` (build,
 //! metadata) and `nm` (symbol check).
 
 mod bindings;
+mod docs;
 mod docs_html;
 mod error;
 mod fmus;
 mod headers;
 mod libclang;
+mod links;
 mod package;
 mod readme;
 mod symbols;
@@ -45,9 +49,13 @@ commands:
       --check-symbols: also fail unless each .so exports exactly the FMI 2.0 common +
       co-simulation functions.
   readme [--check]
-      Rewrite the generated documentation: README.md's table of allowed states per FMI
-      function and each FMU's page fmus/<modelIdentifier>/README.md (what it is, its
-      variables); --check: fail if they drifted.
+      Rewrite the generated documentation: the table of allowed states per FMI function in
+      the book's FMI layer page and each FMU's page fmus/<modelIdentifier>/README.md (what it
+      is, its variables); --check: fail if they drifted.
+  docs
+      Build the book (docs/, mdBook; installed once into <target>/tools from crates.io) into
+      <target>/book and fail on a broken internal link or anchor of the book or of README.md,
+      or on a page of docs/src that SUMMARY.md does not list.
   help
       Print this text.";
 
@@ -71,6 +79,8 @@ enum Command {
         /// Compare instead of writing.
         check: bool,
     },
+    /// `docs`.
+    Docs,
     /// `help`.
     Help,
 }
@@ -119,6 +129,10 @@ fn parse_args<I: IntoIterator<Item = String>>(args: I) -> Result<Command, XtaskE
             }
             Ok(Command::Readme { check })
         }
+        "docs" => match rest.first() {
+            None => Ok(Command::Docs),
+            Some(a) => Err(XtaskError::Usage(format!("docs: unknown option `{a}`"))),
+        },
         "help" | "--help" | "-h" => Ok(Command::Help),
         other => Err(XtaskError::Usage(format!("unknown command `{other}`"))),
     }
@@ -160,6 +174,7 @@ fn run(cmd: Command) -> Result<(), XtaskError> {
             let ws = workspace::Workspace::discover()?;
             readme::run(&ws, &ws.fmus()?, check)
         }
+        Command::Docs => docs::run(&workspace::Workspace::discover()?),
     }
 }
 

@@ -1,8 +1,8 @@
 //! `cargo xtask readme [--check]`: the generated documentation, written or (`--check`)
 //! compared with what is there:
 //!
-//! - README.md's table of the states each FMI function may be called in (from
-//!   `fmi2_export::state_machine`), between its marker lines;
+//! - the table of the states each FMI function may be called in (from
+//!   `fmi2_export::state_machine`), between its marker lines in the book's FMI layer page;
 //! - each FMU's page `fmus/<modelIdentifier>/README.md`, the whole file: what the FMU is (its
 //!   folder's `[package.metadata.fmu]`), its identity and capabilities and its variable table
 //!   (its model's description).
@@ -120,10 +120,10 @@ pub fn fmu_page(f: &FmuSpec) -> String {
     p
 }
 
-/// Everything `readme` writes: README.md's state table and every FMU's page.
+/// Everything `readme` writes: the book's state table and every FMU's page.
 pub fn generated(ws: &Workspace, fmus: &[FmuSpec]) -> Vec<Generated> {
     let mut out = vec![Generated::Section {
-        path: ws.root.join("README.md"),
+        path: ws.root.join(fmi2_export::state_machine::TABLE_FILE),
         begin: fmi2_export::state_machine::TABLE_BEGIN.to_owned(),
         end: fmi2_export::state_machine::TABLE_END.to_owned(),
         content: fmi2_export::state_machine::markdown_table(),
