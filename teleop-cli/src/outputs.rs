@@ -67,7 +67,7 @@ pub fn load(path: &Path) -> Result<Scenario, CliError> {
     match load_any(path)? {
         AnyScenario::TwoLink(s) => Ok(*s),
         AnyScenario::ThreeLink(_) => Err(CliError::Scenario(format!(
-            "{}: this command is two-link only for now (issue 10); `teleop run` runs \
+            "{}: this command is two-link only; `teleop run` runs \
              three-link scenarios",
             path.display()
         ))),
