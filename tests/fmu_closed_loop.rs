@@ -6,8 +6,8 @@
 #[path = "fmu_support.rs"]
 mod support;
 
-use fmu_host::FmuController;
-use fmu_host::system::{SiteFmus, SiteParameters, SystemFmus, SystemParts, run_system};
+use teleop_system::FmuController;
+use teleop_system::system::{SiteFmus, SiteParameters, SystemFmus, SystemParts, run_system};
 use teleop_sim::analytic_plant::AnalyticPlant;
 use teleop_sim::closed_loop::{NativeSampled, Trajectory, run_continuous, run_sampled};
 use teleop_sim::cosim::Coupling;
@@ -21,9 +21,9 @@ fn fmu_path() -> std::path::PathBuf {
     support::packaged().clone()
 }
 
-/// The paper scenario, sampled at 1 ms with 20 Hz filters (stable, notes §4), `duration` s,
-/// with extra `[controller.filters]` keys (none: the sampled default form, `digital` at the
-/// controller period; `form = "zoh_state"`).
+/// The paper scenario, sampled at 1 ms with 20 Hz filters (stable,
+/// docs/src/theory/sampled-stability.md), `duration` s, with extra `[controller.filters]` keys
+/// (none: the sampled default form, `digital` at the controller period; `form = "zoh_state"`).
 fn sampled_paper_with(duration: f64, filter_keys: &str) -> Scenario {
     let text = PAPER
         .replace("mode = \"continuous\"", "mode = \"sampled\"")

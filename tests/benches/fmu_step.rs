@@ -22,8 +22,8 @@ mod support;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use fmi2_sys::*;
-use fmu_host::library::{Functions, Library};
-use fmu_host::logging::{LogSink, logger};
+use fmi2_import::library::{Functions, Library};
+use fmi2_import::logging::{LogSink, logger};
 use nalgebra::Vector2;
 use std::ffi::CString;
 use std::hint::black_box;
@@ -40,7 +40,7 @@ struct Raw {
     _callbacks: Box<fmi2CallbackFunctions>,
     sink: Arc<LogSink>,
     _lib: Library,
-    _dir: Option<fmu_host::archive::TempDir>,
+    _dir: Option<fmi2_import::archive::TempDir>,
 }
 
 impl Raw {
@@ -52,9 +52,9 @@ impl Raw {
     /// As [`Raw::open`], with `starts` (parameter name, start value) set before
     /// initialization.
     fn open_with(path: &std::path::Path, starts: &[(String, modeldesc::Start)]) -> Self {
-        let dir = fmu_host::archive::extract(path).expect("unpacks");
+        let dir = fmi2_import::archive::extract(path).expect("unpacks");
         let xml = std::fs::read_to_string(dir.path().join("modelDescription.xml")).unwrap();
-        let md = fmu_host::ModelDescription::parse(&xml).unwrap();
+        let md = fmi2_import::ModelDescription::parse(&xml).unwrap();
         let so = dir
             .path()
             .join("binaries/linux64")
@@ -234,9 +234,12 @@ fn bench_site(
 fn benches(c: &mut Criterion) {
     let path = support::packaged();
     let fmu = Raw::open(path);
-    let vr = |n: &str| support::vr(n);
-    let inputs: Vec<u32> = support::inputs().iter().map(|n| vr(n)).collect();
-    let outputs: Vec<u32> = support::outputs().iter().map(|n| vr(n)).collect();
+    let described = fmi2_import::Fmu::open(path).unwrap();
+    let vrs = |causality: &str| -> Vec<u32> {
+        let names = support::names_of(&described, causality);
+        names.iter().map(|n| described.vr(n).unwrap()).collect()
+    };
+    let (inputs, outputs) = (vrs("input"), vrs("output"));
     assert_eq!((inputs.len(), outputs.len()), (24, 18));
     let mut base = [0.0; 24];
     // SAFETY: a live instance; arrays of 24.
