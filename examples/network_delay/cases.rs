@@ -297,9 +297,11 @@ fn fmt_crossing(p: &Prediction, unit: f64, freq_unit: f64) -> String {
     }
 }
 
-/// Runs every case, writes its tables to `md` and returns what the later sections need.
+/// Runs the cases whose names start with one of `only` (every case if `only` is empty),
+/// writes their tables to `md` and returns what the later sections need.
 pub fn run_all(
     probe_duration: f64,
+    only: &[String],
     md: &mut String,
 ) -> Result<Vec<CaseResult>, Box<dyn std::error::Error>> {
     let mut results = Vec::new();
@@ -308,7 +310,8 @@ pub fn run_all(
         "| scenario | operating point | zero-delay radius (sampled) | predicted, continuous (Padé 1, 2, 4, 6, 8) | predicted, sampled | crossing root's modulus at d, d + 1 | simulated (growth at d, d + 1) | from the start |"
     )?;
     writeln!(md, "|---|---|---|---|---|---|---|---|")?;
-    for case in cases()? {
+    let chosen = |c: &Case| only.is_empty() || only.iter().any(|o| c.name.starts_with(o.as_str()));
+    for case in cases()?.into_iter().filter(chosen) {
         let s = &case.scenario;
         let h = s.settings.controller_period;
         let (master, slave) = split(s.controller)?;

@@ -4,7 +4,7 @@
 //! environment stiffness, the gains and the filter cutoff; the effect of jitter and loss.
 //!
 //! `cargo run --release -p teleop-examples --example network_delay -- [--out DIR] [--quick]
-//! [--sections cases,neutral,map,effects]`
+//! [--sections cases,neutral,map,effects] [--cases paper,compliant,rigid]`
 //!
 //! Writes `DIR/network.md` (the tables of the sections run, all by default) and
 //! `DIR/critical_delay_map.png` (default `out/network`). `--quick` shortens the simulated runs
@@ -21,6 +21,7 @@ use std::path::PathBuf;
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut out = PathBuf::from("out/network");
     let mut quick = false;
+    let mut only = Vec::new();
     let mut sections = vec![
         "cases".to_string(),
         "neutral".into(),
@@ -32,6 +33,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         match a.as_str() {
             "--out" => out = PathBuf::from(args.next().ok_or("--out needs a directory")?),
             "--quick" => quick = true,
+            "--cases" => {
+                let list = args.next().ok_or("--cases needs a list")?;
+                only = list.split(',').map(str::to_string).collect();
+            }
             "--sections" => {
                 let list = args.next().ok_or("--sections needs a list")?;
                 sections = list.split(',').map(str::to_string).collect();
@@ -46,7 +51,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             }
             other => {
                 return Err(format!(
-                    "unknown argument {other} (--out DIR, --quick, --sections LIST)"
+                    "unknown argument {other} (--out DIR, --quick, --sections LIST, --cases LIST)"
                 )
                 .into());
             }
@@ -59,7 +64,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let on = |name: &str| sections.iter().any(|s| s == name);
     // Jitter and loss are studied at half the simulated critical delays the cases find.
     if on("cases") || on("effects") {
-        let results = cases::run_all(probe_duration, &mut md)?;
+        let results = cases::run_all(probe_duration, &only, &mut md)?;
         if on("effects") {
             effects::run(&results, quick, &mut md)?;
         }

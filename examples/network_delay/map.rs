@@ -71,7 +71,10 @@ fn points(panel: &Panel, duration: f64) -> Result<Vec<Point>, Box<dyn std::error
     let h = base.scenario.settings.controller_period;
     // The base operating point from the base run's rest; each variation's from there.
     let reference = crate::cases::from_start(&base, 0, base.scenario.settings.duration)?;
-    let guess0 = OperatingPoint::guess_from(reference.samples.last().ok_or("empty")?);
+    let base_guess = OperatingPoint::guess_from(reference.samples.last().ok_or("empty")?);
+    // Continuation: each value's equilibrium from the previous one's (the rest moves with
+    // the stiffness); a value whose equilibrium Newton's method does not find is left out.
+    let mut guess = base_guess;
     let mut out = Vec::new();
     let n = panel.values.len();
     for (i, &v) in panel.values.iter().enumerate() {
@@ -79,7 +82,17 @@ fn points(panel: &Panel, duration: f64) -> Result<Vec<Point>, Box<dyn std::error
         (panel.apply)(&mut s, v);
         let (master, slave) = split(s.controller)?;
         let l = DelayLoop::new(&s.plant, master.clone(), slave.clone(), base.op_time);
-        let op = l.equilibrium(&guess0)?;
+        let op = match l
+            .equilibrium(&guess)
+            .or_else(|_| l.equilibrium(&base_guess))
+        {
+            Ok(op) => op,
+            Err(e) => {
+                eprintln!("map {}: {v}: no operating point: {e}", panel.title);
+                continue;
+            }
+        };
+        guess = op;
         let samp = l.sampled(&op, h)?;
         let cont = l.continuous(&op)?;
         let sampled_ms = samp
@@ -124,7 +137,9 @@ fn draw(path: &Path, data: &[(Panel, Vec<Point>)]) -> Result<(), Box<dyn std::er
             .flat_map(|p| [p.sampled_ms, p.continuous_ms, p.simulated_ms])
             .flatten();
         let y_max = ys.fold(1.0, f64::max) * 1.15;
-        let (x0, x1) = (pts[0].x * 0.8, pts[pts.len() - 1].x * 1.25);
+        let (first, last) = (panel.values.first(), panel.values.last());
+        let (x0, x1) = first.zip(last).ok_or("a panel without values")?;
+        let (x0, x1) = (x0 * 0.8, x1 * 1.25);
         let mut chart = ChartBuilder::on(area)
             .caption(panel.title, (FONT, 20))
             .margin(12)

@@ -50,9 +50,9 @@ pub fn run(duration: f64, md: &mut String) -> Result<(), Box<dyn std::error::Err
     writeln!(md, "\n## Neutral radius (no filters, continuous loop)\n")?;
     writeln!(
         md,
-        "| case | ρ(D_m D_s) | zero-delay max Re (1/s) | predicted (Padé 2, 4, 8) | simulated, exact coupling at 1 ms (growth at 1 ms) |"
+        "| case | ρ(D_m D_s) | zero-delay max Re (1/s) | predicted (Padé 2, 4, 8) | simulated, exact coupling at 1 ms (growth at 1 ms) | growth at 1 ms, period 0.1 ms (1/s) |"
     )?;
-    writeln!(md, "|---|---|---|---|---|")?;
+    writeln!(md, "|---|---|---|---|---|---|")?;
     let h = 1e-3;
     for (name, edits) in cases() {
         let s = scenario(&edits)?;
@@ -78,20 +78,22 @@ pub fn run(duration: f64, md: &mut String) -> Result<(), Box<dyn std::error::Err
         };
         let mut kicked = plant_at(&s.plant, &op);
         kicked.slave.initial_q[0] += 1e-6;
-        let settings = CosimSettings {
-            coupling: Coupling::Exact,
-            actuation: s.settings.actuation,
-            start_time: 0.0,
-            period: h,
-            periods: 0,
-            record_every: 1,
-            divergence_limit: s.settings.divergence_limit,
-        };
-        let probe = Probe {
-            duration,
-            ..Probe::default()
-        };
-        let run = |d: usize| -> Result<_, SimError> {
+        // A run with the controller period `period`, a round trip of `d` periods, lasting
+        // `duration` seconds.
+        let run_at = |period: f64, d: usize, duration: f64| -> Result<_, SimError> {
+            let settings = CosimSettings {
+                coupling: Coupling::Exact,
+                actuation: s.settings.actuation,
+                start_time: 0.0,
+                period,
+                periods: 0,
+                record_every: 1,
+                divergence_limit: s.settings.divergence_limit,
+            };
+            let probe = Probe {
+                duration,
+                ..Probe::default()
+            };
             let site = |side| {
                 AnalyticSite::new(
                     &SiteSpec::of(&kicked, side),
@@ -111,24 +113,39 @@ pub fn run(duration: f64, md: &mut String) -> Result<(), Box<dyn std::error::Err
                 &nominal,
                 &probe,
             )?;
-            eprintln!("neutral {name}: d = {d}: {g:?}");
+            eprintln!("neutral {name}: period {period}, d = {d}: {g:?}");
             Ok(g)
         };
+        let run = |d: usize| run_at(h, d, duration);
         // From the predicted crossing (in periods of 1 ms); the runs decide every delay.
         let guess = match (p.neutral_radius > 1.0, p.crossing) {
             (false, Some(c)) => (c.delay / h).ceil() as usize,
             _ => 1,
         };
-        let simulated = largest_stable_near(
-            |d| Ok(run(d)?.stable()),
-            guess,
-            crate::cases::MAX_PERIODS,
-            crate::cases::RESOLUTION,
-        )?;
         let at_one = run(1)?;
+        // Unstable at one period already: the neutral growth, no crossing to bisect.
+        let simulated = if at_one.stable() {
+            largest_stable_near(
+                |d| Ok(run(d)?.stable()),
+                guess,
+                crate::cases::MAX_PERIODS,
+                crate::cases::RESOLUTION,
+            )?
+        } else {
+            run(0)?.stable().then_some(0)
+        };
+        // The same 1 ms round trip at a tenth of the period: the exact coupling holds each
+        // command over a period, which near the friction's 3500 1/s mode is not the
+        // continuous loop the prediction describes.
+        let fine = run_at(h / 10.0, 10, 10.0)?;
+        let growth = |g: &teleop_sim::delay_stability::simulate::Growth| {
+            g.diverged_at.map_or(format!("{:.3}", g.rate), |t| {
+                format!("diverged at {t:.3} s")
+            })
+        };
         writeln!(
             md,
-            "| {name} | {:.3} | {:.3} | {} ({}) | {} ({}) |",
+            "| {name} | {:.3} | {:.3} | {} ({}) | {} ({}) | {} |",
             p.neutral_radius,
             p.zero_delay,
             match (p.neutral_radius > 1.0, p.crossing) {
@@ -142,11 +159,8 @@ pub fn run(duration: f64, md: &mut String) -> Result<(), Box<dyn std::error::Err
             },
             pade.join(", "),
             simulated.map_or("unstable at 0".into(), |d| format!("{d} ms")),
-            at_one
-                .diverged_at
-                .map_or(format!("{:.3}", at_one.rate), |t| format!(
-                    "diverged at {t:.3} s"
-                )),
+            growth(&at_one),
+            growth(&fine),
         )?;
     }
     Ok(())

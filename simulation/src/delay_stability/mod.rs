@@ -156,7 +156,8 @@ impl<const N: usize, P: ArmParameters<N>, A: CartesianArm<N> + Copy> DelayLoop<N
         let nm = xm0.len();
         let xs0 = f.slave.continuous_state(&guess.slave.joints, &ts);
         let mut x = DVector::from_iterator(nm + xs0.len(), xm0.iter().chain(xs0.iter()).copied());
-        let residual = |x: &DVector<f64>| -> Result<DVector<f64>, LinearError> {
+        // Both sides' joints and controller states in `x`, and the messages they send there.
+        let decode = |x: &DVector<f64>| -> Result<_, LinearError> {
             let (xm, xs) = (&x.as_slice()[..nm], &x.as_slice()[nm..]);
             let (jm, sm) = f.master.split_continuous(xm, &tm);
             let (js, ss) = f.slave.split_continuous(xs, &ts);
@@ -169,6 +170,11 @@ impl<const N: usize, P: ArmParameters<N>, A: CartesianArm<N> + Copy> DelayLoop<N
                 .slave
                 .controller
                 .message(&ss, &f.slave.measurement(&js, &zero)?);
+            Ok(((jm, sm, ym), (js, ss, ys)))
+        };
+        let residual = |x: &DVector<f64>| -> Result<DVector<f64>, LinearError> {
+            let (xm, xs) = (&x.as_slice()[..nm], &x.as_slice()[nm..]);
+            let ((_, _, ym), (_, _, ys)) = decode(x)?;
             let rm = f.master.continuous(xm, &tm, &ys)?.0;
             let rs = f.slave.continuous(xs, &ts, &ym)?.0;
             Ok(DVector::from_iterator(
@@ -212,18 +218,7 @@ impl<const N: usize, P: ArmParameters<N>, A: CartesianArm<N> + Copy> DelayLoop<N
                 r.amax()
             )));
         }
-        let (xm, xs) = (&x.as_slice()[..nm], &x.as_slice()[nm..]);
-        let (jm, sm) = f.master.split_continuous(xm, &tm);
-        let (js, ss) = f.slave.split_continuous(xs, &ts);
-        let zero = Vector::<N>::zeros();
-        let ym = f
-            .master
-            .controller
-            .message(&sm, &f.master.measurement(&jm, &zero)?);
-        let ys = f
-            .slave
-            .controller
-            .message(&ss, &f.slave.measurement(&js, &zero)?);
+        let ((jm, sm, ym), (js, ss, ys)) = decode(&x)?;
         let point = |joints: JointState<N>, state: SideState<N>, command| SidePoint {
             joints: JointState {
                 q: joints.q,
