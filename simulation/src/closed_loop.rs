@@ -93,6 +93,7 @@ impl LoopSettings {
     /// the output interval.
     pub fn sampled_grid(&self) -> Result<SampledGrid, SimError> {
         let h = self.controller_period;
+        self.size(Some(h))?;
         let substeps = Self::ratio(h, self.step).ok_or_else(|| {
             SimError::Settings(format!(
                 "controller_period {h} s is not a whole multiple of step {} s",
@@ -112,11 +113,21 @@ impl LoopSettings {
         })
     }
 
-    /// Number of `small` intervals in `big`, if `big` is a whole multiple of `small`.
+    /// Number of `small` intervals in `big`, if `big` is a whole multiple of `small` (never
+    /// above 2⁵³, where every `f64` is a whole number and the test would mean nothing: a
+    /// larger count is `None`, not saturated).
     pub fn ratio(big: f64, small: f64) -> Option<usize> {
         let r = big / small;
         let n = r.round();
-        ((r - n).abs() <= 1e-9 * n.max(1.0) && n >= 1.0).then_some(n as usize)
+        ((r - n).abs() <= 1e-9 * n.max(1.0) && (1.0..=9_007_199_254_740_992.0).contains(&n))
+            .then_some(n as usize)
+    }
+
+    /// The run's integration steps and recorded samples within [`crate::grid`]'s limits;
+    /// `period`: the controller period of a loop that advances period by period.
+    pub fn size(&self, period: Option<f64>) -> Result<crate::grid::RunSize, SimError> {
+        crate::grid::run_size(self.duration, self.step, self.output_interval, period)
+            .map_err(|e| SimError::Settings(e.to_string()))
     }
 }
 
@@ -1326,13 +1337,13 @@ where
     if !(dt.is_finite() && dt > 0.0) {
         return Err(SimError::Settings(format!("step {dt} s must be positive")));
     }
+    let steps = settings.size(None)?.steps as usize;
     let every = LoopSettings::ratio(settings.output_interval, dt).ok_or_else(|| {
         SimError::Settings(format!(
             "output_interval {} s is not a whole multiple of step {dt} s",
             settings.output_interval
         ))
     })?;
-    let steps = (settings.duration / dt).round() as usize;
     let t0 = plant.time();
     // Initial controller state: observers at zero, filters at the initial measurements.
     let y0 = LoopState {
@@ -1355,7 +1366,7 @@ where
         slave: controller.config().slave,
     };
     let mut traj = Trajectory {
-        samples: Vec::with_capacity(steps / every + 1),
+        samples: Vec::with_capacity(crate::grid::preallocation(steps / every + 1)),
     };
     let limit = settings.divergence_limit;
     let w_method = settings.integrator.is_rosenbrock();

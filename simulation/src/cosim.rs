@@ -678,6 +678,8 @@ where
             settings.record_every
         )));
     }
+    crate::grid::check_counts(settings.periods, settings.record_every)
+        .map_err(|e| SimError::Settings(e.to_string()))?;
     let t0 = settings.start_time;
     let limit = settings.divergence_limit;
     let mut m = Master {
@@ -725,7 +727,9 @@ where
         },
     };
     let mut traj = Trajectory {
-        samples: Vec::with_capacity(settings.periods / settings.record_every + 1),
+        samples: Vec::with_capacity(crate::grid::preallocation(
+            settings.periods / settings.record_every + 1,
+        )),
     };
     for k in 0..=settings.periods {
         let t = t0 + k as f64 * h;

@@ -14,8 +14,10 @@
 //! - [`cosim`]: the co-simulation master (controller and two sites; sampled, Jacobi and
 //!   exact couplings);
 //! - [`friction`]: the paper's Stribeck joint friction;
+//! - [`grid`]: the limits on a run's time grid (integration steps, recorded samples);
 //! - [`interaction`]: the human hand, the environment (spring–damper or walls) and exogenous
-//!   forces.
+//!   forces;
+//! - [`text_file`]: reading the files a user names (regular files, bounded).
 #![forbid(unsafe_code)]
 
 pub mod analytic_plant;
@@ -25,6 +27,7 @@ pub mod arm_site;
 pub mod closed_loop;
 pub mod cosim;
 pub mod friction;
+pub mod grid;
 pub mod integrator;
 pub mod interaction;
 pub mod plant;
@@ -33,3 +36,4 @@ pub mod run;
 pub mod scenario;
 pub mod site;
 pub mod summary;
+pub mod text_file;

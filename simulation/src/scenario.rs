@@ -573,8 +573,7 @@ pub struct Scenario {
 impl Scenario {
     /// Reads and validates a scenario file.
     pub fn load(path: &std::path::Path) -> Result<Self, String> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        let text = crate::text_file::read(path)?;
         Self::parse(&text).map_err(|e| format!("{}: {e}", path.display()))
     }
 
@@ -740,6 +739,12 @@ impl SimulationSection {
         let period = positive("simulation.controller_period", sim.controller_period)?;
         let output = positive("simulation.output_interval", sim.output_interval)?;
         positive("simulation.divergence_limit", sim.divergence_limit)?;
+        // Through an FMU the loop runs in the co-simulation master at the controller period
+        // (continuous mode: the exact coupling, the commands held over each period).
+        let through_fmu = sim.controller == ControllerKind::Fmu || sim.sites == SitesKind::Fmu;
+        let by_period = (mode == Mode::Sampled || through_fmu).then_some(period);
+        crate::grid::run_size(duration, step, output, by_period)
+            .map_err(|e| bad(e.key, e.message))?;
         match mode {
             Mode::Continuous => {
                 if LoopSettings::ratio(output, step).is_none() {
@@ -776,10 +781,7 @@ impl SimulationSection {
                 }
             }
         }
-        // Through an FMU the loop runs in the co-simulation master at the controller period
-        // (continuous mode: the exact coupling, the commands held over each period).
-        let through_fmu = sim.controller == ControllerKind::Fmu || sim.sites == SitesKind::Fmu;
-        if mode == Mode::Sampled || through_fmu {
+        if by_period.is_some() {
             if LoopSettings::ratio(period, step).is_none() {
                 return Err(bad(
                     "simulation.step",
@@ -1330,8 +1332,7 @@ pub enum AnyScenario {
 impl AnyScenario {
     /// Reads and validates a scenario file of either family.
     pub fn load(path: &std::path::Path) -> Result<Self, String> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        let text = crate::text_file::read(path)?;
         Self::parse(&text).map_err(|e| format!("{}: {e}", path.display()))
     }
 
@@ -1469,8 +1470,7 @@ pub fn loop_inertia_margin(e: &nalgebra::DMatrix<f64>) -> f64 {
 impl ThreeLinkScenario {
     /// Reads and validates a three-link scenario file.
     pub fn load(path: &std::path::Path) -> Result<Self, String> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        let text = crate::text_file::read(path)?;
         Self::parse(&text).map_err(|e| format!("{}: {e}", path.display()))
     }
 

@@ -73,6 +73,15 @@ def test_bad_scenarios_and_diverging_runs_raise():
         teleop.run(short(PAPER).replace('mode = "continuous"', 'mode = "sampled"', 1))
 
 
+def test_a_run_too_large_is_refused_naming_the_key_not_killing_the_interpreter():
+    # Was: `duration = 1e9` aborted the interpreter (a 272 TB allocation); `step = 1e-300`
+    # never returned.
+    with pytest.raises(ValueError, match=r"simulation\.duration.*1e9"):
+        teleop.run(PAPER.replace("duration = 10.0", "duration = 1e9", 1))
+    with pytest.raises(ValueError, match=r"simulation\.step.*integration steps"):
+        teleop.run(PAPER.replace("step = 1e-4", "step = 1e-300", 1))
+
+
 def test_the_gil_is_released_while_a_run_computes():
     # With the GIL held for the whole Rust call, this thread could not count at all between
     # the worker's start of the call and its end; released, it counts freely meanwhile.
