@@ -40,6 +40,10 @@ use std::path::{Path, PathBuf};
 use teleop_sim::scenario::{ControllerKind, Scenario, ScenarioFile};
 use toml::{Table, Value};
 
+/// At most this many runs per sweep (grid points × samples): the journal and `runs.csv` of a
+/// sweep this size are about 2.5 GB, and every run's scenario is built before the first run.
+pub const MAX_RUNS: usize = 10_000_000;
+
 /// A sweep-file error, naming the key.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("{key}: {message}")]
@@ -313,8 +317,7 @@ fn number_like(template: Option<&Value>, x: f64) -> Value {
 impl Sweep {
     /// Reads a sweep file and its base scenario.
     pub fn load(path: &Path) -> Result<Self, String> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        let text = teleop_sim::text_file::read(path)?;
         let dir = path.parent().unwrap_or(Path::new("."));
         Self::parse(&text, dir).map_err(|e| format!("{}: {e}", path.display()))
     }
@@ -323,8 +326,8 @@ impl Sweep {
     pub fn parse(text: &str, dir: &Path) -> Result<Self, String> {
         let file: SweepFile = toml::from_str(text).map_err(|e| e.to_string())?;
         let base_path = dir.join(&file.base);
-        let base_text = std::fs::read_to_string(&base_path)
-            .map_err(|e| format!("base: cannot read {}: {e}", base_path.display()))?;
+        let base_text =
+            teleop_sim::text_file::read(&base_path).map_err(|e| format!("base: {e}"))?;
         Self::from_parts(file, text, &base_text).map_err(|e| e.to_string())
     }
 
@@ -364,8 +367,24 @@ impl Sweep {
             base_scenario,
             parameters,
         };
-        if sweep.runs() > 10_000_000 {
-            return Err(bad("samples", format!("{} runs is too many", sweep.runs())));
+        // Checked: a product that overflows is refused, never wrapped to a small count.
+        let points = sweep
+            .grid()
+            .iter()
+            .try_fold(1usize, |a, (_, n)| a.checked_mul(*n));
+        let runs = points.and_then(|p| p.checked_mul(sweep.file.samples));
+        if runs.is_none_or(|r| r > MAX_RUNS) {
+            let shown = |n: Option<usize>| n.map_or("more than 2^64".to_owned(), |n| n.to_string());
+            return Err(bad(
+                "samples",
+                format!(
+                    "{} grid point(s) × {} samples = {} runs, more than the {MAX_RUNS} a sweep \
+                     may have",
+                    shown(points),
+                    sweep.file.samples,
+                    shown(runs)
+                ),
+            ));
         }
         // The first run of every grid point exercises each parameter's kind of value; the
         // others are checked by `check_all`.
@@ -385,7 +404,8 @@ impl Sweep {
             .collect()
     }
 
-    /// Number of runs: grid points × samples.
+    /// Number of runs: grid points × samples (at most [`MAX_RUNS`], checked by
+    /// [`Sweep::from_parts`]).
     pub fn runs(&self) -> usize {
         self.grid().iter().map(|(_, n)| n).product::<usize>() * self.file.samples
     }
@@ -590,6 +610,16 @@ fn parameter(at: &str, p: &ParameterSection, base: &Table) -> Result<Parameter, 
         }
     };
     let numeric_values = |vals: &[Value]| -> Result<(), SpecError> {
+        // A `runs.csv` row is one line ([`crate::row`]).
+        if let Some(v) = vals
+            .iter()
+            .find(|v| v.as_str().is_some_and(|s| s.contains(['\n', '\r'])))
+        {
+            return Err(bad(
+                format!("{at}.values"),
+                format!("{v} holds a line break, which a runs.csv field cannot"),
+            ));
+        }
         if p.relative
             && let Some(v) = vals.iter().find(|v| as_number(v).is_none())
         {
@@ -654,6 +684,12 @@ fn parameter(at: &str, p: &ParameterSection, base: &Table) -> Result<Parameter, 
             unused(&[("mean", p.mean.is_some()), ("std", p.std.is_some())])?;
             let vals = match (&p.values, p.count) {
                 (Some(v), None) if !v.is_empty() => v.clone(),
+                (None, Some(n)) if n > MAX_RUNS => {
+                    return Err(bad(
+                        format!("{at}.count"),
+                        format!("{n} grid points, more than the {MAX_RUNS} runs a sweep may have"),
+                    ));
+                }
                 (None, Some(n)) if n >= 2 => {
                     let (low, high) = (num("low", p.low)?, num("high", p.high)?);
                     ordered(low, high)?;
@@ -898,6 +934,39 @@ mod tests {
         assert!(e.contains("triangle"), "{e}");
         let e = sweep(&format!("{HEAD}[set.hand]\nmas = 1.0\n")).unwrap_err();
         assert!(e.starts_with("set") && e.contains("mas"), "{e}");
+    }
+
+    #[test]
+    fn a_huge_grid_count_is_refused_before_any_allocation() {
+        // Was: an abort allocating 1e11 grid values before the run-count check.
+        let e = sweep(&format!(
+            "{HEAD}[[parameter]]\nkey = \"hand.mass\"\ndistribution = \"grid\"\nlow = 1.0\nhigh = 2.0\ncount = 100000000000\n"
+        ))
+        .unwrap_err();
+        assert!(e.starts_with("parameter[1].count"), "{e}");
+        assert!(e.contains("10000000"), "the limit is named: {e}");
+    }
+
+    #[test]
+    fn a_run_count_that_overflows_is_refused_not_wrapped() {
+        // Was: 4611686018427387905 × 4 = 2^64 + 4 wrapped to "4 runs", all of grid point 0.
+        let grid = "[[parameter]]\nkey = \"hand.mass\"\ndistribution = \"grid\"\nvalues = [1.0, 2.0, 3.0, 4.0]\n";
+        let head = HEAD.replace("samples = 4", "samples = 4611686018427387905");
+        let e = sweep(&format!("{head}{grid}")).unwrap_err();
+        assert!(e.starts_with("samples"), "{e}");
+        assert!(
+            e.contains("more than 2^64") && e.contains("10000000"),
+            "{e}"
+        );
+        // The limit itself: 4 × 2,500,000 runs are allowed, one more sample is not.
+        let at = |n: usize| {
+            sweep(&format!(
+                "{}{grid}",
+                HEAD.replace("samples = 4", &format!("samples = {n}"))
+            ))
+        };
+        assert_eq!(at(MAX_RUNS / 4).unwrap().runs(), MAX_RUNS);
+        assert!(at(MAX_RUNS / 4 + 1).unwrap_err().contains("10000004 runs"));
     }
 
     #[test]
