@@ -10,12 +10,18 @@
 //!   `&[T]`/`&mut [T]` is ever formed over memory the master owns. A pointer is checked for
 //!   null before use whenever its count is non-zero; counts above [`MAX_ELEMENTS`] are
 //!   refused.
-//! - **Exclusive entry.** A component is a [`Component`]: an atomic busy flag, the logger and
-//!   the instance name (immutable after instantiation), and the [`Instance`] in an
-//!   `UnsafeCell`. Every call takes the busy flag with a compare-exchange; only while holding
-//!   it does a `&mut` to the instance exist. A call that finds the flag taken — a second thread
-//!   using the same instance at the same time, which FMI 2.0 §2.1.3 forbids — returns
-//!   `fmi2Error` with a message and touches nothing.
+//! - **Checked instances.** The `fmi2Component` a master holds names a slot of the binary's
+//!   table of live instances ([`crate::registry`]), checked by address before anything is
+//!   read: a freed instance (a second `fmi2FreeInstance`, a call after it) or another FMU's
+//!   is refused with `fmi2Error` and never dereferenced; an instance of another model type
+//!   of this layer linked into the same binary is refused by the model's `TypeId` in the
+//!   component's header.
+//! - **Exclusive entry.** A component is a [`Component`]: its header (the model's `TypeId`,
+//!   the logger and the instance name, immutable after instantiation) and the [`Instance`] in
+//!   an `UnsafeCell`. Every call takes the slot's busy bit with a compare-exchange; only
+//!   while holding it does a `&mut` to the instance exist. A call that finds the bit taken —
+//!   a second thread using the same instance at the same time, which FMI 2.0 §2.1.3 forbids —
+//!   returns `fmi2Error` with a message and touches nothing.
 //! - **Messages after the call.** Messages are buffered during the call and handed to the
 //!   master's logger after the flag is released, from copies: nothing of the component is
 //!   touched while the logger runs. So a logger may call back into the same instance (it gets
@@ -30,14 +36,15 @@ use crate::fmu_state::StateHandle;
 use crate::instance::{Instance, StatusKind, invalid_argument};
 use crate::logging::{self, Message, printf_escaped};
 use crate::model::{Environment, Model};
+use crate::registry;
 use crate::state_machine::Function;
 use crate::status::Status;
 use fmi2_sys::*;
+use std::any::TypeId;
 use std::cell::UnsafeCell;
 use std::ffi::{CStr, CString, c_char, c_void};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 
 /// The largest element count one call accepts (a larger count is refused with a message
 /// instead of reserving gigabytes).
@@ -90,13 +97,87 @@ struct Inner<M: Model> {
     buffers: Buffers,
 }
 
-/// What an `fmi2Component` points to.
-pub struct Component<M: Model> {
-    busy: AtomicBool,
+/// The part of a component every model shares, first in its allocation (`repr(C)`), so it
+/// can be read before the model type is known to be `M`.
+struct Header {
+    model: TypeId,
     logger: Logger,
     environment: fmi2ComponentEnvironment,
     name: Arc<CStr>,
+}
+
+/// Where a message goes: copies of the header's logger fields.
+struct Contact {
+    logger: Logger,
+    environment: fmi2ComponentEnvironment,
+    name: Arc<CStr>,
+}
+
+impl Header {
+    fn contact(&self) -> Contact {
+        Contact {
+            logger: self.logger,
+            environment: self.environment,
+            name: Arc::clone(&self.name),
+        }
+    }
+}
+
+impl Contact {
+    fn error(&self, text: &str) {
+        log_to(
+            self.logger,
+            self.environment,
+            &self.name,
+            Status::Error,
+            logging::ERROR,
+            text,
+        );
+    }
+}
+
+/// What a slot of the instance table ([`crate::registry`]) holds.
+#[repr(C)]
+pub struct Component<M: Model> {
+    header: Header,
     inner: UnsafeCell<Inner<M>>,
+}
+
+/// Takes the instance `c` names for a call of `f`: its slot's busy bit, the model type
+/// checked. `None` refuses the call: silently for a value that is no live instance of this
+/// binary (nobody to tell), with a message to its logger for a busy instance or one of
+/// another model.
+fn enter<M: Model>(c: fmi2Component, f: Function) -> Option<registry::Entry> {
+    let entry = match registry::enter(c) {
+        Ok(e) => e,
+        Err(registry::Refusal::NotLive) => return None,
+        Err(registry::Refusal::Busy) => {
+            // SAFETY: while visiting, the component cannot be freed (registry docs), and
+            // every component starts with a `Header` (`repr(C)`), whatever its model.
+            let contact = registry::visit(c, |p| unsafe { &*p.cast::<Header>() }.contact());
+            if let Some(contact) = contact {
+                contact.error(&format!(
+                    "{f}: refused: the instance is executing another call (one instance may \
+                     not be used by two threads at the same time, FMI 2.0 §2.1.3); nothing was \
+                     changed"
+                ));
+            }
+            return None;
+        }
+    };
+    // SAFETY: the entry holds the busy bit of a live component, which starts with a `Header`.
+    let header = unsafe { &*entry.component().cast::<Header>() };
+    if header.model != TypeId::of::<M>() {
+        let contact = header.contact();
+        registry::leave(entry);
+        contact.error(&format!(
+            "{f}: refused: the instance belongs to another FMU (another model type of the same \
+             FMI layer), not to {}",
+            std::any::type_name::<M>()
+        ));
+        return None;
+    }
+    Some(entry)
 }
 
 /// `text` as a C string for the logger: `%` doubled (the logger is a printf format), interior
@@ -155,44 +236,27 @@ fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
 }
 
 /// Runs `body` with exclusive access to the instance behind `c`, then delivers its messages.
+/// Any `c` is safe: a value that is not a live instance of `M` of this binary is refused
+/// (`fmi2Error`) without being dereferenced ([`crate::registry`]).
 ///
 /// # Safety
-/// `c` is null or a pointer returned by [`instantiate`] for the same `M` and not yet freed.
+/// `body` may read the caller's pointer arguments: they are valid as the calling `fmi2…`
+/// function's contract states.
 #[inline]
 unsafe fn with_instance<M: Model>(
     c: fmi2Component,
     f: Function,
     body: impl FnOnce(&mut Instance<M>, &mut Buffers) -> Status,
 ) -> fmi2Status {
-    if c.is_null() {
+    let Some(entry) = enter::<M>(c, f) else {
         return fmi2Error;
-    }
-    let component = c.cast::<Component<M>>().cast_const();
-    // SAFETY: by the contract, `component` is a live `Component<M>`; only shared references
-    // to it are ever formed (the mutable part is behind the `UnsafeCell`).
-    let comp = unsafe { &*component };
-    if comp
-        .busy
-        .compare_exchange(false, true, Ordering::Acquire, Ordering::Relaxed)
-        .is_err()
-    {
-        let text = format!(
-            "{f}: refused: the instance is executing another call (one instance may not be \
-             used by two threads at the same time, FMI 2.0 §2.1.3); nothing was changed"
-        );
-        log_to(
-            comp.logger,
-            comp.environment,
-            &comp.name,
-            Status::Error,
-            logging::ERROR,
-            &text,
-        );
-        return fmi2Error;
-    }
+    };
+    // SAFETY: the entry holds a live `Component<M>` (model type checked by `enter`); only
+    // shared references to it are formed (the mutable part is behind the `UnsafeCell`).
+    let comp = unsafe { &*entry.component().cast::<Component<M>>() };
     let (status, messages) = {
-        // SAFETY: the busy flag is ours, so no other reference to the inner part exists
-        // until it is released below.
+        // SAFETY: the busy bit is ours, so no other reference to the inner part exists until
+        // it is released below.
         let inner = unsafe { &mut *comp.inner.get() };
         let result = catch_unwind(AssertUnwindSafe(|| {
             body(&mut inner.instance, &mut inner.buffers)
@@ -204,13 +268,13 @@ unsafe fn with_instance<M: Model>(
         (status, inner.instance.take_messages())
     };
     if messages.is_empty() {
-        comp.busy.store(false, Ordering::Release);
+        registry::leave(entry);
         return status.to_fmi2();
     }
-    let (logger, environment, name) = (comp.logger, comp.environment, Arc::clone(&comp.name));
-    comp.busy.store(false, Ordering::Release);
+    let contact = comp.header.contact();
+    registry::leave(entry);
     // From here on the component is not touched: the logger may use or free it.
-    deliver(logger, environment, &name, messages);
+    deliver(contact.logger, contact.environment, &contact.name, messages);
     status.to_fmi2()
 }
 
@@ -373,55 +437,53 @@ pub unsafe fn instantiate<M: Model>(
             Err(message) => fail(&name_c, message),
             Ok(instance) => {
                 let n = instance.description().variables().len().max(16);
-                let component = Box::new(Component {
-                    busy: AtomicBool::new(false),
-                    logger,
-                    environment,
-                    name: name_c,
+                let component = Box::into_raw(Box::new(Component {
+                    header: Header {
+                        model: TypeId::of::<M>(),
+                        logger,
+                        environment,
+                        name: Arc::clone(&name_c),
+                    },
                     inner: UnsafeCell::new(Inner {
                         instance,
                         buffers: Buffers::with_capacity(n),
                     }),
-                });
-                Box::into_raw(component).cast::<c_void>()
+                }));
+                match registry::insert(component.cast()) {
+                    Some(handle) => handle,
+                    None => {
+                        // SAFETY: from Box::into_raw just above, never shared.
+                        drop(unsafe { Box::from_raw(component) });
+                        fail(
+                            &name_c,
+                            format!(
+                                "fmi2Instantiate: {} instances of this FMU are alive, the most \
+                                 it holds at once: free one first",
+                                registry::MAX_INSTANCES
+                            ),
+                        )
+                    }
+                }
             }
         }
     }));
     result.unwrap_or(std::ptr::null_mut())
 }
 
-/// `fmi2FreeInstance`: releases the instance and every FMU state still alive, in any state
-/// (a null pointer is ignored; an instance busy in another thread's call is not freed).
+/// `fmi2FreeInstance`: releases the instance and every FMU state still alive, in any state.
+/// A value that is not a live instance of this FMU (null, freed already, another FMU's) is
+/// ignored; an instance busy in another thread's call is not freed (with a message).
 ///
 /// # Safety
-/// `c` is null or a live instance of [`instantiate`] for `M`, not used afterwards.
+/// None: any value is checked ([`crate::registry`]) before it is used.
 pub unsafe fn free_instance<M: Model>(c: fmi2Component) {
-    if c.is_null() {
+    let Some(entry) = enter::<M>(c, Function::FreeInstance) else {
         return;
-    }
-    let component = c.cast::<Component<M>>();
-    {
-        // SAFETY: a live component (contract); a shared reference only.
-        let comp = unsafe { &*component };
-        if comp
-            .busy
-            .compare_exchange(false, true, Ordering::Acquire, Ordering::Relaxed)
-            .is_err()
-        {
-            log_to(
-                comp.logger,
-                comp.environment,
-                &comp.name,
-                Status::Error,
-                logging::ERROR,
-                "fmi2FreeInstance: refused: the instance is executing another call (FMI 2.0 \
-                 §2.1.3); it is not freed",
-            );
-            return;
-        }
-    }
-    // SAFETY: the pointer came from Box::into_raw in `instantiate`; holding the busy flag, no
-    // other call uses it, and the master does not use it afterwards (contract): freed once.
+    };
+    let component = registry::remove(entry).cast::<Component<M>>();
+    // SAFETY: the pointer came from Box::into_raw in `instantiate` for `M` (type checked by
+    // `enter`); `remove` emptied its slot while holding the busy bit and waited out every
+    // visitor, so no call or visitor can reach it again: it is freed exactly once.
     let boxed = unsafe { Box::from_raw(component) };
     // Dropping plain data cannot panic; catch anyway so nothing unwinds into C.
     let _ = catch_unwind(AssertUnwindSafe(move || drop(boxed)));
@@ -455,7 +517,7 @@ unsafe fn read_strings(
 /// `fmi2SetDebugLogging`.
 ///
 /// # Safety
-/// `c` is a live instance; `categories` points to `n` NUL-terminated strings.
+/// `categories` points to `n` NUL-terminated strings.
 pub unsafe fn set_debug_logging<M: Model>(
     c: fmi2Component,
     logging_on: fmi2Boolean,
@@ -471,14 +533,14 @@ pub unsafe fn set_debug_logging<M: Model>(
         let names: Vec<&str> = b.strings.iter().map(String::as_str).collect();
         inst.set_debug_logging(logging_on != fmi2False, &names)
     };
-    // SAFETY: `c` is null or a live instance (contract).
+    // SAFETY: `with_instance` checks `c`; `body` reads only what this function's contract covers.
     unsafe { with_instance(c, f, body) }
 }
 
 /// `fmi2SetupExperiment`.
 ///
 /// # Safety
-/// `c` is a live instance.
+/// None: `c` is checked before use ([`crate::registry`]).
 pub unsafe fn setup_experiment<M: Model>(
     c: fmi2Component,
     tolerance_defined: fmi2Boolean,
@@ -502,7 +564,7 @@ macro_rules! plain {
         $(#[$doc])*
         ///
         /// # Safety
-        /// `c` is null or a live instance.
+        /// None: `c` is checked before use ([`crate::registry`]).
         pub unsafe fn $name<M: Model>(c: fmi2Component) -> fmi2Status {
             // SAFETY: forwarded contract.
             unsafe { with_instance(c, Function::$function, |inst: &mut Instance<M>, _| inst.$method()) }
@@ -534,7 +596,7 @@ plain!(
 /// `fmi2GetReal`.
 ///
 /// # Safety
-/// `c` is a live instance; `vr` points to `nvr` readable value references and `value` to
+/// `vr` points to `nvr` readable value references and `value` to
 /// `nvr` writable (possibly uninitialised) reals.
 pub unsafe fn get_real<M: Model>(
     c: fmi2Component,
@@ -560,14 +622,14 @@ pub unsafe fn get_real<M: Model>(
         }
         status
     };
-    // SAFETY: `c` is null or a live instance (contract).
+    // SAFETY: `with_instance` checks `c`; `body` reads only what this function's contract covers.
     unsafe { with_instance(c, f, body) }
 }
 
 /// `fmi2SetReal`: every value is checked before any is applied.
 ///
 /// # Safety
-/// `c` is a live instance; `vr` and `value` point to `nvr` readable elements.
+/// `vr` and `value` point to `nvr` readable elements.
 pub unsafe fn set_real<M: Model>(
     c: fmi2Component,
     vr: *const fmi2ValueReference,
@@ -586,7 +648,7 @@ pub unsafe fn set_real<M: Model>(
         }
         inst.set_real(&b.vrs, &b.reals)
     };
-    // SAFETY: `c` is null or a live instance (contract).
+    // SAFETY: `with_instance` checks `c`; `body` reads only what this function's contract covers.
     unsafe { with_instance(c, f, body) }
 }
 
@@ -618,7 +680,7 @@ pub unsafe fn get_integer<M: Model>(
         }
         status
     };
-    // SAFETY: `c` is null or a live instance (contract).
+    // SAFETY: `with_instance` checks `c`; `body` reads only what this function's contract covers.
     unsafe { with_instance(c, f, body) }
 }
 
@@ -644,7 +706,7 @@ pub unsafe fn set_integer<M: Model>(
         }
         inst.set_integer(&b.vrs, &b.ints)
     };
-    // SAFETY: `c` is null or a live instance (contract).
+    // SAFETY: `with_instance` checks `c`; `body` reads only what this function's contract covers.
     unsafe { with_instance(c, f, body) }
 }
 
@@ -682,7 +744,7 @@ pub unsafe fn get_boolean<M: Model>(
         }
         status
     };
-    // SAFETY: `c` is null or a live instance (contract).
+    // SAFETY: `with_instance` checks `c`; `body` reads only what this function's contract covers.
     unsafe { with_instance(c, f, body) }
 }
 
@@ -710,7 +772,7 @@ pub unsafe fn set_boolean<M: Model>(
         b.bools.extend(b.ints.iter().map(|&x| x != fmi2False));
         inst.set_boolean(&b.vrs, &b.bools)
     };
-    // SAFETY: `c` is null or a live instance (contract).
+    // SAFETY: `with_instance` checks `c`; `body` reads only what this function's contract covers.
     unsafe { with_instance(c, f, body) }
 }
 
@@ -747,14 +809,14 @@ pub unsafe fn get_string<M: Model>(
         }
         status
     };
-    // SAFETY: `c` is null or a live instance (contract).
+    // SAFETY: `with_instance` checks `c`; `body` reads only what this function's contract covers.
     unsafe { with_instance(c, f, body) }
 }
 
 /// `fmi2SetString`: every string must be UTF-8.
 ///
 /// # Safety
-/// `c` is a live instance; `vr` points to `nvr` value references, `value` to `nvr` readable
+/// `vr` points to `nvr` value references, `value` to `nvr` readable
 /// pointers to NUL-terminated strings.
 pub unsafe fn set_string<M: Model>(
     c: fmi2Component,
@@ -774,7 +836,7 @@ pub unsafe fn set_string<M: Model>(
         }
         inst.set_string(&b.vrs, &b.strings)
     };
-    // SAFETY: `c` is null or a live instance (contract).
+    // SAFETY: `with_instance` checks `c`; `body` reads only what this function's contract covers.
     unsafe { with_instance(c, f, body) }
 }
 
@@ -793,7 +855,7 @@ unsafe fn read_state_slot(state: *mut fmi2FMUstate) -> Result<Option<StateHandle
 /// `fmi2GetFMUstate`: `*FMUstate` is a live state to overwrite, or null for a new one.
 ///
 /// # Safety
-/// `c` is a live instance; `fmu_state` points to a readable and writable `fmi2FMUstate`.
+/// `fmu_state` points to a readable and writable `fmi2FMUstate`.
 pub unsafe fn get_fmu_state<M: Model>(
     c: fmi2Component,
     fmu_state: *mut fmi2FMUstate,
@@ -815,14 +877,14 @@ pub unsafe fn get_fmu_state<M: Model>(
         }
         status
     };
-    // SAFETY: `c` is null or a live instance (contract).
+    // SAFETY: `with_instance` checks `c`; `body` reads only what this function's contract covers.
     unsafe { with_instance(c, f, body) }
 }
 
 /// `fmi2SetFMUstate`.
 ///
 /// # Safety
-/// `c` is a live instance (`fmu_state` is only looked up, never dereferenced).
+/// None: `c` is checked ([`crate::registry`]), `fmu_state` only looked up, never dereferenced.
 pub unsafe fn set_fmu_state<M: Model>(c: fmi2Component, fmu_state: fmi2FMUstate) -> fmi2Status {
     let f = Function::SetFmuState;
     let body = |inst: &mut Instance<M>, _: &mut Buffers| {
@@ -834,14 +896,14 @@ pub unsafe fn set_fmu_state<M: Model>(c: fmi2Component, fmu_state: fmi2FMUstate)
             Some(h) => inst.set_fmu_state(h),
         }
     };
-    // SAFETY: `c` is null or a live instance (contract).
+    // SAFETY: `with_instance` checks `c`; `body` reads only what this function's contract covers.
     unsafe { with_instance(c, f, body) }
 }
 
 /// `fmi2FreeFMUstate`: frees `*FMUstate` and sets it to null (null `*FMUstate` is a no-op).
 ///
 /// # Safety
-/// `c` is a live instance; `fmu_state` points to a readable and writable `fmi2FMUstate`.
+/// `fmu_state` points to a readable and writable `fmi2FMUstate`.
 pub unsafe fn free_fmu_state<M: Model>(
     c: fmi2Component,
     fmu_state: *mut fmi2FMUstate,
@@ -863,14 +925,14 @@ pub unsafe fn free_fmu_state<M: Model>(
         }
         status
     };
-    // SAFETY: `c` is null or a live instance (contract).
+    // SAFETY: `with_instance` checks `c`; `body` reads only what this function's contract covers.
     unsafe { with_instance(c, f, body) }
 }
 
 /// `fmi2SerializedFMUstateSize`.
 ///
 /// # Safety
-/// `c` is a live instance; `size` points to a writable `size_t`.
+/// `size` points to a writable `size_t`.
 pub unsafe fn serialized_fmu_state_size<M: Model>(
     c: fmi2Component,
     fmu_state: fmi2FMUstate,
@@ -895,14 +957,14 @@ pub unsafe fn serialized_fmu_state_size<M: Model>(
         }
         status
     };
-    // SAFETY: `c` is null or a live instance (contract).
+    // SAFETY: `with_instance` checks `c`; `body` reads only what this function's contract covers.
     unsafe { with_instance(c, f, body) }
 }
 
 /// `fmi2SerializeFMUstate`: writes the format of [`crate::fmu_state`].
 ///
 /// # Safety
-/// `c` is a live instance; `serialized_state` points to `size` writable bytes.
+/// `serialized_state` points to `size` writable bytes.
 pub unsafe fn serialize_fmu_state<M: Model>(
     c: fmi2Component,
     fmu_state: fmi2FMUstate,
@@ -928,7 +990,7 @@ pub unsafe fn serialize_fmu_state<M: Model>(
         }
         status
     };
-    // SAFETY: `c` is null or a live instance (contract).
+    // SAFETY: `with_instance` checks `c`; `body` reads only what this function's contract covers.
     unsafe { with_instance(c, f, body) }
 }
 
@@ -936,7 +998,7 @@ pub unsafe fn serialize_fmu_state<M: Model>(
 /// the model) every value.
 ///
 /// # Safety
-/// `c` is a live instance; `serialized_state` points to `size` readable bytes; `fmu_state`
+/// `serialized_state` points to `size` readable bytes; `fmu_state`
 /// points to a readable and writable `fmi2FMUstate`.
 pub unsafe fn deserialize_fmu_state<M: Model>(
     c: fmi2Component,
@@ -966,7 +1028,7 @@ pub unsafe fn deserialize_fmu_state<M: Model>(
         }
         status
     };
-    // SAFETY: `c` is null or a live instance (contract).
+    // SAFETY: `with_instance` checks `c`; `body` reads only what this function's contract covers.
     unsafe { with_instance(c, f, body) }
 }
 
@@ -974,7 +1036,7 @@ pub unsafe fn deserialize_fmu_state<M: Model>(
 /// `dvKnown` and `dvUnknown` may be the same array.
 ///
 /// # Safety
-/// `c` is a live instance; `v_unknown` points to `n_unknown` value references and `dv_unknown`
+/// `v_unknown` points to `n_unknown` value references and `dv_unknown`
 /// to `n_unknown` writable reals, `v_known` and `dv_known` to `n_known` readable elements.
 pub unsafe fn get_directional_derivative<M: Model>(
     c: fmi2Component,
@@ -1011,14 +1073,14 @@ pub unsafe fn get_directional_derivative<M: Model>(
         }
         status
     };
-    // SAFETY: `c` is null or a live instance (contract).
+    // SAFETY: `with_instance` checks `c`; `body` reads only what this function's contract covers.
     unsafe { with_instance(c, f, body) }
 }
 
 /// `fmi2SetRealInputDerivatives`.
 ///
 /// # Safety
-/// `c` is a live instance; `vr`, `order`, `value` point to `nvr` readable elements.
+/// `vr`, `order`, `value` point to `nvr` readable elements.
 pub unsafe fn set_real_input_derivatives<M: Model>(
     c: fmi2Component,
     vr: *const fmi2ValueReference,
@@ -1046,14 +1108,14 @@ pub unsafe fn set_real_input_derivatives<M: Model>(
         }
         inst.set_real_input_derivatives(&b.vrs, &b.ints2, &b.reals)
     };
-    // SAFETY: `c` is null or a live instance (contract).
+    // SAFETY: `with_instance` checks `c`; `body` reads only what this function's contract covers.
     unsafe { with_instance(c, f, body) }
 }
 
 /// `fmi2GetRealOutputDerivatives`.
 ///
 /// # Safety
-/// `c` is a live instance; `vr`, `order` point to `nvr` readable elements, `value` to `nvr`
+/// `vr`, `order` point to `nvr` readable elements, `value` to `nvr`
 /// writable reals.
 pub unsafe fn get_real_output_derivatives<M: Model>(
     c: fmi2Component,
@@ -1093,14 +1155,14 @@ pub unsafe fn get_real_output_derivatives<M: Model>(
         }
         status
     };
-    // SAFETY: `c` is null or a live instance (contract).
+    // SAFETY: `with_instance` checks `c`; `body` reads only what this function's contract covers.
     unsafe { with_instance(c, f, body) }
 }
 
 /// `fmi2DoStep`.
 ///
 /// # Safety
-/// `c` is a live instance.
+/// None: `c` is checked before use ([`crate::registry`]).
 pub unsafe fn do_step<M: Model>(
     c: fmi2Component,
     current_communication_point: fmi2Real,
@@ -1122,7 +1184,7 @@ pub unsafe fn do_step<M: Model>(
 /// `fmi2GetStatus`: `fmi2Discard` with a message (no asynchronous step).
 ///
 /// # Safety
-/// `c` is a live instance.
+/// None: `c` is checked before use ([`crate::registry`]).
 pub unsafe fn get_status<M: Model>(
     c: fmi2Component,
     kind: fmi2StatusKind,
@@ -1139,7 +1201,7 @@ pub unsafe fn get_status<M: Model>(
 /// `fmi2GetRealStatus`: `fmi2LastSuccessfulTime` is the time reached.
 ///
 /// # Safety
-/// `c` is a live instance; `value` points to a writable `fmi2Real`.
+/// `value` points to a writable `fmi2Real`.
 pub unsafe fn get_real_status<M: Model>(
     c: fmi2Component,
     kind: fmi2StatusKind,
@@ -1159,14 +1221,14 @@ pub unsafe fn get_real_status<M: Model>(
         }
         status
     };
-    // SAFETY: `c` is null or a live instance (contract).
+    // SAFETY: `with_instance` checks `c`; `body` reads only what this function's contract covers.
     unsafe { with_instance(c, f, body) }
 }
 
 /// `fmi2GetIntegerStatus`: `fmi2Discard` with a message.
 ///
 /// # Safety
-/// `c` is a live instance.
+/// None: `c` is checked before use ([`crate::registry`]).
 pub unsafe fn get_integer_status<M: Model>(
     c: fmi2Component,
     kind: fmi2StatusKind,
@@ -1186,7 +1248,7 @@ pub unsafe fn get_integer_status<M: Model>(
 /// `fmi2Discard` with a message.
 ///
 /// # Safety
-/// `c` is a live instance; `value` points to a writable `fmi2Boolean`.
+/// `value` points to a writable `fmi2Boolean`.
 pub unsafe fn get_boolean_status<M: Model>(
     c: fmi2Component,
     kind: fmi2StatusKind,
@@ -1206,14 +1268,14 @@ pub unsafe fn get_boolean_status<M: Model>(
         }
         status
     };
-    // SAFETY: `c` is null or a live instance (contract).
+    // SAFETY: `with_instance` checks `c`; `body` reads only what this function's contract covers.
     unsafe { with_instance(c, f, body) }
 }
 
 /// `fmi2GetStringStatus`: `fmi2Discard` with a message.
 ///
 /// # Safety
-/// `c` is a live instance.
+/// None: `c` is checked before use ([`crate::registry`]).
 pub unsafe fn get_string_status<M: Model>(
     c: fmi2Component,
     kind: fmi2StatusKind,

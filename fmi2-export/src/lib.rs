@@ -14,8 +14,10 @@
 //! - [`fmu_state`]: the registry of live FMU states (handles, never dereferenced) and the
 //!   serialized framing (magic, version, GUID, length, CRC-32, life cycle and time);
 //! - [`logging`]: categories, `fmi2SetDebugLogging`, messages buffered during a call;
+//! - [`registry`]: the table of live instances that every `fmi2Component` is checked
+//!   against (freed or foreign values are refused without being read);
 //! - [`abi`]: the C functions (the crate's only `unsafe` code): caller arrays copied in and
-//!   out through raw pointers, exclusive entry guarded by an atomic busy flag, messages
+//!   out through raw pointers, exclusive entry guarded by the registry's busy bit, messages
 //!   delivered after the instance is released, `catch_unwind` everywhere;
 //! - [`export_fmu!`]: the 34 `#[no_mangle]` symbols, each checked against its `fmi2-sys`
 //!   `…TYPE`.
@@ -27,6 +29,7 @@ pub mod fmu_state;
 pub mod instance;
 pub mod logging;
 pub mod model;
+pub mod registry;
 pub mod state_machine;
 pub mod status;
 pub mod values;

@@ -580,6 +580,67 @@ fn fmu_state_pointers_are_checked_before_anything_else() {
 }
 
 #[test]
+fn a_freed_or_foreign_instance_pointer_is_refused_without_being_read() {
+    let host = Host::new();
+    let c = host.ready();
+    // SAFETY: the calls under test take any `fmi2Component` value (the registry checks it
+    // before use); the arrays are of the stated lengths.
+    unsafe {
+        fmi2FreeInstance(c);
+        // Was: a use after free. A new instance of the same size (where the allocator puts
+        // it is its business) must not be reachable through the stale value.
+        let d = host.ready();
+        let mut x = [f64::NAN];
+        host.sink.clear();
+        assert_eq!(fmi2GetReal(c, [X].as_ptr(), 1, x.as_mut_ptr()), fmi2Error);
+        assert!(x[0].is_nan(), "nothing written");
+        assert_eq!(fmi2DoStep(c, 0.0, 0.5, 0), fmi2Error);
+        assert!(
+            host.sink.messages().is_empty(),
+            "no logger is known for a freed instance"
+        );
+        // A second free does nothing: `d` lives on.
+        fmi2FreeInstance(c);
+        assert_eq!(fmi2GetReal(d, [X].as_ptr(), 1, x.as_mut_ptr()), fmi2OK);
+        // Not an instance at all: the address of some memory, an address inside the table.
+        let mut junk = [0u64; 64];
+        let made_up: fmi2Component = (&raw mut junk).cast();
+        assert_eq!(fmi2DoStep(made_up, 0.0, 0.5, 0), fmi2Error);
+        fmi2FreeInstance(made_up);
+        assert_eq!(fmi2DoStep(d.wrapping_byte_add(8), 0.0, 0.5, 0), fmi2Error);
+        assert!(junk.iter().all(|w| *w == 0), "never written through");
+        // An instance of another model of the same layer (another FMU's type): refused by
+        // the model's type in the component's header, with a message to its logger.
+        type S = support::Stateless;
+        let guid = CString::new(<S as fmi2_export::Model>::description().guid()).unwrap();
+        let other = fmi2_export::abi::instantiate::<S>(
+            c"stateless".as_ptr(),
+            fmi2CoSimulation,
+            guid.as_ptr(),
+            std::ptr::null(),
+            &*host.functions,
+            0,
+            0,
+        );
+        assert!(!other.is_null());
+        assert_eq!(fmi2EnterInitializationMode(other), fmi2Error);
+        assert!(
+            host.last().message.contains("belongs to another FMU"),
+            "{:?}",
+            host.last()
+        );
+        fmi2FreeInstance(other);
+        assert_eq!(
+            fmi2_export::abi::enter_initialization_mode::<S>(other),
+            fmi2OK,
+            "not freed by the other model's fmi2FreeInstance"
+        );
+        fmi2_export::abi::free_instance::<S>(other);
+        fmi2FreeInstance(d);
+    }
+}
+
+#[test]
 fn serialized_states_cross_instances_and_strings_stay_valid_until_the_next_call() {
     let host = Host::new();
     let c = host.ready();
