@@ -28,7 +28,8 @@ use crate::state::Snapshot;
 use crate::table::{Fast, Table};
 use crate::three_link::ThreeLink;
 use crate::two_link::TwoLink;
-use fmi2_export::{Environment, Log, Model, ModelError, Step};
+use fmi2_export::fmu_state::LayerState;
+use fmi2_export::{Environment, Log, Model, ModelError, State, Step};
 use modeldesc::{ModelDescription, Start};
 use teleop_core::{
     ControllerError, ControllerState, Evaluation, Measurement, NominalTerms, Output, TheoremReport,
@@ -653,20 +654,46 @@ impl<const N: usize, F: ArmFamily<N>> Model for DobModel<N, F> {
         state.encode(out);
     }
 
-    fn decode_state(bytes: &[u8]) -> Result<Snapshot<N, F>, ModelError> {
+    fn decode_state(
+        bytes: &[u8],
+        layer: &LayerState,
+        log: &mut Log,
+    ) -> Result<Snapshot<N, F>, ModelError> {
         let s = Snapshot::<N, F>::decode(bytes).map_err(ModelError::new)?;
-        validate_snapshot(F::table(), &s)?;
+        validate_snapshot(F::table(), &s, layer, log)?;
         Ok(s)
     }
 }
 
 /// A decoded state is checked like the values of the setters: every Real input and
 /// parameter finite and within its declared bounds, the controller state finite, a
-/// controller that exists once initialization is complete, and outputs that are finite.
+/// controller that exists once initialization is complete, and outputs that are finite. Its
+/// `initialized` flag must match the life cycle `layer` restores (set exactly after
+/// initialization), and a state past initialization passes the theorem check of
+/// `fmi2ExitInitializationMode` again, with its policy: a state that could step with gains
+/// initialization refuses is refused.
 fn validate_snapshot<const N: usize, F: ArmFamily<N>>(
     table: &'static Table,
     s: &Snapshot<N, F>,
+    layer: &LayerState,
+    log: &mut Log,
 ) -> Result<(), ModelError> {
+    // `error` may be entered from any state, so either value of the flag is possible there.
+    let past_initialization = matches!(
+        layer.lifecycle,
+        State::StepComplete | State::StepFailed | State::Terminated
+    );
+    let before_initialization = matches!(
+        layer.lifecycle,
+        State::Instantiated | State::InitializationMode
+    );
+    if (past_initialization && !s.initialized) || (before_initialization && s.initialized) {
+        return Err(ModelError::new(format!(
+            "its life cycle {} contradicts its initialized flag ({}): the flag is set exactly \
+             by fmi2ExitInitializationMode",
+            layer.lifecycle, s.initialized
+        )));
+    }
     for (v, b) in table.description.variables().iter().zip(&table.bindings) {
         let value = match *b {
             Binding::Input {
@@ -709,6 +736,9 @@ fn validate_snapshot<const N: usize, F: ArmFamily<N>>(
     };
     if let Err(culprit) = model.validate(true) {
         return Err(ModelError::new(format!("its values would make {culprit}")));
+    }
+    if past_initialization {
+        model.check_gains(log)?;
     }
     Ok(())
 }

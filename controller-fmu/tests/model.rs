@@ -605,22 +605,98 @@ fn forged_states_are_refused_naming_the_value() {
     }
     // Initialized with gains that define no controller: an impossible state. The state of an
     // instance with Csf = −Cmf (no Kv) before initialization, with its `initialized` flag (the
-    // payload's second-last byte, before the 4-byte CRC) forged to 1.
+    // payload's second-last byte, before the 4-byte CRC) and its life cycle forged to match.
     let mut j = new_instance();
     call!(j.set_real(&[vr("gains.Csf[1,1]"), vr("gains.Csf[2,2]")], &[-1.0, -1.0])).unwrap();
     let s = get_state(&mut j);
     call!(j.serialize_fmu_state(s, usize::MAX)).unwrap();
-    let mut b = j.serialized().to_vec();
-    let n = b.len();
-    assert_eq!(b[n - 6], 0, "not initialized");
-    b[n - 6] = 1;
-    let crc = fmi2_export::fmu_state::crc32(&b[..n - 4]);
-    b[n - 4..].copy_from_slice(&crc.to_le_bytes());
+    let b = j.serialized().to_vec();
+    assert_eq!(b[b.len() - 6], 0, "not initialized");
+    let b = forge(&b, State::StepComplete, 1);
     let mut d = None;
     let e = call!(j.deserialize_fmu_state(&b, &mut d)).unwrap_err();
     assert!(
         e.contains("initialized, but its parameters define no controller"),
         "{e}"
+    );
+}
+
+/// `bytes` (a serialized state) with its life-cycle code set to `state`, the `initialized`
+/// flag (the payload's second-last byte, before the 4-byte CRC) to `initialized`, resealed.
+fn forge(bytes: &[u8], state: State, initialized: u8) -> Vec<u8> {
+    let mut b = bytes.to_vec();
+    // Magic 8, version 2, GUID length 1, the GUID, payload length 4: the life cycle follows.
+    let at = 11 + usize::from(b[10]) + 4;
+    b[at] = state.code();
+    let n = b.len();
+    b[n - 6] = initialized;
+    let crc = fmi2_export::fmu_state::crc32(&b[..n - 4]);
+    b[n - 4..].copy_from_slice(&crc.to_le_bytes());
+    b
+}
+
+#[test]
+fn a_forged_life_cycle_cannot_skip_the_theorem_check() {
+    // γ = 12 violates T1.2: refused at fmi2ExitInitializationMode. Was: its state taken in
+    // initialization mode, patched to stepComplete, deserialized, restored, and stepped with
+    // fmi2OK.
+    let taken = |warning: bool| {
+        let mut i = new_instance();
+        call!(i.set_real(&[vr("gains.gamma")], &[12.0])).unwrap();
+        call!(i.set_boolean(&[vr("theorem.violationIsWarning")], &[warning])).unwrap();
+        call!(i.enter_initialization_mode()).unwrap();
+        let s = get_state(&mut i);
+        call!(i.serialize_fmu_state(s, usize::MAX)).unwrap();
+        (i.serialized().to_vec(), i)
+    };
+    let (bytes, _) = taken(false);
+    let mut j = new_instance();
+    let mut d = None;
+    let e =
+        call!(j.deserialize_fmu_state(&forge(&bytes, State::StepComplete, 0), &mut d)).unwrap_err();
+    assert!(
+        e.contains("life cycle stepComplete contradicts its initialized flag (false)"),
+        "{e}"
+    );
+    // With the flag forged too, the theorem check of initialization refuses the gains.
+    let e =
+        call!(j.deserialize_fmu_state(&forge(&bytes, State::StepComplete, 1), &mut d)).unwrap_err();
+    assert!(
+        e.contains("serialized state refused: gains violate condition T1.2"),
+        "{e}"
+    );
+    assert!(d.is_none(), "nothing was stored");
+    // An initialized flag before initialization is as impossible.
+    let mut k = new_instance();
+    let e =
+        call!(k.deserialize_fmu_state(&forge(&bytes, State::Instantiated, 1), &mut d)).unwrap_err();
+    assert!(e.contains("life cycle instantiated contradicts"), "{e}");
+    // The state's own policy applies: with the violation declared a warning, the restored
+    // state steps, as after its initialization (which would have warned too).
+    let (bytes, _) = taken(true);
+    let mut w = new_instance();
+    assert_eq!(
+        w.deserialize_fmu_state(&forge(&bytes, State::StepComplete, 1), &mut d),
+        Status::Warning
+    );
+    assert!(
+        w.take_messages()
+            .iter()
+            .any(|m| m.text.contains("accepted"))
+    );
+    call!(w.set_fmu_state(d.unwrap())).unwrap();
+    call!(w.do_step(0.0, 1e-3, false)).unwrap();
+    // The unforged state restores into initialization mode and is refused on exit, as before.
+    let (bytes, _) = taken(false);
+    let mut u = new_instance();
+    let mut h = None;
+    call!(u.deserialize_fmu_state(&bytes, &mut h)).unwrap();
+    call!(u.set_fmu_state(h.unwrap())).unwrap();
+    assert_eq!(u.state(), State::InitializationMode);
+    assert!(
+        call!(u.exit_initialization_mode())
+            .unwrap_err()
+            .contains("T1.2")
     );
 }
 

@@ -22,7 +22,9 @@
 //! Reals are stored as their IEEE-754 bit patterns (a round trip is bit-exact). Decoding
 //! checks, in this order, length, magic, version, checksum, GUID, the layer's fields (a life
 //! cycle a state can be taken in, finite and ordered times) and the model payload's version;
-//! the model then validates its payload like the values of its setters.
+//! the model then validates its payload like the values of its setters and against the
+//! layer's fields ([`crate::Model::decode_state`]: its own record of the life cycle and of
+//! time must agree with them).
 
 use crate::state_machine::State;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -267,8 +269,10 @@ pub fn decode<'a>(
             payload.len()
         ));
     }
+    // `fatal` admits no fmi2GetFMUstate, and this layer never enters `stepCanceled` (its
+    // steps are synchronous): a state claiming either was not written by it.
     let lifecycle = State::from_code(payload[0])
-        .filter(|s| *s != State::Fatal)
+        .filter(|s| !matches!(s, State::Fatal | State::StepCanceled))
         .ok_or_else(|| {
             format!(
                 "serialized state: life-cycle code {} is not a state an FMU state can be taken in",
@@ -422,6 +426,10 @@ mod tests {
         let mut fatal = good.clone();
         fatal[53] = State::Fatal.code();
         assert!(err(&reseal(fatal)).contains("life-cycle code 7"));
+        // Was accepted: a life cycle this layer never has.
+        let mut canceled = good.clone();
+        canceled[53] = State::StepCanceled.code();
+        assert!(err(&reseal(canceled)).contains("life-cycle code 4"));
         let mut flag = good.clone();
         flag[53 + 17] = 2;
         assert!(err(&reseal(flag)).contains("stop-time flag"));

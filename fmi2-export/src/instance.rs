@@ -1208,7 +1208,7 @@ impl<M: Model> Instance<M> {
             }
             let (layer, payload) = fmu_state::decode(bytes, me.md.guid(), M::STATE_VERSION)
                 .map_err(|m| Failure::error(format!("{f}: {m}")))?;
-            let model = M::decode_state(payload).map_err(|e| {
+            let model = M::decode_state(payload, &layer, &mut me.log).map_err(|e| {
                 Failure::model(
                     f,
                     ModelError {

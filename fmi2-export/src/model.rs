@@ -7,6 +7,7 @@
 //! that no Real the model returns is NaN or infinite. Variables reach the model as positions
 //! in [`Model::description`]`().variables()` (resolved once per call from the value references).
 
+use crate::fmu_state::LayerState;
 use crate::logging::Log;
 use modeldesc::ModelDescription;
 use std::fmt;
@@ -292,8 +293,15 @@ pub trait Model: Sized + Send + 'static {
 
     /// Reads a payload written by [`Model::encode_state`] of [`Model::STATE_VERSION`],
     /// validating every value like the setters do (finite, declared bounds, model
-    /// invariants): a forged or corrupted payload is refused with a message.
-    fn decode_state(_bytes: &[u8]) -> Result<Self::State, ModelError> {
+    /// invariants) and against `layer`, the life cycle and times of the same FMU state (the
+    /// model's own record of them must agree, and a state past initialization must pass the
+    /// checks initialization makes): a forged or corrupted payload is refused with a message.
+    /// Warnings (a check whose policy accepts) go to `log`.
+    fn decode_state(
+        _bytes: &[u8],
+        _layer: &LayerState,
+        _log: &mut Log,
+    ) -> Result<Self::State, ModelError> {
         Err(ModelError::unsupported("canSerializeFMUstate is false"))
     }
 }

@@ -25,6 +25,7 @@
 use crate::build::{ParameterValues, analytic_site_of, rapier_site_of};
 use crate::start_values::Backend;
 use crate::table::{Arms, Binding, InputId, OutputId, Table, build, build_for};
+use fmi2_export::fmu_state::LayerState;
 use fmi2_export::{Environment, Experiment, Log, Model, ModelError, Step};
 use modeldesc::ModelDescription;
 use plant_rapier::{RapierArmParameters, RapierSite, RapierSiteState};
@@ -86,8 +87,12 @@ pub trait SiteBackend<const N: usize = 2>: Send + Sync + 'static {
     ) -> Result<(), String>;
     /// Appends the serialized FMU state.
     fn encode(state: &SiteState<Self::Dynamics, N>, out: &mut Vec<u8>);
-    /// Reads a serialized FMU state.
-    fn decode(table: &Table, bytes: &[u8]) -> Result<SiteState<Self::Dynamics, N>, String>;
+    /// Reads a serialized FMU state whose layer part (life cycle, times) is `layer`.
+    fn decode(
+        table: &Table,
+        bytes: &[u8],
+        layer: &LayerState,
+    ) -> Result<SiteState<Self::Dynamics, N>, String>;
 }
 
 /// The analytic equations of motion ([`AnalyticSite`]).
@@ -183,8 +188,12 @@ where
         crate::state::encode(state, out);
     }
 
-    fn decode(table: &Table, bytes: &[u8]) -> Result<SiteState<Dynamics<N>, N>, String> {
-        crate::state::decode(table, bytes)
+    fn decode(
+        table: &Table,
+        bytes: &[u8],
+        layer: &LayerState,
+    ) -> Result<SiteState<Dynamics<N>, N>, String> {
+        crate::state::decode(table, bytes, layer)
     }
 }
 
@@ -278,7 +287,11 @@ where
         // the layer refuses fmi2SerializeFMUstate before asking the model.
     }
 
-    fn decode(_table: &Table, _bytes: &[u8]) -> Result<SiteState<RapierSiteState<N>, N>, String> {
+    fn decode(
+        _table: &Table,
+        _bytes: &[u8],
+        _layer: &LayerState,
+    ) -> Result<SiteState<RapierSiteState<N>, N>, String> {
         Err(
             "the rapier site FMUs do not deserialize FMU states (canSerializeFMUstate = \
              false: rapier's sets have no serialization in this build)"
@@ -652,7 +665,11 @@ impl<K: SiteKind, B: SiteBackend<N>, const N: usize> Model for SiteModel<K, B, N
         B::encode(s, out);
     }
 
-    fn decode_state(bytes: &[u8]) -> Result<Self::State, ModelError> {
-        B::decode(B::table(K::SIDE), bytes).map_err(ModelError::new)
+    fn decode_state(
+        bytes: &[u8],
+        layer: &LayerState,
+        _log: &mut Log,
+    ) -> Result<Self::State, ModelError> {
+        B::decode(B::table(K::SIDE), bytes, layer).map_err(ModelError::new)
     }
 }

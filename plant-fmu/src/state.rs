@@ -12,6 +12,7 @@
 use crate::build::ParameterValues;
 use crate::model::{Dynamics, SiteState};
 use crate::table::{Binding, Table, enum_item};
+use fmi2_export::fmu_state::LayerState;
 use modeldesc::ScalarType;
 use teleop_core::Vector;
 use teleop_sim::analytic_plant::JointState;
@@ -81,10 +82,19 @@ impl Reader<'_> {
     }
 }
 
-/// Reads a payload written by [`encode`] for `table`, validating every value.
+/// How far the site's own time may be from the layer's in a state (relative to
+/// `max(1, |t|)`): the site adds its internal steps one by one (`t += h`), the layer takes the
+/// master's `t + h`, so they part by round-off of about `n · ε · t` after `n` internal steps:
+/// below 1.2e-7 relative even at the 10⁹ steps a run may take (`teleop_sim::grid`), while a
+/// forged time is off by far more.
+pub const SITE_TIME_TOLERANCE: f64 = 1e-6;
+
+/// Reads a payload written by [`encode`] for `table`, validating every value and comparing
+/// the site's start time and time with `layer`'s (the same FMU state's life cycle and times).
 pub fn decode<const N: usize>(
     table: &Table,
     bytes: &[u8],
+    layer: &LayerState,
 ) -> Result<SiteState<Dynamics<N>, N>, String> {
     let expected = payload_len(table);
     if bytes.len() != expected {
@@ -137,6 +147,13 @@ pub fn decode<const N: usize>(
         command.tau[i] = r.finite("tau")?;
     }
     let start_time = r.finite("start time")?;
+    // Both copies come from the same fmi2SetupExperiment.
+    if start_time.to_bits() != layer.start_time.to_bits() {
+        return Err(format!(
+            "FMU state: the site's start time {start_time} differs from the FMU's start time {}",
+            layer.start_time
+        ));
+    }
     let [flag] = r.take();
     if flag > 1 {
         return Err(format!(
@@ -154,6 +171,14 @@ pub fn decode<const N: usize>(
         if next_step <= 0.0 {
             return Err(format!(
                 "FMU state: step proposal {next_step} is not positive"
+            ));
+        }
+        let tolerance = SITE_TIME_TOLERANCE * layer.time.abs().max(1.0);
+        if !((time - layer.time).abs() <= tolerance) {
+            return Err(format!(
+                "FMU state: the site's time {time} differs from the FMU's time {} by more than \
+                 {tolerance:e}",
+                layer.time
             ));
         }
         Some(Dynamics {

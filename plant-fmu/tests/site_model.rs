@@ -255,6 +255,58 @@ fn state_round_trips_restore_identical_futures() {
     check::<SlaveSite3LinkModel>();
 }
 
+/// The layer's time and start time in a serialized state must agree with the site's own.
+/// Was: a state whose layer time was patched (CRC recomputed) restored the site 0.95 s
+/// behind the FMU's time.
+#[test]
+fn a_state_whose_site_time_disagrees_with_the_layer_is_refused() {
+    fn check<M: Model>() {
+        let mut fmu = instance::<M>();
+        init(&mut fmu);
+        for _ in 0..50 {
+            let t = fmu.time();
+            assert_eq!(fmu.do_step(t, 1e-3, false), Status::Ok);
+        }
+        let mut h = None;
+        assert_eq!(fmu.get_fmu_state(&mut h), Status::Ok);
+        assert_eq!(fmu.serialize_fmu_state(h.unwrap(), usize::MAX), Status::Ok);
+        let good = fmu.serialized().to_vec();
+        // Magic 8, version 2, GUID length 1, the GUID, payload length 4; then the life
+        // cycle (1), the time (8), the start time (8).
+        let payload = 11 + usize::from(good[10]) + 4;
+        let patched = |offset: usize, v: f64| {
+            let mut b = good.clone();
+            let at = payload + offset;
+            b[at..at + 8].copy_from_slice(&v.to_bits().to_le_bytes());
+            let n = b.len() - 4;
+            let crc = fmi2_export::fmu_state::crc32(&b[..n]);
+            b[n..].copy_from_slice(&crc.to_le_bytes());
+            b
+        };
+        let mut other = instance::<M>();
+        for (bytes, needle) in [
+            (patched(1, 1.0), "differs from the FMU's time 1 by"),
+            (patched(9, -1.0), "the site's start time 0 differs"),
+        ] {
+            let mut d = None;
+            assert_eq!(other.deserialize_fmu_state(&bytes, &mut d), Status::Error);
+            let m = other.take_messages();
+            assert!(m.iter().any(|m| m.text.contains(needle)), "{needle}: {m:?}");
+            assert_eq!(other.reset(), Status::Ok);
+        }
+        // Within the round-off tolerance of the site's summed steps: accepted.
+        let mut d = None;
+        assert_eq!(
+            other.deserialize_fmu_state(&patched(1, fmu.time() + 1e-12), &mut d),
+            Status::Ok
+        );
+    }
+    check::<MasterSiteModel>();
+    check::<SlaveSiteModel>();
+    check::<MasterSite3LinkModel>();
+    check::<SlaveSite3LinkModel>();
+}
+
 /// `∂(xdd, force)/∂(f, tau)` against central differences of fmi2GetReal after fmi2SetReal:
 /// the outputs are affine in the inputs, so the difference quotient is exact up to
 /// round-off of outputs of order 10 with a step of 1 (1e-9 is ~1e5 ulps of slack).

@@ -406,7 +406,11 @@ impl Model for Accumulator {
         out.extend_from_slice(s.label.as_bytes());
     }
 
-    fn decode_state(b: &[u8]) -> Result<Self::State, ModelError> {
+    fn decode_state(
+        b: &[u8],
+        _: &fmi2_export::fmu_state::LayerState,
+        _: &mut Log,
+    ) -> Result<Self::State, ModelError> {
         if b.len() < 35 {
             return Err(ModelError::new(format!(
                 "payload of {} bytes, at least 35",
