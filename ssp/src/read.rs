@@ -6,6 +6,13 @@
 //! system of FMUs cannot run is refused naming it: nested systems, a component that is not an
 //! FMU, a parameter mapping, connection transformations, parameter types other than
 //! Real/Integer/Boolean/String.
+//!
+//! **Limits.** A package is read into memory, so its size is bounded before anything is
+//! inflated: the archive file ([`MAX_ARCHIVE_BYTES`]), its entries ([`MAX_ENTRIES`]), their
+//! inflated bytes in all ([`MAX_UNPACKED_BYTES`], counted while inflating: a zip bomb stops at
+//! the limit whatever sizes its headers claim), each XML document ([`MAX_XML_BYTES`]), its
+//! elements ([`MAX_XML_ELEMENTS`]) and their nesting ([`MAX_XML_DEPTH`]; the parser keeps an
+//! explicit stack, so depth costs no recursion). Every refusal names the limit.
 
 use crate::SspError;
 use crate::model::{
@@ -18,6 +25,19 @@ use quick_xml::name::ResolveResult;
 use std::collections::HashMap;
 use std::io::Read as _;
 use std::path::Path;
+
+/// The largest `.ssp` file read (three FMUs of this project are a few MB each).
+pub const MAX_ARCHIVE_BYTES: u64 = 1 << 30;
+/// The most entries (files and directories) an archive may hold.
+pub const MAX_ENTRIES: usize = 4096;
+/// The most bytes the entries may inflate to, in all.
+pub const MAX_UNPACKED_BYTES: u64 = 1 << 30;
+/// The largest `SystemStructure.ssd` or `.ssv` document read.
+pub const MAX_XML_BYTES: usize = 4 << 20;
+/// The most elements one XML document may hold (this project's `.ssd` has a few hundred).
+pub const MAX_XML_ELEMENTS: usize = 100_000;
+/// The deepest element nesting of an XML document (SSP 1.0 documents nest about 8 deep).
+pub const MAX_XML_DEPTH: usize = 64;
 
 /// An element of the document: namespace, local name, attributes, children.
 #[derive(Debug, Clone, PartialEq)]
@@ -76,12 +96,20 @@ fn element(
     })
 }
 
-/// Parses an XML document into its root element.
+/// Parses an XML document into its root element, within [`MAX_XML_BYTES`],
+/// [`MAX_XML_ELEMENTS`] and [`MAX_XML_DEPTH`].
 fn parse(text: &str, what: &str) -> Result<Node, SspError> {
     let bad = |e: String| SspError::Invalid(format!("{what}: {e}"));
+    if text.len() > MAX_XML_BYTES {
+        return Err(bad(format!(
+            "{} bytes, more than the {MAX_XML_BYTES} an SSP document may have",
+            text.len()
+        )));
+    }
     let mut reader = quick_xml::NsReader::from_str(text);
     let mut stack: Vec<Node> = Vec::new();
     let mut root = None;
+    let mut elements = 0usize;
     loop {
         let (resolved, event) = reader
             .read_resolved_event()
@@ -93,8 +121,27 @@ fn parse(text: &str, what: &str) -> Result<Node, SspError> {
             }
             _ => String::new(),
         };
+        if matches!(event, Event::Start(_) | Event::Empty(_)) {
+            elements += 1;
+            if elements > MAX_XML_ELEMENTS {
+                return Err(bad(format!(
+                    "more than the {MAX_XML_ELEMENTS} elements an SSP document may have"
+                )));
+            }
+            if root.is_some() {
+                return Err(bad("a second root element".into()));
+            }
+        }
         match event {
-            Event::Start(e) => stack.push(element(&e, ns, what)?),
+            Event::Start(e) => {
+                if stack.len() >= MAX_XML_DEPTH {
+                    return Err(bad(format!(
+                        "elements nested deeper than the {MAX_XML_DEPTH} levels an SSP \
+                         document may have"
+                    )));
+                }
+                stack.push(element(&e, ns, what)?)
+            }
             Event::Empty(e) => {
                 let node = element(&e, ns, what)?;
                 close(&mut stack, &mut root, node);
@@ -129,6 +176,19 @@ fn number<T: std::str::FromStr>(node: &Node, key: &str, what: &str) -> Result<T,
         .map_err(|_| SspError::Invalid(format!("{what}: {key} = {text:?} is not a number")))
 }
 
+/// A finite real (`xs:double` also spells infinities and NaN, which no FMU input or time of
+/// this system accepts: refused here, naming the attribute).
+fn real(node: &Node, key: &str, what: &str) -> Result<f64, SspError> {
+    let v: f64 = number(node, key, what)?;
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(SspError::Invalid(format!(
+            "{what}: {key} = {v} is not finite"
+        )))
+    }
+}
+
 /// A parameter set from an `ssv:ParameterSet` element.
 fn parameter_set(node: &Node, what: &str) -> Result<ParameterSet, SspError> {
     if !node.is(NS_SSV, "ParameterSet") {
@@ -150,7 +210,7 @@ fn parameter_set(node: &Node, what: &str) -> Result<ParameterSet, SspError> {
                 })?;
             let at = format!("{what}: parameter {name}");
             let value = match v.name.as_str() {
-                "Real" => ParameterValue::Real(number(v, "value", &at)?),
+                "Real" => ParameterValue::Real(real(v, "value", &at)?),
                 "Integer" => ParameterValue::Integer(number(v, "value", &at)?),
                 "Boolean" => ParameterValue::Boolean(match v.attr("value")?.trim() {
                     "true" | "1" => true,
@@ -178,26 +238,57 @@ fn parameter_set(node: &Node, what: &str) -> Result<ParameterSet, SspError> {
     })
 }
 
-/// The files of an `.ssp` archive by name.
-fn entries(path: &Path) -> Result<HashMap<String, Vec<u8>>, SspError> {
-    let io = |source| SspError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
-    let file = std::fs::File::open(path).map_err(io)?;
-    let mut zip = zip::ZipArchive::new(file)
-        .map_err(|e| SspError::Invalid(format!("{}: not an SSP archive: {e}", path.display())))?;
+/// The archive limits [`entries`] applies (tests use small ones).
+struct ArchiveLimits {
+    entries: usize,
+    unpacked: u64,
+}
+
+const LIMITS: ArchiveLimits = ArchiveLimits {
+    entries: MAX_ENTRIES,
+    unpacked: MAX_UNPACKED_BYTES,
+};
+
+/// The files of an `.ssp` archive by name, within `limits` ([`MAX_ENTRIES`] and
+/// [`MAX_UNPACKED_BYTES`]); `what` names the archive in errors.
+fn entries(
+    archive: impl std::io::Read + std::io::Seek,
+    what: &str,
+    limits: &ArchiveLimits,
+) -> Result<HashMap<String, Vec<u8>>, SspError> {
+    let bad = |e: String| SspError::Invalid(format!("{what}: {e}"));
+    let mut zip =
+        zip::ZipArchive::new(archive).map_err(|e| bad(format!("not an SSP archive: {e}")))?;
+    if zip.len() > limits.entries {
+        return Err(bad(format!(
+            "{} entries, more than the {} an SSP archive may have",
+            zip.len(),
+            limits.entries
+        )));
+    }
     let mut out = HashMap::new();
+    let mut left = limits.unpacked;
     for i in 0..zip.len() {
-        let mut f = zip
-            .by_index(i)
-            .map_err(|e| SspError::Invalid(format!("{}: {e}", path.display())))?;
+        let f = zip.by_index(i).map_err(|e| bad(e.to_string()))?;
         if f.is_dir() {
             continue;
         }
+        let name = f.name().to_owned();
+        // Counted while inflating: the sizes in the headers may lie.
         let mut bytes = Vec::new();
-        f.read_to_end(&mut bytes).map_err(io)?;
-        out.insert(f.name().to_owned(), bytes);
+        f.take(left + 1)
+            .read_to_end(&mut bytes)
+            .map_err(|e| bad(format!("{name}: {e}")))?;
+        left = left.checked_sub(bytes.len() as u64).ok_or_else(|| {
+            bad(format!(
+                "its entries inflate to more than the {} bytes an SSP archive may hold (at \
+                 {name})",
+                limits.unpacked
+            ))
+        })?;
+        if out.insert(name.clone(), bytes).is_some() {
+            return Err(bad(format!("{name} is in the archive twice")));
+        }
     }
     Ok(out)
 }
@@ -211,13 +302,39 @@ pub struct Package {
 }
 
 impl Package {
-    /// Reads the `.ssp` archive at `path`.
+    /// Reads the `.ssp` archive at `path` (at most [`MAX_ARCHIVE_BYTES`]).
     pub fn open(path: &Path) -> Result<Self, SspError> {
-        let files = entries(path)?;
+        let io = |source| SspError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
+        let file = std::fs::File::open(path).map_err(io)?;
+        let size = file.metadata().map_err(io)?.len();
+        if size > MAX_ARCHIVE_BYTES {
+            return Err(SspError::Invalid(format!(
+                "{}: {size} bytes, more than the {MAX_ARCHIVE_BYTES} an SSP archive may have",
+                path.display()
+            )));
+        }
+        Self::read(std::io::BufReader::new(file), &path.display().to_string())
+    }
+
+    /// Reads an `.ssp` archive from memory.
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self, SspError> {
+        if bytes.len() as u64 > MAX_ARCHIVE_BYTES {
+            return Err(SspError::Invalid(format!(
+                "{} bytes, more than the {MAX_ARCHIVE_BYTES} an SSP archive may have",
+                bytes.len()
+            )));
+        }
+        Self::read(std::io::Cursor::new(bytes), "the SSP archive")
+    }
+
+    fn read(archive: impl std::io::Read + std::io::Seek, what: &str) -> Result<Self, SspError> {
+        let files = entries(archive, what, &LIMITS)?;
         let ssd = files.get("SystemStructure.ssd").ok_or_else(|| {
             SspError::Invalid(format!(
-                "{}: no SystemStructure.ssd at the archive's root",
-                path.display()
+                "{what}: no SystemStructure.ssd at the archive's root"
             ))
         })?;
         let text = std::str::from_utf8(ssd)
@@ -314,11 +431,11 @@ pub fn structure(
         Some(e) => {
             let what = "DefaultExperiment";
             let start_time = if e.attrs.contains_key("startTime") {
-                number(e, "startTime", what)?
+                real(e, "startTime", what)?
             } else {
                 0.0
             };
-            let stop_time = number(e, "stopTime", what)?;
+            let stop_time = real(e, "stopTime", what)?;
             let step = e
                 .child(NS_SSD, "Annotations")
                 .into_iter()
@@ -336,7 +453,7 @@ pub fn structure(
             Some(DefaultExperiment {
                 start_time,
                 stop_time,
-                step_size: number(step, "baseStepSize", what)?,
+                step_size: real(step, "baseStepSize", what)?,
             })
         }
     };
@@ -441,4 +558,103 @@ fn component(
         connectors,
         parameters: sets.pop(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::Write as _;
+
+    /// A zip of `(name, bytes)` entries, deflated.
+    fn zip_of(files: &[(&str, Vec<u8>)]) -> Vec<u8> {
+        let mut out = std::io::Cursor::new(Vec::new());
+        let mut z = zip::ZipWriter::new(&mut out);
+        let o = zip::write::SimpleFileOptions::default()
+            .compression_method(zip::CompressionMethod::Deflated);
+        for (name, bytes) in files {
+            z.start_file(*name, o).unwrap();
+            z.write_all(bytes).unwrap();
+        }
+        z.finish().unwrap();
+        out.into_inner()
+    }
+
+    fn refused(bytes: &[u8], limits: &ArchiveLimits) -> String {
+        entries(std::io::Cursor::new(bytes), "t.ssp", limits)
+            .unwrap_err()
+            .to_string()
+    }
+
+    #[test]
+    fn a_zip_bomb_stops_at_the_unpacked_limit() {
+        // 64 KiB of zeros deflate to ~100 bytes: over a 60,000-byte limit while inflating.
+        let bomb = zip_of(&[("resources/a.fmu", vec![0; 1 << 16])]);
+        assert!(bomb.len() < 1000);
+        let small = ArchiveLimits {
+            entries: 10,
+            unpacked: 60_000,
+        };
+        let e = refused(&bomb, &small);
+        assert!(
+            e.contains("more than the 60000 bytes") && e.contains("a.fmu"),
+            "{e}"
+        );
+        // In all, not per entry: two entries of 40,000 bytes.
+        let two = zip_of(&[("a", vec![1; 40_000]), ("b", vec![2; 40_000])]);
+        assert!(refused(&two, &small).contains("(at b)"));
+        let one = zip_of(&[("a", vec![1; 60_000])]);
+        assert_eq!(
+            entries(std::io::Cursor::new(one), "t.ssp", &small).unwrap()["a"].len(),
+            60_000
+        );
+    }
+
+    #[test]
+    fn too_many_entries_and_duplicates_are_refused() {
+        let files: Vec<(String, Vec<u8>)> = (0..11).map(|i| (format!("f{i}"), vec![])).collect();
+        let files: Vec<(&str, Vec<u8>)> =
+            files.iter().map(|(n, b)| (n.as_str(), b.clone())).collect();
+        let small = ArchiveLimits {
+            entries: 10,
+            unpacked: 1000,
+        };
+        assert!(refused(&zip_of(&files), &small).contains("11 entries, more than the 10"));
+    }
+
+    #[test]
+    fn deep_nesting_is_refused_without_recursion() {
+        // Was: a stack overflow (abort) dropping the nested nodes.
+        let n = 200_000;
+        let text = format!("{}{}", "<a>".repeat(n), "</a>".repeat(n));
+        let e = parse(&text, "SystemStructure.ssd").unwrap_err().to_string();
+        assert!(e.contains("deeper than the 64 levels"), "{e}");
+        let ok = format!("{}{}", "<a>".repeat(64), "</a>".repeat(64));
+        parse(&ok, "x").unwrap();
+        let deeper = format!("{}{}", "<a>".repeat(65), "</a>".repeat(65));
+        assert!(parse(&deeper, "x").is_err());
+    }
+
+    #[test]
+    fn large_documents_are_refused_naming_the_limit() {
+        let big = format!("<a>{}</a>", " ".repeat(MAX_XML_BYTES));
+        assert!(
+            parse(&big, "x")
+                .unwrap_err()
+                .to_string()
+                .contains("4194304")
+        );
+        let many = format!("<a>{}</a>", "<b/>".repeat(MAX_XML_ELEMENTS));
+        assert!(
+            parse(&many, "x")
+                .unwrap_err()
+                .to_string()
+                .contains("more than the 100000 elements")
+        );
+        assert!(
+            parse("<a/><b/>", "x")
+                .unwrap_err()
+                .to_string()
+                .contains("second root")
+        );
+    }
 }
