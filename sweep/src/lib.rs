@@ -9,6 +9,7 @@
 //! - [`spec`]: the sweep file, its validation (errors name the key) and the runs' scenarios;
 //! - [`sample`]: the counter-based random numbers and the distributions;
 //! - [`outcome`]: one run simulated and classified (stable / diverged / singular), its metrics;
+//! - [`row`]: one row of `runs.csv`, written from a run's result and verified when read back;
 //! - [`journal`]: `runs.csv` and the append-only journal that makes a sweep resumable;
 //! - [`execute`]: all pending runs on every core (rayon), with a progress callback;
 //! - [`report`]: `summary.md` (failure rates, quantiles, theorem prediction) and [`figures`].
@@ -19,6 +20,7 @@ pub mod figures;
 pub mod journal;
 pub mod outcome;
 pub mod report;
+pub mod row;
 pub mod sample;
 pub mod spec;
 

@@ -4,7 +4,9 @@
 //!   (post-settling means `t ≥ summary.settle_time` of the scenario);
 //! - **diverged**: a signal became non-finite or exceeded the divergence limit, or the plant
 //!   or controller failed for another reason than a singular pose (time and cause recorded);
-//! - **singular**: an arm (true or nominal model) reached a kinematic singularity.
+//! - **singular**: an arm (true or nominal model) reached a kinematic singularity;
+//! - **panicked**: the run hit an internal error (a panic, with its message): recorded like
+//!   any outcome, so the sweep goes on and a resumed sweep does not run it again.
 //!
 //! A stable run is **converged** when its post-settling `max ‖Δx‖` and `max ‖Δf‖` are below the
 //! sweep's criteria. The theorem conditions (Theorems 1–2 for the run's gains) *predict*
@@ -38,6 +40,11 @@ pub enum Outcome {
         time: f64,
         /// The error.
         cause: String,
+    },
+    /// The simulation panicked (an internal error).
+    Panicked {
+        /// The panic's message.
+        message: String,
     },
 }
 
@@ -178,6 +185,25 @@ pub fn metrics(traj: &Trajectory, settle: f64) -> Metrics {
 /// Runs `s` and classifies it.
 pub fn run_one(s: &Scenario, criteria: &Criteria) -> Result<RunResult, SimError> {
     classify(s, simulate(s), criteria)
+}
+
+/// The result of a run whose simulation panicked with `payload`: the theorem columns are
+/// still those of its gains (or absent if their evaluation panics too).
+pub fn panicked(s: &Scenario, payload: &(dyn std::any::Any + Send)) -> RunResult {
+    let message = payload
+        .downcast_ref::<&str>()
+        .map(|m| (*m).to_owned())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "a panic without a message".to_owned());
+    let report = std::panic::catch_unwind(|| TheoremReport::new(&s.controller.gains)).ok();
+    RunResult {
+        outcome: Outcome::Panicked {
+            message: format!("internal error (panic): {message}"),
+        },
+        theorem_holds: report.as_ref().is_some_and(|r| r.all_hold()),
+        rate_bound: report.and_then(|r| r.rate_bound),
+        converged: false,
+    }
 }
 
 #[cfg(test)]

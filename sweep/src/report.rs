@@ -8,7 +8,8 @@
 //! "converged".
 
 use crate::SweepError;
-use crate::journal::{RUNS, split};
+use crate::journal::RUNS;
+use crate::row::split;
 use crate::spec::{Distribution, Sweep};
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
@@ -26,8 +27,11 @@ impl Table {
     /// Parses CSV text as written by [`crate::journal`].
     pub fn parse(text: &str) -> Result<Self, String> {
         let mut lines = text.lines();
-        let header = split(lines.next().ok_or("empty table")?);
-        let rows: Vec<Vec<String>> = lines.map(split).collect();
+        let header = split(lines.next().ok_or("empty table")?)?;
+        let rows: Vec<Vec<String>> = lines
+            .enumerate()
+            .map(|(i, l)| split(l).map_err(|e| format!("row {}: {e}", i + 1)))
+            .collect::<Result<_, _>>()?;
         if let Some((i, r)) = rows
             .iter()
             .enumerate()
@@ -114,6 +118,7 @@ pub fn markdown(sweep: &Sweep, t: &Table) -> String {
         .collect();
     let count = |o: &str| outcome.iter().filter(|x| **x == o).count();
     let (stable, diverged, singular) = (count("stable"), count("diverged"), count("singular"));
+    let panicked = count("panicked");
     let conv = converged.iter().filter(|c| **c).count();
     let b = &sweep.base_scenario.file;
     let mut out = format!("# Sweep `{}`\n\n", sweep.file.name);
@@ -167,13 +172,23 @@ pub fn markdown(sweep: &Sweep, t: &Table) -> String {
         out,
         "\n## Outcomes\n\n| outcome | runs | share |\n|---|---:|---:|\n\
          | stable | {stable} | {} |\n| diverged | {diverged} | {} |\n| singular | {singular} | {} |\n\
-         | **failed** (diverged or singular) | {} | {} |\n| converged | {conv} | {} |\n\
+         {}| **failed** (diverged or singular{}) | {} | {} |\n| converged | {conv} | {} |\n\
          | stable, not converged | {} | {} |\n",
         pct(stable, n),
         pct(diverged, n),
         pct(singular, n),
-        diverged + singular,
-        pct(diverged + singular, n),
+        // Only when it happened: the reports of sweeps without internal errors stay as they were.
+        if panicked > 0 {
+            format!(
+                "| panicked (internal error) | {panicked} | {} |\n",
+                pct(panicked, n)
+            )
+        } else {
+            String::new()
+        },
+        if panicked > 0 { " or panicked" } else { "" },
+        diverged + singular + panicked,
+        pct(diverged + singular + panicked, n),
         pct(conv, n),
         stable - conv.min(stable),
         pct(stable - conv.min(stable), n),

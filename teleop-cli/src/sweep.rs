@@ -46,6 +46,15 @@ pub fn run(path: &Path, out: &Path) -> Result<String, CliError> {
             out_files.resumed
         ));
     }
+    if !out_files.discarded.is_empty() {
+        msg.push_str(&format!(
+            "\n{} journal line(s) not trusted, their runs were run again:",
+            out_files.discarded.len()
+        ));
+        for d in out_files.discarded.iter().take(10) {
+            msg.push_str(&format!("\n  {d}"));
+        }
+    }
     let names: Vec<String> = std::iter::once(&out_files.runs)
         .chain(std::iter::once(&out_files.summary))
         .chain(&out_files.figures)

@@ -21,8 +21,8 @@ use teleop_core::TheoremReport;
 use teleop_sim::record::COLUMNS;
 use teleop_sim::scenario::{ControllerKind, ScenarioFile};
 use teleop_sim::summary::Summary;
-use teleop_sweep::journal;
 use teleop_sweep::spec::{Sweep, SweepFile};
+use teleop_sweep::{journal, row};
 
 create_exception!(
     _native,
@@ -98,21 +98,15 @@ impl SweepSpec {
     /// Loads a sweep file (its base scenario resolved relative to it).
     #[staticmethod]
     fn load(path: PathBuf) -> PyResult<Self> {
-        let text = std::fs::read_to_string(&path)
-            .map_err(|e| PyOSError::new_err(format!("cannot read {}: {e}", path.display())))?;
+        let text = teleop_sim::text_file::read(&path).map_err(PyOSError::new_err)?;
         let file: SweepFile =
             toml::from_str(&text).map_err(|e| value_error(format!("{}: {e}", path.display())))?;
         let base_path = path
             .parent()
             .unwrap_or(std::path::Path::new("."))
             .join(&file.base);
-        let base_text = std::fs::read_to_string(&base_path).map_err(|e| {
-            value_error(format!(
-                "{}: base: cannot read {}: {e}",
-                path.display(),
-                base_path.display()
-            ))
-        })?;
+        let base_text = teleop_sim::text_file::read(&base_path)
+            .map_err(|e| value_error(format!("{}: base: {e}", path.display())))?;
         Self::from_texts(&text, &base_text)
             .map_err(|e| value_error(format!("{}: {e}", path.display())))
     }
@@ -162,7 +156,7 @@ impl SweepSpec {
     /// The `runs.csv` header.
     #[getter]
     fn header(&self) -> String {
-        journal::header(&self.sweep)
+        row::header(&self.sweep)
     }
 
     /// Builds every run's scenario (ValueError naming the run and the values if one is bad).
@@ -220,20 +214,23 @@ impl Journal {
         Ok((0..self.sweep.runs()).filter(|r| !j.contains(*r)).collect())
     }
 
-    /// Appends a finished run's row.
+    /// Journal lines dropped on opening (not trusted: their runs are pending again), each
+    /// with its line number and the reason.
+    fn discarded(&self) -> PyResult<Vec<String>> {
+        Ok(self.open()?.discarded().to_vec())
+    }
+
+    /// Appends a finished run's row (ValueError if it is not the row this sweep writes for
+    /// run `run`, OSError if the file cannot be written).
     fn record(&mut self, run: usize, row: &str) -> PyResult<()> {
-        let fields = journal::split(row);
-        if fields.first().and_then(|f| f.parse::<usize>().ok()) != Some(run) {
-            return Err(value_error(format!(
-                "row does not start with run {run}: {row}"
-            )));
-        }
         let j = self
             .journal
             .as_mut()
             .ok_or_else(|| value_error("the journal is finished"))?;
-        j.record(run, row)
-            .map_err(|e| PyOSError::new_err(e.to_string()))
+        j.record(run, row).map_err(|e| match e {
+            journal::JournalError::Row { .. } => value_error(e),
+            _ => PyOSError::new_err(e.to_string()),
+        })
     }
 
     /// Writes `runs.csv` (all runs needed), `summary.md` and the figures; removes the journal.
@@ -245,7 +242,7 @@ impl Journal {
             .ok_or_else(|| value_error("the journal is finished"))?;
         let (dir, sweep) = (&self.dir, &self.sweep);
         py.detach(|| {
-            let runs = j.finish(dir, sweep).map_err(|e| e.to_string())?;
+            let runs = j.finish().map_err(|e| e.to_string())?;
             let (summary, figures) =
                 teleop_sweep::report::write(dir, sweep).map_err(|e| e.to_string())?;
             let mut out = vec![runs, summary];

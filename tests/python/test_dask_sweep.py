@@ -90,3 +90,48 @@ def test_dask_sweep_reports_a_bad_file_naming_the_key(tmp_path):
     )
     assert o.returncode == 1
     assert "parameter[1].key (hand.stifness)" in o.stderr, o.stderr
+
+
+def test_a_dask_sweep_whose_worker_is_killed_mid_run_gives_the_same_runs_csv(tmp_path):
+    """SIGKILL one of two worker processes while it computes; Dask's nanny restarts it and the
+    scheduler runs its tasks again: nothing is lost or doubled, `runs.csv` is the CLI's."""
+    import signal
+    import threading
+
+    from distributed import Client, LocalCluster
+
+    from teleop import sweep as runner
+
+    sweep = tmp_path / "kill.toml"
+    sweep.write_text(SWEEP.format(base=ROOT / "scenarios" / "paper.toml"))
+    cli, dask = tmp_path / "cli", tmp_path / "dask"
+    o = subprocess.run(
+        [str(teleop_binary()), "sweep", str(sweep), "--out", str(cli)], capture_output=True, text=True
+    )
+    assert o.returncode == 0, o.stderr
+    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+    client = Client(cluster)
+    killed = []
+
+    def kill_a_worker_once_busy():
+        # The first worker seen computing a task (one run per task, batch = 1) is killed.
+        for _ in range(6000):
+            busy = [w for w, tasks in client.processing().items() if tasks]
+            if busy:
+                pid = client.run(os.getpid, workers=[busy[0]])[busy[0]]
+                os.kill(pid, signal.SIGKILL)
+                killed.append(pid)
+                return
+            threading.Event().wait(0.01)
+
+    killer = threading.Thread(target=kill_a_worker_once_busy)
+    killer.start()
+    try:
+        files = runner.run_sweep(str(sweep), str(dask), scheduler=cluster.scheduler_address, batch=1, progress=False)
+    finally:
+        killer.join()
+        client.close()
+        cluster.close()
+    assert killed, "no worker was seen busy"
+    assert (dask / "runs.csv").read_text() == (cli / "runs.csv").read_text()
+    assert str(dask / "runs.csv") in files

@@ -88,6 +88,9 @@ def run_sweep(
     spec = SweepSpec.load(path)
     spec.check()
     journal = Journal(spec, out)
+    for line in journal.discarded():
+        # Unverified journal lines (a torn or edited row): their runs are pending again.
+        print(f"teleop.sweep: {out}/runs.journal {line}: not trusted, run again", file=sys.stderr)
     pending = journal.pending()
     total = spec.runs
     bar = Progress(total, total - len(pending), spec.name) if progress else None
