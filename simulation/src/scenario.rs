@@ -1459,12 +1459,19 @@ pub fn loop_inertia<const N: usize, A: CartesianArm<N>>(
     }))
 }
 
-/// The smallest real part among the eigenvalues of [`loop_inertia`].
+/// The smallest real part among the eigenvalues of [`loop_inertia`]; NaN if they cannot be
+/// computed (a non-finite entry, or no convergence in 10,000 QR sweeps): nalgebra's plain
+/// `complex_eigenvalues` iterates without end on a matrix holding a NaN.
 pub fn loop_inertia_margin(e: &nalgebra::DMatrix<f64>) -> f64 {
-    e.complex_eigenvalues()
-        .iter()
-        .map(|z| z.re)
-        .fold(f64::INFINITY, f64::min)
+    if !e.iter().all(|x| x.is_finite()) {
+        return f64::NAN;
+    }
+    nalgebra::linalg::Schur::try_new(e.clone(), f64::EPSILON, 10_000).map_or(f64::NAN, |s| {
+        s.complex_eigenvalues()
+            .iter()
+            .map(|z| z.re)
+            .fold(f64::INFINITY, f64::min)
+    })
 }
 
 impl ThreeLinkScenario {
@@ -1696,6 +1703,14 @@ impl LinkScenarioFile {
             .initial_loop_inertia()
             .map_err(|err| bad("master.initial_q_deg", err.to_string()))?;
         let margin = loop_inertia_margin(&e);
+        if margin.is_nan() {
+            return Err(bad(
+                "master.nominal",
+                "the loop inertia E of the nominal and true arms at the initial poses has no \
+                 computable eigenvalues (an entry is not finite: masses, lengths or inertias \
+                 out of any physical range)",
+            ));
+        }
         if margin <= 0.0 {
             return Err(bad(
                 "master.nominal",
@@ -1719,6 +1734,21 @@ mod tests {
     use super::*;
 
     const PAPER: &str = include_str!("../../scenarios/paper.toml");
+
+    #[test]
+    fn a_loop_inertia_that_is_not_finite_has_no_margin_instead_of_hanging() {
+        // Was: nalgebra's complex_eigenvalues iterated without end on a NaN (a mutated
+        // three-link scenario of the reader fuzzer hung in validation).
+        let mut e = nalgebra::DMatrix::<f64>::identity(6, 6);
+        e[(2, 3)] = f64::NAN;
+        assert!(loop_inertia_margin(&e).is_nan());
+        e[(2, 3)] = f64::INFINITY;
+        assert!(loop_inertia_margin(&e).is_nan());
+        // A finite matrix keeps its margin: the identity's eigenvalues are all 1 (the Schur
+        // form of a diagonal matrix is itself, so the value is exact).
+        let margin = loop_inertia_margin(&nalgebra::DMatrix::identity(6, 6));
+        assert_eq!(margin, 1.0);
+    }
 
     #[test]
     fn paper_scenario_parses_with_the_papers_numbers() {

@@ -65,7 +65,7 @@ impl Node {
         self.attrs
             .get(key)
             .map(String::as_str)
-            .ok_or_else(|| SspError::Invalid(format!("<{}> has no {key} attribute", self.name)))
+            .ok_or_else(|| SspError::Invalid(format!("<{}> has no `{key}` attribute", self.name)))
     }
 }
 
@@ -413,7 +413,7 @@ pub fn structure(
                 Ok(c.attr(key)
                     .map_err(|_| {
                         SspError::Invalid(format!(
-                            "a connection without {key} (system connectors) is not supported"
+                            "a connection without `{key}` (system connectors) is not supported"
                         ))
                     })?
                     .to_owned())
