@@ -174,7 +174,8 @@ pub fn decode<const N: usize>(
             ));
         }
         let tolerance = SITE_TIME_TOLERANCE * layer.time.abs().max(1.0);
-        if !((time - layer.time).abs() <= tolerance) {
+        let apart = (time - layer.time).abs();
+        if apart.is_nan() || apart > tolerance {
             return Err(format!(
                 "FMU state: the site's time {time} differs from the FMU's time {} by more than \
                  {tolerance:e}",

@@ -100,7 +100,7 @@ pub fn run_size(
                 MAX_STEPS,
             )?;
             let steps = periods * substeps;
-            if !(steps <= MAX_STEPS) {
+            if steps.is_nan() || steps > MAX_STEPS {
                 return Err(GridError {
                     key: "simulation.duration / simulation.step",
                     message: format!(
@@ -114,7 +114,7 @@ pub fn run_size(
     };
     // The first sample is at the start time: one more than the intervals.
     let samples = (duration / output_interval).round() + 1.0;
-    if !(samples <= MAX_SAMPLES) {
+    if samples.is_nan() || samples > MAX_SAMPLES {
         return Err(GridError {
             key: "simulation.duration / simulation.output_interval",
             message: format!(

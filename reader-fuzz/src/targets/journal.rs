@@ -30,7 +30,7 @@ fn made_up(run: usize) -> RunResult {
             max_df_after: 0.25,
             max_observer_error_master: 1.5,
             max_observer_error_slave: 2.5,
-            decay_rate: (run % 8 == 0).then_some(2.153),
+            decay_rate: run.is_multiple_of(8).then_some(2.153),
         }),
         1 => Outcome::Diverged {
             time: 0.125,
@@ -45,10 +45,10 @@ fn made_up(run: usize) -> RunResult {
         },
     };
     RunResult {
-        converged: matches!(outcome, Outcome::Stable(_)) && run % 8 == 0,
+        converged: matches!(outcome, Outcome::Stable(_)) && run.is_multiple_of(8),
         outcome,
-        theorem_holds: run % 3 != 0,
-        rate_bound: (run % 5 != 0).then_some(0.3),
+        theorem_holds: !run.is_multiple_of(3),
+        rate_bound: (!run.is_multiple_of(5)).then_some(0.3),
     }
 }
 
