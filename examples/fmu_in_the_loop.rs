@@ -2,11 +2,12 @@
 //!
 //! Build the FMU first: `cargo xtask package`, then
 //! `cargo run --release -p teleop-examples --example fmu_in_the_loop`.
-use teleop_system::{FmuController, default_fmu_path};
 use teleop_sim::analytic_plant::AnalyticPlant;
 use teleop_sim::closed_loop::{NativeSampled, run_sampled};
+use teleop_sim::family::TwoLink;
 use teleop_sim::run::{native_controller, nominal_models};
 use teleop_sim::scenario::Scenario;
+use teleop_system::{FmuController, default_fmu_path};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/paper.toml");
@@ -22,14 +23,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let fmu = default_fmu_path();
     let mut via_fmu = FmuController::from_scenario(&fmu, &s)?;
     let mut native = NativeSampled::new(native_controller(&s)?);
-    let a = run_sampled(
+    let a = run_sampled::<2, TwoLink, _, _>(
         &mut AnalyticPlant::new(&s.plant)?,
         &mut via_fmu,
         &nominal_models(&s),
         &s.settings,
         &mut |_| {},
     )?;
-    let b = run_sampled(
+    let b = run_sampled::<2, TwoLink, _, _>(
         &mut AnalyticPlant::new(&s.plant)?,
         &mut native,
         &nominal_models(&s),

@@ -2,6 +2,7 @@
 //!
 //! `cargo run --release -p teleop-examples --example rapier_contact`
 use teleop_sim::closed_loop::{NativeSampled, run_sampled};
+use teleop_sim::family::TwoLink;
 use teleop_sim::run::{native_controller, nominal_models};
 use teleop_sim::scenario::Scenario;
 
@@ -13,7 +14,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let s = Scenario::load(path.as_ref())?;
     let mut plant = plant_rapier::RapierPlant::from_scenario(&s)?;
     let mut c = NativeSampled::new(native_controller(&s)?);
-    let t = run_sampled(
+    let t = run_sampled::<2, TwoLink, _, _>(
         &mut plant,
         &mut c,
         &nominal_models(&s),

@@ -6,14 +6,15 @@
 #[path = "fmu_support.rs"]
 mod support;
 
-use teleop_system::FmuController;
-use teleop_system::system::{SiteFmus, SiteParameters, SystemFmus, SystemParts, run_system};
 use teleop_sim::analytic_plant::AnalyticPlant;
 use teleop_sim::closed_loop::{NativeSampled, Trajectory, run_continuous, run_sampled};
 use teleop_sim::cosim::Coupling;
+use teleop_sim::family::TwoLink;
 use teleop_sim::plant::Side;
 use teleop_sim::run::{native_controller, nominal_models};
 use teleop_sim::scenario::Scenario;
+use teleop_system::FmuController;
+use teleop_system::system::{SiteFmus, SiteParameters, SystemFmus, SystemParts, run_system};
 
 const PAPER: &str = include_str!("../scenarios/paper.toml");
 
@@ -37,7 +38,7 @@ fn sampled_paper_with(duration: f64, filter_keys: &str) -> Scenario {
     Scenario::parse(&text).unwrap()
 }
 
-fn max_abs_difference(a: &Trajectory, b: &Trajectory) -> (f64, &'static str) {
+fn max_abs_difference(a: &Trajectory<2>, b: &Trajectory<2>) -> (f64, &'static str) {
     assert_eq!(a.samples.len(), b.samples.len());
     let mut worst = (0.0, "");
     for (x, y) in a.samples.iter().zip(&b.samples) {
@@ -76,7 +77,7 @@ fn sampled_run_matches(s: &Scenario) {
     let s = s.clone();
     let mut plant = AnalyticPlant::new(&s.plant).unwrap();
     let mut native = NativeSampled::new(native_controller(&s).unwrap());
-    let reference = run_sampled(
+    let reference = run_sampled::<2, TwoLink, _, _>(
         &mut plant,
         &mut native,
         &nominal_models(&s),
@@ -86,7 +87,7 @@ fn sampled_run_matches(s: &Scenario) {
     .unwrap();
     let mut plant = AnalyticPlant::new(&s.plant).unwrap();
     let mut fmu = FmuController::from_scenario(fmu_path(), &s).unwrap();
-    let through_fmu = run_sampled(
+    let through_fmu = run_sampled::<2, TwoLink, _, _>(
         &mut plant,
         &mut fmu,
         &nominal_models(&s),
@@ -120,7 +121,7 @@ fn continuous_paper(duration: f64, lines: &str) -> Scenario {
 }
 
 /// Largest end-effector position difference (m) of both arms over the samples.
-fn position_error(a: &Trajectory, b: &Trajectory) -> f64 {
+fn position_error(a: &Trajectory<2>, b: &Trajectory<2>) -> f64 {
     assert_eq!(a.samples.len(), b.samples.len());
     a.samples
         .iter()

@@ -7,16 +7,18 @@
 #[path = "fmu_support.rs"]
 mod support;
 
-use teleop_system::FmuController;
-use teleop_system::components::FmuControllerComponent;
+use teleop_core::TwoLinkArm;
 use teleop_sim::closed_loop::{NativeSampled, Trajectory};
 use teleop_sim::cosim::{
     Component, Components, ControllerFeedthrough, ControllerInputs, CosimSettings, Coupling,
     NativeSite, run,
 };
+use teleop_sim::family::TwoLink;
 use teleop_sim::plant::Side;
 use teleop_sim::run::{native_controller, nominal_models};
 use teleop_sim::scenario::Scenario;
+use teleop_system::FmuController;
+use teleop_system::components::FmuControllerComponent;
 
 const PAPER: &str = include_str!("../scenarios/paper.toml");
 
@@ -28,14 +30,14 @@ fn paper(filters: &str) -> Scenario {
     Scenario::parse(&text).unwrap()
 }
 
-fn cosim<C>(s: &Scenario, controller: &mut C, coupling: Coupling) -> (Trajectory, f64)
+fn cosim<C>(s: &Scenario, controller: &mut C, coupling: Coupling) -> (Trajectory<2>, f64)
 where
-    C: teleop_sim::cosim::ControllerComponent,
+    C: teleop_sim::cosim::ControllerComponent<2, TwoLinkArm>,
 {
     let mut master = NativeSite::new(s.analytic_site(Side::Master).unwrap());
     let mut slave = NativeSite::new(s.analytic_site(Side::Slave).unwrap());
     let h = 1e-3;
-    let r = run(
+    let r = run::<2, TwoLink, _, _, _>(
         Components {
             controller,
             master: &mut master,
@@ -57,12 +59,12 @@ where
     (r.trajectory, r.max_loop_residual)
 }
 
-fn fmu(s: &Scenario) -> FmuControllerComponent {
+fn fmu(s: &Scenario) -> FmuControllerComponent<2> {
     let c = FmuController::from_scenario(support::packaged(), s).unwrap();
     FmuControllerComponent::new(c, 0.0).unwrap()
 }
 
-fn worst(a: &Trajectory, b: &Trajectory) -> f64 {
+fn worst(a: &Trajectory<2>, b: &Trajectory<2>) -> f64 {
     assert_eq!(a.samples.len(), 1001);
     assert_eq!(a.samples.len(), b.samples.len());
     a.samples
@@ -147,13 +149,13 @@ fn the_fmus_feedthrough_is_the_native_controllers() {
         &other.outputs().unwrap().sensors,
     );
     for c in [
-        &mut native as &mut dyn teleop_sim::cosim::ControllerComponent,
+        &mut native as &mut dyn teleop_sim::cosim::ControllerComponent<2, TwoLinkArm>,
         &mut f,
     ] {
         c.set_inputs(&inputs).unwrap();
     }
     let (a, b) = (native.feedthrough().unwrap(), f.feedthrough().unwrap());
-    let (a, b): (ControllerFeedthrough, ControllerFeedthrough) = (a, b);
+    let (a, b): (ControllerFeedthrough<2>, ControllerFeedthrough<2>) = (a, b);
     let (a, b) = (a.matrix(), b.matrix());
     // Entries are O(1..10) (forces per acceleration: masses in kg; per force: gains).
     assert!((a - b).amax() < 1e-12 * a.amax().max(1.0), "{a}\n{b}");
@@ -194,8 +196,10 @@ fn the_three_fmus_in_the_master_equal_the_native_components() {
     // The exact coupling (the loop solved from all three FMUs' directional derivatives: the
     // continuous mode of `teleop run` through FMUs) and the sampled coupling.
     let dir = support::packaged().parent().unwrap().to_path_buf();
-    let fmus =
-        teleop_system::system::SystemFmus::packaged(&dir, teleop_sim::scenario::PlantKind::Analytic);
+    let fmus = teleop_system::system::SystemFmus::packaged(
+        &dir,
+        teleop_sim::scenario::PlantKind::Analytic,
+    );
     for (filters, coupling) in [
         ("", Coupling::Exact),
         (

@@ -10,8 +10,8 @@ mod support;
 use controller_fmu::ArmFamily;
 use controller_fmu::three_link::ThreeLink;
 use controller_fmu::two_link::TwoLink;
-use fmi2_sys::{fmi2DoStepStatus, fmi2LastSuccessfulTime, fmi2ModelExchange};
 use fmi2_import::{Fmu, HostError, Instance, InstanceOptions, Status};
+use fmi2_sys::{fmi2DoStepStatus, fmi2LastSuccessfulTime, fmi2ModelExchange};
 use teleop_core::{
     ControllerConfig, ControllerState, DobController, FilterCutoffs, FilterForm, Gains, Matrix,
     Measurement, PlanarArm, PlanarLink, Switches, TwoLinkArm, TwoLinkParams, Vector,

@@ -10,17 +10,18 @@
 #[path = "fmu_support.rs"]
 mod support;
 
-use teleop_system::controller::planar_parameters;
-use teleop_system::system::{ControllerPart, Parts, SitePart, SystemGrid, run_parts};
 use teleop_core::{
     ControllerConfig, DobController, FilterCutoffs, FilterForm, PlanarArm, Switches,
 };
 use teleop_sim::analytic_site::AnalyticSite;
 use teleop_sim::closed_loop::{Actuation, Trajectory};
 use teleop_sim::cosim::{CosimRun, Coupling};
+use teleop_sim::family::ThreeLink;
 use teleop_sim::integrator::Integrator;
 use teleop_sim::plant::Side;
 use teleop_sim::site::SiteSpec;
+use teleop_system::controller::planar_parameters;
+use teleop_system::system::{ControllerPart, Parts, SitePart, SystemGrid, run_parts};
 
 #[path = "../simulation/tests/support/three_link_arms.rs"]
 mod arms;
@@ -70,7 +71,7 @@ fn run(fmu: bool, coupling: Coupling, grid: &SystemGrid) -> CosimRun<3> {
     } else {
         ControllerPart::Native(DobController::new(config()).unwrap())
     };
-    run_parts::<3, PlanarArm<3>>(
+    run_parts::<3, ThreeLink>(
         Parts {
             controller,
             master: site(Side::Master),

@@ -8,6 +8,7 @@
 
 use teleop_sim::analytic_plant::AnalyticPlant;
 use teleop_sim::closed_loop::{NativeSampled, Trajectory, run_sampled};
+use teleop_sim::family::TwoLink;
 use teleop_sim::plant::Plant;
 use teleop_sim::run::{native_controller, nominal_models};
 use teleop_sim::scenario::Scenario;
@@ -26,12 +27,13 @@ fn sampled(text: &str, plant: &str) -> Scenario {
     Scenario::parse(&t).unwrap()
 }
 
-fn run(s: &Scenario, plant: &mut dyn Plant) -> Trajectory {
+fn run(s: &Scenario, plant: &mut dyn Plant<2>) -> Trajectory<2> {
     let mut c = NativeSampled::new(native_controller(s).unwrap());
-    run_sampled(plant, &mut c, &nominal_models(s), &s.settings, &mut |_| {}).unwrap()
+    run_sampled::<2, TwoLink, _, _>(plant, &mut c, &nominal_models(s), &s.settings, &mut |_| {})
+        .unwrap()
 }
 
-fn both(text: &str) -> (Trajectory, Trajectory) {
+fn both(text: &str) -> (Trajectory<2>, Trajectory<2>) {
     let a = sampled(text, "analytic");
     let r = sampled(text, "rapier");
     let ta = run(&a, &mut AnalyticPlant::new(&a.plant).unwrap());
@@ -42,7 +44,11 @@ fn both(text: &str) -> (Trajectory, Trajectory) {
     (ta, tr)
 }
 
-fn max_after(t: &Trajectory, t0: f64, f: impl Fn(&teleop_sim::closed_loop::Sample) -> f64) -> f64 {
+fn max_after(
+    t: &Trajectory<2>,
+    t0: f64,
+    f: impl Fn(&teleop_sim::closed_loop::Sample<2>) -> f64,
+) -> f64 {
     t.samples
         .iter()
         .filter(|s| s.time >= t0)

@@ -6,14 +6,15 @@
 //! system shares the push as f = (40 − 243·0.1)/(1 + 243/2.1e5) ≈ 15.68 N.
 
 use teleop_sim::closed_loop::{NativeSampled, Sample, Trajectory, run_sampled};
+use teleop_sim::family::TwoLink;
 use teleop_sim::run::{native_controller, nominal_models};
 use teleop_sim::scenario::Scenario;
 
-fn run(text: &str) -> Trajectory {
+fn run(text: &str) -> Trajectory<2> {
     let s = Scenario::parse(text).unwrap();
     let mut plant = plant_rapier::RapierPlant::from_scenario(&s).unwrap();
     let mut c = NativeSampled::new(native_controller(&s).unwrap());
-    run_sampled(
+    run_sampled::<2, TwoLink, _, _>(
         &mut plant,
         &mut c,
         &nominal_models(&s),
@@ -23,7 +24,7 @@ fn run(text: &str) -> Trajectory {
     .unwrap()
 }
 
-fn hold(t: &Trajectory) -> impl Iterator<Item = &Sample> {
+fn hold(t: &Trajectory<2>) -> impl Iterator<Item = &Sample<2>> {
     t.samples.iter().filter(|s| (4.0..=7.0).contains(&s.time))
 }
 

@@ -6,8 +6,9 @@
 
 use teleop_core::TheoremReport;
 use teleop_sim::closed_loop::{NativeSampled, NominalModels, Sample, Trajectory, run_sampled};
+use teleop_sim::family::ThreeLink;
 use teleop_sim::plant::Plant;
-use teleop_sim::scenario::{AnyScenario, Links3, ThreeLinkScenario};
+use teleop_sim::scenario::{AnyScenario, ThreeLinkScenario};
 use teleop_sim::summary::{RunIdentity, Summary};
 
 const SAMPLED: &str = include_str!("../scenarios/three-link-sampled.toml");
@@ -41,14 +42,15 @@ fn run(s: &ThreeLinkScenario) -> Trajectory<3> {
     let mut plant: Box<dyn Plant<3>> = match s.file.simulation.plant {
         teleop_sim::scenario::PlantKind::Analytic => Box::new(s.analytic_plant().unwrap()),
         teleop_sim::scenario::PlantKind::Rapier => Box::new(
-            plant_rapier::RapierPlant::<3, Links3>::new(
+            plant_rapier::RapierPlant::<3, ThreeLink>::new(
                 &s.plant,
                 plant_rapier::RapierSettings::from(&s.file.rapier),
             )
             .unwrap(),
         ),
     };
-    run_sampled(plant.as_mut(), &mut c, &nominal, &s.settings, &mut |_| {}).unwrap()
+    run_sampled::<3, ThreeLink, _, _>(plant.as_mut(), &mut c, &nominal, &s.settings, &mut |_| {})
+        .unwrap()
 }
 
 fn summary(s: &ThreeLinkScenario, t: &Trajectory<3>) -> Summary<3> {

@@ -16,7 +16,7 @@ pub type Controller = ControllerOf<2, TwoLink>;
 
 /// Every parameter of an FMU of family `F` (default: the two-link FMU's).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Parameters<const N: usize = 2, F: ArmFamily<N> = TwoLink> {
+pub struct Parameters<const N: usize, F: ArmFamily<N>> {
     /// Gains of (8)–(10) and (18)–(19).
     pub gains: Gains<N>,
     /// Nominal master model (hatted parameters).

@@ -29,7 +29,7 @@ pub const INPUT_VECTORS: usize = 2 * 6;
 
 /// Everything an FMU state of family `F` holds of the model (default: the two-link FMU's).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Snapshot<const N: usize = 2, F: ArmFamily<N> = TwoLink> {
+pub struct Snapshot<const N: usize, F: ArmFamily<N>> {
     /// Parameters.
     pub params: Parameters<N, F>,
     /// The held inputs in value-reference order, vector by vector (`side × 6 + signal`) and
@@ -259,7 +259,7 @@ impl<const N: usize, F: ArmFamily<N>> Snapshot<N, F> {
 mod tests {
     use super::*;
 
-    fn sample() -> Snapshot {
+    fn sample() -> Snapshot<2, TwoLink> {
         let mut s = Snapshot::zero();
         // Values whose bit patterns a decimal round trip would not preserve.
         s.flat_inputs_mut()[0] = std::f64::consts::PI / 7.0;
@@ -276,7 +276,7 @@ mod tests {
         let s = sample();
         let mut bytes = Vec::new();
         s.encode(&mut bytes);
-        let back = <Snapshot>::decode(&bytes).unwrap();
+        let back = Snapshot::<2, TwoLink>::decode(&bytes).unwrap();
         assert_eq!(back.state.dhat_s[0].to_bits(), s.state.dhat_s[0].to_bits());
         assert_eq!(back.params.gains.kmv[(0, 1)].to_bits(), (-0.0f64).to_bits());
         assert_eq!(back, s);
@@ -315,7 +315,7 @@ mod tests {
         );
         // A two-link payload is refused by length.
         let mut two = Vec::new();
-        <Snapshot>::zero().encode(&mut two);
+        Snapshot::<2, TwoLink>::zero().encode(&mut two);
         assert!(
             Snapshot::<3, ThreeLink>::decode(&two)
                 .unwrap_err()
@@ -336,11 +336,11 @@ mod tests {
         let mut bad = bytes.clone();
         bad[43 * 8] = 2;
         assert_eq!(
-            <Snapshot>::decode(&bad).unwrap_err(),
+            Snapshot::<2, TwoLink>::decode(&bad).unwrap_err(),
             "field observer.enabled holds the invalid byte 2"
         );
         assert!(
-            <Snapshot>::decode(&bytes[1..])
+            Snapshot::<2, TwoLink>::decode(&bytes[1..])
                 .unwrap_err()
                 .contains("has 661 bytes, this FMU's has 662")
         );

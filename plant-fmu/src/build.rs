@@ -4,10 +4,10 @@
 
 use crate::table::{MAX_PROFILE_POINTS, Table, enum_item};
 use nalgebra::Vector2;
-use plant_rapier::{FrictionScheme, RapierArmParameters, RapierSettings, RapierSite};
+use plant_rapier::{FrictionScheme, RapierSettings, RapierSite};
 use teleop_core::{CartesianArm, TwoLinkParams, Vector};
 use teleop_sim::analytic_site::AnalyticSite;
-use teleop_sim::arm_model::ArmParameters;
+use teleop_sim::family::{ArmFamily, TwoLink};
 use teleop_sim::friction::{JointFriction, StribeckFriction};
 use teleop_sim::integrator::Integrator;
 use teleop_sim::interaction::{
@@ -160,7 +160,7 @@ impl Reader<'_> {
 
 /// The two-link site specification the parameters define, or why there is none (naming
 /// the variable).
-pub fn site_spec(table: &Table, values: &ParameterValues) -> Result<SiteSpec, String> {
+pub fn site_spec(table: &Table, values: &ParameterValues) -> Result<SiteSpec<2, TwoLink>, String> {
     site_spec_with(table, values, |r| {
         Ok(TwoLinkParams {
             m1: r.positive("arm.m1")?,
@@ -173,11 +173,11 @@ pub fn site_spec(table: &Table, values: &ParameterValues) -> Result<SiteSpec, St
 
 /// The site specification of an arm with `N` joints whose parameters `arm_params` reads
 /// (the rest, friction per joint, the hand or environment, is the same for every arm).
-pub(crate) fn site_spec_with<const N: usize, P: ArmParameters<N>>(
+pub(crate) fn site_spec_with<const N: usize, F: ArmFamily<N>>(
     table: &Table,
     values: &ParameterValues,
-    arm_params: impl FnOnce(&Reader) -> Result<P, String>,
-) -> Result<SiteSpec<N, P>, String> {
+    arm_params: impl FnOnce(&Reader) -> Result<F::Params, String>,
+) -> Result<SiteSpec<N, F>, String> {
     let r = Reader {
         t: table,
         p: values,
@@ -199,7 +199,7 @@ pub(crate) fn site_spec_with<const N: usize, P: ArmParameters<N>>(
     friction
         .validate()
         .map_err(|m| format!("friction.*: {m}"))?;
-    let arm = ArmSpec {
+    let arm = ArmSpec::<N, F> {
         params,
         payload: r.r("arm.payload"),
         friction,
@@ -289,18 +289,18 @@ pub fn analytic_site(
     table: &Table,
     values: &ParameterValues,
     start_time: f64,
-) -> Result<AnalyticSite, String> {
+) -> Result<AnalyticSite<2, TwoLink>, String> {
     analytic_site_of(table, values, site_spec(table, values)?, start_time)
 }
 
 /// The analytic site of `spec` with the integrator the parameters define, at rest in its
 /// initial pose at `start_time`.
-pub(crate) fn analytic_site_of<const N: usize, P: ArmParameters<N>>(
+pub(crate) fn analytic_site_of<const N: usize, F: ArmFamily<N>>(
     table: &Table,
     values: &ParameterValues,
-    spec: SiteSpec<N, P>,
+    spec: SiteSpec<N, F>,
     start_time: f64,
-) -> Result<AnalyticSite<N, P>, String> {
+) -> Result<AnalyticSite<N, F>, String> {
     if matches!(
         spec.interaction,
         SiteInteraction::Environment(Environment::RigidWall(_))
@@ -354,18 +354,18 @@ pub fn rapier_site(
     table: &Table,
     values: &ParameterValues,
     start_time: f64,
-) -> Result<RapierSite, String> {
+) -> Result<RapierSite<2, TwoLink>, String> {
     rapier_site_of(table, values, site_spec(table, values)?, start_time)
 }
 
 /// The rapier site of `spec` (any arm rapier builds) with the options the parameters define,
 /// at rest in its initial pose at `start_time`.
-pub(crate) fn rapier_site_of<const N: usize, P: RapierArmParameters<N>>(
+pub(crate) fn rapier_site_of<const N: usize, F: ArmFamily<N>>(
     table: &Table,
     values: &ParameterValues,
-    spec: SiteSpec<N, P>,
+    spec: SiteSpec<N, F>,
     start_time: f64,
-) -> Result<RapierSite<N, P>, String> {
+) -> Result<RapierSite<N, F>, String> {
     let (settings, step) = rapier_settings(table, values)?;
     RapierSite::new(&spec, settings, step)
         .map_err(|e| e.to_string())?

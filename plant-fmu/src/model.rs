@@ -27,13 +27,13 @@ use crate::start_values::Backend;
 use crate::table::{Arms, Binding, InputId, OutputId, Table, build, build_for};
 use fmi2_export::{Environment, Experiment, Log, Model, ModelError, Step};
 use modeldesc::ModelDescription;
-use plant_rapier::{RapierArmParameters, RapierSite, RapierSiteState};
+use plant_rapier::{RapierSite, RapierSiteState};
 use std::marker::PhantomData;
 use std::sync::LazyLock;
-use teleop_core::{PlanarLink, TwoLinkParams, Vector};
+use teleop_core::Vector;
 use teleop_sim::analytic_plant::JointState;
 use teleop_sim::analytic_site::AnalyticSite;
-use teleop_sim::arm_model::ArmParameters;
+use teleop_sim::family::{ArmFamily, ThreeLink, TwoLink};
 use teleop_sim::plant::{ContactReport, Side, SideSensors};
 use teleop_sim::site::{Site, SiteCommand, SiteSnapshot, SiteSpec, substep_plan};
 
@@ -56,7 +56,7 @@ pub trait SiteKind: Send + Sync + 'static {
 
 /// What simulates a site FMU of arms with `N` joints: its variable table, how its site is
 /// built from the parameters, and what an FMU state holds of it.
-pub trait SiteBackend<const N: usize = 2>: Send + Sync + 'static {
+pub trait SiteBackend<const N: usize>: Send + Sync + 'static {
     /// Which backend.
     const BACKEND: Backend;
     /// Most internal steps one `fmi2DoStep` takes ([`MAX_SUBSTEPS`],
@@ -98,16 +98,16 @@ pub struct Analytic;
 /// masses (`N = 2`) and three planar links (`N = 3`, [`crate::three_link`]).
 pub trait AnalyticArms<const N: usize> {
     /// The true arm's parameters.
-    type Params: ArmParameters<N, Model: Send + 'static> + Send + Sync + 'static;
+    type Family: ArmFamily<N>;
     /// The table of the analytic FMU of `side`.
     fn table(side: Side) -> &'static Table;
     /// The site specification the parameters define, or why there is none (naming the
     /// variable).
-    fn spec(table: &Table, values: &ParameterValues) -> Result<SiteSpec<N, Self::Params>, String>;
+    fn spec(table: &Table, values: &ParameterValues) -> Result<SiteSpec<N, Self::Family>, String>;
 }
 
 impl AnalyticArms<2> for Analytic {
-    type Params = TwoLinkParams;
+    type Family = TwoLink;
 
     fn table(side: Side) -> &'static Table {
         match side {
@@ -116,13 +116,13 @@ impl AnalyticArms<2> for Analytic {
         }
     }
 
-    fn spec(table: &Table, values: &ParameterValues) -> Result<SiteSpec, String> {
+    fn spec(table: &Table, values: &ParameterValues) -> Result<SiteSpec<2, TwoLink>, String> {
         crate::build::site_spec(table, values)
     }
 }
 
 impl AnalyticArms<3> for Analytic {
-    type Params = [PlanarLink; 3];
+    type Family = ThreeLink;
 
     fn table(side: Side) -> &'static Table {
         match side {
@@ -131,10 +131,7 @@ impl AnalyticArms<3> for Analytic {
         }
     }
 
-    fn spec(
-        table: &Table,
-        values: &ParameterValues,
-    ) -> Result<SiteSpec<3, [PlanarLink; 3]>, String> {
+    fn spec(table: &Table, values: &ParameterValues) -> Result<SiteSpec<3, ThreeLink>, String> {
         crate::three_link::site_spec(table, values)
     }
 }
@@ -145,7 +142,7 @@ where
 {
     const BACKEND: Backend = Backend::Analytic;
     const MAX_SUBSTEPS: usize = MAX_SUBSTEPS;
-    type Site = AnalyticSite<N, <Analytic as AnalyticArms<N>>::Params>;
+    type Site = AnalyticSite<N, <Analytic as AnalyticArms<N>>::Family>;
     type Dynamics = Dynamics<N>;
 
     fn table(side: Side) -> &'static Table {
@@ -196,16 +193,16 @@ pub struct Rapier;
 /// masses (`N = 2`) and three planar links (`N = 3`, [`crate::three_link`]).
 pub trait RapierArms<const N: usize> {
     /// The true arm's parameters.
-    type Params: RapierArmParameters<N, Model: Send + 'static> + Send + Sync + 'static;
+    type Family: ArmFamily<N>;
     /// The table of the rapier FMU of `side`.
     fn table(side: Side) -> &'static Table;
     /// The site specification the parameters define, or why there is none (naming the
     /// variable).
-    fn spec(table: &Table, values: &ParameterValues) -> Result<SiteSpec<N, Self::Params>, String>;
+    fn spec(table: &Table, values: &ParameterValues) -> Result<SiteSpec<N, Self::Family>, String>;
 }
 
 impl RapierArms<2> for Rapier {
-    type Params = TwoLinkParams;
+    type Family = TwoLink;
 
     fn table(side: Side) -> &'static Table {
         match side {
@@ -214,13 +211,13 @@ impl RapierArms<2> for Rapier {
         }
     }
 
-    fn spec(table: &Table, values: &ParameterValues) -> Result<SiteSpec, String> {
+    fn spec(table: &Table, values: &ParameterValues) -> Result<SiteSpec<2, TwoLink>, String> {
         crate::build::site_spec(table, values)
     }
 }
 
 impl RapierArms<3> for Rapier {
-    type Params = [PlanarLink; 3];
+    type Family = ThreeLink;
 
     fn table(side: Side) -> &'static Table {
         match side {
@@ -229,10 +226,7 @@ impl RapierArms<3> for Rapier {
         }
     }
 
-    fn spec(
-        table: &Table,
-        values: &ParameterValues,
-    ) -> Result<SiteSpec<3, [PlanarLink; 3]>, String> {
+    fn spec(table: &Table, values: &ParameterValues) -> Result<SiteSpec<3, ThreeLink>, String> {
         crate::three_link::site_spec(table, values)
     }
 }
@@ -243,7 +237,7 @@ where
 {
     const BACKEND: Backend = Backend::Rapier;
     const MAX_SUBSTEPS: usize = MAX_RAPIER_SUBSTEPS;
-    type Site = RapierSite<N, <Rapier as RapierArms<N>>::Params>;
+    type Site = RapierSite<N, <Rapier as RapierArms<N>>::Family>;
     type Dynamics = RapierSiteState<N>;
 
     fn table(side: Side) -> &'static Table {
@@ -327,13 +321,13 @@ impl SiteKind for Slave {
 }
 
 /// The `master_site` model.
-pub type MasterSiteModel = SiteModel<Master>;
+pub type MasterSiteModel = SiteModel<Master, Analytic, 2>;
 /// The `slave_site` model.
-pub type SlaveSiteModel = SiteModel<Slave>;
+pub type SlaveSiteModel = SiteModel<Slave, Analytic, 2>;
 /// The `master_site_rapier` model.
-pub type MasterSiteRapierModel = SiteModel<Master, Rapier>;
+pub type MasterSiteRapierModel = SiteModel<Master, Rapier, 2>;
 /// The `slave_site_rapier` model.
-pub type SlaveSiteRapierModel = SiteModel<Slave, Rapier>;
+pub type SlaveSiteRapierModel = SiteModel<Slave, Rapier, 2>;
 /// The `master_site_3link` model: a planar three-link master arm with the hand.
 pub type MasterSite3LinkModel = SiteModel<Master, Analytic, 3>;
 /// The `slave_site_3link` model: a planar three-link slave arm with its environment.
@@ -346,7 +340,7 @@ pub type SlaveSiteRapier3LinkModel = SiteModel<Slave, Rapier, 3>;
 
 /// One instance of a site FMU of an arm with `N` joints.
 #[derive(Debug, Clone)]
-pub struct SiteModel<K, B: SiteBackend<N> = Analytic, const N: usize = 2> {
+pub struct SiteModel<K, B: SiteBackend<N>, const N: usize> {
     table: &'static Table,
     values: ParameterValues,
     command: SiteCommand<N>,
@@ -359,7 +353,7 @@ pub struct SiteModel<K, B: SiteBackend<N> = Analytic, const N: usize = 2> {
 
 /// The dynamic part of an FMU state.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Dynamics<const N: usize = 2> {
+pub struct Dynamics<const N: usize> {
     /// Joint positions and velocities.
     pub joints: JointState<N>,
     /// The site's time (s).
@@ -370,7 +364,7 @@ pub struct Dynamics<const N: usize = 2> {
 
 /// What `fmi2GetFMUstate` copies (`D`: the backend's [`SiteBackend::Dynamics`]).
 #[derive(Debug, Clone, PartialEq)]
-pub struct SiteState<D = Dynamics, const N: usize = 2> {
+pub struct SiteState<D, const N: usize> {
     /// Parameter values.
     pub values: ParameterValues,
     /// Held command.

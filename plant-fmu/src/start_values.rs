@@ -6,8 +6,10 @@
 use crate::table::{MAX_PROFILE_POINTS, enum_value};
 use modeldesc::Start;
 use nalgebra::Vector2;
-use teleop_core::{PlanarLink, TwoLinkParams, Vector};
+use teleop_core::Vector;
+use teleop_sim::arm_model::ArmParameters;
 use teleop_sim::closed_loop::LoopSettings;
+use teleop_sim::family::ArmFamily;
 use teleop_sim::friction::JointFriction;
 use teleop_sim::integrator::Integrator;
 use teleop_sim::interaction::{Environment, ForceProfile, RotationalImpedance};
@@ -59,37 +61,14 @@ impl Out {
     }
 }
 
-/// How an arm's true parameters are written as start values: the two-link point masses
-/// (`arm.m1` … `arm.l2`) or a link list (`arm.link[i].mass|length|com|inertia`).
-pub(crate) trait ArmStartValues {
-    /// Appends the arm's parameters, by variable name.
-    fn write(&self, o: &mut Out);
-}
-
-impl ArmStartValues for TwoLinkParams {
-    fn write(&self, o: &mut Out) {
-        o.real("arm.m1", self.m1);
-        o.real("arm.m2", self.m2);
-        o.real("arm.l1", self.l1);
-        o.real("arm.l2", self.l2);
-    }
-}
-
-impl<const N: usize> ArmStartValues for [PlanarLink; N] {
-    fn write(&self, o: &mut Out) {
-        for (i, l) in self.iter().enumerate() {
-            let name = |f: &str| format!("arm.link[{}].{f}", i + 1);
-            o.real(name("mass"), l.mass);
-            o.real(name("length"), l.length);
-            o.real(name("com"), l.com);
-            o.real(name("inertia"), l.inertia);
+fn arm<const N: usize, F: ArmFamily<N>>(o: &mut Out, gravity: f64, a: &ArmSpec<N, F>) {
+    o.real("gravity", gravity);
+    // The true arm's parameters (`arm.m1` … `arm.l2`, `arm.link[i].mass|length|com|inertia`).
+    for i in 0..F::Params::PARAMETER_COUNT {
+        if let (Some(p), Some(v)) = (F::Params::parameter(i), a.params.value(i)) {
+            o.real(format!("arm.{}", p.name.fmu_name()), v);
         }
     }
-}
-
-fn arm<const N: usize, P: ArmStartValues>(o: &mut Out, gravity: f64, a: &ArmSpec<N, P>) {
-    o.real("gravity", gravity);
-    a.params.write(o);
     o.real("arm.payload", a.payload);
     o.vector("arm.disturbance", &a.disturbance);
     o.vector("arm.initialQ", &a.initial_q);
@@ -265,14 +244,14 @@ pub fn start_values(
     site_start_values(&SiteSpec::of(&scenario.plant, side), rest, &backend)
 }
 
-/// The start value of every parameter of a site FMU of any arm (`N` joints, parameters `P`)
+/// The start value of every parameter of a site FMU of any arm (family `F` of `N` joints)
 /// that simulates `spec`, by variable name, in the table's order: the one mapping behind
 /// [`start_values`] (two links) and the three-link FMUs' (`crate::three_link`). `rest` is
 /// `"initial"` or `"point"` ([`rest_kind`]) for the hand's or the spring-damper
 /// environment's rest (a wall or free space has none: give `"point"`). Unused parameters
 /// get 0; fails, naming the field, for what the FMU cannot represent.
-pub(crate) fn site_start_values<const N: usize, P: ArmStartValues>(
-    spec: &SiteSpec<N, P>,
+pub(crate) fn site_start_values<const N: usize, F: ArmFamily<N>>(
+    spec: &SiteSpec<N, F>,
     rest: &str,
     backend: &BackendValues<'_>,
 ) -> Result<Vec<(String, Start)>, String> {

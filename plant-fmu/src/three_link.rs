@@ -17,6 +17,7 @@ use crate::table::Table;
 use modeldesc::Start;
 use teleop_core::{CartesianArm, PlanarLink, Vector};
 use teleop_sim::arm_model::ArmParameters;
+use teleop_sim::family::ThreeLink;
 use teleop_sim::friction::{JointFriction, StribeckFriction};
 use teleop_sim::integrator::Integrator;
 use teleop_sim::interaction::{Environment, Hand, RotationalImpedance};
@@ -28,10 +29,10 @@ use teleop_sim::site::{SiteInteraction, SiteSpec};
 pub const LINKS: usize = 3;
 
 /// The site specification of three planar links.
-pub type ThreeLinkSpec = SiteSpec<LINKS, [PlanarLink; LINKS]>;
+pub type ThreeLinkSpec = SiteSpec<LINKS, ThreeLink>;
 
 /// The native site the FMUs simulate.
-pub type ThreeLinkSite = teleop_sim::analytic_site::AnalyticSite<LINKS, [PlanarLink; LINKS]>;
+pub type ThreeLinkSite = teleop_sim::analytic_site::AnalyticSite<LINKS, ThreeLink>;
 
 const DEG: f64 = std::f64::consts::PI / 180.0;
 
@@ -95,7 +96,7 @@ pub fn default_spec(side: Side) -> ThreeLinkSpec {
         Side::Slave => (TRUE_SLAVE, INITIAL_Q_SLAVE, &plant.slave),
     };
     let j = &two.friction.joints;
-    let arm = ArmSpec {
+    let arm = ArmSpec::<LINKS, ThreeLink> {
         params: links,
         payload: two.payload,
         friction: StribeckFriction {

@@ -6,11 +6,12 @@ use nalgebra::Vector2;
 use plant_rapier::{RapierPlant, RapierSettings};
 use std::hint::black_box;
 use teleop_core::{CartesianArm, TwoLinkParams};
+use teleop_sim::family::TwoLink;
 use teleop_sim::friction::{JointFriction, StribeckFriction};
 use teleop_sim::interaction::{Environment, ForceProfile, Hand, Impedance, Wall};
 use teleop_sim::plant::{ArmSpec, Command, Commands, Plant, PlantSpec};
 
-fn spec() -> PlantSpec {
+fn spec() -> PlantSpec<2, TwoLink> {
     let arm = |m: f64, q: [f64; 2]| ArmSpec {
         params: TwoLinkParams {
             m1: m,
@@ -97,7 +98,7 @@ fn bench(c: &mut Criterion) {
                 let mut ctrl = teleop_sim::closed_loop::NativeSampled::new(
                     teleop_sim::run::native_controller(&sc).unwrap(),
                 );
-                teleop_sim::closed_loop::run_sampled(
+                teleop_sim::closed_loop::run_sampled::<2, TwoLink, _, _>(
                     &mut plant,
                     &mut ctrl,
                     &teleop_sim::run::nominal_models(&sc),

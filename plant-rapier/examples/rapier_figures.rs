@@ -7,11 +7,12 @@ use nalgebra::{Matrix2, Vector2};
 use plant_rapier::{FrictionScheme, RapierPlant, RapierSettings};
 use teleop_core::{CartesianArm, TwoLinkParams};
 use teleop_sim::analytic_plant::{AnalyticPlant, JointState};
+use teleop_sim::family::TwoLink;
 use teleop_sim::friction::{JointFriction, StribeckFriction};
 use teleop_sim::interaction::{Environment, ForceProfile, Hand, Impedance, Wall};
 use teleop_sim::plant::{ArmSpec, Command, Commands, Plant, PlantSpec, Side};
 
-fn paper_spec(friction: JointFriction) -> PlantSpec {
+fn paper_spec(friction: JointFriction) -> PlantSpec<2, TwoLink> {
     let arm = |m: f64, q: [f64; 2]| ArmSpec {
         params: TwoLinkParams {
             m1: m,

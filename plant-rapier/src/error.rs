@@ -1,33 +1,20 @@
 //! Why a rapier plant cannot be built.
 
+use teleop_sim::arm_model::ParameterError;
 use teleop_sim::plant::PlantError;
 
 /// A specification or setting the rapier plant rejects; each variant names the offending
 /// field and value.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum BuildError {
-    /// A mass or length of an arm is not finite and positive.
-    #[error("{side} arm: {field} = {value} must be finite and > 0")]
+    /// A parameter of an arm (a mass, a length, a link's centre of mass or inertia) is out of
+    /// its domain.
+    #[error("{side} arm: {source}")]
     ArmParameter {
         /// `"master"` or `"slave"`.
         side: &'static str,
-        /// `m1`, `m2`, `l1` or `l2`.
-        field: &'static str,
-        /// The rejected value.
-        value: f64,
-    },
-    /// A link of an `N`-link arm (`[PlanarLink; N]`) has a bad mass, length, centre of mass
-    /// or inertia.
-    #[error("{side} arm: links[{index}].{field} = {value} is out of range")]
-    LinkParameter {
-        /// `"master"` or `"slave"`.
-        side: &'static str,
-        /// Link index from the base (0-based).
-        index: usize,
-        /// `mass`, `length`, `com` or `inertia`.
-        field: &'static str,
-        /// The rejected value.
-        value: f64,
+        /// Which parameter, its value and what it must be.
+        source: ParameterError,
     },
     /// The payload is negative or not finite.
     #[error("{side} arm: payload = {value} must be finite and ≥ 0")]

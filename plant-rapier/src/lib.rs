@@ -1,14 +1,14 @@
 //! Master and slave arms simulated in rapier2d (f64) with joint friction and contact.
 //!
-//! - [`multibody_arm`]: one arm of `N` links as a reduced-coordinate multibody, built from its
-//!   parameters ([`RapierArmParameters`]): Craig's two-link point masses, or `[PlanarLink; N]`
-//!   with centre-of-mass offsets and inertias, the hand's or environment's mass welded to the
-//!   tip;
+//! - [`multibody_arm`]: one arm of `N` links as a reduced-coordinate multibody, built from the
+//!   link bodies its family's parameters give (`teleop_sim::arm_model::LinkBodies`): mass,
+//!   centre of mass, inertia and gravity scale per link, the hand's or environment's inertia
+//!   on a body welded to the tip where the links cannot carry it;
 //! - [`planar_multibody`]: an `N`-link [`teleop_core::PlanarArm`] (centre-of-mass offsets,
 //!   link inertias) as a multibody, the check of its recursive mass matrix and Jacobian;
 //! - [`rapier_plant`]: [`RapierPlant`], the [`teleop_sim::plant::Plant`] with hand,
 //!   environment, Stribeck friction and a rigid wall resolved by rapier's contact solver, for
-//!   two links by default and for `RapierPlant<3, [PlanarLink; 3]>` in `(x, y, φ)`;
+//!   any arm family (`RapierPlant<2, TwoLink>`, `RapierPlant<3, ThreeLink>` in `(x, y, φ)`);
 //! - [`rapier_site`]: [`RapierSite`], one arm with its hand or environment in a world of its
 //!   own, the [`teleop_sim::site::Site`] of the rapier site FMUs (any `N` likewise);
 //! - [`settings`]: substeps, solver iterations, friction scheme, contact softness;
@@ -34,7 +34,7 @@ pub mod settings;
 pub mod world;
 
 pub use error::BuildError;
-pub use multibody_arm::{AttachedInertia, RapierArmParameters, attached_inertia};
+pub use multibody_arm::{AttachedInertia, attached_inertia};
 pub use planar_multibody::PlanarMultibody;
 pub use rapier_plant::{RapierPlant, validate_spec};
 pub use rapier_site::{RapierSite, RapierSiteState};

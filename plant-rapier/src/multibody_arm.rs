@@ -1,28 +1,18 @@
 //! One arm of `N` revolute links as a rapier reduced-coordinate multibody.
 //!
 //! A fixed base and `N` links joined by revolute joints; link `i` has its joint at its local
-//! origin and the next joint (or the tip) at `(lᵢ, 0)`. What the links weigh comes from the
-//! arm's parameters ([`RapierArmParameters`]):
+//! origin and the next joint (or the tip) at `(lᵢ, 0)`. What the links weigh is plain data
+//! from the arm's parameters ([`ArmParameters::link_bodies`]: each body's mass, centre of
+//! mass along the link, rotational inertia and gravity scale, and an optional body welded at
+//! the tip), so that every family's bodies are built here the same way:
 //!
-//! - **two-link point masses** ([`TwoLinkParams`], Craig's model, the analytic plant's closed
-//!   form): each link's only mass is a point mass with **zero rotational inertia** at its
-//!   distal end — `m1` at the elbow, `m2 + payload` at the tip — so rapier's joint-space mass
-//!   matrix `Σ Jᵢᵀ diag(mᵢ, mᵢ, 0) Jᵢ` is exactly `TwoLinkArm::joint_inertia`. A point mass
-//!   `m_a` attached at the end effector **as inertia only** (the hand's `mh`, an environment's
-//!   `me`; see [`teleop_sim::interaction::Hand::force_without_inertia`]) is added to link 2's
-//!   mass and link 2's gravity scale is set to `(m2 + payload)/(m2 + payload + m_a)`, so that
-//!   its weight stays that of `m2 + payload` (both masses sit at the same point);
-//! - **distributed links** (`[PlanarLink; N]`, [`teleop_core::PlanarArm`]): link `i` has mass
-//!   `mᵢ` at `(rᵢ, 0)` with rotational inertia `Iᵢ` about it (the payload merged into the last
-//!   link by [`links_with_payload`], as the analytic model does). The attached mass cannot be
-//!   merged into the last link here (its weightless share would move the link's weight off its
-//!   centre of mass), so it is a body of its own: mass `m_a` at the tip with the hand's or
-//!   environment's rotational inertia `Jφ` as its angular inertia and gravity scale 0, welded
-//!   to the last link by a fixed (zero-DoF) multibody joint. It adds exactly
-//!   `Jᵀ diag(m_a, m_a, Jφ) J` (`m_a Jₚᵀ Jₚ` with `Jₚ` the tip's translational rows when
-//!   `Jφ = 0`), the analytic plant's attached inertia ([`AttachedInertia`]).
+//! - the two-link point masses put a weightless share of the hand's or environment's mass
+//!   `m_a` into link 2 (same point as `m2`), through link 2's gravity scale;
+//! - distributed links carry `m_a` and the rotational inertia `Jφ` on a weightless body welded
+//!   to the tip by a fixed (zero-DoF) multibody joint. It adds exactly
+//!   `Jᵀ diag(m_a, m_a, Jφ) J`, the analytic plant's attached inertia ([`AttachedInertia`]).
 //!
-//! In both, rapier's defaults that would change the model are removed: the 0.1 N·m·s/rad
+//! Rapier's defaults that would change the model are removed: the 0.1 N·m·s/rad
 //! default damping of every multibody DoF, armature and dry friction are zeroed, bodies never
 //! sleep, and colliders (the slave's tip ball only) have density 0.
 //!
@@ -33,9 +23,10 @@
 use crate::error::BuildError;
 use nalgebra::{SMatrix, SVector, Vector2};
 use rapier2d_f64::prelude::*;
-use teleop_core::{CartesianArm, Matrix, PlanarArm, PlanarLink, PlanarTaskSpace, TwoLinkParams};
-use teleop_sim::arm_model::{ArmParameters, links_with_payload};
+use teleop_core::{CartesianArm, Matrix};
+use teleop_sim::arm_model::{ArmParameters, LinkBody};
 use teleop_sim::arm_site::Interaction;
+use teleop_sim::family::ArmFamily;
 use teleop_sim::plant::ArmSpec;
 
 /// Rapier's angular coordinate of a revolute joint in 2D (after the two linear ones).
@@ -43,9 +34,8 @@ const ANGLE: usize = 2;
 
 /// What the hand or the environment attaches at the end effector as inertia without weight:
 /// the simulation's per-axis `diag(m, m, Jφ)` ([`teleop_sim::interaction::AttachedInertia`]),
-/// read from the hand or environment by [`attached_inertia`]. The point mass and, for
-/// `N ≥ 3`, the rotational inertia `Jφ` are the tip body's mass and angular inertia in
-/// [`RapierArmParameters::tip_body`].
+/// read from the hand or environment by [`attached_inertia`], carried by the bodies
+/// [`ArmParameters::link_bodies`] gives.
 pub use teleop_sim::interaction::AttachedInertia;
 
 /// The inertia the hand (master) or the environment (slave) attaches at the tip.
@@ -53,90 +43,35 @@ pub fn attached_inertia<const N: usize>(interaction: &Interaction<'_, N>) -> Att
     interaction.attached()
 }
 
-/// The link bodies an arm's parameters build in rapier.
-pub trait RapierArmParameters<const N: usize>: ArmParameters<N> {
-    /// Checks the parameters, naming the first bad field.
-    fn check(&self, side: &'static str) -> Result<(), BuildError>;
-    /// The `N` link bodies (mass properties and gravity scale) with `payload` (kg, with weight)
-    /// and `attached` (inertia only), from the base; each link's joint is at its local origin.
-    fn link_bodies(&self, payload: f64, attached: &AttachedInertia) -> [RigidBodyBuilder; N];
-    /// A body welded to the tip of the last link carrying what [`Self::link_bodies`] did not
-    /// take of `attached` (its local origin is the tip); `None` when there is nothing left.
-    fn tip_body(&self, attached: &AttachedInertia) -> Option<RigidBodyBuilder>;
-}
-
-/// A dynamic, never sleeping link body with the given mass properties and gravity scale.
-fn link_body(com: f64, mass: f64, inertia: f64, gravity_scale: f64) -> RigidBodyBuilder {
+/// A dynamic, never sleeping rapier body of a link body's mass properties and gravity scale.
+fn rapier_body(body: &LinkBody) -> RigidBodyBuilder {
     RigidBodyBuilder::dynamic()
         .can_sleep(false)
-        .gravity_scale(gravity_scale)
-        .additional_mass_properties(MassProperties::new(Vector::new(com, 0.0), mass, inertia))
+        .gravity_scale(body.gravity_scale)
+        .additional_mass_properties(MassProperties::new(
+            Vector::new(body.com, 0.0),
+            body.mass,
+            body.inertia,
+        ))
 }
 
-impl RapierArmParameters<2> for TwoLinkParams {
-    fn check(&self, side: &'static str) -> Result<(), BuildError> {
-        self.validate()
-            .map_err(|(field, value)| BuildError::ArmParameter { side, field, value })
-    }
-
-    fn link_bodies(&self, payload: f64, attached: &AttachedInertia) -> [RigidBodyBuilder; 2] {
-        let tip_mass = self.m2 + payload;
-        let m_a = attached.mass;
-        [
-            link_body(self.l1, self.m1, 0.0, 1.0),
-            link_body(self.l2, tip_mass + m_a, 0.0, tip_mass / (tip_mass + m_a)),
-        ]
-    }
-
-    fn tip_body(&self, _attached: &AttachedInertia) -> Option<RigidBodyBuilder> {
-        // The attached point mass is merged into link 2 (same point as its own mass).
-        None
-    }
-}
-
-impl<const N: usize> RapierArmParameters<N> for [PlanarLink; N]
-where
-    PlanarArm<N>: PlanarTaskSpace<N>,
-{
-    fn check(&self, side: &'static str) -> Result<(), BuildError> {
-        PlanarArm::new(*self, 0.0)
-            .validate()
-            .map_err(|(index, field, value)| BuildError::LinkParameter {
-                side,
-                index,
-                field,
-                value,
-            })
-    }
-
-    fn link_bodies(&self, payload: f64, _attached: &AttachedInertia) -> [RigidBodyBuilder; N] {
-        let links = links_with_payload(self, payload);
-        std::array::from_fn(|i| {
-            let l = &links[i];
-            link_body(l.com, l.mass, l.inertia, 1.0)
-        })
-    }
-
-    fn tip_body(&self, attached: &AttachedInertia) -> Option<RigidBodyBuilder> {
-        // The body rotates with the last link at φ' (φ = Σ q), so its angular inertia about
-        // the tip is Jφ of `Jᵀ diag(m, m, Jφ) J`.
-        let rotational = if attached.has_rotation::<N>() {
-            attached.rotational
-        } else {
-            0.0
-        };
-        (attached.mass > 0.0 || rotational > 0.0)
-            .then(|| link_body(0.0, attached.mass, rotational, 0.0))
-    }
+/// Checks an arm's parameters, naming the first bad one.
+pub(crate) fn check_params<const N: usize, F: ArmFamily<N>>(
+    side: &'static str,
+    params: &F::Params,
+) -> Result<(), BuildError> {
+    params
+        .validate()
+        .map_err(|source| BuildError::ArmParameter { side, source })
 }
 
 /// Handles of one arm in a rapier world.
 #[derive(Debug, Clone, Copy)]
-pub struct MultibodyArm<const N: usize = 2, P: RapierArmParameters<N> = TwoLinkParams> {
+pub struct MultibodyArm<const N: usize, F: ArmFamily<N>> {
     /// The true model (with payload), for kinematics and energy.
-    pub model: P::Model,
+    pub model: F::Arm,
     /// The arm's specification (friction, initial pose).
-    pub spec: ArmSpec<N, P>,
+    pub spec: ArmSpec<N, F>,
     /// Inertia attached at the tip without weight (kg; kg·m² on `φ`).
     pub attached: AttachedInertia,
     /// The fixed base.
@@ -151,37 +86,33 @@ pub struct MultibodyArm<const N: usize = 2, P: RapierArmParameters<N> = TwoLinkP
 
 /// Joint positions and velocities read from the multibody.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct JointReading<const N: usize = 2> {
+pub struct JointReading<const N: usize> {
     /// `q` (rad).
     pub q: SVector<f64, N>,
     /// `q'` (rad/s).
     pub qd: SVector<f64, N>,
 }
 
-impl<const N: usize, P: RapierArmParameters<N>> MultibodyArm<N, P> {
+impl<const N: usize, F: ArmFamily<N>> MultibodyArm<N, F> {
     /// Builds the arm in `bodies`/`joints`, at rest in `spec.initial_q`, with `attached` at
     /// the tip. `N ≥ 1`.
     pub fn build(
         side: &'static str,
-        spec: &ArmSpec<N, P>,
+        spec: &ArmSpec<N, F>,
         attached: &AttachedInertia,
         gravity: f64,
         bodies: &mut RigidBodySet,
         joints: &mut MultibodyJointSet,
     ) -> Result<Self, BuildError> {
         let lengths = spec.params.lengths();
+        let link_bodies = spec.params.link_bodies(spec.payload, attached);
         let base = bodies.insert(RigidBodyBuilder::fixed());
         let mut links = [base; N];
         let mut parent = base;
         let mut anchor = 0.0;
         let mut last_joint = None;
-        for (i, body) in spec
-            .params
-            .link_bodies(spec.payload, attached)
-            .into_iter()
-            .enumerate()
-        {
-            let link = bodies.insert(body);
+        for (i, body) in link_bodies.links.iter().enumerate() {
+            let link = bodies.insert(rapier_body(body));
             let joint = RevoluteJointBuilder::new()
                 .local_anchor1(Vector::new(anchor, 0.0))
                 .local_anchor2(Vector::ZERO);
@@ -195,9 +126,9 @@ impl<const N: usize, P: RapierArmParameters<N>> MultibodyArm<N, P> {
             anchor = lengths[i];
         }
         let last_joint = last_joint.ok_or(BuildError::Multibody { side, joint: 0 })?;
-        let tip_body = match spec.params.tip_body(attached) {
+        let tip_body = match &link_bodies.tip {
             Some(body) => {
-                let body = bodies.insert(body);
+                let body = bodies.insert(rapier_body(body));
                 let weld = FixedJointBuilder::new()
                     .local_anchor1(Vector::new(anchor, 0.0))
                     .local_anchor2(Vector::ZERO);

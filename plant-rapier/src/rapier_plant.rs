@@ -30,14 +30,15 @@
 
 use crate::error::BuildError;
 use crate::joint_friction::friction_slope;
-use crate::multibody_arm::{JointReading, MultibodyArm, RapierArmParameters, attached_inertia};
+use crate::multibody_arm::{JointReading, MultibodyArm, attached_inertia};
 use crate::settings::{FrictionScheme, RapierSettings};
 use crate::world::World;
 use nalgebra::Vector2;
 use rapier2d_f64::prelude::*;
-use teleop_core::{CartesianArm, Matrix, TwoLinkParams};
+use teleop_core::{CartesianArm, Matrix};
 use teleop_sim::analytic_plant::{AnalyticArm, JointState};
 use teleop_sim::arm_site::Interaction;
+use teleop_sim::family::{ArmFamily, TwoLink};
 use teleop_sim::interaction::{Environment, Hand, Wall, embed, planar};
 use teleop_sim::plant::{
     ArmSpec, Command, Commands, ContactReport, Plant, PlantError, PlantSpec, Sensors, Side,
@@ -54,11 +55,11 @@ pub(crate) struct RigidWallColliders {
 
 /// The master–slave plant simulated by rapier2d (f64), with `N` joints per arm and arm
 /// parameters `P` (the paper's two-link point masses by default).
-pub struct RapierPlant<const N: usize = 2, P: RapierArmParameters<N> = TwoLinkParams> {
+pub struct RapierPlant<const N: usize, F: ArmFamily<N>> {
     world: World,
     settings: RapierSettings,
-    master: MultibodyArm<N, P>,
-    slave: MultibodyArm<N, P>,
+    master: MultibodyArm<N, F>,
+    slave: MultibodyArm<N, F>,
     hand: Hand<N>,
     environment: Environment<N>,
     rigid_wall: Option<RigidWallColliders>,
@@ -74,11 +75,11 @@ const WALL_GROUP: Group = Group::GROUP_1;
 /// Collision group of the slave's end-effector ball.
 const TIP_GROUP: Group = Group::GROUP_2;
 
-pub(crate) fn validate_arm<const N: usize, P: RapierArmParameters<N>>(
+pub(crate) fn validate_arm<const N: usize, F: ArmFamily<N>>(
     side: &'static str,
-    a: &ArmSpec<N, P>,
+    a: &ArmSpec<N, F>,
 ) -> Result<(), BuildError> {
-    a.params.check(side)?;
+    crate::multibody_arm::check_params::<N, F>(side, &a.params)?;
     if !(a.payload.is_finite() && a.payload >= 0.0) {
         return Err(BuildError::Payload {
             side,
@@ -127,8 +128,8 @@ pub(crate) fn validate_wall(w: &Wall) -> Result<(), BuildError> {
 }
 
 /// Checks a plant specification, naming the first bad field.
-pub fn validate_spec<const N: usize, P: RapierArmParameters<N>>(
-    spec: &PlantSpec<N, P>,
+pub fn validate_spec<const N: usize, F: ArmFamily<N>>(
+    spec: &PlantSpec<N, F>,
 ) -> Result<(), BuildError> {
     if !spec.gravity.is_finite() {
         return Err(BuildError::Gravity(spec.gravity));
@@ -176,9 +177,9 @@ pub(crate) fn to_na(v: Vector) -> Vector2<f64> {
     Vector2::new(v.x, v.y)
 }
 
-impl<const N: usize, P: RapierArmParameters<N>> RapierPlant<N, P> {
+impl<const N: usize, F: ArmFamily<N>> RapierPlant<N, F> {
     /// Builds the plant at its initial state (at rest, zero commands).
-    pub fn new(spec: &PlantSpec<N, P>, settings: RapierSettings) -> Result<Self, BuildError> {
+    pub fn new(spec: &PlantSpec<N, F>, settings: RapierSettings) -> Result<Self, BuildError> {
         settings.validate()?;
         validate_spec(spec)?;
         let mut world = World::new(spec.gravity, &settings);
@@ -228,7 +229,7 @@ impl<const N: usize, P: RapierArmParameters<N>> RapierPlant<N, P> {
 
     pub(crate) fn build_wall(
         world: &mut World,
-        slave: &MultibodyArm<N, P>,
+        slave: &MultibodyArm<N, F>,
         w: &Wall,
         settings: &RapierSettings,
     ) -> RigidWallColliders {
@@ -277,7 +278,7 @@ impl<const N: usize, P: RapierArmParameters<N>> RapierPlant<N, P> {
     }
 
     /// One arm's rapier handles and true model.
-    pub fn arm(&self, side: Side) -> &MultibodyArm<N, P> {
+    pub fn arm(&self, side: Side) -> &MultibodyArm<N, F> {
         match side {
             Side::Master => &self.master,
             Side::Slave => &self.slave,
@@ -512,7 +513,7 @@ pub(crate) fn zero_sensors<const N: usize>() -> SideSensors<N> {
     }
 }
 
-impl<const N: usize, P: RapierArmParameters<N>> Plant<N> for RapierPlant<N, P> {
+impl<const N: usize, F: ArmFamily<N>> Plant<N> for RapierPlant<N, F> {
     fn name(&self) -> &'static str {
         "rapier"
     }
@@ -591,7 +592,7 @@ impl<const N: usize, P: RapierArmParameters<N>> Plant<N> for RapierPlant<N, P> {
     }
 }
 
-impl RapierPlant {
+impl RapierPlant<2, TwoLink> {
     /// The rapier plant of a scenario (`[rapier]` section for the engine's options).
     pub fn from_scenario(s: &teleop_sim::scenario::Scenario) -> Result<Self, BuildError> {
         Self::new(&s.plant, RapierSettings::from(&s.file.rapier))
@@ -603,6 +604,8 @@ mod tests {
     use super::*;
     use crate::test_support::{paper_spec, uniform};
     use teleop_sim::analytic_plant::AnalyticPlant;
+    use teleop_sim::arm_model::{ParameterError, ParameterName};
+    use teleop_sim::family::TwoLink;
     use teleop_sim::friction::JointFriction;
     use teleop_sim::interaction::{ForceProfile, Impedance};
 
@@ -616,7 +619,7 @@ mod tests {
 
     /// Every force law on: hand impedance with mass, a spring–damper environment with mass,
     /// payload, disturbances, viscous-only friction (smooth).
-    fn loaded_spec() -> PlantSpec {
+    fn loaded_spec() -> PlantSpec<2, TwoLink> {
         let mut spec = paper_spec(JointFriction {
             viscous: 0.15,
             ..JointFriction::NONE
@@ -679,7 +682,7 @@ mod tests {
             slave: Command::JointTorque(Vector2::new(1.0, 2.0)),
         };
         for _ in 0..8 {
-            let states: [JointState; 2] = std::array::from_fn(|_| JointState {
+            let states: [JointState<2>; 2] = std::array::from_fn(|_| JointState {
                 q: Vector2::new((rnd() - 0.5) * 3.0, 0.4 + rnd() * 2.3),
                 qd: Vector2::new((rnd() - 0.5) * 4.0, (rnd() - 0.5) * 4.0),
             });
@@ -716,7 +719,7 @@ mod tests {
         let spec = paper_spec(JointFriction::PAPER);
         let (coarse, h_ref) = (2e-3, 5e-5);
         let mut reference = AnalyticPlant::new(&spec).unwrap();
-        let samples: Vec<[JointState; 2]> = (0..1000)
+        let samples: Vec<[JointState<2>; 2]> = (0..1000)
             .map(|_| {
                 for _ in 0..40 {
                     reference.step(h_ref).unwrap();
@@ -800,7 +803,12 @@ mod tests {
     }
 
     /// Slave at `q` pushing with `push` along −n into a wall 1 mm ahead; gravity off.
-    fn pushed_into_wall(q: [f64; 2], normal: Vector2<f64>, push: f64, rigid: bool) -> RapierPlant {
+    fn pushed_into_wall(
+        q: [f64; 2],
+        normal: Vector2<f64>,
+        push: f64,
+        rigid: bool,
+    ) -> RapierPlant<2, TwoLink> {
         let mut spec = paper_spec(JointFriction::NONE);
         spec.gravity = 0.0;
         spec.slave.initial_q = Vector2::new(q[0].to_radians(), q[1].to_radians());
@@ -880,7 +888,7 @@ mod tests {
     #[test]
     fn every_bad_field_is_a_typed_error() {
         let ok = paper_spec(JointFriction::PAPER);
-        let build = |f: &dyn Fn(&mut PlantSpec)| {
+        let build = |f: &dyn Fn(&mut PlantSpec<2, TwoLink>)| {
             let mut s = ok.clone();
             f(&mut s);
             RapierPlant::new(&s, RapierSettings::default()).err()
@@ -889,16 +897,20 @@ mod tests {
             build(&|s| s.slave.params.l2 = -0.5),
             Some(BuildError::ArmParameter {
                 side: "slave",
-                field: "l2",
-                ..
+                source: ParameterError {
+                    name: ParameterName::Named("l2"),
+                    ..
+                },
             })
         ));
         assert!(matches!(
             build(&|s| s.master.params.m1 = f64::NAN),
             Some(BuildError::ArmParameter {
                 side: "master",
-                field: "m1",
-                ..
+                source: ParameterError {
+                    name: ParameterName::Named("m1"),
+                    ..
+                },
             })
         ));
         assert!(matches!(

@@ -29,16 +29,17 @@
 
 use crate::error::BuildError;
 use crate::joint_friction::friction_slope;
-use crate::multibody_arm::{JointReading, MultibodyArm, RapierArmParameters, attached_inertia};
+use crate::multibody_arm::{JointReading, MultibodyArm, attached_inertia};
 use crate::rapier_plant::{
     RapierPlant, RigidWallColliders, validate_arm, validate_wall, wall_impulse_on_tip, zero_sensors,
 };
 use crate::settings::{FrictionScheme, RapierSettings};
 use crate::world::World;
 use nalgebra::Vector2;
-use teleop_core::{CartesianArm, Matrix, TwoLinkParams, Vector};
+use teleop_core::{CartesianArm, Matrix, Vector};
 use teleop_sim::analytic_plant::{AffineResponse, AnalyticArm, JointState};
 use teleop_sim::analytic_site::affine_feedthrough;
+use teleop_sim::family::{ArmFamily, TwoLink};
 use teleop_sim::interaction::{Environment, Wall, embed, planar};
 use teleop_sim::plant::{ContactReport, PlantError, Side, SideSensors};
 use teleop_sim::site::{
@@ -47,10 +48,10 @@ use teleop_sim::site::{
 
 /// One arm with its hand or environment, simulated by rapier2d (f64) in a world of its own,
 /// with `N` joints and arm parameters `P` (the paper's two-link point masses by default).
-pub struct RapierSite<const N: usize = 2, P: RapierArmParameters<N> = TwoLinkParams> {
+pub struct RapierSite<const N: usize, F: ArmFamily<N>> {
     world: World,
     settings: RapierSettings,
-    arm: MultibodyArm<N, P>,
+    arm: MultibodyArm<N, F>,
     interaction: SiteInteraction<N>,
     rigid_wall: Option<RigidWallColliders>,
     step: f64,
@@ -61,7 +62,7 @@ pub struct RapierSite<const N: usize = 2, P: RapierArmParameters<N> = TwoLinkPar
     contact: ContactReport<N>,
 }
 
-impl<const N: usize, P: RapierArmParameters<N>> Clone for RapierSite<N, P> {
+impl<const N: usize, F: ArmFamily<N>> Clone for RapierSite<N, F> {
     /// An independent copy (a new rapier pipeline over copies of the sets, see
     /// [`World::duplicate`]).
     fn clone(&self) -> Self {
@@ -81,7 +82,7 @@ impl<const N: usize, P: RapierArmParameters<N>> Clone for RapierSite<N, P> {
     }
 }
 
-impl<const N: usize, P: RapierArmParameters<N>> std::fmt::Debug for RapierSite<N, P> {
+impl<const N: usize, F: ArmFamily<N>> std::fmt::Debug for RapierSite<N, F> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("RapierSite")
             .field("side", &self.side())
@@ -137,11 +138,11 @@ pub(crate) fn validate_interaction<const N: usize>(
     Ok(())
 }
 
-impl<const N: usize, P: RapierArmParameters<N>> RapierSite<N, P> {
+impl<const N: usize, F: ArmFamily<N>> RapierSite<N, F> {
     /// Builds the site at rest in its initial pose at time 0 with no command; [`Site::step`]
     /// splits a step into internal steps of `step` (each `settings.substeps` pipeline calls).
     pub fn new(
-        spec: &SiteSpec<N, P>,
+        spec: &SiteSpec<N, F>,
         settings: RapierSettings,
         step: f64,
     ) -> Result<Self, BuildError> {
@@ -169,7 +170,7 @@ impl<const N: usize, P: RapierArmParameters<N>> RapierSite<N, P> {
         )?;
         let rigid_wall = match &spec.interaction {
             SiteInteraction::Environment(Environment::RigidWall(w)) => Some(
-                RapierPlant::<N, P>::build_wall(&mut world, &arm, w, &settings),
+                RapierPlant::<N, F>::build_wall(&mut world, &arm, w, &settings),
             ),
             _ => None,
         };
@@ -212,7 +213,7 @@ impl<const N: usize, P: RapierArmParameters<N>> RapierSite<N, P> {
     }
 
     /// The arm's rapier handles and true model.
-    pub fn arm(&self) -> &MultibodyArm<N, P> {
+    pub fn arm(&self) -> &MultibodyArm<N, F> {
         &self.arm
     }
 
@@ -375,7 +376,7 @@ impl<const N: usize, P: RapierArmParameters<N>> RapierSite<N, P> {
     }
 }
 
-impl<const N: usize, P: RapierArmParameters<N>> Site<N> for RapierSite<N, P> {
+impl<const N: usize, F: ArmFamily<N>> Site<N> for RapierSite<N, F> {
     fn side(&self) -> Side {
         self.interaction.side()
     }
@@ -497,7 +498,7 @@ impl<const N: usize, P: RapierArmParameters<N>> Site<N> for RapierSite<N, P> {
 /// A [`RapierSite`]'s dynamic state: the rapier sets (bodies, colliders, joints, multibodies,
 /// islands, broad and narrow phase, CCD; the pipeline holds only scratch memory), time, step
 /// count, command and the outputs of the last step.
-pub struct RapierSiteState<const N: usize = 2> {
+pub struct RapierSiteState<const N: usize> {
     pub(crate) world: World,
     pub(crate) time: f64,
     pub(crate) steps: u64,
@@ -519,7 +520,7 @@ impl<const N: usize> Clone for RapierSiteState<N> {
     }
 }
 
-impl<const N: usize, P: RapierArmParameters<N>> SiteSnapshot for RapierSite<N, P> {
+impl<const N: usize, F: ArmFamily<N>> SiteSnapshot for RapierSite<N, F> {
     type Snapshot = RapierSiteState<N>;
 
     fn snapshot(&self) -> RapierSiteState<N> {
@@ -543,7 +544,7 @@ impl<const N: usize, P: RapierArmParameters<N>> SiteSnapshot for RapierSite<N, P
     }
 }
 
-impl RapierSite {
+impl RapierSite<2, TwoLink> {
     /// The rapier site of `side` of a scenario (`[rapier]` for the engine's options, the
     /// scenario's `simulation.step` as the internal step).
     pub fn from_scenario(
@@ -594,9 +595,9 @@ mod tests {
         })
     }
 
-    fn run(s: &Scenario, plant: &mut dyn Plant) -> Trajectory {
+    fn run(s: &Scenario, plant: &mut dyn Plant<2>) -> Trajectory<2> {
         let mut ctrl = NativeSampled::new(native_controller(s).unwrap());
-        run_sampled(
+        run_sampled::<2, TwoLink, _, _>(
             plant,
             &mut ctrl,
             &nominal_models(s),
@@ -606,7 +607,7 @@ mod tests {
         .unwrap()
     }
 
-    fn site_pair(s: &Scenario) -> SitePair<RapierSite, RapierSite> {
+    fn site_pair(s: &Scenario) -> SitePair<RapierSite<2, TwoLink>, RapierSite<2, TwoLink>> {
         SitePair {
             master: RapierSite::from_scenario(s, Side::Master).unwrap(),
             slave: RapierSite::from_scenario(s, Side::Slave).unwrap(),
@@ -614,7 +615,7 @@ mod tests {
     }
 
     /// Largest difference between two trajectories over every CSV column, with its column.
-    fn worst_difference(a: &Trajectory, b: &Trajectory) -> (f64, &'static str, f64) {
+    fn worst_difference(a: &Trajectory<2>, b: &Trajectory<2>) -> (f64, &'static str, f64) {
         assert_eq!(a.samples.len(), b.samples.len());
         let mut worst = (0.0, "", 0.0);
         for (x, y) in a.samples.iter().zip(&b.samples) {
@@ -659,7 +660,7 @@ mod tests {
 
     /// Steps `site` through `n` periods of 1 ms under a deterministic command sequence and
     /// returns every output's bits after each period.
-    fn record(site: &mut RapierSite, first: usize, n: usize) -> Vec<u64> {
+    fn record(site: &mut RapierSite<2, TwoLink>, first: usize, n: usize) -> Vec<u64> {
         let mut out = vec![];
         for k in first..first + n {
             let kf = k as f64;

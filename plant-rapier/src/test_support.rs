@@ -2,13 +2,14 @@
 
 use nalgebra::Vector2;
 use teleop_core::TwoLinkParams;
+use teleop_sim::family::TwoLink;
 use teleop_sim::friction::{JointFriction, StribeckFriction};
 use teleop_sim::interaction::{Environment, ForceProfile, Hand, Impedance};
 use teleop_sim::plant::{ArmSpec, PlantSpec};
 
 /// The paper's arms (2.3 / 1.5 kg, l = 0.5 m) at q_m = (30°, 135°), q_s = (0°, 90°), with the
 /// given friction on every joint, free environment and a hand of zero impedance.
-pub fn paper_spec(friction: JointFriction) -> PlantSpec {
+pub fn paper_spec(friction: JointFriction) -> PlantSpec<2, TwoLink> {
     let arm = |m: f64, q: [f64; 2]| ArmSpec {
         params: TwoLinkParams {
             m1: m,

@@ -17,9 +17,10 @@ use teleop_sim::site::{SitePair, SiteSpec};
 
 #[path = "../../simulation/tests/support/three_link_arms.rs"]
 mod arms;
-use arms::{FRICTION, G, Links, MASTER_Q_DEG, SLAVE_Q_DEG, x0};
+use arms::{FRICTION, G, MASTER_Q_DEG, SLAVE_Q_DEG, x0};
+use teleop_sim::family::ThreeLink;
 
-type Spec = PlantSpec<3, Links>;
+type Spec = PlantSpec<3, ThreeLink>;
 
 /// The arms of `three_link_arms.rs` with the given friction on every joint (`None`: the
 /// paper's and the wrist's).
@@ -49,7 +50,7 @@ const VISCOUS: JointFriction = JointFriction {
     ..JointFriction::NONE
 };
 
-fn plant(spec: &Spec, dt_substeps: usize) -> RapierPlant<3, Links> {
+fn plant(spec: &Spec, dt_substeps: usize) -> RapierPlant<3, ThreeLink> {
     RapierPlant::new(
         spec,
         RapierSettings {
@@ -77,7 +78,7 @@ fn uniform(seed: u64) -> impl FnMut() -> f64 {
 /// 40 random poses (`seed`), `J` the analytic (x, y, φ) Jacobian; at each pose the tip Jacobian
 /// and the tip, kinematics only, must equal the analytic ones to round-off.
 fn worst_mass_matrix_error(
-    p: &mut RapierPlant<3, Links>,
+    p: &mut RapierPlant<3, ThreeLink>,
     spec: &Spec,
     seed: u64,
     expect: impl Fn(&Vector3<f64>, &nalgebra::Matrix3<f64>) -> nalgebra::Matrix3<f64>,
@@ -392,7 +393,7 @@ fn rotational_hand_spring_balances_a_torque_on_phi() {
 /// A slave held against a wall by a Cartesian PD law (commands recomputed every 1 ms, held in
 /// between): target 2 cm behind the wall along −n, φ held at its start. Returns the plant after
 /// `seconds` and the last command.
-fn pressed_into_wall(rigid: bool, seconds: f64) -> (RapierPlant<3, Links>, Vector3<f64>, Wall) {
+fn pressed_into_wall(rigid: bool, seconds: f64) -> (RapierPlant<3, ThreeLink>, Vector3<f64>, Wall) {
     let mut spec = free(three_link(Some(VISCOUS)));
     let x_start = x0(&spec.slave);
     let n = Vector2::new(-0.8, -0.6);
@@ -433,7 +434,7 @@ fn pressed_into_wall(rigid: bool, seconds: f64) -> (RapierPlant<3, Links>, Vecto
 
 /// The static contact force at rest from the model: `τ + Jᵀ f_c = G` (no motion, no friction
 /// at rest), so `f_c = J⁻ᵀ (G − τ)` with `τ = Jᵀ f` the held command.
-fn static_contact_force(p: &RapierPlant<3, Links>, f: &Vector3<f64>) -> Vector3<f64> {
+fn static_contact_force(p: &RapierPlant<3, ThreeLink>, f: &Vector3<f64>) -> Vector3<f64> {
     let q = p.sensors().slave.q;
     let model = p.arm(Side::Slave).model;
     let j = model.jacobian(&q);

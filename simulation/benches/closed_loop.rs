@@ -5,6 +5,7 @@ use std::hint::black_box;
 use teleop_core::{ControllerState, Measurement};
 use teleop_sim::analytic_plant::AnalyticPlant;
 use teleop_sim::closed_loop::{LoopState, NativeController, evaluate_continuous};
+use teleop_sim::family::TwoLink;
 use teleop_sim::run::run_analytic;
 use teleop_sim::scenario::Scenario;
 
@@ -34,7 +35,7 @@ fn rosenbrock(text: &str) -> Scenario {
 fn bench(c: &mut Criterion) {
     let s = Scenario::parse(PAPER).unwrap();
     let plant = AnalyticPlant::new(&s.plant).unwrap();
-    let ctrl = NativeController::new(s.controller).unwrap();
+    let ctrl = NativeController::<2, TwoLink>::new(s.controller).unwrap();
     let y = LoopState {
         joints: plant.joint_states(),
         ctrl: ControllerState::initial(&Measurement::zeros(), &Measurement::zeros()),

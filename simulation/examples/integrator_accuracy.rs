@@ -31,7 +31,7 @@ fn variant(sampled: bool, integrator: &str, step: f64, tol: f64) -> Scenario {
     Scenario::parse(&t).unwrap()
 }
 
-fn diff(a: &Trajectory, b: &Trajectory) -> (f64, f64, f64, f64) {
+fn diff(a: &Trajectory<2>, b: &Trajectory<2>) -> (f64, f64, f64, f64) {
     let (mut x, mut dx, mut f, mut df) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
     for (p, q) in a.samples.iter().zip(&b.samples) {
         assert!((p.time - q.time).abs() < 1e-9);

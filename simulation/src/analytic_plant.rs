@@ -19,19 +19,20 @@
 //! rows of `J` and `J_φ` its `φ` row, and `Jᵀ diag(m_a, m_a, Jφ) J' q'` in the bias (the
 //! `φ` terms skipped when `Jφ = 0`).
 
-use crate::arm_model::{ArmParameters, TrueArm};
-use crate::arm_site::{ArmSite, Interaction, TrigBase, rosenbrock_supports};
+use crate::arm_model::TrueArm;
+use crate::arm_site::{ArmSite, Interaction, TrigBase};
+use crate::family::ArmFamily;
 use crate::integrator::Integrator;
 use crate::interaction::{AttachedInertia, Environment, Hand, embed, planar};
 use crate::plant::{
     ArmSpec, Command, Commands, ContactReport, Plant, PlantError, PlantSpec, Sensors, Side,
     SideSensors,
 };
-use teleop_core::{CartesianArm, Matrix, TwoLinkParams, Vector};
+use teleop_core::{CartesianArm, Matrix, Vector};
 
 /// Joint state of one arm.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct JointState<const N: usize = 2> {
+pub struct JointState<const N: usize> {
     /// Joint positions (rad).
     pub q: Vector<N>,
     /// Joint velocities (rad/s).
@@ -40,7 +41,7 @@ pub struct JointState<const N: usize = 2> {
 
 /// The arm's acceleration as an affine function of its command at one state.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AffineResponse<const N: usize = 2> {
+pub struct AffineResponse<const N: usize> {
     /// True Jacobian.
     pub jacobian: Matrix<N>,
     /// `A = M + m_a JᵀJ`, inverted.
@@ -111,11 +112,11 @@ impl<const N: usize> AffineResponse<N> {
 
 /// One arm of the analytic plant.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AnalyticArm<const N: usize = 2, P: ArmParameters<N> = TwoLinkParams> {
+pub struct AnalyticArm<const N: usize, F: ArmFamily<N>> {
     /// The true model (with payload).
-    pub model: P::Model,
+    pub model: F::Arm,
     /// Its specification.
-    pub spec: ArmSpec<N, P>,
+    pub spec: ArmSpec<N, F>,
 }
 
 /// `Jᵀ Jₚ`, with `Jₚ` the translational rows of `J`: the Gram matrix of a point mass at the
@@ -143,9 +144,9 @@ fn attached_gram<const N: usize>(j: &Matrix<N>, attached: &AttachedInertia) -> M
     a
 }
 
-impl<const N: usize, P: ArmParameters<N>> AnalyticArm<N, P> {
+impl<const N: usize, F: ArmFamily<N>> AnalyticArm<N, F> {
     /// The arm of a specification under gravity `g`.
-    pub fn new(spec: &ArmSpec<N, P>, gravity: f64) -> Self {
+    pub fn new(spec: &ArmSpec<N, F>, gravity: f64) -> Self {
         Self {
             model: spec.arm(gravity),
             spec: *spec,
@@ -230,11 +231,11 @@ impl<const N: usize, P: ArmParameters<N>> AnalyticArm<N, P> {
 
 /// The analytic master–slave plant with `N` joints per arm.
 #[derive(Debug, Clone)]
-pub struct AnalyticPlant<const N: usize = 2, P: ArmParameters<N> = TwoLinkParams> {
+pub struct AnalyticPlant<const N: usize, F: ArmFamily<N>> {
     /// Master arm.
-    pub master: AnalyticArm<N, P>,
+    pub master: AnalyticArm<N, F>,
     /// Slave arm.
-    pub slave: AnalyticArm<N, P>,
+    pub slave: AnalyticArm<N, F>,
     /// Hand on the master.
     pub hand: Hand<N>,
     /// Environment at the slave.
@@ -251,9 +252,9 @@ pub struct AnalyticPlant<const N: usize = 2, P: ArmParameters<N> = TwoLinkParams
     next_step: [f64; 2],
 }
 
-impl<const N: usize, P: ArmParameters<N>> AnalyticPlant<N, P> {
+impl<const N: usize, F: ArmFamily<N>> AnalyticPlant<N, F> {
     /// Builds the plant at its initial state (at rest, zero commands).
-    pub fn new(spec: &PlantSpec<N, P>) -> Result<Self, PlantError> {
+    pub fn new(spec: &PlantSpec<N, F>) -> Result<Self, PlantError> {
         if matches!(spec.environment, Environment::RigidWall(_)) {
             return Err(PlantError::Unsupported(
                 "the analytic plant has no contact solver: use a compliant_wall environment or \
@@ -261,8 +262,8 @@ impl<const N: usize, P: ArmParameters<N>> AnalyticPlant<N, P> {
                     .into(),
             ));
         }
-        let arm = |s: &ArmSpec<N, P>| AnalyticArm::new(s, spec.gravity);
-        let rest = |s: &ArmSpec<N, P>| JointState {
+        let arm = |s: &ArmSpec<N, F>| AnalyticArm::new(s, spec.gravity);
+        let rest = |s: &ArmSpec<N, F>| JointState {
             q: s.initial_q,
             qd: Vector::<N>::zeros(),
         };
@@ -282,16 +283,10 @@ impl<const N: usize, P: ArmParameters<N>> AnalyticPlant<N, P> {
         Ok(plant)
     }
 
-    /// The same plant stepped by `integrator` (RK4 by default). The W-method needs
-    /// `N ≤ 4` ([`rosenbrock_supports`]).
-    pub fn with_integrator(mut self, integrator: Integrator) -> Result<Self, PlantError> {
-        if integrator.is_rosenbrock() && !rosenbrock_supports(N) {
-            return Err(PlantError::Unsupported(format!(
-                "the rosenbrock integrator supports 1 to 4 joints, not {N}"
-            )));
-        }
+    /// The same plant stepped by `integrator` (RK4 by default).
+    pub fn with_integrator(mut self, integrator: Integrator) -> Self {
         self.integrator = integrator;
-        Ok(self)
+        self
     }
 
     /// The integrator [`Plant::step`] uses.
@@ -301,7 +296,7 @@ impl<const N: usize, P: ArmParameters<N>> AnalyticPlant<N, P> {
 
     /// The master with the hand, or the slave with the environment, under the held command:
     /// the system each arm's step integrates (the two are decoupled given the commands).
-    pub fn site(&self, side: Side) -> ArmSite<'_, N, P> {
+    pub fn site(&self, side: Side) -> ArmSite<'_, N, F> {
         match side {
             Side::Master => ArmSite {
                 arm: &self.master,
@@ -452,7 +447,7 @@ pub fn add_scaled<const N: usize>(
     })
 }
 
-impl<const N: usize, P: ArmParameters<N>> Plant<N> for AnalyticPlant<N, P> {
+impl<const N: usize, F: ArmFamily<N>> Plant<N> for AnalyticPlant<N, F> {
     fn name(&self) -> &'static str {
         "analytic"
     }
@@ -548,13 +543,14 @@ impl<const N: usize, P: ArmParameters<N>> Plant<N> for AnalyticPlant<N, P> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::family::TwoLink;
     use crate::friction::{JointFriction, StribeckFriction};
     use crate::interaction::{ForceProfile, Impedance};
     #[allow(unused_imports)]
     use nalgebra::{Matrix2, Vector2};
     use teleop_core::TwoLinkParams;
 
-    fn free_spec() -> PlantSpec {
+    fn free_spec() -> PlantSpec<2, TwoLink> {
         let arm = |m: f64, q: [f64; 2]| ArmSpec {
             params: TwoLinkParams {
                 m1: m,

@@ -10,18 +10,18 @@
 //! [`crate::site::SitePair`] of two analytic sites gives the analytic plant's bits.
 
 use crate::analytic_plant::{AffineResponse, AnalyticArm, JointState};
-use crate::arm_model::ArmParameters;
-use crate::arm_site::{ArmSite, rosenbrock_supports};
+use crate::arm_site::ArmSite;
+use crate::family::{ArmFamily, TwoLink};
 use crate::integrator::Integrator;
 use crate::interaction::Environment;
 use crate::plant::{ContactReport, PlantError, Side, SideSensors};
 use crate::site::{Site, SiteCommand, SiteFeedthrough, SiteInteraction, SiteSnapshot, SiteSpec};
-use teleop_core::{CartesianArm, Matrix, TwoLinkParams, Vector};
+use teleop_core::{CartesianArm, Matrix, Vector};
 
 /// One arm with its hand or environment, on the analytic equations of motion.
 #[derive(Debug, Clone, PartialEq)]
-pub struct AnalyticSite<const N: usize = 2, P: ArmParameters<N> = TwoLinkParams> {
-    arm: AnalyticArm<N, P>,
+pub struct AnalyticSite<const N: usize, F: ArmFamily<N>> {
+    arm: AnalyticArm<N, F>,
     interaction: SiteInteraction<N>,
     integrator: Integrator,
     step: f64,
@@ -37,7 +37,7 @@ pub struct AnalyticSite<const N: usize = 2, P: ArmParameters<N> = TwoLinkParams>
 
 /// The dynamic state of an [`AnalyticSite`] (its parameters stay with the site).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AnalyticSiteState<const N: usize = 2> {
+pub struct AnalyticSiteState<const N: usize> {
     /// Joint positions and velocities.
     pub joints: JointState<N>,
     /// Time (s).
@@ -50,7 +50,7 @@ pub struct AnalyticSiteState<const N: usize = 2> {
     pub response: AffineResponse<N>,
 }
 
-impl<const N: usize, P: ArmParameters<N>> AnalyticSite<N, P> {
+impl<const N: usize, F: ArmFamily<N>> AnalyticSite<N, F> {
     /// The site at rest in its initial pose at time 0 with no command, integrated by
     /// `integrator` in internal steps of `step`.
     ///
@@ -58,7 +58,7 @@ impl<const N: usize, P: ArmParameters<N>> AnalyticSite<N, P> {
     /// positive and finite, a W-method tolerance that is not, and an initial state the model
     /// cannot evaluate.
     pub fn new(
-        spec: &SiteSpec<N, P>,
+        spec: &SiteSpec<N, F>,
         integrator: Integrator,
         step: f64,
     ) -> Result<Self, PlantError> {
@@ -80,11 +80,6 @@ impl<const N: usize, P: ArmParameters<N>> AnalyticSite<N, P> {
         {
             return Err(PlantError::Unsupported(format!(
                 "W-method tolerance {tolerance} must be positive and finite"
-            )));
-        }
-        if integrator.is_rosenbrock() && !rosenbrock_supports(N) {
-            return Err(PlantError::Unsupported(format!(
-                "the rosenbrock integrator supports 1 to 4 joints, not {N}"
             )));
         }
         let arm = AnalyticArm::new(&spec.arm, spec.gravity);
@@ -113,7 +108,7 @@ impl<const N: usize, P: ArmParameters<N>> AnalyticSite<N, P> {
         Ok(self)
     }
 
-    fn view(&self) -> ArmSite<'_, N, P> {
+    fn view(&self) -> ArmSite<'_, N, F> {
         ArmSite {
             arm: &self.arm,
             interaction: self.interaction.as_interaction(),
@@ -132,7 +127,7 @@ impl<const N: usize, P: ArmParameters<N>> AnalyticSite<N, P> {
     }
 
     /// The arm (true model and specification).
-    pub fn arm(&self) -> &AnalyticArm<N, P> {
+    pub fn arm(&self) -> &AnalyticArm<N, F> {
         &self.arm
     }
 
@@ -165,7 +160,7 @@ impl<const N: usize, P: ArmParameters<N>> AnalyticSite<N, P> {
     }
 }
 
-impl<const N: usize, P: ArmParameters<N>> Site<N> for AnalyticSite<N, P> {
+impl<const N: usize, F: ArmFamily<N>> Site<N> for AnalyticSite<N, F> {
     fn side(&self) -> Side {
         self.interaction.side()
     }
@@ -280,7 +275,7 @@ pub fn affine_feedthrough<const N: usize>(
     }
 }
 
-impl<const N: usize, P: ArmParameters<N>> SiteSnapshot for AnalyticSite<N, P> {
+impl<const N: usize, F: ArmFamily<N>> SiteSnapshot for AnalyticSite<N, F> {
     type Snapshot = AnalyticSiteState<N>;
 
     fn snapshot(&self) -> AnalyticSiteState<N> {
@@ -302,7 +297,7 @@ impl<const N: usize, P: ArmParameters<N>> SiteSnapshot for AnalyticSite<N, P> {
     }
 }
 
-impl<const N: usize, P: ArmParameters<N>> AnalyticSite<N, P> {
+impl<const N: usize, F: ArmFamily<N>> AnalyticSite<N, F> {
     /// Restores a dynamic state given without its response (e.g. decoded from bytes): the
     /// response is evaluated at `(joints, time)`, and a state the model cannot evaluate is
     /// refused with the site unchanged.
@@ -331,7 +326,7 @@ impl<const N: usize, P: ArmParameters<N>> AnalyticSite<N, P> {
 impl crate::scenario::Scenario {
     /// The analytic site of `side` at its initial state, with the scenario's integrator and
     /// its `simulation.step` as the internal step.
-    pub fn analytic_site(&self, side: Side) -> Result<AnalyticSite, PlantError> {
+    pub fn analytic_site(&self, side: Side) -> Result<AnalyticSite<2, TwoLink>, PlantError> {
         AnalyticSite::new(
             &SiteSpec::of(&self.plant, side),
             self.settings.integrator,
@@ -342,7 +337,8 @@ impl crate::scenario::Scenario {
     /// Both analytic sites as one plant ([`crate::site::SitePair`]).
     pub fn analytic_sites(
         &self,
-    ) -> Result<crate::site::SitePair<AnalyticSite, AnalyticSite>, PlantError> {
+    ) -> Result<crate::site::SitePair<AnalyticSite<2, TwoLink>, AnalyticSite<2, TwoLink>>, PlantError>
+    {
         Ok(crate::site::SitePair {
             master: self.analytic_site(Side::Master)?,
             slave: self.analytic_site(Side::Slave)?,
@@ -379,9 +375,10 @@ mod tests {
         Scenario::parse(&text).unwrap()
     }
 
-    fn run(s: &Scenario, plant: &mut dyn Plant) -> Trajectory {
+    fn run(s: &Scenario, plant: &mut dyn Plant<2>) -> Trajectory<2> {
         let mut c = NativeSampled::new(native_controller(s).unwrap());
-        run_sampled(plant, &mut c, &nominal_models(s), &s.settings, &mut |_| {}).unwrap()
+        run_sampled::<2, TwoLink, _, _>(plant, &mut c, &nominal_models(s), &s.settings, &mut |_| {})
+            .unwrap()
     }
 
     /// Two analytic sites make the analytic plant, bit for bit, with both integrators and
@@ -414,7 +411,7 @@ mod tests {
         }
     }
 
-    fn site(side: Side) -> AnalyticSite {
+    fn site(side: Side) -> AnalyticSite<2, TwoLink> {
         sampled(1.0, &[]).analytic_site(side).unwrap()
     }
 

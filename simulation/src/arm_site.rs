@@ -15,7 +15,7 @@
 //! slow time scale; a W-method keeps its order without them.
 
 use crate::analytic_plant::{AffineResponse, AnalyticArm, JointState};
-use crate::arm_model::ArmParameters;
+use crate::family::{ArmFamily, SizeVisitor};
 use crate::integrator::{
     Integrator, MechanicalJacobian, StepControl, StepError, StiffSystem, ros34pw2_advance,
 };
@@ -23,11 +23,12 @@ use crate::interaction::{Environment, Hand};
 use crate::plant::SideSensors;
 use crate::site::SiteCommand;
 use nalgebra::SVector;
-use teleop_core::{ArmError, Matrix, TwoLinkParams, Vector};
+use nalgebra::{Const, DimMin};
+use teleop_core::{ArmError, Matrix, Vector};
 
 /// What acts on the arm's end effector besides its command.
 #[derive(Debug, Clone, Copy)]
-pub enum Interaction<'a, const N: usize = 2> {
+pub enum Interaction<'a, const N: usize> {
     /// The operator's hand on the master (`fh` is the force on the arm).
     Hand(&'a Hand<N>),
     /// The environment at the slave (the arm feels `−fe`).
@@ -84,9 +85,9 @@ impl<const N: usize> Interaction<'_, N> {
 
 /// One arm, its interaction and its held command: an ODE in `[q, q̇]`.
 #[derive(Debug, Clone, Copy)]
-pub struct ArmSite<'a, const N: usize = 2, P: ArmParameters<N> = TwoLinkParams> {
+pub struct ArmSite<'a, const N: usize, F: ArmFamily<N>> {
     /// The arm's true model and specification.
-    pub arm: &'a AnalyticArm<N, P>,
+    pub arm: &'a AnalyticArm<N, F>,
     /// Hand or environment.
     pub interaction: Interaction<'a, N>,
     /// The command held over the step.
@@ -122,13 +123,7 @@ fn pack_rate<const N: usize, const D: usize>(qd: &Vector<N>, qdd: &Vector<N>) ->
     SVector::<f64, D>::from_fn(|i, _| if i < N { qd[i] } else { qdd[i - N] })
 }
 
-/// Whether the W-method supports `N` joints: its packed state `[q, q̇]` has `2N` entries, a
-/// size stable Rust cannot compute from `N`, so [`ArmSite::step`] lists the sizes.
-pub const fn rosenbrock_supports(n: usize) -> bool {
-    n >= 1 && n <= 4
-}
-
-impl<const N: usize, P: ArmParameters<N>> ArmSite<'_, N, P> {
+impl<const N: usize, F: ArmFamily<N>> ArmSite<'_, N, F> {
     /// The arm's affine acceleration response at `state`, time `t`.
     pub fn response(&self, state: &JointState<N>, t: f64) -> Result<AffineResponse<N>, ArmError> {
         self.arm
@@ -295,33 +290,51 @@ impl<const N: usize, P: ArmParameters<N>> ArmSite<'_, N, P> {
                 let b = resp.trig.base_for(&state.q);
                 base = Some(b);
                 let args = (state, resp, b, t, dt, tolerance);
-                match N {
-                    1 => self.rosenbrock::<2>(args, next_step)?,
-                    2 => self.rosenbrock::<4>(args, next_step)?,
-                    3 => self.rosenbrock::<6>(args, next_step)?,
-                    4 => self.rosenbrock::<8>(args, next_step)?,
-                    // Refused when the site or plant is built (`rosenbrock_supports`).
-                    _ => return Err(at_time(t + dt)(ArmError::NonFinite)),
-                }
+                F::with_sizes(RosenbrockInterval {
+                    site: self,
+                    args,
+                    next_step,
+                })?
             }
         };
         Ok((next, base))
     }
 }
 
-impl<const N: usize, P: ArmParameters<N>> ArmSite<'_, N, P> {
+/// The arguments of one W-method interval: the state, its response, the trigonometric base,
+/// `t`, `dt` and the tolerance.
+type IntervalArgs<'s, const N: usize> = (
+    &'s JointState<N>,
+    &'s AffineResponse<N>,
+    TrigBase<N>,
+    f64,
+    f64,
+    f64,
+);
+
+/// [`ArmSite::rosenbrock`] at the family's packed-state size `2N`.
+struct RosenbrockInterval<'s, 'a, const N: usize, F: ArmFamily<N>> {
+    site: &'s ArmSite<'a, N, F>,
+    args: IntervalArgs<'s, N>,
+    next_step: &'s mut f64,
+}
+
+impl<const N: usize, F: ArmFamily<N>> SizeVisitor<N> for RosenbrockInterval<'_, '_, N, F> {
+    type Output = Result<JointState<N>, StepFailure>;
+    fn visit<const N2: usize, const N4: usize, const N10: usize>(self) -> Self::Output
+    where
+        Const<N2>: DimMin<Const<N2>, Output = Const<N2>>,
+        Const<N10>: DimMin<Const<N10>, Output = Const<N10>>,
+    {
+        self.site.rosenbrock::<N2>(self.args, self.next_step)
+    }
+}
+
+impl<const N: usize, F: ArmFamily<N>> ArmSite<'_, N, F> {
     /// One W-method interval over the packed state of size `D = 2N`.
-    #[allow(clippy::type_complexity)]
     fn rosenbrock<const D: usize>(
         &self,
-        (state, resp, base, t, dt, tolerance): (
-            &JointState<N>,
-            &AffineResponse<N>,
-            TrigBase<N>,
-            f64,
-            f64,
-            f64,
-        ),
+        (state, resp, base, t, dt, tolerance): IntervalArgs<'_, N>,
         next_step: &mut f64,
     ) -> Result<JointState<N>, StepFailure> {
         let fail = |source: ArmError| StepFailure {
@@ -367,7 +380,7 @@ pub fn site_tolerances<const D: usize>(tol: f64) -> SVector<f64, D> {
 }
 
 /// The site's ODE over the packed state `[q, q̇]` of size `D = 2N`.
-impl<const N: usize, const D: usize, P: ArmParameters<N>> StiffSystem<D> for ArmSite<'_, N, P> {
+impl<const N: usize, const D: usize, F: ArmFamily<N>> StiffSystem<D> for ArmSite<'_, N, F> {
     type Jacobian = MechanicalJacobian<N>;
     type Error = ArmError;
 
@@ -476,12 +489,12 @@ impl<const N: usize> TrigBase<N> {
 
 /// One W-method interval of a site: the site's ODE with the stage points' sines and cosines
 /// from the interval's start ([`TrigBase`]).
-struct Stages<'a, const N: usize, P: ArmParameters<N>> {
-    site: ArmSite<'a, N, P>,
+struct Stages<'a, const N: usize, F: ArmFamily<N>> {
+    site: ArmSite<'a, N, F>,
     base: TrigBase<N>,
 }
 
-impl<const N: usize, const D: usize, P: ArmParameters<N>> StiffSystem<D> for Stages<'_, N, P> {
+impl<const N: usize, const D: usize, F: ArmFamily<N>> StiffSystem<D> for Stages<'_, N, F> {
     type Jacobian = MechanicalJacobian<N>;
     type Error = ArmError;
 
@@ -514,6 +527,7 @@ impl<const N: usize, const D: usize, P: ArmParameters<N>> StiffSystem<D> for Sta
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::family::TwoLink;
     use crate::friction::{JointFriction, StribeckFriction};
     use crate::interaction::{ForceProfile, Impedance};
     use crate::plant::ArmSpec;
@@ -521,7 +535,7 @@ mod tests {
     use nalgebra::{Matrix2, Vector2};
     use teleop_core::TwoLinkParams;
 
-    fn slave_arm() -> AnalyticArm {
+    fn slave_arm() -> AnalyticArm<2, TwoLink> {
         let spec = ArmSpec {
             params: TwoLinkParams {
                 m1: 1.5,
@@ -543,7 +557,7 @@ mod tests {
         }
     }
 
-    fn environment() -> Environment {
+    fn environment() -> Environment<2> {
         Environment::SpringDamper {
             impedance: Impedance::PAPER_ENVIRONMENT,
             rest: Vector2::new(0.45, 0.5),

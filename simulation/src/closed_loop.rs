@@ -13,29 +13,30 @@
 //!   them), its outputs are held (zero-order hold) while the plant integrates with substeps, and
 //!   the observers are advanced exactly over the period.
 //!
-//! Continuous mode is generic in the number of joints `N` (the loop solve is `2N × 2N`, sizes
-//! dispatched for `N = 2, 3`); sampled mode runs through [`crate::cosim`], generic in `N`
-//! too.
+//! Continuous mode is generic in the arm family (the loop solve is `2N × 2N`, at the sizes
+//! the family gives, [`ArmFamily::with_sizes`]); sampled mode runs through [`crate::cosim`],
+//! generic in it too.
 //!
 //! A run stops with [`SimError::Diverged`] naming the time and signal when any signal becomes
 //! non-finite or exceeds the divergence limit; nothing non-finite is ever recorded.
 
 use crate::analytic_plant::{AffineResponse, AnalyticPlant, JointState, add_scaled};
-use crate::arm_model::ArmParameters;
 use crate::cosim::{Component, ControllerComponent, ControllerFeedthrough, ControllerInputs};
+use crate::family::{ArmFamily, SizeVisitor};
 use crate::integrator::{
     Integrator, MechanicalJacobian, StepControl, StepError, StiffSystem, ros34pw2_advance,
 };
 use crate::interaction::AttachedInertia;
 use crate::plant::{Command, Commands, ContactReport, Plant, PlantError, Sensors};
-use nalgebra::{SMatrix, SVector};
+use nalgebra::{Const, DimMin, SMatrix, SVector};
 use teleop_core::{
     CartesianArm, ControllerError, ControllerState, DobController, Matrix, Measurement,
-    NominalTerms, TwoLinkArm, Vector,
+    NominalTerms, Vector,
 };
 
-/// The native controller for the two-link arms.
-pub type NativeController = DobController<2, TwoLinkArm, TwoLinkArm>;
+/// The native controller of family `F`'s arms (nominal models of the family's arm type).
+pub type NativeController<const N: usize, F> =
+    DobController<N, <F as ArmFamily<N>>::Arm, <F as ArmFamily<N>>::Arm>;
 
 /// How the controller's command reaches the arm.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -122,7 +123,7 @@ impl LoopSettings {
 
 /// One recorded instant of one arm.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SideSample<const N: usize = 2> {
+pub struct SideSample<const N: usize> {
     /// Joint positions (rad).
     pub q: Vector<N>,
     /// End-effector position (m).
@@ -141,7 +142,7 @@ pub struct SideSample<const N: usize = 2> {
 
 /// One recorded instant.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Sample<const N: usize = 2> {
+pub struct Sample<const N: usize> {
     /// Time (s).
     pub time: f64,
     /// Master.
@@ -219,7 +220,7 @@ impl<const N: usize> Sample<N> {
     }
 }
 
-impl Sample {
+impl Sample<2> {
     /// Every value, in [`crate::record::COLUMNS`] order ([`Self::values_iter`] as an array).
     pub fn values(&self) -> [f64; crate::record::COLUMNS.len()] {
         let mut out = [0.0; crate::record::COLUMNS.len()];
@@ -271,7 +272,7 @@ pub enum SimError {
 
 /// What a sampled controller outputs.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ControllerOutputs<const N: usize = 2> {
+pub struct ControllerOutputs<const N: usize> {
     /// Master Cartesian command (N).
     pub fm: Vector<N>,
     /// Slave Cartesian command (N).
@@ -304,7 +305,7 @@ impl<const N: usize> ControllerOutputs<N> {
 
 /// A controller run at sample instants: the native one or an FMU, for arms of `N` joints with
 /// nominal arm models `A` (the two-link arms by default).
-pub trait SampledController<const N: usize = 2, A = TwoLinkArm> {
+pub trait SampledController<const N: usize, A> {
     /// Initialises at time `t0` with the first measurements (observers at zero, filters at
     /// these measurements).
     fn initialize(
@@ -336,7 +337,7 @@ pub trait SampledController<const N: usize = 2, A = TwoLinkArm> {
 /// its state follows the inputs (observers at zero, filters at the measurements), and
 /// [`Component::exit_initialization`] starts it there.
 #[derive(Debug, Clone)]
-pub struct NativeSampled<const N: usize = 2, A = TwoLinkArm> {
+pub struct NativeSampled<const N: usize, A> {
     controller: DobController<N, A, A>,
     /// The same laws without filters: the feedthrough before initialization ends, when the
     /// filters pass their inputs through.
@@ -577,7 +578,7 @@ impl<const N: usize, A: CartesianArm<N> + Copy> ControllerComponent<N, A> for Na
 
 /// The nominal models the lumped disturbance is defined with (the controller's).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct NominalModels<const N: usize = 2, A = TwoLinkArm> {
+pub struct NominalModels<const N: usize, A> {
     /// Nominal master.
     pub master: A,
     /// Nominal slave.
@@ -652,7 +653,7 @@ impl<const N: usize, A: CartesianArm<N>> NominalModels<N, A> {
 
 /// The samples of a run.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Trajectory<const N: usize = 2> {
+pub struct Trajectory<const N: usize> {
     /// Samples in time order.
     pub samples: Vec<Sample<N>>,
 }
@@ -706,17 +707,17 @@ pub(crate) fn check<const N: usize>(sample: &Sample<N>, limit: f64) -> Result<()
 /// At each period `t_k` the controller reads the plant (its `x''` and forces realised over the
 /// previous period), and its command is held over `[t_k, t_k+1)` while the plant takes its
 /// substeps. `progress` is called with the current time after each controller period.
-pub fn run_sampled<const N: usize, A, P, C>(
+pub fn run_sampled<const N: usize, F, P, C>(
     plant: &mut P,
     controller: &mut C,
-    nominal: &NominalModels<N, A>,
+    nominal: &NominalModels<N, F::Arm>,
     settings: &LoopSettings,
     progress: &mut dyn FnMut(f64),
 ) -> Result<Trajectory<N>, SimError>
 where
-    A: CartesianArm<N> + PartialEq,
+    F: ArmFamily<N>,
     P: Plant<N> + ?Sized,
-    C: SampledController<N, A> + ?Sized,
+    C: SampledController<N, F::Arm> + ?Sized,
 {
     use crate::cosim::{Components, CosimSettings, Coupling, PlantSites, SampledComponent};
     let SampledGrid {
@@ -727,8 +728,8 @@ where
     let t0 = plant.time();
     let shared = PlantSites::<P, N>::new(plant, settings.actuation, substeps, settings.step);
     let [mut master, mut slave] = shared.sites();
-    let mut controller = SampledComponent::<C, N, A>::new(controller, t0);
-    let run = crate::cosim::run(
+    let mut controller = SampledComponent::<C, N, F::Arm>::new(controller, t0);
+    let run = crate::cosim::run::<N, F, _, _, _>(
         Components {
             controller: &mut controller,
             master: &mut master,
@@ -786,7 +787,7 @@ pub fn make_sample<const N: usize>(
 
 /// The continuous-mode state: both arms and the controller.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LoopState<const N: usize = 2> {
+pub struct LoopState<const N: usize> {
     /// Master and slave joint states.
     pub joints: [JointState<N>; 2],
     /// Controller state.
@@ -805,7 +806,7 @@ impl<const N: usize> LoopState<N> {
 
 /// Everything one continuous-mode evaluation produces.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Evaluated<const N: usize = 2> {
+pub struct Evaluated<const N: usize> {
     /// Time derivative of the loop state.
     pub rate: LoopState<N>,
     /// Sensor readings consistent with the solved accelerations.
@@ -817,7 +818,7 @@ pub struct Evaluated<const N: usize = 2> {
 /// The linear coupling of the accelerations through controller and plant at one state, for
 /// `N` joints per arm (`M = 2N`: stable Rust cannot compute the size from `N`).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LoopCoupling<const N: usize = 2, const M: usize = 4> {
+pub struct LoopCoupling<const N: usize, const M: usize> {
     /// `G` such that `(x''m, x''s) = G (x''m, x''s) + r`: the accelerations' effect on
     /// themselves through the controller's feedthrough (`x''` directly, and `fh`, `fe` through
     /// the hand and environment masses) and the plant's response `x'' = P f + c`.
@@ -910,8 +911,8 @@ fn inertial_feedthrough<const N: usize>(
 /// sample's accelerations and forces iterates `a_k = G a_{k−1} + r` instead, which diverges
 /// when the spectral radius of `G` exceeds one (docs/src/theory/sampled-stability.md: for the
 /// master alone `G = −mh (Mx + mh)⁻¹ (M̂x Cmf − I)`).
-pub fn loop_coupling<const N: usize, const M: usize, P: ArmParameters<N>, A: CartesianArm<N>>(
-    plant: &AnalyticPlant<N, P>,
+pub fn loop_coupling<const N: usize, const M: usize, F: ArmFamily<N>, A: CartesianArm<N>>(
+    plant: &AnalyticPlant<N, F>,
     controller: &DobController<N, A, A>,
     actuation: Actuation,
     resp: &[AffineResponse<N>; 2],
@@ -955,9 +956,9 @@ pub fn loop_coupling<const N: usize, const M: usize, P: ArmParameters<N>, A: Car
 
 /// Spectral radius of the delayed acceleration loop at the plant's current state with zero
 /// controller state: above one, a sampled controller without filters diverges.
-pub fn delayed_loop_gain(
-    plant: &AnalyticPlant,
-    controller: &NativeController,
+pub fn delayed_loop_gain<const N: usize, F: ArmFamily<N>, A: CartesianArm<N>>(
+    plant: &AnalyticPlant<N, F>,
+    controller: &DobController<N, A, A>,
     actuation: Actuation,
 ) -> Result<f64, SimError> {
     let t = plant.time();
@@ -968,40 +969,101 @@ pub fn delayed_loop_gain(
     let ev0 = controller
         .evaluate(&st, &s0.master.measurement(), &s0.slave.measurement())
         .map_err(|source| SimError::Controller { time: t, source })?;
-    let g = loop_coupling::<2, 4, _, _>(plant, controller, actuation, &resp, &ev0).gain;
-    Ok(g.complex_eigenvalues()
-        .iter()
-        .map(|z| z.norm())
-        .fold(0.0, f64::max))
+    Ok(F::with_sizes(DelayedGain {
+        plant,
+        controller,
+        actuation,
+        resp: &resp,
+        ev0: &ev0,
+    }))
+}
+
+/// The spectral radius of [`loop_coupling`]'s gain at the family's size `2N`.
+struct DelayedGain<'a, const N: usize, F: ArmFamily<N>, A> {
+    plant: &'a AnalyticPlant<N, F>,
+    controller: &'a DobController<N, A, A>,
+    actuation: Actuation,
+    resp: &'a [AffineResponse<N>; 2],
+    ev0: &'a teleop_core::Evaluation<N>,
+}
+
+impl<const N: usize, F: ArmFamily<N>, A: CartesianArm<N>> SizeVisitor<N>
+    for DelayedGain<'_, N, F, A>
+{
+    type Output = f64;
+    fn visit<const N2: usize, const N4: usize, const N10: usize>(self) -> f64
+    where
+        Const<N2>: DimMin<Const<N2>, Output = Const<N2>>,
+        Const<N10>: DimMin<Const<N10>, Output = Const<N10>>,
+    {
+        let g = loop_coupling::<N, N2, F, A>(
+            self.plant,
+            self.controller,
+            self.actuation,
+            self.resp,
+            self.ev0,
+        )
+        .gain;
+        // The dynamic matrix's eigenvalues: the static ones need size bounds no family states.
+        nalgebra::DMatrix::from_column_slice(N2, N2, g.as_slice())
+            .complex_eigenvalues()
+            .iter()
+            .map(|z| z.norm())
+            .fold(0.0, f64::max)
+    }
 }
 
 /// Solves the algebraic loop at `y` and returns the state derivative and the signals
 /// (the closed-loop right-hand side of continuous mode).
-pub fn evaluate_continuous<const N: usize, P: ArmParameters<N>, A: CartesianArm<N>>(
-    plant: &AnalyticPlant<N, P>,
+pub fn evaluate_continuous<const N: usize, F: ArmFamily<N>, A: CartesianArm<N>>(
+    plant: &AnalyticPlant<N, F>,
     controller: &DobController<N, A, A>,
     actuation: Actuation,
     y: &LoopState<N>,
     t: f64,
 ) -> Result<Evaluated<N>, SimError> {
-    match N {
-        2 => solve_loop::<N, 4, P, A>(plant, controller, actuation, y, t, false).map(|(e, _)| e),
-        3 => solve_loop::<N, 6, P, A>(plant, controller, actuation, y, t, false).map(|(e, _)| e),
-        _ => Err(unsupported_size(N)),
-    }
+    F::with_sizes(EvaluateContinuous {
+        plant,
+        controller,
+        actuation,
+        y,
+        t,
+    })
 }
 
-/// The error for a joint count continuous mode has no loop size for.
-fn unsupported_size(n: usize) -> SimError {
-    SimError::Settings(format!(
-        "continuous mode supports arms of 2 or 3 joints, not {n}"
-    ))
+/// [`solve_loop`] without the Jacobian at the family's size `2N`.
+struct EvaluateContinuous<'a, const N: usize, F: ArmFamily<N>, A> {
+    plant: &'a AnalyticPlant<N, F>,
+    controller: &'a DobController<N, A, A>,
+    actuation: Actuation,
+    y: &'a LoopState<N>,
+    t: f64,
+}
+
+impl<const N: usize, F: ArmFamily<N>, A: CartesianArm<N>> SizeVisitor<N>
+    for EvaluateContinuous<'_, N, F, A>
+{
+    type Output = Result<Evaluated<N>, SimError>;
+    fn visit<const N2: usize, const N4: usize, const N10: usize>(self) -> Self::Output
+    where
+        Const<N2>: DimMin<Const<N2>, Output = Const<N2>>,
+        Const<N10>: DimMin<Const<N10>, Output = Const<N10>>,
+    {
+        let Self {
+            plant,
+            controller,
+            actuation,
+            y,
+            t,
+        } = self;
+        solve_loop::<N, N2, F, A>(plant, controller, actuation, y, t, false).map(|(e, _)| e)
+    }
 }
 
 /// [`evaluate_continuous`] and, on request, the W-method's Jacobian approximation of the
 /// closed loop ([`loop_friction_jacobian`]).
-fn solve_loop<const N: usize, const M: usize, P: ArmParameters<N>, A: CartesianArm<N>>(
-    plant: &AnalyticPlant<N, P>,
+fn solve_loop<const N: usize, const M: usize, F: ArmFamily<N>, A: CartesianArm<N>>(
+    plant: &AnalyticPlant<N, F>,
     controller: &DobController<N, A, A>,
     actuation: Actuation,
     y: &LoopState<N>,
@@ -1019,7 +1081,7 @@ where
     let s0 = zero_acc.slave.measurement();
     let ctrl_err = |source| SimError::Controller { time: t, source };
     let ev0 = controller.evaluate(&y.ctrl, &m0, &s0).map_err(ctrl_err)?;
-    let coupling = loop_coupling::<N, M, P, A>(plant, controller, actuation, &resp, &ev0);
+    let coupling = loop_coupling::<N, M, F, A>(plant, controller, actuation, &resp, &ev0);
     let (km, ks, pm, ps) = (coupling.km, coupling.ks, coupling.pm, coupling.ps);
     let cm = resp[0].xdd(&Vector::<N>::zeros());
     let cs = resp[1].xdd(&Vector::<N>::zeros());
@@ -1114,8 +1176,8 @@ where
 /// controller's states and the slow terms (gains, hand and environment, which the laws
 /// largely cancel) are left to the method's explicit part.
 #[allow(clippy::too_many_arguments)]
-fn loop_friction_jacobian<const N: usize, const M: usize, P: ArmParameters<N>>(
-    plant: &AnalyticPlant<N, P>,
+fn loop_friction_jacobian<const N: usize, const M: usize, F: ArmFamily<N>>(
+    plant: &AnalyticPlant<N, F>,
     y: &LoopState<N>,
     resp: &[AffineResponse<N>; 2],
     coupling: &LoopCoupling<N, M>,
@@ -1185,14 +1247,14 @@ pub fn loop_tolerances<const L: usize>(tol: f64) -> SVector<f64, L> {
 }
 
 /// The continuous closed loop as a [`StiffSystem`] for the W-method (`M = 2N`, `L = 10N`).
-struct ContinuousLoop<'a, const N: usize, const M: usize, P: ArmParameters<N>, A> {
-    plant: &'a AnalyticPlant<N, P>,
+struct ContinuousLoop<'a, const N: usize, const M: usize, F: ArmFamily<N>, A> {
+    plant: &'a AnalyticPlant<N, F>,
     controller: &'a DobController<N, A, A>,
     actuation: Actuation,
 }
 
-impl<const N: usize, const M: usize, const L: usize, P: ArmParameters<N>, A: CartesianArm<N>>
-    StiffSystem<L> for ContinuousLoop<'_, N, M, P, A>
+impl<const N: usize, const M: usize, const L: usize, F: ArmFamily<N>, A: CartesianArm<N>>
+    StiffSystem<L> for ContinuousLoop<'_, N, M, F, A>
 where
     nalgebra::Const<M>: nalgebra::DimMin<nalgebra::Const<M>, Output = nalgebra::Const<M>>,
 {
@@ -1201,7 +1263,7 @@ where
 
     fn rate(&mut self, t: f64, y: &SVector<f64, L>) -> Result<SVector<f64, L>, SimError> {
         let y = LoopState::<N>::from_vector(y);
-        solve_loop::<N, M, P, A>(self.plant, self.controller, self.actuation, &y, t, false)
+        solve_loop::<N, M, F, A>(self.plant, self.controller, self.actuation, &y, t, false)
             .map(|(e, _)| e.rate.to_vector())
     }
 
@@ -1216,7 +1278,7 @@ where
     ) -> Result<(SVector<f64, L>, MechanicalJacobian<M>), SimError> {
         let y = LoopState::<N>::from_vector(y);
         let (e, w) =
-            solve_loop::<N, M, P, A>(self.plant, self.controller, self.actuation, &y, t, true)?;
+            solve_loop::<N, M, F, A>(self.plant, self.controller, self.actuation, &y, t, true)?;
         Ok((e.rate.to_vector(), w.expect("requested")))
     }
 }
@@ -1230,8 +1292,8 @@ where
 /// command instead, and the exact co-simulation coupling at the loop's fixed point (filters
 /// passing their inputs through): with filters on, these initial states differ by `O(1)`, and
 /// so do the runs, whatever the period. [`run_continuous_from`] takes the initial state.
-pub fn run_continuous<const N: usize, P: ArmParameters<N>, A: CartesianArm<N> + Copy>(
-    plant: &mut AnalyticPlant<N, P>,
+pub fn run_continuous<const N: usize, F: ArmFamily<N>, A: CartesianArm<N> + Copy>(
+    plant: &mut AnalyticPlant<N, F>,
     controller: &DobController<N, A, A>,
     settings: &LoopSettings,
     progress: &mut dyn FnMut(f64),
@@ -1242,8 +1304,8 @@ pub fn run_continuous<const N: usize, P: ArmParameters<N>, A: CartesianArm<N> + 
 /// [`run_continuous`] from the controller state `initial` at the plant's time (the filters'
 /// and observers' initial conditions): [`sampled_initial_state`] makes it the state a sampled
 /// controller starts from, so that sampled mode converges to this run as the period shrinks.
-pub fn run_continuous_from<const N: usize, P: ArmParameters<N>, A: CartesianArm<N> + Copy>(
-    plant: &mut AnalyticPlant<N, P>,
+pub fn run_continuous_from<const N: usize, F: ArmFamily<N>, A: CartesianArm<N> + Copy>(
+    plant: &mut AnalyticPlant<N, F>,
     controller: &DobController<N, A, A>,
     initial: &ControllerState<N>,
     settings: &LoopSettings,
@@ -1255,8 +1317,8 @@ pub fn run_continuous_from<const N: usize, P: ArmParameters<N>, A: CartesianArm<
 /// The controller state a sampled controller ([`run_sampled`]) starts from on `plant`:
 /// observers at zero, filters at the plant's current readings under its current (held)
 /// commands, zero for a plant just built.
-pub fn sampled_initial_state<const N: usize, P: ArmParameters<N>>(
-    plant: &AnalyticPlant<N, P>,
+pub fn sampled_initial_state<const N: usize, F: ArmFamily<N>>(
+    plant: &AnalyticPlant<N, F>,
 ) -> ControllerState<N> {
     let s = plant.sensors();
     ControllerState::initial(&s.master.measurement(), &s.slave.measurement())
@@ -1267,8 +1329,8 @@ pub fn sampled_initial_state<const N: usize, P: ArmParameters<N>>(
 /// filters pass their inputs through): observers at zero, filters at the readings of the loop
 /// solved with the filters off, the fixed point of "filter state = reading". With it,
 /// [`run_continuous_from`] is what the exact coupling converges to as the period shrinks.
-pub fn coupled_initial_state<const N: usize, P: ArmParameters<N>, A: CartesianArm<N> + Copy>(
-    plant: &AnalyticPlant<N, P>,
+pub fn coupled_initial_state<const N: usize, F: ArmFamily<N>, A: CartesianArm<N> + Copy>(
+    plant: &AnalyticPlant<N, F>,
     controller: &DobController<N, A, A>,
     actuation: Actuation,
 ) -> Result<ControllerState<N>, SimError> {
@@ -1289,18 +1351,48 @@ pub fn coupled_initial_state<const N: usize, P: ArmParameters<N>, A: CartesianAr
     ))
 }
 
-/// [`run_continuous`] (`initial = None`) or [`run_continuous_from`], dispatched on `N`.
-fn run_continuous_with<const N: usize, P: ArmParameters<N>, A: CartesianArm<N> + Copy>(
-    plant: &mut AnalyticPlant<N, P>,
+/// [`run_continuous`] (`initial = None`) or [`run_continuous_from`] at the family's sizes.
+fn run_continuous_with<const N: usize, F: ArmFamily<N>, A: CartesianArm<N> + Copy>(
+    plant: &mut AnalyticPlant<N, F>,
     controller: &DobController<N, A, A>,
     initial: Option<ControllerState<N>>,
     settings: &LoopSettings,
     progress: &mut dyn FnMut(f64),
 ) -> Result<Trajectory<N>, SimError> {
-    match N {
-        2 => run_continuous_sized::<N, 4, 20, P, A>(plant, controller, initial, settings, progress),
-        3 => run_continuous_sized::<N, 6, 30, P, A>(plant, controller, initial, settings, progress),
-        _ => Err(unsupported_size(N)),
+    F::with_sizes(RunContinuous {
+        plant,
+        controller,
+        initial,
+        settings,
+        progress,
+    })
+}
+
+/// [`run_continuous_sized`] at the family's sizes `2N`, `10N`.
+struct RunContinuous<'a, 'p, const N: usize, F: ArmFamily<N>, A> {
+    plant: &'a mut AnalyticPlant<N, F>,
+    controller: &'a DobController<N, A, A>,
+    initial: Option<ControllerState<N>>,
+    settings: &'a LoopSettings,
+    progress: &'a mut (dyn FnMut(f64) + 'p),
+}
+
+impl<const N: usize, F: ArmFamily<N>, A: CartesianArm<N> + Copy> SizeVisitor<N>
+    for RunContinuous<'_, '_, N, F, A>
+{
+    type Output = Result<Trajectory<N>, SimError>;
+    fn visit<const N2: usize, const N4: usize, const N10: usize>(self) -> Self::Output
+    where
+        Const<N2>: DimMin<Const<N2>, Output = Const<N2>>,
+        Const<N10>: DimMin<Const<N10>, Output = Const<N10>>,
+    {
+        run_continuous_sized::<N, N2, N10, F, A>(
+            self.plant,
+            self.controller,
+            self.initial,
+            self.settings,
+            self.progress,
+        )
     }
 }
 
@@ -1310,10 +1402,10 @@ fn run_continuous_sized<
     const N: usize,
     const M: usize,
     const L: usize,
-    P: ArmParameters<N>,
+    F: ArmFamily<N>,
     A: CartesianArm<N> + Copy,
 >(
-    plant: &mut AnalyticPlant<N, P>,
+    plant: &mut AnalyticPlant<N, F>,
     controller: &DobController<N, A, A>,
     initial: Option<ControllerState<N>>,
     settings: &LoopSettings,
@@ -1372,7 +1464,7 @@ where
     for k in 0..=steps {
         let t = t0 + k as f64 * dt;
         let (k1, w) =
-            solve_loop::<N, M, P, A>(plant, controller, settings.actuation, &y, t, w_method)?;
+            solve_loop::<N, M, F, A>(plant, controller, settings.actuation, &y, t, w_method)?;
         if k % every == 0 {
             let o = &k1.output;
             let (d_m, d_s) = nominal.lumped_disturbance(&k1.sensors, &o.fm, &o.fs, t)?;
@@ -1393,7 +1485,7 @@ where
             break;
         }
         if let Some(w) = w {
-            let mut system = ContinuousLoop::<N, M, P, A> {
+            let mut system = ContinuousLoop::<N, M, F, A> {
                 plant,
                 controller,
                 actuation: settings.actuation,
@@ -1499,6 +1591,7 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::family::TwoLink;
     use crate::scenario::Scenario;
     #[allow(unused_imports)]
     use nalgebra::{Matrix2, Matrix4, Vector2, Vector4};
@@ -1616,7 +1709,7 @@ mod tests {
         for cmf in [Matrix2::identity(), Matrix2::new(0.5, 0.0, 0.0, 1.5)] {
             let mut cfg = s.controller;
             cfg.gains.cmf = cmf;
-            let c = NativeController::new(cfg).unwrap();
+            let c = NativeController::<2, TwoLink>::new(cfg).unwrap();
             let estimate = -(mx + Matrix2::identity() * mh).try_inverse().unwrap()
                 * (mhat * cmf - Matrix2::identity())
                 * mh;
@@ -1653,7 +1746,7 @@ mod tests {
             force_hz: Some(20.0),
             form: teleop_core::FilterForm::ZohState,
         };
-        let cf = NativeController::new(cfg).unwrap();
+        let cf = NativeController::<2, TwoLink>::new(cfg).unwrap();
         assert_eq!(
             delayed_loop_gain(&plant, &cf, Actuation::Cartesian).unwrap(),
             0.0
@@ -1670,7 +1763,7 @@ mod tests {
     fn loop_friction_jacobian_matches_finite_differences_in_the_stick_phase() {
         let s = Scenario::parse(include_str!("../../scenarios/paper.toml")).unwrap();
         let plant = AnalyticPlant::new(&s.plant).unwrap();
-        let c = NativeController::new(s.controller).unwrap();
+        let c = NativeController::<2, TwoLink>::new(s.controller).unwrap();
         let y = LoopState {
             joints: plant.joint_states(),
             ctrl: ControllerState::initial(&Measurement::zeros(), &Measurement::zeros()),
@@ -1711,7 +1804,7 @@ mod tests {
             );
             let s = Scenario::parse(&text).unwrap();
             let plant = AnalyticPlant::new(&s.plant).unwrap();
-            let c = NativeController::new(s.controller).unwrap();
+            let c = NativeController::<2, TwoLink>::new(s.controller).unwrap();
             let mut y = LoopState {
                 joints: plant.joint_states(),
                 ctrl: ControllerState::initial(&Measurement::zeros(), &Measurement::zeros()),

@@ -60,11 +60,12 @@ use crate::closed_loop::{
     Actuation, ControllerOutputs, NominalModels, SampledController, SimError, Trajectory, check,
     make_sample,
 };
+use crate::family::{ArmFamily, SizeVisitor};
 use crate::plant::{Command, Commands, ContactReport, Plant, Sensors, SideSensors};
 use crate::site::{Site, SiteCommand};
 use nalgebra::{Const, DimMin, SMatrix, SVector};
 use std::marker::PhantomData;
-use teleop_core::{CartesianArm, Matrix, Measurement, NominalTerms, TwoLinkArm, Vector};
+use teleop_core::{Matrix, Measurement, NominalTerms, Vector};
 
 /// A component of the co-simulation: set inputs, get outputs, step; the directional
 /// derivatives of its feedthrough outputs with respect to its feedthrough inputs.
@@ -93,7 +94,7 @@ pub trait Component {
 
 /// The controller's inputs: both arms' measurements (`N` joints each).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ControllerInputs<const N: usize = 2> {
+pub struct ControllerInputs<const N: usize> {
     /// Master measurement (`master.q`, …, `master.fh`).
     pub master: Measurement<N>,
     /// Slave measurement (`slave.q`, …, `slave.fe`).
@@ -145,7 +146,7 @@ impl<const N: usize> ControllerInputs<N> {
 /// `(i mod N, j mod N)` of block `(i / N, j / N)`, so the rows and columns are the names in
 /// order (`master.f[1..N]`, `slave.f[1..N]`, …).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ControllerFeedthrough<const N: usize = 2>(pub [[Matrix<N>; 4]; 4]);
+pub struct ControllerFeedthrough<const N: usize>(pub [[Matrix<N>; 4]; 4]);
 
 /// The names `{side}.{signal}[1..n]` for each `(side, signal)`, in order.
 fn indexed_names(parts: &[(&str, &str)], n: usize) -> Vec<String> {
@@ -254,7 +255,7 @@ impl<const N: usize> ControllerFeedthrough<N> {
 
 /// A site's inputs, named like the plant FMUs': the plant applies `τ = Jᵀ f + tau`.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SiteInputs<const N: usize = 2> {
+pub struct SiteInputs<const N: usize> {
     /// Cartesian force on the end effector (N), mapped through the true Jacobian.
     pub f: Vector<N>,
     /// Joint torques (N·m), applied directly.
@@ -273,7 +274,7 @@ impl<const N: usize> Default for SiteInputs<N> {
 /// A site's outputs: the sensors (`q`, `qd`, `x`, `xd`, `xdd`, `fh` or `fe`) and, for the
 /// slave, the contact.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SiteOutputs<const N: usize = 2> {
+pub struct SiteOutputs<const N: usize> {
     /// Sensor readings.
     pub sensors: SideSensors<N>,
     /// Contact force and penetration (zero on the master).
@@ -283,7 +284,7 @@ pub struct SiteOutputs<const N: usize = 2> {
 /// `∂(x'', force)/∂(f, tau)` of a site, `2N × 2N` as `2 × 2` blocks of `N × N`: block rows
 /// `xdd[1..N]`, `fh[1..N]` (or `fe`); block columns `f[1..N]`, `tau[1..N]`.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SiteFeedthrough<const N: usize = 2>(pub [[Matrix<N>; 2]; 2]);
+pub struct SiteFeedthrough<const N: usize>(pub [[Matrix<N>; 2]; 2]);
 
 impl<const N: usize> SiteFeedthrough<N> {
     /// All blocks zero.
@@ -303,7 +304,7 @@ impl<const N: usize> SiteFeedthrough<N> {
 }
 
 /// The controller as a component, with `N` joints per arm and nominal arm models `A`.
-pub trait ControllerComponent<const N: usize = 2, A = TwoLinkArm>:
+pub trait ControllerComponent<const N: usize, A>:
     Component<
         Inputs = ControllerInputs<N>,
         Outputs = ControllerOutputs<N>,
@@ -318,7 +319,7 @@ pub trait ControllerComponent<const N: usize = 2, A = TwoLinkArm>:
 }
 
 /// A site (one arm with its hand or environment, `N` joints) as a component.
-pub trait SiteComponent<const N: usize = 2>:
+pub trait SiteComponent<const N: usize>:
     Component<Inputs = SiteInputs<N>, Outputs = SiteOutputs<N>, Feedthrough = SiteFeedthrough<N>>
 {
 }
@@ -382,7 +383,7 @@ pub struct CosimSettings {
 
 /// What a co-simulation produced.
 #[derive(Debug, Clone, PartialEq)]
-pub struct CosimRun<const N: usize = 2> {
+pub struct CosimRun<const N: usize> {
     /// The recorded samples.
     pub trajectory: Trajectory<N>,
     /// Exact coupling: the largest difference (N or N·m) between the controller's commands
@@ -583,28 +584,22 @@ where
 
     /// Solves the loop at the current state (module docs), leaves the consistent commands on
     /// the sites and the consistent measurements on the controller, and returns what was read
-    /// there with the residual of the affine prediction. The loop is `2N × 2N`; its size is
-    /// dispatched for `N = 2, 3` (stable Rust cannot compute `2N`, `4N` from `N`).
-    fn solve_loop(&mut self, time: f64) -> Result<(Read<N>, f64), SimError> {
-        match N {
-            2 => self.solve_loop_sized::<4, 8>(time),
-            3 => self.solve_loop_sized::<6, 12>(time),
-            _ => Err(SimError::Settings(format!(
-                "the exact coupling supports arms of 2 or 3 joints, not {N}"
-            ))),
-        }
+    /// there with the residual of the affine prediction. The loop is `2N × 2N`, at the sizes
+    /// family `F` gives (stable Rust cannot compute `2N`, `4N` from `N`).
+    fn solve_loop<F: ArmFamily<N>>(&mut self, time: f64) -> Result<(Read<N>, f64), SimError> {
+        F::with_sizes(SolveExact { master: self, time })
     }
 
-    /// [`Self::solve_loop`] with `L = 2N` (the connected commands) and `F = 4N` (the
+    /// [`Self::solve_loop`] with `L = 2N` (the connected commands) and `F4 = 4N` (the
     /// feedthrough measurements).
-    fn solve_loop_sized<const L: usize, const F: usize>(
+    fn solve_loop_sized<const L: usize, const F4: usize>(
         &mut self,
         time: f64,
     ) -> Result<(Read<N>, f64), SimError>
     where
         Const<L>: DimMin<Const<L>, Output = Const<L>>,
     {
-        debug_assert!(L == 2 * N && F == 4 * N);
+        debug_assert!(L == 2 * N && F4 == 4 * N);
         let actuation = self.actuation;
         let u_p = connected_inputs::<N, L>(&self.held, actuation);
         let sites_p = self.site_outputs()?;
@@ -620,7 +615,7 @@ where
         };
         // D_s: the 4N feedthrough outputs (x''m, fh, x''s, fe) per connected command,
         // block-diagonal over the sites.
-        let dsm = SMatrix::<f64, F, L>::from_fn(|i, j| {
+        let dsm = SMatrix::<f64, F4, L>::from_fn(|i, j| {
             let site = i / (2 * N);
             if j / N == site {
                 ds[site].0[(i % (2 * N)) / N][col][(i % N, j % N)]
@@ -628,7 +623,7 @@ where
                 0.0
             }
         });
-        let dcm = SMatrix::<f64, L, F>::from_fn(|i, j| dc.get(row * N + i, j));
+        let dcm = SMatrix::<f64, L, F4>::from_fn(|i, j| dc.get(row * N + i, j));
         let loop_matrix = SMatrix::<f64, L, L>::identity() - dcm * dsm;
         let rhs = connected::<N, L>(&out_p, actuation) - u_p;
         let delta = loop_matrix.lu().solve(&rhs).ok_or(SimError::Diverged {
@@ -649,24 +644,50 @@ where
     }
 }
 
+/// [`Master::solve_loop_sized`] at the family's sizes `2N`, `4N`.
+struct SolveExact<'m, 'c, 'a, const N: usize, C: ?Sized, M: ?Sized, S: ?Sized> {
+    master: &'m mut Master<'c, 'a, N, C, M, S>,
+    time: f64,
+}
+
+impl<const N: usize, C, M, S> SizeVisitor<N> for SolveExact<'_, '_, '_, N, C, M, S>
+where
+    C: Component<
+            Inputs = ControllerInputs<N>,
+            Outputs = ControllerOutputs<N>,
+            Feedthrough = ControllerFeedthrough<N>,
+        > + ?Sized,
+    M: SiteComponent<N> + ?Sized,
+    S: SiteComponent<N> + ?Sized,
+{
+    type Output = Result<(Read<N>, f64), SimError>;
+    fn visit<const N2: usize, const N4: usize, const N10: usize>(self) -> Self::Output
+    where
+        Const<N2>: DimMin<Const<N2>, Output = Const<N2>>,
+        Const<N10>: DimMin<Const<N10>, Output = Const<N10>>,
+    {
+        self.master.solve_loop_sized::<N2, N4>(self.time)
+    }
+}
+
 /// Runs the system from its start time for `settings.periods` communication steps with the
 /// coupling `settings.coupling` (module docs), recording every `settings.record_every` steps,
-/// for arms of `N` joints (the exact coupling for `N = 2, 3`).
+/// for arms of family `F` (whose sizes the exact coupling's loop solve takes).
 ///
 /// The recorded command is the one the sites apply from that instant on, and the lumped
 /// disturbance is the one realised by the command that produced the recorded accelerations
 /// (the previous period's, except in the exact coupling, where they are consistent with the
 /// current one), with the nominal models `nominal`. `progress` is called with the time after
 /// each communication step.
-pub fn run<const N: usize, A, C, M, S>(
+pub fn run<const N: usize, F, C, M, S>(
     mut components: Components<'_, C, M, S>,
-    nominal: &NominalModels<N, A>,
+    nominal: &NominalModels<N, F::Arm>,
     settings: &CosimSettings,
     progress: &mut dyn FnMut(f64),
 ) -> Result<CosimRun<N>, SimError>
 where
-    A: CartesianArm<N> + PartialEq,
-    C: ControllerComponent<N, A> + ?Sized,
+    F: ArmFamily<N>,
+    C: ControllerComponent<N, F::Arm> + ?Sized,
     M: SiteComponent<N> + ?Sized,
     S: SiteComponent<N> + ?Sized,
 {
@@ -704,9 +725,9 @@ where
             r
         }
         Coupling::Exact => {
-            m.solve_loop(t0)?;
+            m.solve_loop::<F>(t0)?;
             m.exit_initialization()?;
-            let (r, res) = m.solve_loop(t0)?;
+            let (r, res) = m.solve_loop::<F>(t0)?;
             residual = res;
             r
         }
@@ -737,7 +758,7 @@ where
                     m.set_all(&read)?;
                 }
                 Coupling::Exact => {
-                    let (r, res) = m.solve_loop(t)?;
+                    let (r, res) = m.solve_loop::<F>(t)?;
                     residual = residual.max(res);
                     producing = r.controller;
                     read = r;
@@ -790,7 +811,7 @@ where
 /// of [`Plant::sensors`] (`x''` and the forces realised by the last step), so there is no
 /// feedthrough: [`Component::feedthrough`] is refused (the exact coupling of a native plant
 /// is continuous mode).
-pub struct PlantSites<'p, P: ?Sized, const N: usize = 2> {
+pub struct PlantSites<'p, P: ?Sized, const N: usize> {
     plant: std::cell::RefCell<&'p mut P>,
     actuation: Actuation,
     commands: std::cell::Cell<Commands<N>>,
@@ -804,7 +825,7 @@ pub struct PlantSites<'p, P: ?Sized, const N: usize = 2> {
 }
 
 /// One side of a [`PlantSites`].
-pub struct PlantSite<'s, 'p, P: ?Sized, const N: usize = 2> {
+pub struct PlantSite<'s, 'p, P: ?Sized, const N: usize> {
     shared: &'s PlantSites<'p, P, N>,
     side: usize,
     periods: usize,
@@ -928,7 +949,7 @@ impl<const N: usize, P: Plant<N> + ?Sized> Component for PlantSite<'_, '_, P, N>
 /// A [`Site`] of `N` joints (one arm with its hand or environment, integrated on its own) as a
 /// site component: the command is the site's, its readings feed through the command with the
 /// site's exact affine response ([`Site::feedthrough`]), and a step is [`Site::step`].
-pub struct NativeSite<S, const N: usize = 2> {
+pub struct NativeSite<S, const N: usize> {
     site: S,
 }
 
@@ -988,7 +1009,7 @@ impl<const N: usize, S: Site<N>> Component for NativeSite<S, N> {
 /// are read (observers at zero, filters at the measurements), and again when initialization
 /// ends if the inputs changed since; it has no feedthrough derivatives (the exact coupling
 /// uses [`crate::closed_loop::NativeSampled`]'s or the FMU's).
-pub struct SampledComponent<'c, C: ?Sized, const N: usize = 2, A = TwoLinkArm> {
+pub struct SampledComponent<'c, C: ?Sized, const N: usize, A> {
     controller: &'c mut C,
     t0: f64,
     inputs: ControllerInputs<N>,
@@ -1078,13 +1099,15 @@ impl<const N: usize, A, C: SampledController<N, A> + ?Sized> ControllerComponent
 mod tests_support {
     use super::*;
     use crate::closed_loop::Sample;
+    use crate::family::TwoLink;
     use nalgebra::{Matrix4, Vector2};
+    use teleop_core::TwoLinkArm;
 
     /// A site on one axis: state `p`, outputs `x = p`, `x'' = f + tau + p`, force `2 x''`;
     /// `p' = f + tau` over a step (exact for held inputs: `p += h (f + tau)`).
     pub struct MockSite {
         p: f64,
-        input: SiteInputs,
+        input: SiteInputs<2>,
         stepped_with: Vec<f64>,
     }
 
@@ -1102,14 +1125,14 @@ mod tests_support {
     }
 
     impl Component for MockSite {
-        type Inputs = SiteInputs;
-        type Outputs = SiteOutputs;
-        type Feedthrough = SiteFeedthrough;
-        fn set_inputs(&mut self, inputs: &SiteInputs) -> Result<(), SimError> {
+        type Inputs = SiteInputs<2>;
+        type Outputs = SiteOutputs<2>;
+        type Feedthrough = SiteFeedthrough<2>;
+        fn set_inputs(&mut self, inputs: &SiteInputs<2>) -> Result<(), SimError> {
             self.input = *inputs;
             Ok(())
         }
-        fn outputs(&mut self) -> Result<SiteOutputs, SimError> {
+        fn outputs(&mut self) -> Result<SiteOutputs<2>, SimError> {
             let xdd = self.drive() + self.p;
             let v = |a: f64| Vector2::new(a, 0.0);
             Ok(SiteOutputs {
@@ -1125,7 +1148,7 @@ mod tests_support {
                 contact: ContactReport::default(),
             })
         }
-        fn feedthrough(&mut self) -> Result<SiteFeedthrough, SimError> {
+        fn feedthrough(&mut self) -> Result<SiteFeedthrough<2>, SimError> {
             let mut d = Matrix4::zeros();
             // ∂x''[1]/∂f[1] = ∂x''[1]/∂tau[1] = 1, the force twice that.
             for c in [0, 2] {
@@ -1155,7 +1178,7 @@ mod tests_support {
     /// `z_m = xm`, `z_s = xs` of the inputs when initialization ends (before: following them).
     pub struct MockController {
         z: [f64; 2],
-        inputs: ControllerInputs,
+        inputs: ControllerInputs<2>,
         initialized: bool,
     }
 
@@ -1180,14 +1203,14 @@ mod tests_support {
     }
 
     impl Component for MockController {
-        type Inputs = ControllerInputs;
-        type Outputs = ControllerOutputs;
-        type Feedthrough = ControllerFeedthrough;
-        fn set_inputs(&mut self, inputs: &ControllerInputs) -> Result<(), SimError> {
+        type Inputs = ControllerInputs<2>;
+        type Outputs = ControllerOutputs<2>;
+        type Feedthrough = ControllerFeedthrough<2>;
+        fn set_inputs(&mut self, inputs: &ControllerInputs<2>) -> Result<(), SimError> {
             self.inputs = *inputs;
             Ok(())
         }
-        fn outputs(&mut self) -> Result<ControllerOutputs, SimError> {
+        fn outputs(&mut self) -> Result<ControllerOutputs<2>, SimError> {
             let z = self.state();
             let fm = z[0] - 0.1 * self.inputs.master.force[0];
             let fs = z[1] - 0.1 * self.inputs.slave.force[0];
@@ -1201,7 +1224,7 @@ mod tests_support {
                 dhat_s: v(z[1]),
             })
         }
-        fn feedthrough(&mut self) -> Result<ControllerFeedthrough, SimError> {
+        fn feedthrough(&mut self) -> Result<ControllerFeedthrough<2>, SimError> {
             let mut d = SMatrix::<f64, 8, 8>::zeros();
             d[(0, 2)] = -0.1; // master.f[1] on master.fh[1]
             d[(2, 6)] = -0.1; // slave.f[1] on slave.fe[1]
@@ -1228,9 +1251,9 @@ mod tests_support {
         }
     }
 
-    impl ControllerComponent for MockController {}
+    impl ControllerComponent<2, TwoLinkArm> for MockController {}
 
-    pub fn nominal() -> NominalModels {
+    pub fn nominal() -> NominalModels<2, TwoLinkArm> {
         let arm = TwoLinkArm::new(
             teleop_core::TwoLinkParams {
                 m1: 1.0,
@@ -1250,7 +1273,10 @@ mod tests_support {
     pub const STEPS: usize = 6;
 
     /// Runs the mock system; returns the commands each site stepped with and the samples.
-    pub fn run_mock(coupling: Coupling, actuation: Actuation) -> ([Vec<f64>; 2], Vec<Sample>, f64) {
+    pub fn run_mock(
+        coupling: Coupling,
+        actuation: Actuation,
+    ) -> ([Vec<f64>; 2], Vec<Sample<2>>, f64) {
         let (mut c, mut m, mut s) = (
             MockController::new(),
             MockSite::new(1.0),
@@ -1265,7 +1291,7 @@ mod tests_support {
             record_every: 1,
             divergence_limit: 1e6,
         };
-        let run = run(
+        let run = run::<2, TwoLink, _, _, _>(
             Components {
                 controller: &mut c,
                 master: &mut m,

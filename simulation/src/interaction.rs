@@ -348,7 +348,7 @@ fn spring_damper<const N: usize>(
 /// The human operator's hand, attached to the master's end effector, in an `N`-dimensional
 /// task space (default: the two-link `(x, y)`).
 #[derive(Debug, Clone, PartialEq)]
-pub struct Hand<const N: usize = 2> {
+pub struct Hand<const N: usize> {
     /// Hand impedance `Zh` on the translational axes.
     pub impedance: Impedance,
     /// Spring rest position (m; for `N = 3` the rest angle of `φ`, rad, last).
@@ -402,7 +402,7 @@ impl<const N: usize> Hand<N> {
 
 /// What the slave touches, in an `N`-dimensional task space (default: two links).
 #[derive(Debug, Clone, PartialEq)]
-pub enum Environment<const N: usize = 2> {
+pub enum Environment<const N: usize> {
     /// The paper's linear environment attached to the slave's end effector.
     SpringDamper {
         /// Environment impedance `Ze` on the translational axes.

@@ -1,5 +1,6 @@
 //! Closed-loop simulation of the DOB 4-channel teleoperation system.
 //!
+//! - [`family`]: the arm families (two-link, three-link): everything a family decides, once;
 //! - [`plant`]: the plant interface every plant implements, and the plant's specification;
 //! - [`arm_model`]: the true arm models for any number of joints (two-link closed form,
 //!   planar link lists);
@@ -24,6 +25,7 @@ pub mod arm_model;
 pub mod arm_site;
 pub mod closed_loop;
 pub mod cosim;
+pub mod family;
 pub mod friction;
 pub mod integrator;
 pub mod interaction;

@@ -5,12 +5,13 @@
 //! plant with the commands held, and reads sensors. The same loop, CLI and scenario files run on
 //! any plant.
 //!
-//! Every type is generic in the number of joints `N` (the task-space dimension, see
-//! [`crate::arm_model`]) and defaults to the paper's two links, as are the rapier plant
-//! (`plant_rapier::RapierPlant<N, P>`) and the co-simulation components ([`crate::cosim`]).
+//! Every type is generic in the number of joints `N` (the task-space dimension) and, where it
+//! holds arm parameters, in the arm family `F` ([`crate::family`]), as are the rapier plant
+//! (`plant_rapier::RapierPlant<N, F>`) and the co-simulation components ([`crate::cosim`]).
 
 use crate::arm_model::ArmParameters;
-use teleop_core::{Measurement, TwoLinkParams, Vector};
+use crate::family::ArmFamily;
+use teleop_core::{Measurement, Vector};
 
 /// Which arm.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -31,9 +32,19 @@ impl Side {
     }
 }
 
+/// Which plant simulates the arms (its spelling in scenario files: `plant = "analytic"`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlantKind {
+    /// The analytic equations of motion.
+    Analytic,
+    /// rapier2d multibodies.
+    Rapier,
+}
+
 /// How one arm is actuated.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Command<const N: usize = 2> {
+pub enum Command<const N: usize> {
     /// A Cartesian force on the end effector (N; for `N = 3` a torque on `φ`, N·m, last),
     /// mapped by the plant through its **true** Jacobian: `τ = Jᵀ f` (equations (1)–(2) take
     /// the force directly).
@@ -44,7 +55,7 @@ pub enum Command<const N: usize = 2> {
 
 /// Commands for both arms, held until the next call of [`Plant::set_commands`].
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Commands<const N: usize = 2> {
+pub struct Commands<const N: usize> {
     /// Master command.
     pub master: Command<N>,
     /// Slave command.
@@ -71,7 +82,7 @@ impl<const N: usize> Commands<N> {
 
 /// What the sensors of one arm read.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SideSensors<const N: usize = 2> {
+pub struct SideSensors<const N: usize> {
     /// Joint positions (rad).
     pub q: Vector<N>,
     /// Joint velocities (rad/s).
@@ -103,7 +114,7 @@ impl<const N: usize> SideSensors<N> {
 
 /// Sensor readings of both arms at one instant.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Sensors<const N: usize = 2> {
+pub struct Sensors<const N: usize> {
     /// Master readings.
     pub master: SideSensors<N>,
     /// Slave readings.
@@ -112,7 +123,7 @@ pub struct Sensors<const N: usize = 2> {
 
 /// Contact quantities for figures and summaries.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ContactReport<const N: usize = 2> {
+pub struct ContactReport<const N: usize> {
     /// Force the environment exerts on the slave's end effector (N), `−fe`.
     pub force: Vector<N>,
     /// Penetration depth into the wall (m); 0 without a wall or out of contact.
@@ -150,7 +161,7 @@ pub enum PlantError {
 }
 
 /// A simulated master–slave pair with hand and environment, with `N` joints per arm.
-pub trait Plant<const N: usize = 2> {
+pub trait Plant<const N: usize> {
     /// Short name for reports (`"analytic"`, `"rapier"`).
     fn name(&self) -> &'static str;
     /// Simulation time (s).
@@ -174,12 +185,11 @@ pub trait Plant<const N: usize = 2> {
     fn energy(&self) -> f64;
 }
 
-/// The physical description of one arm with `N` joints and parameters `P`
-/// ([`ArmParameters`]: the two-link point masses by default, or `[PlanarLink; N]`).
+/// The physical description of one arm of family `F` with `N` joints.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ArmSpec<const N: usize = 2, P = TwoLinkParams> {
+pub struct ArmSpec<const N: usize, F: ArmFamily<N>> {
     /// True masses and lengths (without payload).
-    pub params: P,
+    pub params: F::Params,
     /// Extra point mass at the end effector (kg), unknown to the controller.
     pub payload: f64,
     /// Joint friction.
@@ -191,22 +201,22 @@ pub struct ArmSpec<const N: usize = 2, P = TwoLinkParams> {
     pub disturbance: Vector<N>,
 }
 
-impl<const N: usize, P: ArmParameters<N>> ArmSpec<N, P> {
+impl<const N: usize, F: ArmFamily<N>> ArmSpec<N, F> {
     /// The true arm model including the payload.
-    pub fn arm(&self, gravity: f64) -> P::Model {
+    pub fn arm(&self, gravity: f64) -> F::Arm {
         self.params.model(self.payload, gravity)
     }
 }
 
 /// Everything a plant needs: both arms, gravity, hand and environment.
 #[derive(Debug, Clone, PartialEq)]
-pub struct PlantSpec<const N: usize = 2, P = TwoLinkParams> {
+pub struct PlantSpec<const N: usize, F: ArmFamily<N>> {
     /// Gravity along −y (m/s²).
     pub gravity: f64,
     /// Master arm.
-    pub master: ArmSpec<N, P>,
+    pub master: ArmSpec<N, F>,
     /// Slave arm.
-    pub slave: ArmSpec<N, P>,
+    pub slave: ArmSpec<N, F>,
     /// Operator's hand on the master.
     pub hand: crate::interaction::Hand<N>,
     /// Environment at the slave.

@@ -128,7 +128,7 @@ pub fn write_csv_n<const N: usize>(
 
 /// Writes the trajectory as CSV: a header row, then one row per sample. Floats are written
 /// with Rust's shortest round-trip representation, so reading them back is exact.
-pub fn write_csv(traj: &Trajectory, out: impl Write) -> std::io::Result<()> {
+pub fn write_csv(traj: &Trajectory<2>, out: impl Write) -> std::io::Result<()> {
     write_csv_n(traj, out)
 }
 

@@ -8,11 +8,13 @@
 use crate::analytic_plant::AnalyticPlant;
 use crate::closed_loop::{Actuation, LoopSettings, Mode};
 use crate::cosim::Coupling;
+use crate::family::{ThreeLink, TwoLink};
 use crate::friction::{JointFriction, StribeckFriction};
 use crate::integrator::Integrator;
 use crate::interaction::{
     AttachedInertia, Environment, ForceProfile, Hand, Impedance, RotationalImpedance, Wall, Xy,
 };
+pub use crate::plant::PlantKind;
 use crate::plant::{ArmSpec, PlantSpec};
 use nalgebra::{Matrix2, Vector2};
 use serde::{Deserialize, Serialize};
@@ -68,16 +70,6 @@ pub struct ScenarioFile {
     /// Options of the rapier plant (used when `simulation.plant = "rapier"`).
     #[serde(default)]
     pub rapier: RapierSection,
-}
-
-/// Which plant simulates the arms.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum PlantKind {
-    /// The analytic equations of motion (RK4).
-    Analytic,
-    /// rapier2d multibodies.
-    Rapier,
 }
 
 /// Which implementation of the controller runs.
@@ -564,7 +556,7 @@ pub struct Scenario {
     /// The file it came from (for reports).
     pub file: ScenarioFile,
     /// Plant specification.
-    pub plant: PlantSpec,
+    pub plant: PlantSpec<2, TwoLink>,
     /// Controller configuration with the nominal models.
     pub controller: ControllerConfig<2, TwoLinkArm, TwoLinkArm>,
     /// Loop settings.
@@ -593,8 +585,8 @@ impl Scenario {
 
     /// The analytic plant of this scenario at its initial state, with the scenario's
     /// integrator.
-    pub fn analytic_plant(&self) -> Result<AnalyticPlant, crate::plant::PlantError> {
-        AnalyticPlant::new(&self.plant).and_then(|p| p.with_integrator(self.settings.integrator))
+    pub fn analytic_plant(&self) -> Result<AnalyticPlant<2, TwoLink>, crate::plant::PlantError> {
+        AnalyticPlant::new(&self.plant).map(|p| p.with_integrator(self.settings.integrator))
     }
 }
 
@@ -867,7 +859,9 @@ impl ScenarioFile {
 
         let c = &self.controller;
         let tol = positive("controller.singularity_tolerance", c.singularity_tolerance)?;
-        let arm = |side: &str, a: &ArmSection| -> Result<(ArmSpec, TwoLinkArm), ScenarioError> {
+        let arm = |side: &str,
+                   a: &ArmSection|
+         -> Result<(ArmSpec<2, TwoLink>, TwoLinkArm), ScenarioError> {
             params(&format!("{side}.true"), &a.true_params)?;
             params(&format!("{side}.nominal"), &a.nominal)?;
             non_negative(&format!("{side}.payload"), a.payload)?;
@@ -1311,7 +1305,7 @@ pub struct ThreeLinkScenario {
     /// The file it came from.
     pub file: LinkScenarioFile,
     /// Plant specification.
-    pub plant: PlantSpec<THREE, Links3>,
+    pub plant: PlantSpec<THREE, ThreeLink>,
     /// Controller configuration with the nominal models.
     pub controller: ControllerConfig<THREE, PlanarArm<THREE>, PlanarArm<THREE>>,
     /// Loop settings.
@@ -1482,8 +1476,10 @@ impl ThreeLinkScenario {
     }
 
     /// The analytic plant at its initial state, with the scenario's integrator.
-    pub fn analytic_plant(&self) -> Result<AnalyticPlant<THREE, Links3>, crate::plant::PlantError> {
-        AnalyticPlant::new(&self.plant).and_then(|p| p.with_integrator(self.settings.integrator))
+    pub fn analytic_plant(
+        &self,
+    ) -> Result<AnalyticPlant<THREE, ThreeLink>, crate::plant::PlantError> {
+        AnalyticPlant::new(&self.plant).map(|p| p.with_integrator(self.settings.integrator))
     }
 
     /// [`loop_inertia`] at the initial poses.
@@ -1511,7 +1507,7 @@ impl LinkScenarioFile {
         let period = settings.controller_period;
         let c = &self.controller;
         let tol = positive("controller.singularity_tolerance", c.singularity_tolerance)?;
-        type Built = (ArmSpec<N, Links3>, PlanarArm<N>);
+        type Built = (ArmSpec<N, ThreeLink>, PlanarArm<N>);
         let arm = |side: &str, a: &LinkArmSection| -> Result<Built, ScenarioError> {
             let true_links = links::<N>(&format!("{side}.arm"), &a.arm)?;
             let nominal_links = links::<N>(&format!("{side}.nominal"), &a.nominal)?;
@@ -1552,7 +1548,7 @@ impl LinkScenarioFile {
             };
             let mut nominal = PlanarArm::new(nominal_links, gravity);
             nominal.singularity_tolerance = tol;
-            let mut true_model = spec.arm(gravity);
+            let mut true_model: PlanarArm<N> = spec.arm(gravity);
             true_model.singularity_tolerance = tol;
             for (which, model) in [("true", true_model), ("nominal", nominal)] {
                 if let Err(e) = model.check_pose(&q0) {

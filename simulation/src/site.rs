@@ -15,14 +15,14 @@
 //! [`SitePair`] makes a [`Plant`] of a master and a slave site; the analytic plant steps its
 //! two [`crate::arm_site::ArmSite`]s the same way, so both give the same bits.
 
-use crate::arm_model::ArmParameters;
 use crate::arm_site::Interaction;
+use crate::family::ArmFamily;
 use crate::interaction::{Environment, Hand, embed, planar};
 use crate::plant::{
     ArmSpec, Command, Commands, ContactReport, Plant, PlantError, PlantSpec, Sensors, Side,
     SideSensors,
 };
-use teleop_core::{Matrix, TwoLinkParams, Vector};
+use teleop_core::{Matrix, Vector};
 
 /// What a site's actuators apply: `τ = Jᵀ f + tau`, with `J` the arm's **true** Jacobian.
 ///
@@ -30,7 +30,7 @@ use teleop_core::{Matrix, TwoLinkParams, Vector};
 /// the `joint_torque` actuation sets `tau` (`Ĵᵀ f` through the nominal Jacobian); both may be
 /// non-zero at once (the plant FMUs have both inputs).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SiteCommand<const N: usize = 2> {
+pub struct SiteCommand<const N: usize> {
     /// Cartesian force on the end effector (N), mapped through the true Jacobian.
     pub f: Vector<N>,
     /// Joint torques applied directly (N·m).
@@ -80,7 +80,7 @@ impl<const N: usize> From<Command<N>> for SiteCommand<N> {
 /// current state: `x''` is affine in `(f, tau)` (`x'' = J A⁻¹ (Jᵀ f + tau + b) + J' q'`), and so
 /// are the measured force (`fh = fh⁰ − mh x''`, `fe = fe⁰ + me x''`) and the contact force.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SiteFeedthrough<const N: usize = 2> {
+pub struct SiteFeedthrough<const N: usize> {
     /// `∂x''/∂f = J A⁻¹ Jᵀ` (1/kg).
     pub xdd_f: Matrix<N>,
     /// `∂x''/∂tau = J A⁻¹` (1/(kg·m)).
@@ -125,7 +125,7 @@ impl<const N: usize> SiteFeedthrough<N> {
 
 /// The hand (master) or the environment (slave) a site owns.
 #[derive(Debug, Clone, PartialEq)]
-pub enum SiteInteraction<const N: usize = 2> {
+pub enum SiteInteraction<const N: usize> {
     /// The operator's hand on the master.
     Hand(Hand<N>),
     /// The environment at the slave.
@@ -214,18 +214,18 @@ impl<const N: usize> SiteInteraction<N> {
 
 /// Everything one site needs: its arm, gravity, and its hand or environment.
 #[derive(Debug, Clone, PartialEq)]
-pub struct SiteSpec<const N: usize = 2, P = TwoLinkParams> {
+pub struct SiteSpec<const N: usize, F: ArmFamily<N>> {
     /// Gravity along −y (m/s²).
     pub gravity: f64,
     /// The arm.
-    pub arm: ArmSpec<N, P>,
+    pub arm: ArmSpec<N, F>,
     /// Hand (master) or environment (slave).
     pub interaction: SiteInteraction<N>,
 }
 
-impl<const N: usize, P: ArmParameters<N>> SiteSpec<N, P> {
+impl<const N: usize, F: ArmFamily<N>> SiteSpec<N, F> {
     /// The site of `side` in a plant specification.
-    pub fn of(plant: &PlantSpec<N, P>, side: Side) -> Self {
+    pub fn of(plant: &PlantSpec<N, F>, side: Side) -> Self {
         match side {
             Side::Master => Self {
                 gravity: plant.gravity,
@@ -292,7 +292,7 @@ pub fn substep_plan(dt: f64, h: f64) -> Result<SubstepPlan, PlantError> {
 /// Outputs are read between steps: `q`, `q'`, `x`, `x'` of the current state; `x''` and the
 /// measured force as the backend defines them (analytic: instantaneous, under the current
 /// command; rapier: realised by the last step), see [`Site::feedthrough`].
-pub trait Site<const N: usize = 2> {
+pub trait Site<const N: usize> {
     /// Which arm.
     fn side(&self) -> Side;
     /// Short name of the backend (`"analytic"`, `"rapier"`).

@@ -221,7 +221,7 @@ impl DecayFit {
 
 /// Everything `summary.json` holds about one run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Summary<const N: usize = 2> {
+pub struct Summary<const N: usize> {
     /// Scenario name.
     pub scenario: String,
     /// Continuous or sampled.
@@ -293,11 +293,11 @@ impl RunIdentity {
     }
 }
 
-impl Summary {
+impl Summary<2> {
     /// Summarises a finished run of `scenario`; `report` is the controller's
     /// [`TheoremReport`] and `wall_time_s` the run's wall-clock time.
     pub fn new(
-        traj: &Trajectory,
+        traj: &Trajectory<2>,
         scenario: &Scenario,
         report: &TheoremReport<2>,
         wall_time_s: f64,
@@ -365,7 +365,7 @@ mod tests {
     use crate::plant::ContactReport;
     use nalgebra::Vector2;
 
-    fn side() -> SideSample {
+    fn side() -> SideSample<2> {
         SideSample {
             q: Vector2::zeros(),
             x: Vector2::zeros(),
@@ -376,7 +376,7 @@ mod tests {
         }
     }
 
-    fn sample(time: f64) -> Sample {
+    fn sample(time: f64) -> Sample<2> {
         Sample {
             time,
             master: side(),
@@ -389,7 +389,7 @@ mod tests {
     }
 
     /// `n + 1` samples on `[0, t_end]`, filled by `fill`.
-    fn trajectory(n: usize, t_end: f64, fill: impl Fn(&mut Sample)) -> Trajectory {
+    fn trajectory(n: usize, t_end: f64, fill: impl Fn(&mut Sample<2>)) -> Trajectory<2> {
         Trajectory {
             samples: (0..=n)
                 .map(|k| {
@@ -447,7 +447,7 @@ mod tests {
             }
         );
         assert_eq!(
-            SignalStats::of(&[], 0.0, "x", |x: &Sample| x.dx),
+            SignalStats::of(&[], 0.0, "x", |x: &Sample<2>| x.dx),
             Err(SummaryError::Empty)
         );
     }

@@ -9,11 +9,11 @@ use teleop_sim::closed_loop::Trajectory;
 use teleop_sim::run::run_analytic;
 use teleop_sim::scenario::Scenario;
 
-fn run(text: &str) -> Trajectory {
+fn run(text: &str) -> Trajectory<2> {
     run_analytic(&Scenario::parse(text).unwrap(), &mut |_| {}).unwrap()
 }
 
-fn hold(t: &Trajectory) -> impl Iterator<Item = &teleop_sim::closed_loop::Sample> {
+fn hold(t: &Trajectory<2>) -> impl Iterator<Item = &teleop_sim::closed_loop::Sample<2>> {
     // Contact is established by 3 s; the operator holds until 7 s.
     t.samples.iter().filter(|s| (4.0..=7.0).contains(&s.time))
 }

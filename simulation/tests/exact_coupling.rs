@@ -6,6 +6,7 @@
 
 use teleop_sim::closed_loop::{NativeSampled, Trajectory, run_continuous};
 use teleop_sim::cosim::{Components, CosimSettings, Coupling, NativeSite, run};
+use teleop_sim::family::TwoLink;
 use teleop_sim::plant::Side;
 use teleop_sim::run::{native_controller, nominal_models};
 use teleop_sim::scenario::Scenario;
@@ -19,12 +20,12 @@ fn paper(duration: f64) -> Scenario {
 
 /// The exact coupling at period `h` (one site step per period of at most the scenario's
 /// RK4 step), recorded every 2 ms (a multiple of each period).
-fn exact(s: &Scenario, h: f64) -> (Trajectory, f64) {
+fn exact(s: &Scenario, h: f64) -> (Trajectory<2>, f64) {
     let mut controller = NativeSampled::new(native_controller(s).unwrap());
     let mut master = NativeSite::new(s.analytic_site(Side::Master).unwrap());
     let mut slave = NativeSite::new(s.analytic_site(Side::Slave).unwrap());
     let periods = (s.settings.duration / h).round() as usize;
-    let r = run(
+    let r = run::<2, TwoLink, _, _, _>(
         Components {
             controller: &mut controller,
             master: &mut master,
@@ -106,7 +107,7 @@ fn sampled_coupling_on_sites_equals_the_sampled_loop_on_the_plant() {
     let s = Scenario::parse(&text).unwrap();
     let mut plant = s.analytic_plant().unwrap();
     let mut c = NativeSampled::new(native_controller(&s).unwrap());
-    let a = teleop_sim::closed_loop::run_sampled(
+    let a = teleop_sim::closed_loop::run_sampled::<2, TwoLink, _, _>(
         &mut plant,
         &mut c,
         &nominal_models(&s),
@@ -117,7 +118,7 @@ fn sampled_coupling_on_sites_equals_the_sampled_loop_on_the_plant() {
     let mut controller = NativeSampled::new(native_controller(&s).unwrap());
     let mut master = NativeSite::new(s.analytic_site(Side::Master).unwrap());
     let mut slave = NativeSite::new(s.analytic_site(Side::Slave).unwrap());
-    let b = run(
+    let b = run::<2, TwoLink, _, _, _>(
         Components {
             controller: &mut controller,
             master: &mut master,

@@ -35,7 +35,7 @@ fn variant(sampled: bool, integrator: &str, step: f64) -> Scenario {
 }
 
 /// Largest per-axis differences of (positions, Δx, Δf) over the common samples.
-fn worst(a: &Trajectory, b: &Trajectory) -> (f64, f64, f64) {
+fn worst(a: &Trajectory<2>, b: &Trajectory<2>) -> (f64, f64, f64) {
     assert_eq!(a.samples.len(), b.samples.len());
     let (mut x, mut dx, mut df) = (0.0f64, 0.0f64, 0.0f64);
     for (p, q) in a.samples.iter().zip(&b.samples) {

@@ -9,11 +9,11 @@ use teleop_sim::scenario::Scenario;
 const PAPER: &str = include_str!("../../scenarios/paper.toml");
 const NO_DOB: &str = include_str!("../../scenarios/paper-no-dob.toml");
 
-fn run(text: &str) -> Result<Trajectory, SimError> {
+fn run(text: &str) -> Result<Trajectory<2>, SimError> {
     run_analytic(&Scenario::parse(text).unwrap(), &mut |_| {})
 }
 
-fn max_after(t: &Trajectory, t0: f64, f: impl Fn(&Sample) -> f64) -> f64 {
+fn max_after(t: &Trajectory<2>, t0: f64, f: impl Fn(&Sample<2>) -> f64) -> f64 {
     t.samples
         .iter()
         .filter(|s| s.time >= t0 - 1e-12)
@@ -21,7 +21,7 @@ fn max_after(t: &Trajectory, t0: f64, f: impl Fn(&Sample) -> f64) -> f64 {
         .fold(0.0, f64::max)
 }
 
-fn at(t: &Trajectory, time: f64) -> &Sample {
+fn at(t: &Trajectory<2>, time: f64) -> &Sample<2> {
     t.samples
         .iter()
         .find(|s| s.time >= time - 1e-9)

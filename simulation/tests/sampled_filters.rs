@@ -34,7 +34,7 @@ fn sampled(duration: f64, filters: &str) -> Scenario {
 }
 
 /// `max ‖Δx‖` for `t ≥ 2 s`, the stability map's criterion.
-fn settled_error(t: &Trajectory) -> f64 {
+fn settled_error(t: &Trajectory<2>) -> f64 {
     t.samples
         .iter()
         .filter(|s| s.time >= 2.0 - 1e-9)

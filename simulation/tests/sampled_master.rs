@@ -8,6 +8,7 @@ use teleop_sim::closed_loop::{
     ControllerOutputs, NativeSampled, SampledController, SimError, Trajectory, make_sample,
     run_sampled,
 };
+use teleop_sim::family::TwoLink;
 use teleop_sim::plant::Plant;
 use teleop_sim::run::{native_controller, nominal_models};
 use teleop_sim::scenario::Scenario;
@@ -31,7 +32,7 @@ fn sampled(edits: &[(&str, &str)]) -> Scenario {
 
 /// The loop before the master: the plant read at each period, the command held over its
 /// substeps, the lumped disturbance of the previous command, a sample every `every` periods.
-fn reference(s: &Scenario) -> Result<Trajectory, SimError> {
+fn reference(s: &Scenario) -> Result<Trajectory<2>, SimError> {
     let settings = &s.settings;
     let nominal = nominal_models(s);
     let mut plant = s.analytic_plant()?;
@@ -75,10 +76,10 @@ fn reference(s: &Scenario) -> Result<Trajectory, SimError> {
     Ok(Trajectory { samples })
 }
 
-fn through_master(s: &Scenario) -> Trajectory {
+fn through_master(s: &Scenario) -> Trajectory<2> {
     let mut plant = s.analytic_plant().unwrap();
     let mut c = NativeSampled::new(native_controller(s).unwrap());
-    run_sampled(
+    run_sampled::<2, TwoLink, _, _>(
         &mut plant,
         &mut c,
         &nominal_models(s),

@@ -15,6 +15,9 @@ use teleop_sim::analytic_plant::AnalyticPlant;
 use teleop_sim::closed_loop::{
     Actuation, LoopSettings, LoopState, Mode, evaluate_continuous, run_continuous,
 };
+use teleop_sim::family::{
+    ArmDefaults, ArmFamily, Coordinate, FamilyDefaults, SizeVisitor, ThreeLink, TwoLink,
+};
 use teleop_sim::integrator::Integrator;
 use teleop_sim::plant::{ArmSpec, PlantSpec};
 use teleop_sim::scenario::Scenario;
@@ -24,7 +27,7 @@ mod arms;
 use arms::{default_plant, gains3, nominal};
 
 /// The three-link plant and the nominal models (true masses and lengths off by 5–25 %).
-fn three_link() -> (PlantSpec<3, [PlanarLink; 3]>, PlanarArm<3>, PlanarArm<3>) {
+fn three_link() -> (PlantSpec<3, ThreeLink>, PlanarArm<3>, PlanarArm<3>) {
     let n = nominal();
     (default_plant(), n.master, n.slave)
 }
@@ -120,6 +123,48 @@ fn three_link_loop_solve_is_the_fixed_point_of_controller_and_plant() {
 /// every evaluation; over 1 s of the loop (which contracts errors at ≥ 0.3 1/s, but whose
 /// friction switches at ε = 1e-3 rad/s amplify them, by far less than 1e4 here) the positions
 /// agree to 1e-12 m.
+/// Two planar links of distributed mass as a family of their own, built here without the
+/// registry (no scenario names it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+struct PlanarTwoLink;
+
+fn point_mass_links(p: &teleop_core::TwoLinkParams) -> [PlanarLink; 2] {
+    [
+        PlanarLink::point_mass(p.m1, p.l1),
+        PlanarLink::point_mass(p.m2, p.l2),
+    ]
+}
+
+impl ArmFamily<2> for PlanarTwoLink {
+    type Arm = PlanarArm<2>;
+    type Params = [PlanarLink; 2];
+    const NAME: &'static str = "planar_two_link";
+    const LABEL: &'static str = "planar two-link";
+    const FMU_SUFFIX: &'static str = "_planar2";
+    const COORDINATES: [Coordinate; 2] = TwoLink::COORDINATES;
+
+    fn defaults() -> FamilyDefaults<2, [PlanarLink; 2]> {
+        let d = TwoLink::defaults();
+        let arm = |a: &ArmDefaults<2, teleop_core::TwoLinkParams>| ArmDefaults {
+            true_arm: point_mass_links(&a.true_arm),
+            nominal: point_mass_links(&a.nominal),
+            initial_q: a.initial_q,
+            friction: a.friction,
+        };
+        FamilyDefaults {
+            master: arm(&d.master),
+            slave: arm(&d.slave),
+            gains: d.gains,
+            hand_rotation: d.hand_rotation,
+            environment_rotation: d.environment_rotation,
+        }
+    }
+
+    fn with_sizes<V: SizeVisitor<2>>(v: V) -> V::Output {
+        v.visit::<4, 8, 20>()
+    }
+}
+
 #[test]
 fn planar_point_mass_arm_follows_the_two_link_closed_form() {
     let s = Scenario::parse(include_str!("../../scenarios/paper.toml")).unwrap();
@@ -128,20 +173,14 @@ fn planar_point_mass_arm_follows_the_two_link_closed_form() {
     let controller = DobController::new(s.controller).unwrap();
     let mut a = AnalyticPlant::new(&s.plant).unwrap();
     let ta = run_continuous(&mut a, &controller, &st, &mut |_| {}).unwrap();
-    let to_links = |p: &teleop_core::TwoLinkParams| {
-        [
-            PlanarLink::point_mass(p.m1, p.l1),
-            PlanarLink::point_mass(p.m2, p.l2),
-        ]
-    };
-    let arm = |a: &ArmSpec| ArmSpec {
-        params: to_links(&a.params),
+    let arm = |a: &ArmSpec<2, TwoLink>| ArmSpec {
+        params: point_mass_links(&a.params),
         payload: a.payload,
         friction: a.friction,
         initial_q: a.initial_q,
         disturbance: a.disturbance,
     };
-    let planar: PlantSpec<2, [PlanarLink; 2]> = PlantSpec {
+    let planar: PlantSpec<2, PlanarTwoLink> = PlantSpec {
         gravity: s.plant.gravity,
         master: arm(&s.plant.master),
         slave: arm(&s.plant.slave),

@@ -1,5 +1,5 @@
 //! Sampled mode for arms of three links in the task space `(x, y, φ)`: the native
-//! `DobController<3, PlanarArm<3>, PlanarArm<3>>` on `AnalyticPlant<3, [PlanarLink; 3]>`
+//! `DobController<3, PlanarArm<3>, PlanarArm<3>>` on `AnalyticPlant<3, ThreeLink>`
 //! through `run_sampled` (the co-simulation master's sampled coupling over the plant's two
 //! sites), against the continuous loop; and the co-simulation master's couplings on the
 //! three-link analytic sites. Against continuous mode both couplings converge at first order
@@ -21,19 +21,20 @@ use teleop_sim::closed_loop::{
     run_continuous, run_continuous_from, run_sampled, sampled_initial_state,
 };
 use teleop_sim::cosim::{Components, CosimSettings, Coupling, NativeSite, run};
+use teleop_sim::family::ThreeLink;
 use teleop_sim::integrator::Integrator;
 use teleop_sim::plant::{PlantSpec, Side};
 use teleop_sim::site::SiteSpec;
 
 #[path = "support/three_link_arms.rs"]
 mod arms;
-use arms::{FRICTION, Links, MASTER_Q_DEG, gains3, nominal, plant};
+use arms::{FRICTION, MASTER_Q_DEG, gains3, nominal, plant};
 
 /// The plant and the nominal arms: both arms start in the same pose (`Δx = 0`; the links
 /// have the same lengths), so the commands at the start are moderate and the filters'
 /// initialization (at the first measurements) is no large transient; the arms then move under
 /// gravity against the nominal models' errors (5–25 %).
-fn three_link() -> (PlantSpec<3, Links>, NominalModels<3, PlanarArm<3>>) {
+fn three_link() -> (PlantSpec<3, ThreeLink>, NominalModels<3, PlanarArm<3>>) {
     (plant(MASTER_Q_DEG, MASTER_Q_DEG, FRICTION), nominal())
 }
 
@@ -79,7 +80,7 @@ fn sampled(period: f64) -> Trajectory<3> {
         divergence_limit: 1e6,
         integrator: Integrator::Rk4,
     };
-    run_sampled(&mut plant, &mut c, &nominal, &settings, &mut |_| {}).unwrap()
+    run_sampled::<3, ThreeLink, _, _>(&mut plant, &mut c, &nominal, &settings, &mut |_| {}).unwrap()
 }
 
 /// The largest difference of the end-effector coordinates `(x, y, φ)` of both arms (m, rad)
@@ -131,7 +132,7 @@ fn three_link_sampled_mode_converges_at_first_order_in_the_period() {
 }
 
 /// The native three-link sites of the plant.
-fn sites() -> [NativeSite<AnalyticSite<3, Links>, 3>; 2] {
+fn sites() -> [NativeSite<AnalyticSite<3, ThreeLink>, 3>; 2] {
     let (spec, _) = three_link();
     [Side::Master, Side::Slave].map(|side| {
         NativeSite::new(
@@ -167,7 +168,7 @@ fn cosim(
         record_every,
         divergence_limit: 1e6,
     };
-    let r = run(
+    let r = run::<3, ThreeLink, _, _, _>(
         Components {
             controller: &mut c,
             master: &mut m,

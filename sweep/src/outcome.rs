@@ -13,6 +13,7 @@
 use plant_rapier::{RapierPlant, RapierSettings};
 use teleop_core::{ArmError, ControllerError, TheoremReport};
 use teleop_sim::closed_loop::{NativeSampled, SimError, Trajectory, run_sampled};
+use teleop_sim::family::TwoLink;
 use teleop_sim::plant::PlantError;
 use teleop_sim::run::{native_controller, nominal_models, run_analytic};
 use teleop_sim::scenario::{PlantKind, Scenario};
@@ -74,14 +75,14 @@ pub struct RunResult {
 }
 
 /// Simulates `s` with the plant it names and the native controller.
-pub fn simulate(s: &Scenario) -> Result<Trajectory, SimError> {
+pub fn simulate(s: &Scenario) -> Result<Trajectory<2>, SimError> {
     match s.file.simulation.plant {
         PlantKind::Analytic => run_analytic(s, &mut |_| {}),
         PlantKind::Rapier => {
             let mut plant = RapierPlant::new(&s.plant, RapierSettings::from(&s.file.rapier))
                 .map_err(|e| SimError::Settings(format!("rapier plant: {e}")))?;
             let mut c = NativeSampled::new(native_controller(s)?);
-            run_sampled(
+            run_sampled::<2, TwoLink, _, _>(
                 &mut plant,
                 &mut c,
                 &nominal_models(s),
@@ -117,7 +118,7 @@ fn time_of(e: &SimError) -> f64 {
 /// Classifies a simulation result and computes the metrics.
 pub fn classify(
     s: &Scenario,
-    result: Result<Trajectory, SimError>,
+    result: Result<Trajectory<2>, SimError>,
     criteria: &Criteria,
 ) -> Result<RunResult, SimError> {
     let report = TheoremReport::new(&s.controller.gains);
@@ -150,12 +151,12 @@ pub fn classify(
 }
 
 /// Metrics of a finished trajectory.
-pub fn metrics(traj: &Trajectory, settle: f64) -> Metrics {
+pub fn metrics(traj: &Trajectory<2>, settle: f64) -> Metrics {
     let s = &traj.samples;
     // Output times are multiples of the interval in floating point: keep the sample at the
     // settle time itself (as the run summary does).
     let after = settle - 1e-9 * settle.abs().max(1.0);
-    let max_after = |f: &dyn Fn(&teleop_sim::closed_loop::Sample) -> f64| {
+    let max_after = |f: &dyn Fn(&teleop_sim::closed_loop::Sample<2>) -> f64| {
         s.iter()
             .filter(|x| x.time >= after)
             .map(f)
@@ -186,7 +187,7 @@ mod tests {
     use nalgebra::Vector2;
     use teleop_sim::closed_loop::{Sample, SideSample};
 
-    fn side() -> SideSample {
+    fn side() -> SideSample<2> {
         SideSample {
             q: Vector2::zeros(),
             x: Vector2::zeros(),

@@ -3,8 +3,8 @@
 #![deny(unsafe_code)]
 
 use crate::controller::FmuController;
-use fmi2_import::ScalarType;
 use fmi2_import::HostError;
+use fmi2_import::ScalarType;
 use fmi2_import::{Fmu, Instance, InstanceOptions};
 use std::path::Path;
 use teleop_core::Vector;
@@ -43,7 +43,7 @@ fn directional_columns(
 /// `fmi2GetDirectionalDerivative` (one unit seed per measured acceleration or force), then
 /// `fmi2ExitInitializationMode` and `fmi2DoStep`.
 #[derive(Debug)]
-pub struct FmuControllerComponent<const N: usize = 2> {
+pub struct FmuControllerComponent<const N: usize> {
     controller: FmuController<N>,
     /// [`ControllerFeedthrough::row_names`].
     unknowns: Vec<u32>,
@@ -157,7 +157,7 @@ impl<const N: usize, A> ControllerComponent<N, A> for FmuControllerComponent<N> 
 /// `contact.force[1..N]`, `contact.penetration`; the feedthrough of `xdd` and the force on
 /// `f`, `tau` from `fmi2GetDirectionalDerivative`.
 #[derive(Debug)]
-pub struct FmuSite<const N: usize = 2> {
+pub struct FmuSite<const N: usize> {
     _fmu: Fmu,
     instance: Instance,
     /// `f[1..N]`, `tau[1..N]`.

@@ -2,8 +2,8 @@
 //! files run the packaged FMU instead of the in-process controller.
 #![deny(unsafe_code)]
 
-use fmi2_import::ScalarType;
 use fmi2_import::HostError;
+use fmi2_import::ScalarType;
 use fmi2_import::{Fmu, Instance, InstanceOptions};
 use std::path::Path;
 use teleop_core::{ControllerConfig, Measurement, PlanarArm, TwoLinkArm, Vector};
@@ -205,7 +205,7 @@ pub fn planar_parameters<const N: usize>(
 /// controller). [`SampledController::outputs`] sets the `12N` inputs and reads the `6N`
 /// outputs; [`SampledController::step`] is `fmi2DoStep`. A second `initialize` resets the
 /// instance. The value references are read from the model description by name.
-pub struct FmuController<const N: usize = 2> {
+pub struct FmuController<const N: usize> {
     fmu: Fmu,
     pub(crate) instance: Instance,
     pub(crate) real_params: (Vec<u32>, Vec<f64>),

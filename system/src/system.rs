@@ -14,12 +14,13 @@
 use crate::controller::{Config, NamedParameters, input_names_for, output_names_for, parameters};
 use fmi2_import::HostError;
 use std::path::{Path, PathBuf};
-use teleop_core::{CartesianArm, DobController, TwoLinkArm};
+use teleop_core::DobController;
 use teleop_sim::closed_loop::{Actuation, NativeSampled, NominalModels, SimError};
 use teleop_sim::cosim::{
     Component as _, Components, ControllerComponent, ControllerInputs, CosimRun, CosimSettings,
     Coupling, NativeSite, SiteComponent,
 };
+use teleop_sim::family::{ArmFamily, TwoLink};
 use teleop_sim::plant::Side;
 use teleop_sim::scenario::{PlantKind, Scenario, ThreeLinkScenario};
 use teleop_sim::site::Site;
@@ -443,7 +444,7 @@ pub struct SystemParts<'a> {
 }
 
 /// The controller of a system built from typed parts ([`run_parts`]).
-pub enum ControllerPart<'a, const N: usize = 2, A = TwoLinkArm> {
+pub enum ControllerPart<'a, const N: usize, A> {
     /// The native controller (`teleop_sim::closed_loop::NativeSampled`), given the FMU's
     /// input start values, the arms at rest, before the first read
     /// ([`teleop_sim::cosim::ControllerInputs::at_rest`] of the sites' first outputs).
@@ -462,7 +463,7 @@ pub enum ControllerPart<'a, const N: usize = 2, A = TwoLinkArm> {
 }
 
 /// One site of a system built from typed parts ([`run_parts`]).
-pub enum SitePart<'a, const N: usize = 2> {
+pub enum SitePart<'a, const N: usize> {
     /// A native site component built at the start time (e.g. a
     /// `teleop_sim::cosim::NativeSite` of an `AnalyticSite`; [`SitePart::native`]).
     Native(Box<dyn SiteComponent<N> + 'a>),
@@ -484,7 +485,7 @@ impl<'a, const N: usize> SitePart<'a, N> {
 }
 
 /// The three parts of a system of arms with `N` joints and nominal arm models `A`.
-pub struct Parts<'a, const N: usize = 2, A = TwoLinkArm> {
+pub struct Parts<'a, const N: usize, A> {
     /// The controller.
     pub controller: ControllerPart<'a, N, A>,
     /// The master site (the master arm with the operator's hand).
@@ -553,23 +554,20 @@ impl SystemGrid {
 /// in the project's co-simulation master with `coupling` (the exact coupling for `N = 2, 3`)
 /// on `grid`, recording the lumped disturbance with the nominal models `nominal`. The entry
 /// point of every system, of any `N`: [`run_system`] builds the two-link parts from a
-/// scenario and calls it; a three-link system is `run_parts::<3, PlanarArm<3>>(…)` with
+/// scenario and calls it; a three-link system is `run_parts::<3, ThreeLink>(…)` with
 /// `ControllerPart::Native(DobController<3, PlanarArm<3>, PlanarArm<3>>)` or the FMU
 /// `dob_teleop_3link` and three-link sites.
 ///
 /// The sites are built first (master, slave), then the controller: an FMU in initialization
 /// mode at time 0 with its parameters set; the native one given the inputs of the arms at
 /// rest.
-pub fn run_parts<const N: usize, A>(
-    parts: Parts<'_, N, A>,
-    nominal: &NominalModels<N, A>,
+pub fn run_parts<const N: usize, F: ArmFamily<N>>(
+    parts: Parts<'_, N, F::Arm>,
+    nominal: &NominalModels<N, F::Arm>,
     grid: &SystemGrid,
     coupling: Coupling,
     progress: &mut dyn FnMut(f64),
-) -> Result<CosimRun<N>, SystemError>
-where
-    A: CartesianArm<N> + Copy + PartialEq,
-{
+) -> Result<CosimRun<N>, SystemError> {
     use crate::components::{FmuControllerComponent, FmuSite};
     let settings = grid.settings(coupling)?;
     fn site<'a, const N: usize>(
@@ -586,7 +584,7 @@ where
     }
     let mut master = site(parts.master, Side::Master, MASTER)?;
     let mut slave = site(parts.slave, Side::Slave, SLAVE)?;
-    let mut controller: Box<dyn ControllerComponent<N, A> + '_> = match parts.controller {
+    let mut controller: Box<dyn ControllerComponent<N, F::Arm> + '_> = match parts.controller {
         ControllerPart::Fmu {
             path,
             parameters,
@@ -594,7 +592,11 @@ where
         } => {
             let fmu = fmi2_import::Fmu::open(path)?;
             Box::new(FmuControllerComponent::new(
-                crate::controller::FmuController::<N>::with_parameters(fmu, &parameters, instance_name)?,
+                crate::controller::FmuController::<N>::with_parameters(
+                    fmu,
+                    &parameters,
+                    instance_name,
+                )?,
                 0.0,
             )?)
         }
@@ -608,7 +610,7 @@ where
             Box::new(c)
         }
     };
-    Ok(teleop_sim::cosim::run(
+    Ok(teleop_sim::cosim::run::<N, F, _, _, _>(
         Components {
             controller: controller.as_mut(),
             master: master.as_mut(),
@@ -631,7 +633,7 @@ pub fn run_system(
     parts: &SystemParts<'_>,
     coupling: Coupling,
     progress: &mut dyn FnMut(f64),
-) -> Result<CosimRun, SystemError> {
+) -> Result<CosimRun<2>, SystemError> {
     let grid = SystemGrid::of(scenario);
     // Checked before any FMU is opened.
     grid.settings(coupling)?;
@@ -672,7 +674,7 @@ pub fn run_system(
         },
         None => ControllerPart::Native(teleop_sim::run::native_controller(scenario)?),
     };
-    run_parts(
+    run_parts::<2, TwoLink>(
         Parts {
             controller,
             master,
@@ -694,7 +696,7 @@ pub fn run_fmus(
     fmus: &SystemFmus,
     coupling: Coupling,
     progress: &mut dyn FnMut(f64),
-) -> Result<CosimRun, SystemError> {
+) -> Result<CosimRun<2>, SystemError> {
     run_system(
         scenario,
         &SystemParts {

@@ -4,12 +4,14 @@
 //! creates before the Rust tests), and consistent: every connection joins a declared output to
 //! a declared input, every controller input is fed, the sensors are listed before the commands.
 
-use teleop_system::system::{CONTROLLER, MASTER, SLAVE, SiteParameters, connections, system_structure};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use teleop_sim::closed_loop::Actuation;
 use teleop_sim::scenario::Scenario;
 use teleop_ssp::{ConnectorKind, Parameter, ParameterValue, SystemStructure};
+use teleop_system::system::{
+    CONTROLLER, MASTER, SLAVE, SiteParameters, connections, system_structure,
+};
 
 fn workspace() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")

@@ -16,14 +16,16 @@
 use crate::error::CliError;
 use plant_rapier::{RapierPlant, RapierSettings};
 use std::path::{Path, PathBuf};
+use teleop_core::TwoLinkArm;
 use teleop_sim::closed_loop::{Mode, NativeSampled, SampledController, SimError, Trajectory};
 use teleop_sim::cosim::Coupling;
+use teleop_sim::family::{ThreeLink, TwoLink};
 use teleop_sim::plant::Plant;
 use teleop_sim::run::{native_controller, nominal_models, run_analytic};
 use teleop_sim::scenario::{ControllerKind, PlantKind, Scenario, SitesKind, ThreeLinkScenario};
 
 /// Runs the scenario with the plant, controller and coupling it names (module docs).
-pub fn simulate(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<Trajectory, CliError> {
+pub fn simulate(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<Trajectory<2>, CliError> {
     let sim_err = |source: SimError| CliError::Simulation {
         scenario: s.file.name.clone(),
         source,
@@ -38,7 +40,7 @@ pub fn simulate(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<Trajector
         (Mode::Sampled, Coupling::Sampled) if native_plant => {
             let mut plant = build_plant(s)?;
             let mut controller = build_controller(s)?;
-            teleop_sim::closed_loop::run_sampled(
+            teleop_sim::closed_loop::run_sampled::<2, TwoLink, _, _>(
                 plant.as_mut(),
                 controller.as_mut(),
                 &nominal_models(s),
@@ -62,11 +64,11 @@ pub fn simulate_three_link(
     s: &ThreeLinkScenario,
     progress: &mut dyn FnMut(f64),
 ) -> Result<Trajectory<3>, CliError> {
-    use teleop_system::system::{ControllerPart, Parts, SitePart, SystemError, SystemGrid};
     use teleop_sim::analytic_site::AnalyticSite;
     use teleop_sim::closed_loop::NominalModels;
     use teleop_sim::plant::Side;
     use teleop_sim::site::SiteSpec;
+    use teleop_system::system::{ControllerPart, Parts, SitePart, SystemError, SystemGrid};
     let sim = &s.file.simulation;
     let scenario = || s.file.name.clone();
     let sim_err = |source: SimError| CliError::Simulation {
@@ -106,13 +108,14 @@ pub fn simulate_three_link(
             if native_sites =>
         {
             let settings = RapierSettings::from(&s.file.rapier);
-            let mut plant = RapierPlant::<3, teleop_sim::scenario::Links3>::new(&s.plant, settings)
-                .map_err(|e| CliError::PlantBuild {
+            let mut plant = RapierPlant::<3, ThreeLink>::new(&s.plant, settings).map_err(|e| {
+                CliError::PlantBuild {
                     plant: "rapier",
                     message: e.to_string(),
-                })?;
+                }
+            })?;
             let mut c = NativeSampled::new(controller()?);
-            teleop_sim::closed_loop::run_sampled(
+            teleop_sim::closed_loop::run_sampled::<3, ThreeLink, _, _>(
                 &mut plant,
                 &mut c,
                 &nominal,
@@ -130,7 +133,10 @@ pub fn simulate_three_link(
         // The controller FMU, the site FMUs (analytic or rapier) or another coupling: the
         // co-simulation master over the analytic sites or the site FMUs, as for two links.
         (_, coupling, _, kind) => {
-            let path = fmu_path(sim.fmu.as_deref(), teleop_system::system::CONTROLLER_FMU_3LINK);
+            let path = fmu_path(
+                sim.fmu.as_deref(),
+                teleop_system::system::CONTROLLER_FMU_3LINK,
+            );
             let needed = (kind == ControllerKind::Fmu)
                 .then_some(&path)
                 .into_iter()
@@ -164,7 +170,7 @@ pub fn simulate_three_link(
                     })
                 }
                 // Native sites here are analytic: the rapier plant's are refused above.
-                None => AnalyticSite::<3, teleop_sim::scenario::Links3>::new(
+                None => AnalyticSite::<3, ThreeLink>::new(
                     &SiteSpec::of(&s.plant, side),
                     s.settings.integrator,
                     s.settings.step,
@@ -193,7 +199,9 @@ pub fn simulate_three_link(
                 master: site(Side::Master)?,
                 slave: site(Side::Slave)?,
             };
-            match teleop_system::system::run_parts(parts, &nominal, &grid, coupling, progress) {
+            match teleop_system::system::run_parts::<3, ThreeLink>(
+                parts, &nominal, &grid, coupling, progress,
+            ) {
                 Ok(run) => Ok(run.trajectory),
                 Err(SystemError::Simulation(source)) => Err(sim_err(source)),
                 Err(SystemError::Host(e)) => Err(host_err(scenario(), e)),
@@ -219,7 +227,7 @@ fn co_simulate(
     s: &Scenario,
     coupling: Coupling,
     progress: &mut dyn FnMut(f64),
-) -> Result<Trajectory, CliError> {
+) -> Result<Trajectory<2>, CliError> {
     use teleop_system::system::{SiteFmus, SystemError, SystemParts, site_fmus};
     let sim = &s.file.simulation;
     let controller = (sim.controller == ControllerKind::Fmu)
@@ -290,11 +298,11 @@ fn fmu_path(explicit: Option<&Path>, name: &str) -> PathBuf {
 }
 
 /// The plant `simulation.plant` names, at its initial state.
-pub fn build_plant(s: &Scenario) -> Result<Box<dyn Plant>, CliError> {
+pub fn build_plant(s: &Scenario) -> Result<Box<dyn Plant<2>>, CliError> {
     match s.file.simulation.plant {
         PlantKind::Analytic => s
             .analytic_plant()
-            .map(|p| Box::new(p) as Box<dyn Plant>)
+            .map(|p| Box::new(p) as Box<dyn Plant<2>>)
             .map_err(|e| CliError::PlantBuild {
                 plant: "analytic",
                 message: e.to_string(),
@@ -302,7 +310,7 @@ pub fn build_plant(s: &Scenario) -> Result<Box<dyn Plant>, CliError> {
         PlantKind::Rapier => {
             let settings = RapierSettings::from(&s.file.rapier);
             RapierPlant::new(&s.plant, settings)
-                .map(|p| Box::new(p) as Box<dyn Plant>)
+                .map(|p| Box::new(p) as Box<dyn Plant<2>>)
                 .map_err(|e| CliError::PlantBuild {
                     plant: "rapier",
                     message: e.to_string(),
@@ -312,7 +320,9 @@ pub fn build_plant(s: &Scenario) -> Result<Box<dyn Plant>, CliError> {
 }
 
 /// The controller implementation `simulation.controller` names, for sampled mode.
-pub fn build_controller(s: &Scenario) -> Result<Box<dyn SampledController>, CliError> {
+pub fn build_controller(
+    s: &Scenario,
+) -> Result<Box<dyn SampledController<2, TwoLinkArm>>, CliError> {
     match s.file.simulation.controller {
         ControllerKind::Native => {
             let c = native_controller(s).map_err(|source| CliError::Simulation {
@@ -328,7 +338,9 @@ pub fn build_controller(s: &Scenario) -> Result<Box<dyn SampledController>, CliE
             );
             match teleop_system::FmuController::from_scenario(&path, s) {
                 Ok(c) => Ok(Box::new(c)),
-                Err(fmi2_import::HostError::Io { source, .. }) => Err(CliError::Io { path, source }),
+                Err(fmi2_import::HostError::Io { source, .. }) => {
+                    Err(CliError::Io { path, source })
+                }
                 Err(e) => Err(CliError::Simulation {
                     scenario: s.file.name.clone(),
                     source: SimError::External {

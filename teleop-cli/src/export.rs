@@ -3,13 +3,13 @@
 //! (`plant_fmu::start_values`) from the one mapping each FMU has.
 
 use crate::error::CliError;
-use teleop_system::system::{SiteParameters, SystemFmus, export};
 use modeldesc::variable::Start;
 use plant_fmu::Backend;
 use std::path::Path;
 use teleop_sim::plant::Side;
 use teleop_sim::scenario::{PlantKind, Scenario, ThreeLinkScenario};
 use teleop_ssp::{Parameter, ParameterValue};
+use teleop_system::system::{SiteParameters, SystemFmus, export};
 
 /// The site FMUs' start values for a scenario as SSP parameters (an Enumeration is set as
 /// its Integer value, as FMI 2.0 does).

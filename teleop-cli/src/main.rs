@@ -415,7 +415,11 @@ fn execute(cli: Cli) -> Result<(), CliError> {
                 AnyScenario::TwoLink(s) => {
                     let mut file = s.file;
                     let ids = teleop_system::system::site_fmus(file.simulation.plant);
-                    fmus(&mut file.simulation, teleop_system::system::CONTROLLER_FMU, ids);
+                    fmus(
+                        &mut file.simulation,
+                        teleop_system::system::CONTROLLER_FMU,
+                        ids,
+                    );
                     let s = file.build().map_err(|e| invalid(&e))?;
                     let bar = progress::simulated_time(s.settings.duration, &s.file.name);
                     let summary = outputs::run_to_dir(&s, &out, &bar)?;

@@ -119,7 +119,11 @@ pub fn run_three_link_to_dir_then(
 ///
 /// A run that stops early (divergence, singular pose) writes nothing: the simulation returns
 /// no partial trajectory, so the error (time and signal) is the whole result.
-pub fn run_to_dir(scenario: &Scenario, dir: &Path, bar: &ProgressBar) -> Result<Summary, CliError> {
+pub fn run_to_dir(
+    scenario: &Scenario,
+    dir: &Path,
+    bar: &ProgressBar,
+) -> Result<Summary<2>, CliError> {
     run_to_dir_then(scenario, dir, bar, |_| Ok(()))
 }
 
@@ -129,8 +133,8 @@ pub fn run_to_dir_then(
     scenario: &Scenario,
     dir: &Path,
     bar: &ProgressBar,
-    more: impl FnOnce(&Trajectory) -> Result<(), CliError>,
-) -> Result<Summary, CliError> {
+    more: impl FnOnce(&Trajectory<2>) -> Result<(), CliError>,
+) -> Result<Summary<2>, CliError> {
     let started = Instant::now();
     let result = simulate(scenario, &mut |t| bar.set_position(millis(t)));
     let wall = started.elapsed().as_secs_f64();
@@ -167,7 +171,7 @@ pub const STILL_FILE: &str = "arms.png";
 /// spring from its rest point (and the operator's exogenous force when the scenario has one);
 /// on the slave the force the environment exerts, `−fe`, with the environment's spring anchor
 /// or wall.
-pub fn animation_scene(scenario: &Scenario, traj: &Trajectory) -> Result<Scene, CliError> {
+pub fn animation_scene(scenario: &Scenario, traj: &Trajectory<2>) -> Result<Scene, CliError> {
     let p = &scenario.plant;
     scene_of(
         &scenario.file.name,

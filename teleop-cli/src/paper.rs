@@ -21,9 +21,9 @@ pub fn default_scenarios_dir() -> PathBuf {
 /// Both summaries and the comparison table.
 pub struct PaperStudy {
     /// With the observers (`paper.toml`).
-    pub with: Summary,
+    pub with: Summary<2>,
     /// Without (`paper-no-dob.toml`).
-    pub without: Summary,
+    pub without: Summary<2>,
     /// The Markdown table, also written to `comparison.md`.
     pub table: String,
 }

@@ -129,7 +129,7 @@ pub fn decay_line<const N: usize>(s: &Summary<N>) -> String {
 }
 
 /// The Markdown table comparing a run with and one without the observers.
-pub fn comparison_markdown(with: &Summary, without: &Summary) -> String {
+pub fn comparison_markdown(with: &Summary<2>, without: &Summary<2>) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
@@ -146,7 +146,7 @@ pub fn comparison_markdown(with: &Summary, without: &Summary) -> String {
     let mut line = |label: String, a: String, b: String| {
         let _ = writeln!(out, "| {label} | {a} | {b} |");
     };
-    type Pick = fn(&Summary) -> &SignalStats;
+    type Pick = fn(&Summary<2>) -> &SignalStats;
     let signals: [(&str, &str, &str, Pick); 4] = [
         ("", "Δx", "m", |s| &s.position_error),
         ("", "Δf", "N", |s| &s.force_error),
@@ -168,7 +168,7 @@ pub fn comparison_markdown(with: &Summary, without: &Summary) -> String {
             );
         }
     }
-    let rate = |s: &Summary| {
+    let rate = |s: &Summary<2>| {
         s.decay.map_or("n/a".to_string(), |d| {
             format!(
                 "{:.3} (R² {:.3}, [{}, {:.3}] s)",

@@ -206,7 +206,7 @@ fn coupling_description(coupling: Coupling) -> String {
 
 /// One run of `s` in the co-simulation master with `coupling` over the native controller and
 /// the analytic sites (module docs): [`teleop_system::system::run_system`] with every part native.
-pub fn simulate_coupled(s: &Scenario, coupling: Coupling) -> Result<Trajectory, SimError> {
+pub fn simulate_coupled(s: &Scenario, coupling: Coupling) -> Result<Trajectory<2>, SimError> {
     use teleop_system::system::{SystemError, SystemParts, run_system};
     let native = SystemParts {
         controller: None,
@@ -311,7 +311,7 @@ impl Outcome {
 
 /// Classifies a finished or failed run. Settings errors are not outcomes: they are returned.
 pub fn classify(
-    result: Result<Trajectory, SimError>,
+    result: Result<Trajectory<2>, SimError>,
     after: f64,
     tolerance: f64,
 ) -> Result<Outcome, SimError> {

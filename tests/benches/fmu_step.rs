@@ -21,9 +21,9 @@
 mod support;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use fmi2_sys::*;
 use fmi2_import::library::{Functions, Library};
 use fmi2_import::logging::{LogSink, logger};
+use fmi2_sys::*;
 use nalgebra::Vector2;
 use std::ffi::CString;
 use std::hint::black_box;

@@ -6,13 +6,14 @@ use plant_fmu::three_link::{ThreeLinkSite, default_integrator, default_site, def
 use plant_rapier::RapierSite;
 use teleop_core::CartesianArm;
 use teleop_sim::analytic_site::AnalyticSite;
+use teleop_sim::family::{ThreeLink, TwoLink};
 use teleop_sim::interaction::{Environment, Wall};
 use teleop_sim::plant::Side;
-use teleop_sim::scenario::{Links3, Scenario, ThreeLinkScenario};
+use teleop_sim::scenario::{Scenario, ThreeLinkScenario};
 use teleop_sim::site::{Site, SiteInteraction, SiteSpec};
 
 /// Two links, analytic: the start values, which are the paper scenario's site.
-pub fn analytic_two_link(side: Side) -> Vec<Case<AnalyticSite>> {
+pub fn analytic_two_link(side: Side) -> Vec<Case<AnalyticSite<2, TwoLink>>> {
     vec![Case {
         what: "paper",
         starts: vec![],
@@ -78,7 +79,7 @@ pub fn analytic_three_link(side: Side) -> Vec<Case<ThreeLinkSite>> {
 
 /// Two links on rapier: `scenarios/contact-rigid.toml` (the slave pushed into the rigid wall
 /// 0.1 m to its right), its start values through the one mapping `plant_fmu::start_values`.
-pub fn rapier_two_link(side: Side) -> Case<RapierSite> {
+pub fn rapier_two_link(side: Side) -> Case<RapierSite<2, TwoLink>> {
     let path = concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../scenarios/contact-rigid.toml"
@@ -98,7 +99,7 @@ pub fn rapier_two_link(side: Side) -> Case<RapierSite> {
 /// step 1e-4 s, the environment a rigid wall 0.1 m to the right of the slave's initial tip
 /// (normal −x), as `scenarios/contact-rigid.toml` is for two links; its start values through
 /// `three_link::scenario_start_values`.
-pub fn rapier_three_link(side: Side) -> Case<RapierSite<3, Links3>> {
+pub fn rapier_three_link(side: Side) -> Case<RapierSite<3, ThreeLink>> {
     let text = include_str!("../../scenarios/three-link.toml");
     let edit = |text: &str, edits: &[(&str, &str)]| {
         let mut t = text.to_owned();
@@ -120,7 +121,7 @@ pub fn rapier_three_link(side: Side) -> Case<RapierSite<3, Links3>> {
         ],
     );
     let native = |s: &ThreeLinkScenario, side| {
-        RapierSite::<3, Links3>::new(
+        RapierSite::<3, ThreeLink>::new(
             &SiteSpec::of(&s.plant, side),
             plant_rapier::RapierSettings::from(&s.file.rapier),
             s.settings.step,

@@ -10,6 +10,7 @@
 use nalgebra::Vector3;
 use teleop_core::{CartesianArm, Gains, PlanarArm, PlanarLink};
 use teleop_sim::closed_loop::NominalModels;
+use teleop_sim::family::ThreeLink;
 use teleop_sim::friction::{JointFriction, StribeckFriction};
 use teleop_sim::interaction::{Environment, ForceProfile, Hand, Impedance, RotationalImpedance};
 use teleop_sim::plant::{ArmSpec, PlantSpec};
@@ -49,7 +50,7 @@ pub fn rods(m: [f64; 3], l: [f64; 3]) -> Links {
 
 /// One arm at rest at `q_deg` with `friction` per joint (`ε = 1e-3` rad/s), no payload or
 /// disturbance.
-pub fn arm(links: Links, q_deg: [f64; 3], friction: [JointFriction; 3]) -> ArmSpec<3, Links> {
+pub fn arm(links: Links, q_deg: [f64; 3], friction: [JointFriction; 3]) -> ArmSpec<3, ThreeLink> {
     ArmSpec {
         params: links,
         payload: 0.0,
@@ -63,7 +64,7 @@ pub fn arm(links: Links, q_deg: [f64; 3], friction: [JointFriction; 3]) -> ArmSp
 }
 
 /// The tip's initial pose `(x, y, φ)`.
-pub fn x0(a: &ArmSpec<3, Links>) -> Vector3<f64> {
+pub fn x0(a: &ArmSpec<3, ThreeLink>) -> Vector3<f64> {
     a.arm(G).forward_kinematics(&a.initial_q)
 }
 
@@ -75,7 +76,7 @@ pub fn plant(
     master_q_deg: [f64; 3],
     slave_q_deg: [f64; 3],
     friction: [JointFriction; 3],
-) -> PlantSpec<3, Links> {
+) -> PlantSpec<3, ThreeLink> {
     let master = arm(rods([2.3, 2.3, 1.0], LENGTHS), master_q_deg, friction);
     let slave = arm(rods([1.5, 1.5, 0.8], LENGTHS), slave_q_deg, friction);
     PlantSpec {
@@ -106,7 +107,7 @@ pub fn plant(
 }
 
 /// [`plant`] at the default poses with [`FRICTION`].
-pub fn default_plant() -> PlantSpec<3, Links> {
+pub fn default_plant() -> PlantSpec<3, ThreeLink> {
     plant(MASTER_Q_DEG, SLAVE_Q_DEG, FRICTION)
 }
 
