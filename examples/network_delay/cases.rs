@@ -9,6 +9,7 @@ use teleop_sim::delay_stability::simulate::{
     Growth, Probe, growth, largest_stable_near, probe_run, round_trip,
 };
 use teleop_sim::delay_stability::{DelayLoop, OperatingPoint, Prediction, plant_at, spectrum};
+use teleop_sim::family::TwoLink;
 use teleop_sim::interaction::{Environment, Wall};
 use teleop_sim::network::run_scenario;
 use teleop_sim::plant::{Plant, PlantSpec};
@@ -108,7 +109,7 @@ pub fn cases() -> Result<Vec<Case>, String> {
 pub fn plant(
     case_rapier: bool,
     s: &Scenario,
-    spec: &PlantSpec,
+    spec: &PlantSpec<2, TwoLink>,
 ) -> Result<Box<dyn Plant<2>>, SimError> {
     if case_rapier {
         let settings = plant_rapier::RapierSettings::from(&s.file.rapier);
@@ -119,7 +120,7 @@ pub fn plant(
     } else {
         Ok(Box::new(
             teleop_sim::analytic_plant::AnalyticPlant::new(spec)?
-                .with_integrator(s.settings.integrator)?,
+                .with_integrator(s.settings.integrator),
         ))
     }
 }
@@ -127,7 +128,10 @@ pub fn plant(
 /// The analytic model of a case's plant: rapier's rigid wall is its soft contact, a spring of
 /// `m_eff (2π f)²` and a damper of `2 ζ m_eff 2π f` along the normal (`m_eff = 1/(nᵀ Mx⁻¹ n)`
 /// of the slave at `q`), its surface the tip radius in front of the wall.
-pub fn model_plant(s: &Scenario, q_slave: &nalgebra::Vector2<f64>) -> Result<PlantSpec, String> {
+pub fn model_plant(
+    s: &Scenario,
+    q_slave: &nalgebra::Vector2<f64>,
+) -> Result<PlantSpec<2, TwoLink>, String> {
     let mut spec = s.plant.clone();
     if let Environment::RigidWall(w) = spec.environment {
         use teleop_core::CartesianArm;
@@ -153,7 +157,7 @@ pub fn model_plant(s: &Scenario, q_slave: &nalgebra::Vector2<f64>) -> Result<Pla
 /// initial pose, then again at the operating pose), polished by Newton's method.
 pub fn operating_point(
     case: &Case,
-) -> Result<(PlantSpec, OperatingPoint<2>), Box<dyn std::error::Error>> {
+) -> Result<(PlantSpec<2, TwoLink>, OperatingPoint<2>), Box<dyn std::error::Error>> {
     let s = &case.scenario;
     let mut twin = Case {
         name: case.name,
@@ -189,8 +193,8 @@ pub struct About<'a> {
     rapier: bool,
     scenario: &'a Scenario,
     op: &'a OperatingPoint<2>,
-    kicked: PlantSpec,
-    nominal: NominalModels,
+    kicked: PlantSpec<2, TwoLink>,
+    nominal: NominalModels<2, TwoLinkArm>,
     probe: Probe,
 }
 
@@ -230,7 +234,7 @@ impl<'a> About<'a> {
     ) -> Result<Growth, SimError> {
         let s = self.scenario;
         let mut p = plant(self.rapier, s, &self.kicked)?;
-        probe_run(
+        probe_run::<2, TwoLink, _>(
             p.as_mut(),
             sides,
             self.op,
@@ -260,7 +264,7 @@ impl<'a> About<'a> {
 /// The scenario over a lossless link with a round trip of `d` periods, from its own start,
 /// for `duration` seconds; a contact scenario keeps its push held to the end (no release), so
 /// that the run ends at the operating point it is compared with.
-pub fn from_start(case: &Case, d: usize, duration: f64) -> Result<Trajectory, SimError> {
+pub fn from_start(case: &Case, d: usize, duration: f64) -> Result<Trajectory<2>, SimError> {
     let mut s = case.scenario.clone();
     s.settings.duration = duration;
     if case.op_time < s.settings.duration

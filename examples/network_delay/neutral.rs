@@ -103,7 +103,7 @@ pub fn run(duration: f64, md: &mut String) -> Result<(), Box<dyn std::error::Err
             };
             let mut m = NativeSite::new(site(Side::Master)?);
             let mut sl = NativeSite::new(site(Side::Slave)?);
-            let g = probe_exact(
+            let g = probe_exact::<2, teleop_sim::family::TwoLink, _, _>(
                 &mut m,
                 &mut sl,
                 (&master, &slave),

@@ -1,5 +1,6 @@
 //! Closed-loop simulation of the DOB 4-channel teleoperation system.
 //!
+//! - [`family`]: the arm families (two-link, three-link): everything a family decides, once;
 //! - [`plant`]: the plant interface every plant implements, and the plant's specification;
 //! - [`arm_model`]: the true arm models for any number of joints (two-link closed form,
 //!   planar link lists);
@@ -20,8 +21,10 @@
 //! - [`network`]: the split controller's two sides with a channel each way, as one sampled
 //!   controller;
 //! - [`random`]: counter-based random draws (the channel's and the sweeps');
+//! - [`grid`]: the limits on a run's time grid (integration steps, recorded samples);
 //! - [`interaction`]: the human hand, the environment (spring–damper or walls) and exogenous
-//!   forces.
+//!   forces;
+//! - [`text_file`]: reading the files a user names (regular files, bounded).
 #![forbid(unsafe_code)]
 
 pub mod analytic_plant;
@@ -32,7 +35,9 @@ pub mod channel;
 pub mod closed_loop;
 pub mod cosim;
 pub mod delay_stability;
+pub mod family;
 pub mod friction;
+pub mod grid;
 pub mod integrator;
 pub mod interaction;
 pub mod network;
@@ -43,3 +48,4 @@ pub mod run;
 pub mod scenario;
 pub mod site;
 pub mod summary;
+pub mod text_file;

@@ -387,15 +387,15 @@ impl<const N: usize, A: CartesianArm<N> + Copy> ControllerComponent<N, A>
 /// Runs the sampled loop ([`run_sampled`]) on `plant` with the networked controller in
 /// place of the centralised one; `nominal` are the models of the recorded lumped disturbance
 /// (the controller's).
-pub fn run_networked<const N: usize, A, P>(
+pub fn run_networked<const N: usize, F, P>(
     plant: &mut P,
-    controller: &mut NetworkedController<N, A>,
-    nominal: &NominalModels<N, A>,
+    controller: &mut NetworkedController<N, F::Arm>,
+    nominal: &NominalModels<N, F::Arm>,
     settings: &LoopSettings,
     progress: &mut dyn FnMut(f64),
 ) -> Result<Trajectory<N>, SimError>
 where
-    A: CartesianArm<N> + Copy + PartialEq,
+    F: crate::family::ArmFamily<N>,
     P: Plant<N> + ?Sized,
 {
     if (settings.controller_period - controller.period).abs() > 1e-9 * controller.period {
@@ -404,7 +404,7 @@ where
             controller.period, settings.controller_period
         )));
     }
-    run_sampled(plant, controller, nominal, settings, progress)
+    run_sampled::<N, F, _, _>(plant, controller, nominal, settings, progress)
 }
 
 /// Runs scenario `s` over the link `spec` on `plant` (built from `s`, any plant): the
@@ -430,7 +430,7 @@ pub fn run_scenario<P: Plant<2> + ?Sized>(
         master: s.controller.master,
         slave: s.controller.slave,
     };
-    run_networked(plant, &mut c, &nominal, &s.settings, progress)
+    run_networked::<2, crate::family::TwoLink, _>(plant, &mut c, &nominal, &s.settings, progress)
 }
 
 #[cfg(test)]

@@ -8,11 +8,13 @@
 use crate::analytic_plant::AnalyticPlant;
 use crate::closed_loop::{Actuation, LoopSettings, Mode};
 use crate::cosim::Coupling;
+use crate::family::{ThreeLink, TwoLink};
 use crate::friction::{JointFriction, StribeckFriction};
 use crate::integrator::Integrator;
 use crate::interaction::{
     AttachedInertia, Environment, ForceProfile, Hand, Impedance, RotationalImpedance, Wall, Xy,
 };
+pub use crate::plant::PlantKind;
 use crate::plant::{ArmSpec, PlantSpec};
 use nalgebra::{Matrix2, Vector2};
 use serde::{Deserialize, Serialize};
@@ -68,16 +70,6 @@ pub struct ScenarioFile {
     /// Options of the rapier plant (used when `simulation.plant = "rapier"`).
     #[serde(default)]
     pub rapier: RapierSection,
-}
-
-/// Which plant simulates the arms.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum PlantKind {
-    /// The analytic equations of motion (RK4).
-    Analytic,
-    /// rapier2d multibodies.
-    Rapier,
 }
 
 /// Which implementation of the controller runs.
@@ -564,7 +556,7 @@ pub struct Scenario {
     /// The file it came from (for reports).
     pub file: ScenarioFile,
     /// Plant specification.
-    pub plant: PlantSpec,
+    pub plant: PlantSpec<2, TwoLink>,
     /// Controller configuration with the nominal models.
     pub controller: ControllerConfig<2, TwoLinkArm, TwoLinkArm>,
     /// Loop settings.
@@ -574,8 +566,7 @@ pub struct Scenario {
 impl Scenario {
     /// Reads and validates a scenario file.
     pub fn load(path: &std::path::Path) -> Result<Self, String> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        let text = crate::text_file::read(path)?;
         Self::parse(&text).map_err(|e| format!("{}: {e}", path.display()))
     }
 
@@ -593,8 +584,8 @@ impl Scenario {
 
     /// The analytic plant of this scenario at its initial state, with the scenario's
     /// integrator.
-    pub fn analytic_plant(&self) -> Result<AnalyticPlant, crate::plant::PlantError> {
-        AnalyticPlant::new(&self.plant).and_then(|p| p.with_integrator(self.settings.integrator))
+    pub fn analytic_plant(&self) -> Result<AnalyticPlant<2, TwoLink>, crate::plant::PlantError> {
+        AnalyticPlant::new(&self.plant).map(|p| p.with_integrator(self.settings.integrator))
     }
 }
 
@@ -741,6 +732,12 @@ impl SimulationSection {
         let period = positive("simulation.controller_period", sim.controller_period)?;
         let output = positive("simulation.output_interval", sim.output_interval)?;
         positive("simulation.divergence_limit", sim.divergence_limit)?;
+        // Through an FMU the loop runs in the co-simulation master at the controller period
+        // (continuous mode: the exact coupling, the commands held over each period).
+        let through_fmu = sim.controller == ControllerKind::Fmu || sim.sites == SitesKind::Fmu;
+        let by_period = (mode == Mode::Sampled || through_fmu).then_some(period);
+        crate::grid::run_size(duration, step, output, by_period)
+            .map_err(|e| bad(e.key, e.message))?;
         match mode {
             Mode::Continuous => {
                 if LoopSettings::ratio(output, step).is_none() {
@@ -777,10 +774,7 @@ impl SimulationSection {
                 }
             }
         }
-        // Through an FMU the loop runs in the co-simulation master at the controller period
-        // (continuous mode: the exact coupling, the commands held over each period).
-        let through_fmu = sim.controller == ControllerKind::Fmu || sim.sites == SitesKind::Fmu;
-        if mode == Mode::Sampled || through_fmu {
+        if by_period.is_some() {
             if LoopSettings::ratio(period, step).is_none() {
                 return Err(bad(
                     "simulation.step",
@@ -867,7 +861,9 @@ impl ScenarioFile {
 
         let c = &self.controller;
         let tol = positive("controller.singularity_tolerance", c.singularity_tolerance)?;
-        let arm = |side: &str, a: &ArmSection| -> Result<(ArmSpec, TwoLinkArm), ScenarioError> {
+        let arm = |side: &str,
+                   a: &ArmSection|
+         -> Result<(ArmSpec<2, TwoLink>, TwoLinkArm), ScenarioError> {
             params(&format!("{side}.true"), &a.true_params)?;
             params(&format!("{side}.nominal"), &a.nominal)?;
             non_negative(&format!("{side}.payload"), a.payload)?;
@@ -1311,7 +1307,7 @@ pub struct ThreeLinkScenario {
     /// The file it came from.
     pub file: LinkScenarioFile,
     /// Plant specification.
-    pub plant: PlantSpec<THREE, Links3>,
+    pub plant: PlantSpec<THREE, ThreeLink>,
     /// Controller configuration with the nominal models.
     pub controller: ControllerConfig<THREE, PlanarArm<THREE>, PlanarArm<THREE>>,
     /// Loop settings.
@@ -1331,8 +1327,7 @@ pub enum AnyScenario {
 impl AnyScenario {
     /// Reads and validates a scenario file of either family.
     pub fn load(path: &std::path::Path) -> Result<Self, String> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        let text = crate::text_file::read(path)?;
         Self::parse(&text).map_err(|e| format!("{}: {e}", path.display()))
     }
 
@@ -1459,19 +1454,25 @@ pub fn loop_inertia<const N: usize, A: CartesianArm<N>>(
     }))
 }
 
-/// The smallest real part among the eigenvalues of [`loop_inertia`].
+/// The smallest real part among the eigenvalues of [`loop_inertia`]; NaN if they cannot be
+/// computed (a non-finite entry, or no convergence in 10,000 QR sweeps): nalgebra's plain
+/// `complex_eigenvalues` iterates without end on a matrix holding a NaN.
 pub fn loop_inertia_margin(e: &nalgebra::DMatrix<f64>) -> f64 {
-    e.complex_eigenvalues()
-        .iter()
-        .map(|z| z.re)
-        .fold(f64::INFINITY, f64::min)
+    if !e.iter().all(|x| x.is_finite()) {
+        return f64::NAN;
+    }
+    nalgebra::linalg::Schur::try_new(e.clone(), f64::EPSILON, 10_000).map_or(f64::NAN, |s| {
+        s.complex_eigenvalues()
+            .iter()
+            .map(|z| z.re)
+            .fold(f64::INFINITY, f64::min)
+    })
 }
 
 impl ThreeLinkScenario {
     /// Reads and validates a three-link scenario file.
     pub fn load(path: &std::path::Path) -> Result<Self, String> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        let text = crate::text_file::read(path)?;
         Self::parse(&text).map_err(|e| format!("{}: {e}", path.display()))
     }
 
@@ -1482,8 +1483,10 @@ impl ThreeLinkScenario {
     }
 
     /// The analytic plant at its initial state, with the scenario's integrator.
-    pub fn analytic_plant(&self) -> Result<AnalyticPlant<THREE, Links3>, crate::plant::PlantError> {
-        AnalyticPlant::new(&self.plant).and_then(|p| p.with_integrator(self.settings.integrator))
+    pub fn analytic_plant(
+        &self,
+    ) -> Result<AnalyticPlant<THREE, ThreeLink>, crate::plant::PlantError> {
+        AnalyticPlant::new(&self.plant).map(|p| p.with_integrator(self.settings.integrator))
     }
 
     /// [`loop_inertia`] at the initial poses.
@@ -1511,7 +1514,7 @@ impl LinkScenarioFile {
         let period = settings.controller_period;
         let c = &self.controller;
         let tol = positive("controller.singularity_tolerance", c.singularity_tolerance)?;
-        type Built = (ArmSpec<N, Links3>, PlanarArm<N>);
+        type Built = (ArmSpec<N, ThreeLink>, PlanarArm<N>);
         let arm = |side: &str, a: &LinkArmSection| -> Result<Built, ScenarioError> {
             let true_links = links::<N>(&format!("{side}.arm"), &a.arm)?;
             let nominal_links = links::<N>(&format!("{side}.nominal"), &a.nominal)?;
@@ -1552,7 +1555,7 @@ impl LinkScenarioFile {
             };
             let mut nominal = PlanarArm::new(nominal_links, gravity);
             nominal.singularity_tolerance = tol;
-            let mut true_model = spec.arm(gravity);
+            let mut true_model: PlanarArm<N> = spec.arm(gravity);
             true_model.singularity_tolerance = tol;
             for (which, model) in [("true", true_model), ("nominal", nominal)] {
                 if let Err(e) = model.check_pose(&q0) {
@@ -1697,6 +1700,14 @@ impl LinkScenarioFile {
             .initial_loop_inertia()
             .map_err(|err| bad("master.initial_q_deg", err.to_string()))?;
         let margin = loop_inertia_margin(&e);
+        if margin.is_nan() {
+            return Err(bad(
+                "master.nominal",
+                "the loop inertia E of the nominal and true arms at the initial poses has no \
+                 computable eigenvalues (an entry is not finite: masses, lengths or inertias \
+                 out of any physical range)",
+            ));
+        }
         if margin <= 0.0 {
             return Err(bad(
                 "master.nominal",
@@ -1720,6 +1731,21 @@ mod tests {
     use super::*;
 
     const PAPER: &str = include_str!("../../scenarios/paper.toml");
+
+    #[test]
+    fn a_loop_inertia_that_is_not_finite_has_no_margin_instead_of_hanging() {
+        // Was: nalgebra's complex_eigenvalues iterated without end on a NaN (a mutated
+        // three-link scenario of the reader fuzzer hung in validation).
+        let mut e = nalgebra::DMatrix::<f64>::identity(6, 6);
+        e[(2, 3)] = f64::NAN;
+        assert!(loop_inertia_margin(&e).is_nan());
+        e[(2, 3)] = f64::INFINITY;
+        assert!(loop_inertia_margin(&e).is_nan());
+        // A finite matrix keeps its margin: the identity's eigenvalues are all 1 (the Schur
+        // form of a diagonal matrix is itself, so the value is exact).
+        let margin = loop_inertia_margin(&nalgebra::DMatrix::identity(6, 6));
+        assert_eq!(margin, 1.0);
+    }
 
     #[test]
     fn paper_scenario_parses_with_the_papers_numbers() {

@@ -4,7 +4,9 @@
 //!   (post-settling means `t ≥ summary.settle_time` of the scenario);
 //! - **diverged**: a signal became non-finite or exceeded the divergence limit, or the plant
 //!   or controller failed for another reason than a singular pose (time and cause recorded);
-//! - **singular**: an arm (true or nominal model) reached a kinematic singularity.
+//! - **singular**: an arm (true or nominal model) reached a kinematic singularity;
+//! - **panicked**: the run hit an internal error (a panic, with its message): recorded like
+//!   any outcome, so the sweep goes on and a resumed sweep does not run it again.
 //!
 //! A stable run is **converged** when its post-settling `max ‖Δx‖` and `max ‖Δf‖` are below the
 //! sweep's criteria. The theorem conditions (Theorems 1–2 for the run's gains) *predict*
@@ -13,6 +15,7 @@
 use plant_rapier::{RapierPlant, RapierSettings};
 use teleop_core::{ArmError, ControllerError, TheoremReport};
 use teleop_sim::closed_loop::{NativeSampled, SimError, Trajectory, run_sampled};
+use teleop_sim::family::TwoLink;
 use teleop_sim::plant::PlantError;
 use teleop_sim::run::{native_controller, nominal_models, run_analytic};
 use teleop_sim::scenario::{PlantKind, Scenario};
@@ -38,6 +41,11 @@ pub enum Outcome {
         time: f64,
         /// The error.
         cause: String,
+    },
+    /// The simulation panicked (an internal error).
+    Panicked {
+        /// The panic's message.
+        message: String,
     },
 }
 
@@ -74,14 +82,14 @@ pub struct RunResult {
 }
 
 /// Simulates `s` with the plant it names and the native controller.
-pub fn simulate(s: &Scenario) -> Result<Trajectory, SimError> {
+pub fn simulate(s: &Scenario) -> Result<Trajectory<2>, SimError> {
     match s.file.simulation.plant {
         PlantKind::Analytic => run_analytic(s, &mut |_| {}),
         PlantKind::Rapier => {
             let mut plant = RapierPlant::new(&s.plant, RapierSettings::from(&s.file.rapier))
                 .map_err(|e| SimError::Settings(format!("rapier plant: {e}")))?;
             let mut c = NativeSampled::new(native_controller(s)?);
-            run_sampled(
+            run_sampled::<2, TwoLink, _, _>(
                 &mut plant,
                 &mut c,
                 &nominal_models(s),
@@ -117,7 +125,7 @@ fn time_of(e: &SimError) -> f64 {
 /// Classifies a simulation result and computes the metrics.
 pub fn classify(
     s: &Scenario,
-    result: Result<Trajectory, SimError>,
+    result: Result<Trajectory<2>, SimError>,
     criteria: &Criteria,
 ) -> Result<RunResult, SimError> {
     let report = TheoremReport::new(&s.controller.gains);
@@ -150,12 +158,12 @@ pub fn classify(
 }
 
 /// Metrics of a finished trajectory.
-pub fn metrics(traj: &Trajectory, settle: f64) -> Metrics {
+pub fn metrics(traj: &Trajectory<2>, settle: f64) -> Metrics {
     let s = &traj.samples;
     // Output times are multiples of the interval in floating point: keep the sample at the
     // settle time itself (as the run summary does).
     let after = settle - 1e-9 * settle.abs().max(1.0);
-    let max_after = |f: &dyn Fn(&teleop_sim::closed_loop::Sample) -> f64| {
+    let max_after = |f: &dyn Fn(&teleop_sim::closed_loop::Sample<2>) -> f64| {
         s.iter()
             .filter(|x| x.time >= after)
             .map(f)
@@ -180,13 +188,32 @@ pub fn run_one(s: &Scenario, criteria: &Criteria) -> Result<RunResult, SimError>
     classify(s, simulate(s), criteria)
 }
 
+/// The result of a run whose simulation panicked with `payload`: the theorem columns are
+/// still those of its gains (or absent if their evaluation panics too).
+pub fn panicked(s: &Scenario, payload: &(dyn std::any::Any + Send)) -> RunResult {
+    let message = payload
+        .downcast_ref::<&str>()
+        .map(|m| (*m).to_owned())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "a panic without a message".to_owned());
+    let report = std::panic::catch_unwind(|| TheoremReport::new(&s.controller.gains)).ok();
+    RunResult {
+        outcome: Outcome::Panicked {
+            message: format!("internal error (panic): {message}"),
+        },
+        theorem_holds: report.as_ref().is_some_and(|r| r.all_hold()),
+        rate_bound: report.and_then(|r| r.rate_bound),
+        converged: false,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use nalgebra::Vector2;
     use teleop_sim::closed_loop::{Sample, SideSample};
 
-    fn side() -> SideSample {
+    fn side() -> SideSample<2> {
         SideSample {
             q: Vector2::zeros(),
             x: Vector2::zeros(),

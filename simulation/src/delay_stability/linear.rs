@@ -22,8 +22,8 @@
 //! exponential), independent of the simulator's integrator.
 
 use crate::analytic_plant::{AnalyticArm, JointState};
-use crate::arm_model::ArmParameters;
 use crate::arm_site::ArmSite;
+use crate::family::ArmFamily;
 use crate::site::{SiteCommand, SiteInteraction};
 use nalgebra::{DMatrix, DVector};
 use teleop_core::split::{Message, Side, SideController, SideEvaluation, SideState};
@@ -160,9 +160,9 @@ pub fn vector_message<const N: usize, From: Side>(v: &[f64]) -> Message<N, From>
 /// One side at one operating point: its arm and what it touches, its controller, the time at
 /// which the exogenous forces are taken (held constant from then on).
 #[derive(Debug, Clone)]
-pub struct SideLoop<const N: usize, P: ArmParameters<N>, A, S> {
+pub struct SideLoop<const N: usize, F: ArmFamily<N>, A, S> {
     /// The true arm.
-    pub arm: AnalyticArm<N, P>,
+    pub arm: AnalyticArm<N, F>,
     /// Hand or environment.
     pub interaction: SiteInteraction<N>,
     /// The side's controller.
@@ -205,13 +205,13 @@ const STEP_Q: f64 = 1e-6;
 const STEP_QD: f64 = 1e-8;
 const STEP_AFFINE: f64 = 1e-4;
 
-impl<const N: usize, P, A, S> SideLoop<N, P, A, S>
+impl<const N: usize, F, A, S> SideLoop<N, F, A, S>
 where
-    P: ArmParameters<N>,
+    F: ArmFamily<N>,
     A: CartesianArm<N>,
     S: Side,
 {
-    fn site(&self, f: &Vector<N>) -> ArmSite<'_, N, P> {
+    fn site(&self, f: &Vector<N>) -> ArmSite<'_, N, F> {
         ArmSite {
             arm: &self.arm,
             interaction: self.interaction.as_interaction(),

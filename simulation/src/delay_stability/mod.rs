@@ -22,7 +22,7 @@ pub mod simulate;
 pub mod spectrum;
 
 use crate::analytic_plant::{AnalyticArm, JointState};
-use crate::arm_model::ArmParameters;
+use crate::family::ArmFamily;
 use crate::interaction::ForceProfile;
 use crate::plant::{PlantSpec, Side as PlantSide};
 use crate::site::SiteSpec;
@@ -47,11 +47,11 @@ pub struct OperatingPoint<const N: usize> {
 
 /// The loop of one scenario at one time: both sides' arms, interactions and controllers.
 #[derive(Debug, Clone)]
-pub struct DelayLoop<const N: usize, P: ArmParameters<N>, A> {
+pub struct DelayLoop<const N: usize, F: ArmFamily<N>, A> {
     /// Master side.
-    pub master: SideLoop<N, P, A, Master>,
+    pub master: SideLoop<N, F, A, Master>,
     /// Slave side.
-    pub slave: SideLoop<N, P, A, Slave>,
+    pub slave: SideLoop<N, F, A, Slave>,
 }
 
 /// A prediction of the delayed loop's stability.
@@ -104,11 +104,11 @@ fn filtered_controller<const N: usize, A: CartesianArm<N> + Copy, S: teleop_core
     Ok(SideController::new(cfg)?)
 }
 
-impl<const N: usize, P: ArmParameters<N>, A: CartesianArm<N> + Copy> DelayLoop<N, P, A> {
+impl<const N: usize, F: ArmFamily<N>, A: CartesianArm<N> + Copy> DelayLoop<N, F, A> {
     /// The loop of the plant `plant` with the sides `master`, `slave`, the exogenous forces
     /// taken at `time`.
     pub fn new(
-        plant: &PlantSpec<N, P>,
+        plant: &PlantSpec<N, F>,
         master: MasterSide<N, A>,
         slave: SlaveSide<N, A>,
         time: f64,
@@ -313,10 +313,10 @@ impl<const N: usize, P: ArmParameters<N>, A: CartesianArm<N> + Copy> DelayLoop<N
 
 /// The plant specification started at the operating point: the arms at its joint angles
 /// (at rest), the exogenous forces held at their values at its time.
-pub fn plant_at<const N: usize, P: ArmParameters<N>>(
-    spec: &PlantSpec<N, P>,
+pub fn plant_at<const N: usize, F: ArmFamily<N>>(
+    spec: &PlantSpec<N, F>,
     op: &OperatingPoint<N>,
-) -> PlantSpec<N, P> {
+) -> PlantSpec<N, F> {
     let mut s = spec.clone();
     s.master.initial_q = op.master.joints.q;
     s.slave.initial_q = op.slave.joints.q;

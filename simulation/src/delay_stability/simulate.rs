@@ -15,7 +15,6 @@ use super::OperatingPoint;
 use crate::closed_loop::{LoopSettings, NominalModels, Sample, SimError, Trajectory};
 use crate::network::{NetworkSpec, NetworkedController, run_networked};
 use crate::plant::{Command, Commands, Plant};
-use teleop_core::CartesianArm;
 use teleop_core::split::{MasterSide, SlaveSide};
 
 /// How a run is judged.
@@ -142,17 +141,17 @@ pub fn growth<const N: usize>(
 /// the operating point, [`super::plant_at`], with the disturbance applied): the plant is
 /// given the operating commands before the start, the sides start at their operating states.
 #[allow(clippy::too_many_arguments)]
-pub fn probe_run<const N: usize, A, P>(
+pub fn probe_run<const N: usize, F, P>(
     plant: &mut P,
-    sides: (&MasterSide<N, A>, &SlaveSide<N, A>),
+    sides: (&MasterSide<N, F::Arm>, &SlaveSide<N, F::Arm>),
     op: &OperatingPoint<N>,
     d: usize,
     settings: &LoopSettings,
-    nominal: &NominalModels<N, A>,
+    nominal: &NominalModels<N, F::Arm>,
     probe: &Probe,
 ) -> Result<Growth, SimError>
 where
-    A: CartesianArm<N> + Copy + PartialEq,
+    F: crate::family::ArmFamily<N>,
     P: Plant<N> + ?Sized,
 {
     let h = settings.controller_period;
@@ -166,7 +165,7 @@ where
     s.duration = probe.duration;
     s.output_interval = h;
     growth(
-        run_networked(plant, &mut c, nominal, &s, &mut |_| {}),
+        run_networked::<N, F, _>(plant, &mut c, nominal, &s, &mut |_| {}),
         probe.windows,
     )
 }
@@ -176,18 +175,18 @@ where
 /// delayed by the channels) on two sites built at the operating point; `settings` give the
 /// period and the actuation (their coupling, periods and recording are set here).
 #[allow(clippy::too_many_arguments)]
-pub fn probe_exact<const N: usize, A, Ms, Ss>(
+pub fn probe_exact<const N: usize, F, Ms, Ss>(
     master: &mut Ms,
     slave: &mut Ss,
-    sides: (&MasterSide<N, A>, &SlaveSide<N, A>),
+    sides: (&MasterSide<N, F::Arm>, &SlaveSide<N, F::Arm>),
     op: &OperatingPoint<N>,
     d: usize,
     settings: &crate::cosim::CosimSettings,
-    nominal: &NominalModels<N, A>,
+    nominal: &NominalModels<N, F::Arm>,
     probe: &Probe,
 ) -> Result<Growth, SimError>
 where
-    A: CartesianArm<N> + Copy + PartialEq,
+    F: crate::family::ArmFamily<N>,
     Ms: crate::cosim::SiteComponent<N>,
     Ss: crate::cosim::SiteComponent<N>,
 {
@@ -207,7 +206,7 @@ where
         slave,
     };
     growth(
-        run(components, nominal, &s, &mut |_| {}).map(|r| r.trajectory),
+        run::<N, F, _, _, _>(components, nominal, &s, &mut |_| {}).map(|r| r.trajectory),
         probe.windows,
     )
 }

@@ -25,13 +25,13 @@ fn paper_sampled(duration: f64) -> Scenario {
 /// The paper's loop and its operating point, from the rest of a 10 s sampled run.
 fn paper_point() -> (
     Scenario,
-    DelayLoop<2, teleop_core::TwoLinkParams, teleop_core::TwoLinkArm>,
+    DelayLoop<2, crate::family::TwoLink, teleop_core::TwoLinkArm>,
     OperatingPoint<2>,
 ) {
     let s = paper_sampled(10.0);
     let mut plant = s.analytic_plant().unwrap();
     let mut c = NativeSampled::new(native_controller(&s).unwrap());
-    let t = run_sampled(
+    let t = run_sampled::<2, crate::family::TwoLink, _, _>(
         &mut plant,
         &mut c,
         &nominal_models(&s),
@@ -129,9 +129,8 @@ fn the_simulated_loop_loses_stability_where_the_sampled_prediction_says() {
         let d = (factor * c.delay).round() as usize;
         let mut plant = crate::analytic_plant::AnalyticPlant::new(&kicked)
             .unwrap()
-            .with_integrator(s.settings.integrator)
-            .unwrap();
-        let g = simulate::probe_run(
+            .with_integrator(s.settings.integrator);
+        let g = simulate::probe_run::<2, crate::family::TwoLink, _>(
             &mut plant,
             (&master, &slave),
             &op,

@@ -1,11 +1,15 @@
 use super::*;
 use crate::closed_loop::NativeSampled;
 use crate::cosim::{Components, CosimSettings, Coupling, NativeSite, run};
+use crate::family::TwoLink;
 use crate::plant::{Command, Commands, Side};
 use crate::run::{native_controller, nominal_models};
 use crate::scenario::Scenario;
 use teleop_core::split::split;
 use teleop_core::{Switches, TwoLinkArm};
+
+/// A native analytic two-link site, as the exact coupling runs it.
+type AnalyticNativeSite = NativeSite<crate::analytic_site::AnalyticSite<2, TwoLink>, 2>;
 
 const PAPER: &str = include_str!("../../../scenarios/paper.toml");
 
@@ -38,7 +42,7 @@ fn over_ideal_channels_the_loop_is_the_centralised_sampled_loop_bit_for_bit() {
             };
             let mut plant = s.analytic_plant().unwrap();
             let mut central = NativeSampled::new(native_controller(&s).unwrap());
-            let reference = run_sampled(
+            let reference = run_sampled::<2, TwoLink, _, _>(
                 &mut plant,
                 &mut central,
                 &nominal_models(&s),
@@ -48,7 +52,7 @@ fn over_ideal_channels_the_loop_is_the_centralised_sampled_loop_bit_for_bit() {
             .unwrap();
             let mut plant = s.analytic_plant().unwrap();
             let mut c = networked(&s, NetworkSpec::default());
-            let t = run_networked(
+            let t = run_networked::<2, TwoLink, _>(
                 &mut plant,
                 &mut c,
                 &nominal_models(&s),
@@ -73,7 +77,7 @@ fn constant_delays_delay_the_messages_by_whole_periods() {
     let spec = NetworkSpec::constant(d1 as f64 * h, d2 as f64 * h);
     let mut plant = s.analytic_plant().unwrap();
     let mut c = networked(&s, spec);
-    let t = run_networked(
+    let t = run_networked::<2, TwoLink, _>(
         &mut plant,
         &mut c,
         &nominal_models(&s),
@@ -121,7 +125,7 @@ fn constant_delays_delay_the_messages_by_whole_periods() {
     // The delay changed the run: the comparison is not the zero-delay one in disguise.
     let mut plant = s.analytic_plant().unwrap();
     let mut ideal = networked(&s, NetworkSpec::default());
-    let t0 = run_networked(
+    let t0 = run_networked::<2, TwoLink, _>(
         &mut plant,
         &mut ideal,
         &nominal_models(&s),
@@ -160,9 +164,9 @@ fn over_ideal_channels_the_exact_coupling_is_the_centralised_one_bit_for_bit() {
             divergence_limit: s.settings.divergence_limit,
         };
         let exact = |controller: &mut dyn FnMut(
-            &mut NativeSite<crate::analytic_site::AnalyticSite>,
-            &mut NativeSite<crate::analytic_site::AnalyticSite>,
-        ) -> crate::cosim::CosimRun| {
+            &mut AnalyticNativeSite,
+            &mut AnalyticNativeSite,
+        ) -> crate::cosim::CosimRun<2>| {
             let mut master = NativeSite::new(s.analytic_site(Side::Master).unwrap());
             let mut slave = NativeSite::new(s.analytic_site(Side::Slave).unwrap());
             controller(&mut master, &mut slave)
@@ -174,7 +178,8 @@ fn over_ideal_channels_the_exact_coupling_is_the_centralised_one_bit_for_bit() {
                 master,
                 slave,
             };
-            run(components, &nominal_models(&s), &settings, &mut |_| {}).unwrap()
+            run::<2, TwoLink, _, _, _>(components, &nominal_models(&s), &settings, &mut |_| {})
+                .unwrap()
         });
         let got = exact(&mut |master, slave| {
             let mut c = networked(&s, NetworkSpec::default());
@@ -183,7 +188,8 @@ fn over_ideal_channels_the_exact_coupling_is_the_centralised_one_bit_for_bit() {
                 master,
                 slave,
             };
-            run(components, &nominal_models(&s), &settings, &mut |_| {}).unwrap()
+            run::<2, TwoLink, _, _, _>(components, &nominal_models(&s), &settings, &mut |_| {})
+                .unwrap()
         });
         assert_eq!(got.trajectory, reference.trajectory, "{f:?}");
         assert!(reference.max_loop_residual < 1e-9);
@@ -204,7 +210,7 @@ fn bad_settings_are_named() {
     );
     let mut c = NetworkedController::new(master, slave, NetworkSpec::default(), 2e-3).unwrap();
     let mut plant = s.analytic_plant().unwrap();
-    let e = run_networked(
+    let e = run_networked::<2, TwoLink, _>(
         &mut plant,
         &mut c,
         &nominal_models(&s),
