@@ -56,16 +56,24 @@ pub fn extract(fmu: &Path) -> Result<TempDir, HostError> {
         path: shown.clone(),
         source,
     })?;
-    let mut zip = zip::ZipArchive::new(file).map_err(|e| HostError::Archive {
-        path: shown.clone(),
-        message: e.to_string(),
-    })?;
+    let mut zip = zip::ZipArchive::new(file).map_err(|e| archive_error(&shown, e))?;
     let dir = TempDir::new("fmi2-import")?;
-    zip.extract(dir.path()).map_err(|e| HostError::Archive {
-        path: shown,
-        message: e.to_string(),
-    })?;
+    zip.extract(dir.path())
+        .map_err(|e| archive_error(&shown, e))?;
     Ok(dir)
+}
+
+/// The zip error with its cause: zip's own message for an I/O failure is only "i/o error",
+/// which does not say whether reading the archive or writing the unpacked files failed.
+fn archive_error(path: &str, e: zip::result::ZipError) -> HostError {
+    let message = match &e {
+        zip::result::ZipError::Io(io) => format!("i/o error: {io}"),
+        other => other.to_string(),
+    };
+    HostError::Archive {
+        path: path.to_string(),
+        message,
+    }
 }
 
 #[cfg(test)]
