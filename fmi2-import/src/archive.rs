@@ -2,6 +2,7 @@
 #![deny(unsafe_code)]
 
 use crate::error::HostError;
+use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -46,20 +47,108 @@ impl Drop for TempDir {
     }
 }
 
-/// Extracts every entry of the archive at `fmu` into a new [`TempDir`].
-///
-/// Entry names that would leave the directory (`..`, absolute paths) are refused by the zip
-/// reader's `extract`.
+/// Bounds on an archive an importer unpacks. An FMU is a few megabytes and a few dozen
+/// entries; the bounds only stop hostile archives (zip bombs, millions of entries) before they
+/// fill the disk or exhaust memory.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Limits {
+    /// The archive file's size, bytes.
+    pub archive_bytes: u64,
+    /// Entries (files and directories).
+    pub entries: usize,
+    /// Bytes of all entries together once inflated, counted while inflating (whatever the
+    /// archive's headers claim).
+    pub unpacked_bytes: u64,
+}
+
+impl Limits {
+    /// What [`extract`] applies: 1 GiB archive, 4,096 entries, 1 GiB unpacked.
+    pub const DEFAULT: Limits = Limits {
+        archive_bytes: 1 << 30,
+        entries: 4096,
+        unpacked_bytes: 1 << 30,
+    };
+}
+
+/// Unpacks the `.fmu` at `fmu` into a fresh temporary directory, within [`Limits::DEFAULT`].
 pub fn extract(fmu: &Path) -> Result<TempDir, HostError> {
+    extract_within(fmu, &Limits::DEFAULT)
+}
+
+/// [`extract`] within `limits`. Every entry must unpack inside the directory (no absolute
+/// paths, no `..`), symbolic links and duplicate names are refused, and file modes keep at
+/// most `rwxr-xr-x`.
+pub fn extract_within(fmu: &Path, limits: &Limits) -> Result<TempDir, HostError> {
     let shown = fmu.display().to_string();
-    let file = std::fs::File::open(fmu).map_err(|source| HostError::Io {
+    let refuse = |message: String| HostError::Archive {
         path: shown.clone(),
+        message,
+    };
+    let io = |path: &Path, source: std::io::Error| HostError::Io {
+        path: path.display().to_string(),
         source,
-    })?;
+    };
+    let file = std::fs::File::open(fmu).map_err(|source| io(fmu, source))?;
+    let size = file.metadata().map_err(|source| io(fmu, source))?.len();
+    if size > limits.archive_bytes {
+        return Err(refuse(format!(
+            "the archive is {size} bytes, more than the limit of {} bytes",
+            limits.archive_bytes
+        )));
+    }
     let mut zip = zip::ZipArchive::new(file).map_err(|e| archive_error(&shown, e))?;
+    if zip.len() > limits.entries {
+        return Err(refuse(format!(
+            "{} entries, more than the limit of {}",
+            zip.len(),
+            limits.entries
+        )));
+    }
     let dir = TempDir::new("fmi2-import")?;
-    zip.extract(dir.path())
-        .map_err(|e| archive_error(&shown, e))?;
+    let mut budget = limits.unpacked_bytes;
+    for i in 0..zip.len() {
+        let mut entry = zip.by_index(i).map_err(|e| archive_error(&shown, e))?;
+        let name = entry.name().to_string();
+        if entry.is_symlink() {
+            return Err(refuse(format!("entry `{name}` is a symbolic link")));
+        }
+        let Some(relative) = entry.enclosed_name() else {
+            return Err(refuse(format!(
+                "entry `{name}` would unpack outside the archive's directory"
+            )));
+        };
+        let target = dir.path().join(relative);
+        if entry.is_dir() {
+            std::fs::create_dir_all(&target).map_err(|source| io(&target, source))?;
+            continue;
+        }
+        if let Some(parent) = target.parent() {
+            std::fs::create_dir_all(parent).map_err(|source| io(parent, source))?;
+        }
+        let mut out = match std::fs::File::create_new(&target) {
+            Ok(out) => out,
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                return Err(refuse(format!("entry `{name}` appears twice")));
+            }
+            Err(source) => return Err(io(&target, source)),
+        };
+        // One byte over the budget is enough to know it is exceeded.
+        let copied = std::io::copy(&mut (&mut entry).take(budget + 1), &mut out)
+            .map_err(|e| refuse(format!("entry `{name}`: {e}")))?;
+        if copied > budget {
+            return Err(refuse(format!(
+                "the entries unpack to more than the limit of {} bytes (at `{name}`)",
+                limits.unpacked_bytes
+            )));
+        }
+        budget -= copied;
+        #[cfg(unix)]
+        if let Some(mode) = entry.unix_mode() {
+            use std::os::unix::fs::PermissionsExt;
+            let permissions = std::fs::Permissions::from_mode(mode & 0o755);
+            std::fs::set_permissions(&target, permissions).map_err(|source| io(&target, source))?;
+        }
+    }
     Ok(dir)
 }
 
@@ -99,5 +188,99 @@ mod tests {
         let e = extract(&f).unwrap_err();
         assert!(matches!(e, HostError::Archive { .. }), "{e}");
         assert!(e.to_string().contains("not.fmu"), "{e}");
+    }
+
+    /// Writes a zip of `entries` (name, contents) at `path`.
+    fn zip_of(path: &Path, entries: &[(&str, &[u8])]) {
+        use std::io::Write;
+        let mut w = zip::ZipWriter::new(std::fs::File::create(path).unwrap());
+        for (name, bytes) in entries {
+            w.start_file(*name, zip::write::SimpleFileOptions::default())
+                .unwrap();
+            w.write_all(bytes).unwrap();
+        }
+        w.finish().unwrap();
+    }
+
+    fn refusal(entries: &[(&str, &[u8])], limits: &Limits) -> String {
+        let d = TempDir::new("fmi2-import-test").unwrap();
+        let f = d.path().join("a.fmu");
+        zip_of(&f, entries);
+        match extract_within(&f, limits) {
+            Err(e @ HostError::Archive { .. }) => e.to_string(),
+            other => panic!("expected a refusal, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_good_archive_unpacks_with_its_contents() {
+        let d = TempDir::new("fmi2-import-test").unwrap();
+        let f = d.path().join("a.fmu");
+        zip_of(
+            &f,
+            &[
+                ("modelDescription.xml", b"<x/>"),
+                ("binaries/linux64/m.so", b"elf"),
+            ],
+        );
+        let out = extract(&f).unwrap();
+        assert_eq!(
+            std::fs::read(out.path().join("binaries/linux64/m.so")).unwrap(),
+            b"elf"
+        );
+        assert_eq!(
+            std::fs::read(out.path().join("modelDescription.xml")).unwrap(),
+            b"<x/>"
+        );
+    }
+
+    #[test]
+    fn entries_that_escape_the_directory_are_refused_naming_them() {
+        for name in ["../evil.so", "/etc/evil.so", "a/../../evil.so"] {
+            let e = refusal(&[(name, b"x")], &Limits::DEFAULT);
+            assert!(e.contains(name) && e.contains("outside"), "{name}: {e}");
+        }
+    }
+
+    #[test]
+    fn too_many_entries_and_duplicates_are_refused() {
+        let few = Limits {
+            entries: 2,
+            ..Limits::DEFAULT
+        };
+        let e = refusal(&[("a", b"1"), ("b", b"2"), ("c", b"3")], &few);
+        assert!(e.contains("3 entries") && e.contains("limit of 2"), "{e}");
+        let e = refusal(&[("a", b"1"), ("./a", b"2")], &Limits::DEFAULT);
+        assert!(e.contains("appears twice"), "{e}");
+    }
+
+    #[test]
+    fn the_unpacked_size_is_counted_while_inflating() {
+        // 600 + 600 bytes against a 1,000-byte budget: the first entry fits, the second does not.
+        let small = Limits {
+            unpacked_bytes: 1000,
+            ..Limits::DEFAULT
+        };
+        let zeros = [0u8; 600];
+        let e = refusal(&[("a", &zeros), ("b", &zeros)], &small);
+        assert!(
+            e.contains("limit of 1000 bytes") && e.contains("`b`"),
+            "{e}"
+        );
+        // Exactly at the budget is accepted.
+        let d = TempDir::new("fmi2-import-test").unwrap();
+        let f = d.path().join("a.fmu");
+        zip_of(&f, &[("a", &zeros[..500]), ("b", &zeros[..500])]);
+        assert!(extract_within(&f, &small).is_ok());
+    }
+
+    #[test]
+    fn an_archive_over_the_size_limit_is_refused_before_reading() {
+        let tiny = Limits {
+            archive_bytes: 10,
+            ..Limits::DEFAULT
+        };
+        let e = refusal(&[("a", b"some bytes")], &tiny);
+        assert!(e.contains("more than the limit of 10 bytes"), "{e}");
     }
 }
