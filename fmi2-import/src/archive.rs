@@ -133,7 +133,7 @@ pub fn extract_within(fmu: &Path, limits: &Limits) -> Result<TempDir, HostError>
             Err(source) => return Err(io(&target, source)),
         };
         // One byte over the budget is enough to know it is exceeded.
-        let copied = std::io::copy(&mut (&mut entry).take(budget + 1), &mut out)
+        let copied = std::io::copy(&mut (&mut entry).take(budget.saturating_add(1)), &mut out)
             .map_err(|e| refuse(format!("entry `{name}`: {e}")))?;
         if copied > budget {
             return Err(refuse(format!(
