@@ -14,6 +14,7 @@ use crate::fmu::{FmuFile, Functions, Library, load_library};
 use crate::memory::Buffer;
 use crate::oracle::{self, Func, Life, status as st};
 use crate::rng::Rng;
+use fmi2_import::instance::MAX_SERIALIZED_STATE_BYTES;
 use fmi2_sys::*;
 use std::collections::BTreeMap;
 use std::ffi::{CStr, CString, c_char};
@@ -606,12 +607,28 @@ impl<'f> Executor<'f> {
                     "succeeded without writing *size",
                 ));
             }
+            // The size sizes the buffer of the next fmi2SerializeFMUstate: above the
+            // importer's limit it is refused (and not used), as a host must.
+            if size != SIZE_CANARY && size > MAX_SERIALIZED_STATE_BYTES {
+                sub.findings.push(Finding::new(
+                    inv::INVALID_OUTPUT,
+                    Func::SerializedFMUstateSize.name(),
+                    format!(
+                        "reported a state of {size} bytes, more than the limit of \
+                         {MAX_SERIALIZED_STATE_BYTES} bytes"
+                    ),
+                ));
+            }
         }
         sub.features.push(format!("size:{}", kind.tag()));
         self.post(&mut pre, status, None, &mut sub);
         out.findings.extend(sub.findings);
         out.features.extend(sub.features);
-        let written = (st::succeeded(status) && !null_size && size != SIZE_CANARY).then_some(size);
+        let written = (st::succeeded(status)
+            && !null_size
+            && size != SIZE_CANARY
+            && size <= MAX_SERIALIZED_STATE_BYTES)
+            .then_some(size);
         Ok((status, written))
     }
 

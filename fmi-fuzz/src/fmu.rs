@@ -168,7 +168,11 @@ impl FmuFile {
 
     fn read(path: &Path, root: PathBuf, dir: Option<archive::TempDir>) -> Result<Self, FuzzError> {
         let xml_path = root.join("modelDescription.xml");
-        let xml = std::fs::read_to_string(&xml_path).map_err(|e| FuzzError::Fmu {
+        let xml = fmi2_import::description::read_text(
+            &xml_path,
+            &fmi2_import::description::Limits::DEFAULT,
+        )
+        .map_err(|e| FuzzError::Fmu {
             fmu: path.display().to_string(),
             message: format!("reading modelDescription.xml: {e}"),
         })?;
@@ -205,10 +209,8 @@ impl FmuFile {
                 start: v.start.clone(),
             })
             .collect();
-        let library_path = root
-            .join("binaries")
-            .join("linux64")
-            .join(format!("{}.so", description.model_identifier));
+        let library_path =
+            fmi2_import::unpacked::library_path(&root, &description.model_identifier);
         if !library_path.is_file() {
             return Err(FuzzError::Fmu {
                 fmu: path.display().to_string(),

@@ -137,7 +137,7 @@ fn a_conforming_fmu_gives_no_finding_and_is_covered() {
 #[test]
 fn every_planted_defect_is_found() {
     let dir = fmi2_import::archive::TempDir::new("fmi-fuzz-reference").unwrap();
-    let cases: [(u32, &[&str], &str); 10] = [
+    let cases: [(u32, &[&str], &str); 11] = [
         (
             1,
             &["illegal-call-status"],
@@ -168,6 +168,11 @@ fn every_planted_defect_is_found() {
             "fmi2GetReal writes one value too many",
         ),
         (10, &["fatal"], "fmi2Fatal for unknown Boolean references"),
+        (
+            11,
+            &["invalid-output"],
+            "a serialized state size of SIZE_MAX / 2",
+        ),
     ];
     for (defect, invariants, what) in cases {
         let fmu = build(defect, dir.path());
@@ -182,4 +187,34 @@ fn every_planted_defect_is_found() {
             "defect {defect} ({what}) not found; findings: {got:?}"
         );
     }
+}
+
+/// The importer (fmi2-import) checks the size an FMU reports before allocating it: with the
+/// size query reporting `SIZE_MAX / 2` bytes (defect 11), serializing is an error naming the
+/// function and the limit, not an allocation failure that aborts the host.
+#[test]
+fn the_importer_refuses_a_reported_state_size_above_its_limit() {
+    let dir = fmi2_import::archive::TempDir::new("fmi-fuzz-reference").unwrap();
+    let fmu = fmi2_import::Fmu::open(build(11, dir.path())).unwrap();
+    let mut inst = fmu
+        .instantiate(&fmi2_import::InstanceOptions::new("size"))
+        .unwrap();
+    let state = inst.get_fmu_state().unwrap();
+    let e = inst.serialize_fmu_state(&state).unwrap_err().to_string();
+    assert!(
+        e.contains("fmi2SerializedFMUstateSize")
+            && e.contains(&format!("{} bytes", usize::MAX / 2))
+            && e.contains(&format!(
+                "limit of {} bytes",
+                fmi2_import::instance::MAX_SERIALIZED_STATE_BYTES
+            )),
+        "{e}"
+    );
+    // The conforming FMU serializes through the same call.
+    let fmu = fmi2_import::Fmu::open(build(0, dir.path())).unwrap();
+    let mut inst = fmu
+        .instantiate(&fmi2_import::InstanceOptions::new("size"))
+        .unwrap();
+    let state = inst.get_fmu_state().unwrap();
+    assert!(!inst.serialize_fmu_state(&state).unwrap().is_empty());
 }

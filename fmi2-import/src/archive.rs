@@ -97,6 +97,17 @@ pub fn extract_within(fmu: &Path, limits: &Limits) -> Result<TempDir, HostError>
         )));
     }
     let mut zip = zip::ZipArchive::new(file).map_err(|e| archive_error(&shown, e))?;
+    // The zip reader keeps one entry per name (the last): a name listed twice would go unseen.
+    let listed = std::fs::File::open(fmu)
+        .and_then(|mut f| listed_entries(&mut f))
+        .map_err(|source| io(fmu, source))?;
+    if listed.is_some_and(|n| n > zip.len() as u64) {
+        return Err(refuse(format!(
+            "the central directory lists {} entries under {} names: a name appears twice",
+            listed.unwrap_or(0),
+            zip.len()
+        )));
+    }
     if zip.len() > limits.entries {
         return Err(refuse(format!(
             "{} entries, more than the limit of {}",
@@ -152,6 +163,48 @@ pub fn extract_within(fmu: &Path, limits: &Limits) -> Result<TempDir, HostError>
     Ok(dir)
 }
 
+/// The number of entries the end of central directory record of `file` declares (APPNOTE
+/// 4.3.16, or 4.3.14 for ZIP64), or `None` if it cannot be found (the zip reader, which found
+/// it, then said why).
+fn listed_entries(file: &mut std::fs::File) -> std::io::Result<Option<u64>> {
+    use std::io::{Seek, SeekFrom};
+    let len = file.seek(SeekFrom::End(0))?;
+    // The record is 22 bytes and its comment at most 65,535.
+    let tail_len = len.min(22 + 65_535);
+    file.seek(SeekFrom::Start(len - tail_len))?;
+    let mut tail = Vec::new();
+    file.by_ref().take(tail_len).read_to_end(&mut tail)?;
+    let Some(end) = tail
+        .windows(4)
+        .rposition(|w| w == b"PK\x05\x06")
+        .filter(|&e| e + 22 <= tail.len())
+    else {
+        return Ok(None);
+    };
+    let total = u16::from_le_bytes([tail[end + 10], tail[end + 11]]);
+    if total != u16::MAX {
+        return Ok(Some(u64::from(total)));
+    }
+    // ZIP64: the locator (20 bytes, just before) gives the offset of the ZIP64 record, whose
+    // entry count is at byte 32.
+    let Some(locator) = end
+        .checked_sub(20)
+        .filter(|&l| &tail[l..l + 4] == b"PK\x06\x07")
+    else {
+        return Ok(Some(u64::from(total)));
+    };
+    let mut at = [0u8; 8];
+    at.copy_from_slice(&tail[locator + 8..locator + 16]);
+    let mut record = [0u8; 40];
+    file.seek(SeekFrom::Start(u64::from_le_bytes(at)))?;
+    if file.read_exact(&mut record).is_err() || &record[..4] != b"PK\x06\x06" {
+        return Ok(None);
+    }
+    let mut count = [0u8; 8];
+    count.copy_from_slice(&record[32..40]);
+    Ok(Some(u64::from_le_bytes(count)))
+}
+
 /// The zip error with its cause: zip's own message for an I/O failure is only "i/o error",
 /// which does not say whether reading the archive or writing the unpacked files failed.
 fn archive_error(path: &str, e: zip::result::ZipError) -> HostError {
@@ -166,7 +219,7 @@ fn archive_error(path: &str, e: zip::result::ZipError) -> HostError {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     #[test]
@@ -191,7 +244,7 @@ mod tests {
     }
 
     /// Writes a zip of `entries` (name, contents) at `path`.
-    fn zip_of(path: &Path, entries: &[(&str, &[u8])]) {
+    pub(crate) fn zip_of(path: &Path, entries: &[(&str, &[u8])]) {
         use std::io::Write;
         let mut w = zip::ZipWriter::new(std::fs::File::create(path).unwrap());
         for (name, bytes) in entries {
@@ -252,6 +305,39 @@ mod tests {
         assert!(e.contains("3 entries") && e.contains("limit of 2"), "{e}");
         let e = refusal(&[("a", b"1"), ("./a", b"2")], &Limits::DEFAULT);
         assert!(e.contains("appears twice"), "{e}");
+    }
+
+    #[test]
+    fn a_name_listed_twice_in_the_central_directory_is_refused() {
+        // The writer refuses duplicates: write `~`, then rename it `a` in both headers. The
+        // zip reader then shows one entry `a` (the second): the first was silently dropped.
+        let d = TempDir::new("fmi2-import-test").unwrap();
+        let f = d.path().join("a.fmu");
+        let mut w = zip::ZipWriter::new(std::io::Cursor::new(Vec::new()));
+        let stored = zip::write::SimpleFileOptions::default()
+            .compression_method(zip::CompressionMethod::Stored);
+        for (name, bytes) in [("a", b"first"), ("~", b"other")] {
+            w.start_file(name, stored).unwrap();
+            std::io::Write::write_all(&mut w, bytes).unwrap();
+        }
+        let mut bytes = w.finish().unwrap().into_inner();
+        assert_eq!(
+            bytes.iter().filter(|&&b| b == b'~').count(),
+            2,
+            "the two headers"
+        );
+        for b in bytes.iter_mut().filter(|b| **b == b'~') {
+            *b = b'a';
+        }
+        std::fs::write(&f, &bytes).unwrap();
+        match extract(&f) {
+            Err(e @ HostError::Archive { .. }) => assert!(
+                e.to_string()
+                    .contains("lists 2 entries under 1 names: a name appears twice"),
+                "{e}"
+            ),
+            other => panic!("expected a refusal, got {other:?}"),
+        }
     }
 
     #[test]

@@ -4,12 +4,86 @@
 //! element (`modelIdentifier` and the capability flags) and every `<ScalarVariable>` with its
 //! name, value reference, causality, variability and type element. Everything else is
 //! skipped. Missing required attributes are errors naming the element.
+//!
+//! The reader streams (it builds no tree, so neither parsing nor dropping recurses), and
+//! bounds what a hostile file could make it hold: the text, the nesting, the number of
+//! variables and the length of each attribute ([`Limits`]); each refusal names the limit.
 #![deny(unsafe_code)]
 
 use crate::error::HostError;
 use quick_xml::XmlVersion;
 use quick_xml::events::{BytesStart, Event};
 use std::collections::HashMap;
+use std::io::Read;
+use std::path::Path;
+
+/// Bounds on a `modelDescription.xml`. A description of a large model is a few megabytes with
+/// tens of thousands of variables, nested about five deep; the bounds only stop hostile files
+/// before they exhaust memory.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Limits {
+    /// The text, bytes.
+    pub text_bytes: u64,
+    /// Elements open at once.
+    pub depth: usize,
+    /// `<ScalarVariable>` elements.
+    pub variables: usize,
+    /// One attribute's value (a name, a description, a start value), bytes as written.
+    pub attribute_bytes: usize,
+}
+
+impl Limits {
+    /// What [`ModelDescription::parse`] and [`read_text`] apply: 64 MiB of text, nesting 64
+    /// deep, 1,000,000 variables, attributes of at most 64 KiB.
+    pub const DEFAULT: Limits = Limits {
+        text_bytes: 64 << 20,
+        depth: 64,
+        variables: 1_000_000,
+        attribute_bytes: 64 << 10,
+    };
+}
+
+/// Reads the description at `path` as text, refusing more than `limits.text_bytes` (read at
+/// most one byte over, whatever the file system reports) and text that is not UTF-8.
+pub fn read_text(path: &Path, limits: &Limits) -> Result<String, HostError> {
+    let io = |source: std::io::Error| HostError::Io {
+        path: path.display().to_string(),
+        source,
+    };
+    let file = std::fs::File::open(path).map_err(io)?;
+    let mut bytes = Vec::new();
+    file.take(limits.text_bytes.saturating_add(1))
+        .read_to_end(&mut bytes)
+        .map_err(io)?;
+    if bytes.len() as u64 > limits.text_bytes {
+        return Err(HostError::Description(format!(
+            "the file is more than the limit of {} bytes",
+            limits.text_bytes
+        )));
+    }
+    text_of(bytes)
+}
+
+/// The description's bytes as text, or an error naming the first byte that is not UTF-8.
+pub fn text_of(bytes: Vec<u8>) -> Result<String, HostError> {
+    String::from_utf8(bytes).map_err(|e| {
+        HostError::Description(format!(
+            "not UTF-8 at byte {}",
+            e.utf8_error().valid_up_to()
+        ))
+    })
+}
+
+/// Whether `id` is a C identifier (FMI 2.0 §2.2.1: the `modelIdentifier` is "a short class
+/// name according to C syntax"). The importer loads `binaries/linux64/<modelIdentifier>.so`,
+/// so anything else (a `/`, a `..`) could name a file outside the FMU.
+fn is_c_identifier(id: &str) -> bool {
+    let mut chars = id.chars();
+    chars
+        .next()
+        .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
+        && chars.all(|c| c.is_ascii_alphanumeric() || c == '_')
+}
 
 /// The type element of a scalar variable.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -63,18 +137,39 @@ pub struct ModelDescription {
     by_name: HashMap<String, usize>,
 }
 
-fn attrs(e: &BytesStart<'_>) -> Result<HashMap<String, String>, HostError> {
+fn attrs(e: &BytesStart<'_>, limits: &Limits) -> Result<HashMap<String, String>, HostError> {
     let mut out = HashMap::new();
     for a in e.attributes() {
-        let a = a.map_err(|err| HostError::Description(err.to_string()))?;
+        let a = a.map_err(|err| {
+            HostError::Description(format!("<{}>: attribute: {err}", element_name(e)))
+        })?;
         let key = a.key.as_ref().to_owned();
+        if a.value.len() > limits.attribute_bytes {
+            return Err(HostError::Description(format!(
+                "<{}> attribute {key}: {} bytes, more than the limit of {}",
+                element_name(e),
+                a.value.len(),
+                limits.attribute_bytes
+            )));
+        }
         let value = a
             .normalized_value(XmlVersion::Implicit1_0)
-            .map_err(|err| HostError::Description(err.to_string()))?
+            .map_err(|err| HostError::Description(format!("<{}> {key}: {err}", element_name(e))))?
             .into_owned();
         out.insert(key, value);
     }
     Ok(out)
+}
+
+/// An element's name for a message, cut to a readable length.
+fn element_name(e: &BytesStart<'_>) -> String {
+    let name = e.name();
+    let name = name.as_ref();
+    let cut = (0..=name.len().min(64))
+        .rev()
+        .find(|&k| name.is_char_boundary(k))
+        .unwrap_or(0);
+    name[..cut].to_owned()
 }
 
 fn required(map: &HashMap<String, String>, element: &str, key: &str) -> Result<String, HostError> {
@@ -84,23 +179,43 @@ fn required(map: &HashMap<String, String>, element: &str, key: &str) -> Result<S
 }
 
 impl ModelDescription {
-    /// Parses the XML text.
+    /// Parses the XML text within [`Limits::DEFAULT`].
     pub fn parse(xml: &str) -> Result<Self, HostError> {
+        Self::parse_within(xml, &Limits::DEFAULT)
+    }
+
+    /// Parses the XML text within `limits`.
+    pub fn parse_within(xml: &str, limits: &Limits) -> Result<Self, HostError> {
+        if xml.len() as u64 > limits.text_bytes {
+            return Err(HostError::Description(format!(
+                "{} bytes, more than the limit of {}",
+                xml.len(),
+                limits.text_bytes
+            )));
+        }
         let mut reader = quick_xml::Reader::from_str(xml);
         let mut root: Option<HashMap<String, String>> = None;
         let mut cosim: Option<HashMap<String, String>> = None;
         let mut variables = Vec::new();
+        let mut scalar_variables = 0usize;
+        let mut depth = 0usize;
         // The <ScalarVariable> being read, waiting for its type element.
         let mut open: Option<HashMap<String, String>> = None;
         loop {
-            let event = reader
-                .read_event()
-                .map_err(|e| HostError::Description(format!("XML error: {e}")))?;
+            let event = reader.read_event().map_err(|e| {
+                HostError::Description(format!(
+                    "XML error at byte {}: {e}",
+                    reader.error_position()
+                ))
+            })?;
             let (e, is_empty) = match &event {
                 Event::Start(e) => (e, false),
                 Event::Empty(e) => (e, true),
-                Event::End(e) if e.name().as_ref() == "ScalarVariable" => {
-                    if let Some(v) = open.take() {
+                Event::End(e) => {
+                    depth = depth.saturating_sub(1);
+                    if e.name().as_ref() == "ScalarVariable"
+                        && let Some(v) = open.take()
+                    {
                         return Err(HostError::Description(format!(
                             "<ScalarVariable name={:?}> has no type element",
                             v.get("name")
@@ -111,11 +226,29 @@ impl ModelDescription {
                 Event::Eof => break,
                 _ => continue,
             };
+            if !is_empty {
+                depth += 1;
+                if depth > limits.depth {
+                    return Err(HostError::Description(format!(
+                        "<{}> at byte {} is nested more than the limit of {} elements deep",
+                        element_name(e),
+                        reader.buffer_position(),
+                        limits.depth
+                    )));
+                }
+            }
             match e.name().as_ref() {
-                "fmiModelDescription" => root = Some(attrs(e)?),
-                "CoSimulation" => cosim = Some(attrs(e)?),
+                "fmiModelDescription" => root = Some(attrs(e, limits)?),
+                "CoSimulation" => cosim = Some(attrs(e, limits)?),
                 "ScalarVariable" => {
-                    let a = attrs(e)?;
+                    scalar_variables += 1;
+                    if scalar_variables > limits.variables {
+                        return Err(HostError::Description(format!(
+                            "more than the limit of {} <ScalarVariable> elements",
+                            limits.variables
+                        )));
+                    }
+                    let a = attrs(e, limits)?;
                     if is_empty {
                         return Err(HostError::Description(format!(
                             "<ScalarVariable name={:?}> has no type element",
@@ -133,7 +266,7 @@ impl ModelDescription {
                         "String" => ScalarType::String,
                         _ => ScalarType::Enumeration,
                     };
-                    let t = attrs(e)?;
+                    let t = attrs(e, limits)?;
                     let name = required(&sv, "ScalarVariable", "name")?;
                     let vr_text = required(&sv, "ScalarVariable", "valueReference")?;
                     let value_reference = vr_text.parse().map_err(|_| {
@@ -168,6 +301,13 @@ impl ModelDescription {
             )));
         }
         let model_identifier = required(&cosim, "CoSimulation", "modelIdentifier")?;
+        if !is_c_identifier(&model_identifier) {
+            return Err(HostError::Description(format!(
+                "<CoSimulation> modelIdentifier {model_identifier:?} is not a C identifier \
+                 (letters, digits and `_`, not starting with a digit), so it cannot name the \
+                 library binaries/linux64/<modelIdentifier>.so"
+            )));
+        }
         cosim.remove("modelIdentifier");
         let mut by_name = HashMap::new();
         for (i, v) in variables.iter().enumerate() {
@@ -284,5 +424,106 @@ mod tests {
         let v1 = XML.replace(r#"fmiVersion="2.0""#, r#"fmiVersion="1.0""#);
         let e = ModelDescription::parse(&v1).unwrap_err().to_string();
         assert!(e.contains("1.0"), "{e}");
+    }
+
+    #[test]
+    fn a_model_identifier_that_is_not_a_c_identifier_is_refused() {
+        // The library is binaries/linux64/<modelIdentifier>.so: a path in the identifier
+        // would name a file outside the FMU.
+        for id in ["../../evil", "a/b", "", "1abc", "a.b", "a b", "a-b"] {
+            let xml = XML.replace(r#"modelIdentifier="m""#, &format!("modelIdentifier={id:?}"));
+            let e = ModelDescription::parse(&xml).unwrap_err().to_string();
+            assert!(
+                e.contains("modelIdentifier") && e.contains("not a C identifier"),
+                "{id:?}: {e}"
+            );
+        }
+        for id in ["m", "_x", "dob_teleop_3link"] {
+            let xml = XML.replace(r#"modelIdentifier="m""#, &format!("modelIdentifier={id:?}"));
+            assert_eq!(ModelDescription::parse(&xml).unwrap().model_identifier, id);
+        }
+    }
+
+    /// `XML` with `extra` inserted as the first child of `<ModelVariables>`.
+    fn with_variables(extra: &str) -> String {
+        XML.replace("<ModelVariables>", &format!("<ModelVariables>{extra}"))
+    }
+
+    #[test]
+    fn nesting_deeper_than_the_limit_is_refused_naming_it() {
+        // The nest is inside <fmiModelDescription> and <ModelVariables>: 62 elements more are
+        // 64 deep, 63 are one too many.
+        let nest = |n: usize| format!("{}{}", "<a>".repeat(n), "</a>".repeat(n));
+        assert!(ModelDescription::parse(&with_variables(&nest(62))).is_ok());
+        let e = ModelDescription::parse(&with_variables(&nest(63)))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("<a>") && e.contains("limit of 64"), "{e}");
+        // A million deep is refused as fast, with nothing held per level.
+        let e = ModelDescription::parse(&with_variables(&nest(1_000_000)))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("limit of 64"), "{e}");
+    }
+
+    #[test]
+    fn more_variables_than_the_limit_are_refused_naming_it() {
+        let two = Limits {
+            variables: 2,
+            ..Limits::DEFAULT
+        };
+        let e = ModelDescription::parse_within(XML, &two)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("limit of 2 <ScalarVariable> elements"), "{e}");
+        let three = Limits {
+            variables: 3,
+            ..Limits::DEFAULT
+        };
+        assert!(ModelDescription::parse_within(XML, &three).is_ok());
+    }
+
+    #[test]
+    fn an_attribute_longer_than_the_limit_is_refused_naming_it() {
+        let long = "x".repeat(Limits::DEFAULT.attribute_bytes + 1);
+        let xml = XML.replace(r#"name="loc""#, &format!("name=\"{long}\""));
+        let e = ModelDescription::parse(&xml).unwrap_err().to_string();
+        assert!(
+            e.contains("<ScalarVariable> attribute name")
+                && e.contains(&format!("limit of {}", Limits::DEFAULT.attribute_bytes)),
+            "{}",
+            &e[..e.len().min(300)]
+        );
+        let just = XML.replace(r#"name="loc""#, &format!("name=\"{}\"", &long[1..]));
+        assert!(ModelDescription::parse(&just).is_ok());
+    }
+
+    #[test]
+    fn text_over_the_limit_is_refused_before_it_is_parsed() {
+        let small = Limits {
+            text_bytes: 100,
+            ..Limits::DEFAULT
+        };
+        let e = ModelDescription::parse_within(XML, &small)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("more than the limit of 100"), "{e}");
+        let dir = crate::archive::TempDir::new("fmi2-import-test").unwrap();
+        let path = dir.path().join("modelDescription.xml");
+        std::fs::write(&path, XML).unwrap();
+        let e = read_text(&path, &small).unwrap_err().to_string();
+        assert!(e.contains("more than the limit of 100 bytes"), "{e}");
+        assert_eq!(read_text(&path, &Limits::DEFAULT).unwrap(), XML);
+        std::fs::write(&path, b"<a>\xff</a>").unwrap();
+        let e = read_text(&path, &Limits::DEFAULT).unwrap_err().to_string();
+        assert!(e.contains("not UTF-8 at byte 3"), "{e}");
+    }
+
+    #[test]
+    fn xml_errors_say_where() {
+        let e = ModelDescription::parse(&with_variables("<a></b>"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("at byte"), "{e}");
     }
 }

@@ -145,6 +145,14 @@ pub enum HostError {
         /// What is inconsistent.
         what: String,
     },
+    /// The FMU reported a value the host refuses to use (a size above a limit).
+    #[error("{function}: the FMU reported {what}")]
+    Reported {
+        /// The function that reported it.
+        function: &'static str,
+        /// What it reported, and the limit.
+        what: String,
+    },
     /// An FMI call failed.
     #[error(transparent)]
     Call(#[from] CallError),

@@ -6,15 +6,21 @@
 //! the FMU never sees a length that does not match its buffers. FMU states are tracked per
 //! instance and freed before the instance, which is freed on drop.
 
-use crate::archive::{self, TempDir};
+use crate::archive::TempDir;
 use crate::description::ModelDescription;
 use crate::error::{CallError, HostError, Status};
 use crate::library::{Functions, Library};
 use crate::logging::{self, LogMessage, LogSink};
+use crate::unpacked::Unpacked;
 use fmi2_sys::*;
 use std::ffi::{CStr, CString, c_char};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
+
+/// The largest serialized FMU state [`Instance::serialize_fmu_state`] allocates room for:
+/// 1 GiB (a state holds a model's variables and internal record, kilobytes for the FMUs of
+/// this project; the bound stops a size reported by a faulty FMU from exhausting memory).
+pub const MAX_SERIALIZED_STATE_BYTES: usize = 1 << 30;
 
 /// An FMU unpacked into a temporary directory, with its library loaded.
 #[derive(Debug, Clone)]
@@ -60,31 +66,10 @@ fn c_string(function: &'static str, what: &str, s: &str) -> Result<CString, Host
 }
 
 impl Fmu {
-    /// Unpacks `path`, reads `modelDescription.xml` and loads
+    /// Unpacks `path`, reads `modelDescription.xml` ([`Unpacked::open`]) and loads
     /// `binaries/linux64/<modelIdentifier>.so`.
     pub fn open(path: impl AsRef<Path>) -> Result<Self, HostError> {
-        let path = path.as_ref();
-        if !path.is_file() {
-            return Err(HostError::Io {
-                path: path.display().to_string(),
-                source: std::io::Error::new(
-                    std::io::ErrorKind::NotFound,
-                    "no such FMU file (build it with `cargo xtask package`)",
-                ),
-            });
-        }
-        let dir = archive::extract(path)?;
-        let md_path = dir.path().join("modelDescription.xml");
-        let xml = std::fs::read_to_string(&md_path).map_err(|source| HostError::Io {
-            path: md_path.display().to_string(),
-            source,
-        })?;
-        let description = ModelDescription::parse(&xml)?;
-        let library_path = dir
-            .path()
-            .join("binaries")
-            .join("linux64")
-            .join(format!("{}.so", description.model_identifier));
+        let (dir, description, library_path) = Unpacked::open(path.as_ref())?.into_parts();
         let library = Library::load(&library_path)?;
         let resource_uri = format!("file://{}/resources", dir.path().display());
         Ok(Self {
@@ -738,6 +723,15 @@ impl Instance {
         // SAFETY: a live state of this instance; `size` is writable.
         let s = unsafe { ffi!(self, fmi2SerializedFMUstateSize(state.ptr, &mut size)) };
         self.check("fmi2SerializedFMUstateSize", s, from)?;
+        // The size is the FMU's word: it is checked before it sizes an allocation.
+        if size > MAX_SERIALIZED_STATE_BYTES {
+            return Err(HostError::Reported {
+                function: "fmi2SerializedFMUstateSize",
+                what: format!(
+                    "a state of {size} bytes, more than the limit of {MAX_SERIALIZED_STATE_BYTES} bytes"
+                ),
+            });
+        }
         let mut bytes = vec![0u8; size];
         let from = self.sink.len();
         // SAFETY: `bytes` holds `size` writable bytes, the size the FMU asked for.

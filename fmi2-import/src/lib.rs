@@ -3,6 +3,8 @@
 //! - [`archive`]: unpacks a `.fmu` (zip) into a temporary directory removed on drop;
 //! - [`description`]: a light reader of `modelDescription.xml` (identity, capabilities, the
 //!   variable list);
+//! - [`unpacked`]: an archive unpacked and its description read and checked, nothing loaded
+//!   (what a host can check of an FMU without running it);
 //! - [`library`]: `dlopen` of `binaries/linux64/<modelIdentifier>.so` and every FMI 2.0
 //!   common and co-simulation function resolved by name into the `fmi2-sys` `…TYPE`s;
 //! - [`logging`]: the logger callback, collecting each instance's messages;
@@ -33,8 +35,10 @@ pub mod error;
 pub mod instance;
 pub mod library;
 pub mod logging;
+pub mod unpacked;
 
 pub use description::{ModelDescription, ScalarType, VariableInfo};
 pub use error::{CallError, HostError, Status};
 pub use instance::{Fmu, FmuState, Instance, InstanceOptions};
 pub use logging::LogMessage;
+pub use unpacked::Unpacked;
