@@ -237,27 +237,46 @@ pub fn zip(entries: &[(String, Vec<u8>)]) -> Vec<u8> {
     out.into_inner()
 }
 
+/// What a zip mutator knows of one archive format.
+pub struct ZipShape {
+    /// Names an entry may be renamed to: escaping, absolute, empty, the format's own.
+    pub names: &'static [&'static str],
+    /// Name suffixes of the documents that `text` mutates.
+    pub documents: &'static [&'static str],
+    /// Whether a share of the inputs get a change of the container itself (names the writer
+    /// refuses, duplicate names, header fields, symbolic links, corrupt compressed data, cuts
+    /// at a record): [`crate::zip_layout`].
+    pub layout: bool,
+}
+
+/// An SSP package.
+pub const SSP: ZipShape = ZipShape {
+    names: &["../x", "/abs", "SystemStructure.ssd", "a//b", ""],
+    documents: &[".ssd", ".ssv"],
+    layout: false,
+};
+
 /// One change of a zip archive: one of its text entries mutated by `text` (most inputs), an
-/// entry dropped, renamed, repeated or inflated, thousands of entries added; else a byte
-/// mutation of the archive itself.
+/// entry dropped, renamed, repeated or inflated, thousands of entries added, or (if the shape
+/// says so) a change of the container's layout; else a byte mutation of the archive itself.
 pub fn mutate_zip(
     input: &[u8],
     rng: &mut Rng,
+    shape: &ZipShape,
     text: &dyn Fn(&[u8], &mut Rng) -> Vec<u8>,
 ) -> Vec<u8> {
     let Some(mut entries) = unzip(input).filter(|e| !e.is_empty() && !rng.chance(0.15)) else {
         return mutate_bytes(input, rng);
     };
+    if shape.layout && rng.chance(0.3) {
+        return crate::zip_layout::mutate(&entries, shape, rng);
+    }
     let i = rng.index(entries.len());
     match rng.below(10) {
         0 => {
             entries.remove(i);
         }
-        1 => {
-            entries[i].0 = rng
-                .pick(&["../x", "/abs", "SystemStructure.ssd", "a//b", ""])
-                .to_string()
-        }
+        1 => entries[i].0 = rng.pick(shape.names).to_string(),
         2 => {
             let e = entries[i].clone();
             entries.push(e);
@@ -265,13 +284,145 @@ pub fn mutate_zip(
         3 => entries.push(("resources/big.bin".into(), vec![0; 1 << 20])),
         4 => entries.extend((0..4100).map(|k| (format!("many/{k}"), Vec::new()))),
         _ => {
-            // The documents: the .ssd and .ssv files.
             let docs: Vec<usize> = (0..entries.len())
-                .filter(|&k| entries[k].0.ends_with(".ssd") || entries[k].0.ends_with(".ssv"))
+                .filter(|&k| shape.documents.iter().any(|d| entries[k].0.ends_with(d)))
                 .collect();
             let k = if docs.is_empty() { i } else { *rng.pick(&docs) };
             entries[k].1 = text(&entries[k].1, rng);
         }
     }
     zip(&entries)
+}
+
+/// The attributes of an XML text as written (`key="value"`): (start of the key, the key, the
+/// value's byte range).
+fn xml_attributes(text: &str) -> Vec<(usize, &str, std::ops::Range<usize>)> {
+    let b = text.as_bytes();
+    let mut out = Vec::new();
+    let mut from = 0;
+    while let Some(k) = text[from..].find("=\"") {
+        let eq = from + k;
+        let start = text[..eq]
+            .rfind(|c: char| !(c.is_ascii_alphanumeric() || "_:.-".contains(c)))
+            .map_or(0, |s| s + 1);
+        let value = eq + 2;
+        let Some(len) = text[value..].find('"') else {
+            break;
+        };
+        if start < eq && b[start.saturating_sub(1)].is_ascii_whitespace() {
+            out.push((start, &text[start..eq], value..value + len));
+        }
+        from = value + len + 1;
+    }
+    out
+}
+
+/// Every attribute of the documents, as (key, value): the vocabulary of near-valid values
+/// (causalities, variabilities, value references, numbers of the same attribute).
+pub fn xml_dictionary(documents: &[Vec<u8>]) -> Vec<(String, String)> {
+    let mut out: Vec<(String, String)> = documents
+        .iter()
+        .filter_map(|d| std::str::from_utf8(d).ok())
+        .flat_map(|t| {
+            xml_attributes(t)
+                .into_iter()
+                .map(|(_, k, v)| (k.to_owned(), t[v].to_owned()))
+        })
+        .collect();
+    out.sort();
+    out.dedup();
+    out
+}
+
+/// One change of an XML document: an attribute's value replaced by another value of the same
+/// attribute (from `dictionary`) or by an interesting one, an attribute removed or repeated,
+/// an element renamed, a nest of elements up to 100,000 deep inserted; else a change of
+/// [`mutate_lines`].
+pub fn mutate_xml(input: &[u8], dictionary: &[(String, String)], rng: &mut Rng) -> Vec<u8> {
+    let Ok(text) = std::str::from_utf8(input) else {
+        return mutate_bytes(input, rng);
+    };
+    let attributes = xml_attributes(text);
+    if attributes.is_empty() || rng.chance(0.3) {
+        return mutate_lines(input, rng);
+    }
+    let (start, key, value) = rng.pick(&attributes).clone();
+    let splice = |at: std::ops::Range<usize>, with: &str| {
+        format!("{}{with}{}", &text[..at.start], &text[at.end..]).into_bytes()
+    };
+    match rng.below(8) {
+        0..=2 => {
+            let same: Vec<&str> = dictionary
+                .iter()
+                .filter(|(k, _)| k == key)
+                .map(|(_, v)| v.as_str())
+                .collect();
+            let v = if same.is_empty() {
+                "x"
+            } else {
+                *rng.pick(&same)
+            };
+            splice(value, v)
+        }
+        3 => {
+            let v = match rng.below(4) {
+                0 => format!("{:?}", rng.pick(&INTERESTING_REALS)),
+                1 => rng.pick(&INTERESTING_INTEGERS).to_string(),
+                2 => "x".repeat(1 + rng.index(70_000)),
+                _ => rng
+                    .pick(&[
+                        "",
+                        "4294967296",
+                        "-1",
+                        "../../x",
+                        "true",
+                        "1e400",
+                        "&amp;",
+                        "&bogus;",
+                        "<",
+                        " 2.0",
+                    ])
+                    .to_string(),
+            };
+            splice(value, &v)
+        }
+        4 => splice(start..value.end + 1, ""),
+        5 => {
+            let whole = &text[start..value.end + 1];
+            splice(start..value.end + 1, &format!("{whole} {whole}"))
+        }
+        6 => {
+            // The element the attribute belongs to, renamed.
+            let Some(open) = text[..start].rfind('<') else {
+                return mutate_lines(input, rng);
+            };
+            let name_end = text[open + 1..]
+                .find(|c: char| c.is_whitespace() || c == '>' || c == '/')
+                .map_or(text.len(), |e| open + 1 + e);
+            let to = *rng.pick(&[
+                "Real",
+                "Integer",
+                "Boolean",
+                "String",
+                "Enumeration",
+                "ScalarVariable",
+                "CoSimulation",
+                "fmiModelDescription",
+                "Bogus",
+            ]);
+            splice(open + 1..name_end, to)
+        }
+        _ => {
+            let depth = if rng.chance(0.1) {
+                100_000
+            } else {
+                1 + rng.index(100)
+            };
+            let at = text[..start].rfind('<').unwrap_or(0);
+            splice(
+                at..at,
+                &format!("{}{}", "<a>".repeat(depth), "</a>".repeat(depth)),
+            )
+        }
+    }
 }

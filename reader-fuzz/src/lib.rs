@@ -1,9 +1,11 @@
 //! Structured fuzzing of the readers of the project: scenario files, sweep files, sweep
-//! journals, SSP packages and serialized FMU states, on the stable toolchain.
+//! journals, SSP packages, FMU archives and model descriptions (read by the importer) and
+//! serialized FMU states, on the stable toolchain.
 //!
 //! - [`driver`]: the one driver every reader shares (inputs from seeds, the invariants, the
 //!   findings);
-//! - [`formats`]: structured mutators of TOML, line-based text and zip archives;
+//! - [`formats`]: structured mutators of TOML, line-based text, XML and zip archives;
+//! - [`zip_layout`]: changes of a zip archive's own structure (names, headers, data);
 //! - [`targets`]: the readers, one file each.
 //!
 //! A smoke run is a test (`cargo test --release -p reader-fuzz`); the long run is the
@@ -14,3 +16,4 @@
 pub mod driver;
 pub mod formats;
 pub mod targets;
+pub mod zip_layout;

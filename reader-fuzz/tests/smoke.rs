@@ -1,4 +1,4 @@
-//! The smoke run of the reader fuzzers: 21,022 inputs over every reader, seed 1, each within
+//! The smoke run of the reader fuzzers: 21,025 inputs over every reader, seed 1, each within
 //! a time bound, none panicking, aborting or hanging, every refusal naming what was wrong.
 //! (The long run is the `reader-fuzz` command.)
 
@@ -6,9 +6,9 @@ use reader_fuzz::driver::{Finding, run};
 use reader_fuzz::targets;
 use std::time::Duration;
 
-/// Inputs per unit of a target's weight: weights 6, 4, 4, 3 and 1 for each of the six FMU
-/// state targets make 23 units, 23 × 914 = 21,022 ≥ 21,000 inputs.
-const PER_WEIGHT: u64 = 914;
+/// Inputs per unit of a target's weight: weights 6, 4, 4, 3, 3, 3 and 1 for each of the six
+/// FMU state targets make 29 units, 29 × 725 = 21,025 ≥ 21,000 inputs.
+const PER_WEIGHT: u64 = 725;
 
 #[test]
 fn every_reader_keeps_the_invariants_on_mutated_shipped_files() {

@@ -1,8 +1,9 @@
 //! The readers under test, one file each: scenario files, sweep files, sweep journals, SSP
-//! packages, serialized FMU states. [`all`] lists them with the share of the smoke run each
+//! packages, the importer's FMU archives and model descriptions, serialized FMU states. [`all`] lists them with the share of the smoke run each
 //! gets.
 
 pub mod fmu_state;
+pub mod importer;
 pub mod journal;
 pub mod scenario;
 pub mod ssp;
@@ -80,6 +81,8 @@ pub fn all() -> Vec<(Box<dyn Target>, u64)> {
         (Box::new(sweep::Sweeps::new()), 4),
         (Box::new(journal::Journals::new()), 4),
         (Box::new(ssp::Packages::new()), 3),
+        (Box::new(importer::Archives::new()), 3),
+        (Box::new(importer::Descriptions::new()), 3),
     ];
     out.extend(fmu_state::all().into_iter().map(|t| (t, 1)));
     out

@@ -3,7 +3,7 @@
 //! for the FMUs (the reader does not open them).
 
 use crate::driver::{Target, Verdict};
-use crate::formats::{mutate_lines, mutate_zip};
+use crate::formats::{SSP, mutate_lines, mutate_zip};
 use fmi_fuzz::rng::Rng;
 use teleop_ssp::{Package, ParameterValue};
 
@@ -40,7 +40,7 @@ impl Target for Packages {
     }
 
     fn mutate(&self, input: &[u8], rng: &mut Rng) -> Vec<u8> {
-        mutate_zip(input, rng, &mutate_lines)
+        mutate_zip(input, rng, &SSP, &mutate_lines)
     }
 
     /// Accepted packages promise finite numbers and every component's FMU in the archive.
