@@ -4,8 +4,6 @@
 //! counted), live-byte counting (leaks) and allocation counting (step path).
 #![allow(missing_docs)]
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::{Cell, RefCell};
 use std::ffi::{CStr, CString};
 use std::sync::Mutex;
 
@@ -30,113 +28,9 @@ mod fmu {
 }
 use fmu::*;
 
-// ---------------------------------------------------------------------------------------------
-// The checking allocator (per thread: FMU calls are synchronous, so everything an instance
-// allocates and frees during a test happens on the test's thread).
-
-const QUARANTINE_SLOTS: usize = 4096;
-
-#[derive(Clone, Copy, PartialEq)]
-enum Mode {
-    Normal,
-    /// Freed blocks are kept with their contents and never reused.
-    Keep,
-    /// Freed blocks are filled with 0xA5 and never reused.
-    Poison,
-}
-
-struct Quarantine {
-    blocks: [(usize, usize, usize); QUARANTINE_SLOTS],
-    len: usize,
-}
-
-thread_local! {
-    static MODE: Cell<Mode> = const { Cell::new(Mode::Normal) };
-    static LIVE_BYTES: Cell<isize> = const { Cell::new(0) };
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-    static DOUBLE_FREES: Cell<usize> = const { Cell::new(0) };
-    static QUARANTINE: RefCell<Quarantine> = const {
-        RefCell::new(Quarantine { blocks: [(0, 0, 0); QUARANTINE_SLOTS], len: 0 })
-    };
-}
-
-struct Checking;
-
-// SAFETY: every request is forwarded to the system allocator; quarantined blocks are released
-// to it exactly once (when the quarantine ends) with their original layout.
-unsafe impl GlobalAlloc for Checking {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-        let _ = LIVE_BYTES.try_with(|c| c.set(c.get() + layout.size() as isize));
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        let _ = LIVE_BYTES.try_with(|c| c.set(c.get() - layout.size() as isize));
-        let mode = MODE.try_with(Cell::get).unwrap_or(Mode::Normal);
-        if mode != Mode::Normal {
-            let kept = QUARANTINE.try_with(|q| {
-                let mut q = q.borrow_mut();
-                let addr = ptr as usize;
-                if q.blocks[..q.len].iter().any(|b| b.0 == addr) {
-                    let _ = DOUBLE_FREES.try_with(|c| c.set(c.get() + 1));
-                    return true;
-                }
-                if q.len == QUARANTINE_SLOTS {
-                    return false;
-                }
-                let n = q.len;
-                q.blocks[n] = (addr, layout.size(), layout.align());
-                q.len += 1;
-                if mode == Mode::Poison {
-                    // SAFETY: the block is `layout.size()` bytes the caller just gave up.
-                    unsafe { std::ptr::write_bytes(ptr, 0xA5, layout.size()) };
-                }
-                true
-            });
-            if kept == Ok(true) {
-                return;
-            }
-        }
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-        let _ =
-            LIVE_BYTES.try_with(|c| c.set(c.get() + new_size as isize - layout.size() as isize));
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Checking = Checking;
-
-/// Runs `f` with freed blocks quarantined in `mode`; returns `f`'s value and the number of
-/// double frees seen. The quarantined blocks are released afterwards.
-fn quarantined<T>(mode: Mode, f: impl FnOnce() -> T) -> (T, usize) {
-    MODE.with(|m| m.set(mode));
-    DOUBLE_FREES.with(|c| c.set(0));
-    let out = f();
-    MODE.with(|m| m.set(Mode::Normal));
-    let blocks: Vec<(usize, usize, usize)> = QUARANTINE.with(|q| {
-        let mut q = q.borrow_mut();
-        let v = q.blocks[..q.len].to_vec();
-        q.len = 0;
-        v
-    });
-    for (addr, size, align) in blocks {
-        // SAFETY: each block was allocated with this layout and is released exactly once.
-        unsafe {
-            System.dealloc(
-                addr as *mut u8,
-                Layout::from_size_align(size, align).unwrap(),
-            )
-        };
-    }
-    (out, DOUBLE_FREES.with(Cell::get))
-}
+#[path = "support/counting.rs"]
+mod counting;
+use counting::{Mode, allocations, live_bytes, quarantined};
 
 // ---------------------------------------------------------------------------------------------
 // The host's C-variadic logger (fmi2-import), recording into a sink given as componentEnvironment;
@@ -384,7 +278,7 @@ fn stale_fmu_states_are_refused_not_used_or_freed_twice() {
 fn fmu_states_alive_at_free_instance_are_released() {
     let log = Log::default();
     let f = callbacks(&log);
-    let before = LIVE_BYTES.with(Cell::get);
+    let before = live_bytes();
     let c = ready(&log, &f, None);
     // SAFETY: live instance.
     unsafe {
@@ -396,7 +290,7 @@ fn fmu_states_alive_at_free_instance_are_released() {
     }
     // The log's messages were allocated on this thread too: release them first.
     drop(log.sink.take());
-    let after = LIVE_BYTES.with(Cell::get);
+    let after = live_bytes();
     assert_eq!(
         after - before,
         0,
@@ -546,7 +440,7 @@ fn boolean_and_integer_accessors_allocate_nothing() {
     let b = [vr("observer.enabled"), vr("accelerationTerms")];
     let mut out = [fmi2False; 2];
     let mut ints = [0; 1];
-    let before = ALLOCATIONS.with(Cell::get);
+    let before = allocations();
     // SAFETY: live instance, arrays of the stated lengths.
     unsafe {
         for _ in 0..100 {
@@ -556,7 +450,7 @@ fn boolean_and_integer_accessors_allocate_nothing() {
             assert_eq!(fmi2SetInteger(c, b.as_ptr(), 0, ints.as_ptr()), fmi2OK);
         }
     }
-    let during = ALLOCATIONS.with(Cell::get) - before;
+    let during = allocations() - before;
     assert_eq!(out, [fmi2True, fmi2True]);
     // SAFETY: live instance.
     unsafe { fmi2FreeInstance(c) };

@@ -1,13 +1,11 @@
 //! The C boundary of the layer, exported with `export_fmu!` for the `Accumulator` test model
-//! and called as C would, with the host's C-variadic logger (`fmi2_import::logging`), and a
-//! counting global allocator (allocations and live bytes of the test's own thread).
+//! and called as C would, with the host's C-variadic logger (`fmi2_import::logging`), and the
+//! workspace tests' counting global allocator (allocations and live bytes of the test's own thread).
 
 mod support;
 
 use fmi2_export::sys::*;
 use fmi2_import::logging::{LogMessage, LogSink, logger};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::ffi::{CStr, CString};
 use std::mem::MaybeUninit;
 use std::sync::atomic::Ordering;
@@ -16,38 +14,10 @@ use support::*;
 
 fmi2_export::export_fmu!(support::Accumulator);
 
-struct Counting;
-
-thread_local! {
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-    static LIVE_BYTES: Cell<isize> = const { Cell::new(0) };
-}
-
-// SAFETY: forwards every request to the system allocator unchanged; counting touches only
-// thread-locals.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-        let _ = LIVE_BYTES.try_with(|c| c.set(c.get() + layout.size() as isize));
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        let _ = LIVE_BYTES.try_with(|c| c.set(c.get() - layout.size() as isize));
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-        let _ =
-            LIVE_BYTES.try_with(|c| c.set(c.get() + new_size as isize - layout.size() as isize));
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+// The workspace tests' checking allocator (per-thread counts).
+#[path = "../../tests/support/counting.rs"]
+mod counting;
+use counting::{allocations, live_bytes};
 
 /// A host: the sink, the callbacks (kept alive as long as the instance).
 struct Host {
@@ -497,7 +467,7 @@ fn a_panic_is_fatal_and_free_releases_every_state() {
     // SAFETY: live instance, freed once.
     unsafe { fmi2FreeInstance(warm) };
     drop(host.sink.take());
-    let before = LIVE_BYTES.with(Cell::get);
+    let before = live_bytes();
     let c = host.ready();
     // SAFETY: live instance; state pointers come from this FMU.
     unsafe {
@@ -531,7 +501,7 @@ fn a_panic_is_fatal_and_free_releases_every_state() {
         fmi2FreeInstance(c);
     }
     drop(host.sink.take());
-    let after = LIVE_BYTES.with(Cell::get);
+    let after = live_bytes();
     std::panic::set_hook(hook);
     assert_eq!(
         after - before,
@@ -756,7 +726,7 @@ fn the_step_path_and_every_accessor_allocate_nothing() {
     let mut y = [0.0; 3];
     let mut b = [0; 2];
     let mut n = [0; 2];
-    let before = ALLOCATIONS.with(Cell::get);
+    let before = allocations();
     let mut t = 0.0;
     // SAFETY: live instance, arrays of the stated lengths.
     unsafe {
@@ -796,12 +766,12 @@ fn the_step_path_and_every_accessor_allocate_nothing() {
             );
         }
     }
-    let during = ALLOCATIONS.with(Cell::get) - before;
+    let during = allocations() - before;
     // The counter works: an error path allocates its message.
-    let probe = ALLOCATIONS.with(Cell::get);
+    let probe = allocations();
     // SAFETY: live instance.
     unsafe { assert_eq!(fmi2GetReal(c, [999].as_ptr(), 1, y.as_mut_ptr()), fmi2Error) };
-    assert!(ALLOCATIONS.with(Cell::get) > probe);
+    assert!(allocations() > probe);
     // SAFETY: live instance.
     unsafe { fmi2FreeInstance(c) };
     assert_eq!(during, 0, "allocations in 1000 steps with every accessor");
