@@ -84,8 +84,8 @@ impl std::fmt::Display for Finding {
 }
 
 /// A generic test that a message names something: more than a word, and a place or a
-/// subject — a key or path (`a.b`, `a/b`), a quoted name, a `line`/`column`/`field`/`at`
-/// position, or `subject: problem`.
+/// subject — a key or path (`a.b`, `a/b`), a qualified XML name (`osp:Element`), a quoted
+/// name, a `line`/`column`/`field`/`at` position, or `subject: problem`.
 pub fn names_something(message: &str) -> bool {
     let m = message.trim();
     m.len() >= 12
@@ -97,7 +97,7 @@ pub fn names_something(message: &str) -> bool {
             || m.split_whitespace().any(|w| {
                 w.len() > 2
                     && w.trim_matches(|c: char| !c.is_alphanumeric())
-                        .contains(['.', '/', '_'])
+                        .contains(['.', '/', '_', ':'])
             }))
 }
 
@@ -287,6 +287,10 @@ mod tests {
             "unknown field `bogus`, expected one of ..."
         ));
         assert!(names_something("TOML parse error at line 3, column 5"));
+        assert!(names_something(
+            "DefaultExperiment has no osp:FixedStepAlgorithm baseStepSize"
+        ));
+        assert!(!names_something("something went wrong here:"));
         assert!(!names_something("invalid"));
         assert!(!names_something(""));
         assert!(!names_something("something went wrong here"));
