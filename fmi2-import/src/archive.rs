@@ -163,11 +163,13 @@ pub fn extract_within(fmu: &Path, limits: &Limits) -> Result<TempDir, HostError>
     Ok(dir)
 }
 
-/// The number of entries the end of central directory record of `file` declares (APPNOTE
-/// 4.3.16, or 4.3.14 for ZIP64), or `None` if it cannot be found (the zip reader, which found
-/// it, then said why).
-fn listed_entries(file: &mut std::fs::File) -> std::io::Result<Option<u64>> {
-    use std::io::{Seek, SeekFrom};
+/// The number of entries the end of central directory record of the zip archive `file`
+/// declares (APPNOTE 4.3.16, or 4.3.14 for ZIP64), or `None` if it cannot be found (the zip
+/// reader, which found it, then says why). The zip reader keeps one entry per name, so a count
+/// above its `len()` is a name listed twice, an entry the reader would silently drop; the SSP
+/// reader checks its archives with it too.
+pub fn listed_entries<R: Read + std::io::Seek>(file: &mut R) -> std::io::Result<Option<u64>> {
+    use std::io::SeekFrom;
     let len = file.seek(SeekFrom::End(0))?;
     // The record is 22 bytes and its comment at most 65,535.
     let tail_len = len.min(22 + 65_535);

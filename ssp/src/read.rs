@@ -252,13 +252,22 @@ const LIMITS: ArchiveLimits = ArchiveLimits {
 /// The files of an `.ssp` archive by name, within `limits` ([`MAX_ENTRIES`] and
 /// [`MAX_UNPACKED_BYTES`]); `what` names the archive in errors.
 fn entries(
-    archive: impl std::io::Read + std::io::Seek,
+    mut archive: impl std::io::Read + std::io::Seek,
     what: &str,
     limits: &ArchiveLimits,
 ) -> Result<HashMap<String, Vec<u8>>, SspError> {
     let bad = |e: String| SspError::Invalid(format!("{what}: {e}"));
+    let listed = fmi2_import::archive::listed_entries(&mut archive)
+        .map_err(|e| bad(format!("reading the archive: {e}")))?;
     let mut zip =
         zip::ZipArchive::new(archive).map_err(|e| bad(format!("not an SSP archive: {e}")))?;
+    // The zip reader keeps one entry per name (the last): a name listed twice would go unseen.
+    if let Some(n) = listed.filter(|&n| n > zip.len() as u64) {
+        return Err(bad(format!(
+            "the central directory lists {n} entries under {} names: a name appears twice",
+            zip.len()
+        )));
+    }
     if zip.len() > limits.entries {
         return Err(bad(format!(
             "{} entries, more than the {} an SSP archive may have",
@@ -619,6 +628,25 @@ mod tests {
             unpacked: 1000,
         };
         assert!(refused(&zip_of(&files), &small).contains("11 entries, more than the 10"));
+    }
+
+    #[test]
+    fn a_name_listed_twice_in_the_central_directory_is_refused() {
+        // The writer refuses duplicates: write `~`, then rename it `a` in both headers. The zip
+        // reader then shows one entry `a` (the second): the first would be silently dropped.
+        let mut bytes = zip_of(&[("a", b"first".to_vec()), ("~", b"other".to_vec())]);
+        assert_eq!(
+            bytes.iter().filter(|&&b| b == b'~').count(),
+            2,
+            "the two headers"
+        );
+        for b in bytes.iter_mut().filter(|b| **b == b'~') {
+            *b = b'a';
+        }
+        assert!(
+            refused(&bytes, &LIMITS)
+                .contains("lists 2 entries under 1 names: a name appears twice")
+        );
     }
 
     #[test]
