@@ -19,7 +19,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             // zoh_state here; the FMU runs the digital form too (its filter.form parameter).
             "[controller.filters]\nacceleration_hz = 20.0\nforce_hz = 20.0\nform = \"zoh_state\"\n",
         );
-    let s = Scenario::parse(&text)?;
+    let s = Scenario::<2, TwoLink>::parse(&text)?;
     let fmu = default_fmu_path();
     let mut via_fmu = FmuController::from_scenario(&fmu, &s)?;
     let mut native = NativeSampled::new(native_controller(&s)?);

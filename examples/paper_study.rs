@@ -1,13 +1,14 @@
 //! The paper's Section IV study through the library: with and without the observers.
 //!
 //! `cargo run --release -p teleop-examples --example paper_study`
+use teleop_sim::family::TwoLink;
 use teleop_sim::run::run_analytic;
 use teleop_sim::scenario::Scenario;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios");
     for name in ["paper", "paper-no-dob"] {
-        let s = Scenario::load(format!("{dir}/{name}.toml").as_ref())?;
+        let s = Scenario::<2, TwoLink>::load(format!("{dir}/{name}.toml").as_ref())?;
         let t = run_analytic(&s, &mut |_| {})?;
         let post = t.samples.iter().filter(|x| x.time >= 5.0);
         let (mut dx, mut df) = ([0.0f64; 2], [0.0f64; 2]);

@@ -11,7 +11,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         env!("CARGO_MANIFEST_DIR"),
         "/../scenarios/contact-rigid.toml"
     );
-    let s = Scenario::load(path.as_ref())?;
+    let s = Scenario::<2, TwoLink>::load(path.as_ref())?;
     let mut plant = plant_rapier::RapierPlant::from_scenario(&s)?;
     let mut c = NativeSampled::new(native_controller(&s)?);
     let t = run_sampled::<2, TwoLink, _, _>(

@@ -25,8 +25,9 @@ use nalgebra::{DMatrix, SMatrix, SVector};
 use teleop_sim::closed_loop::{
     Actuation, LoopState, coupled_initial_state, evaluate_continuous, loop_coupling,
 };
+use teleop_sim::family::ThreeLink;
 use teleop_sim::plant::{Command, Commands, Plant};
-use teleop_sim::scenario::{ThreeLinkScenario, loop_inertia_margin};
+use teleop_sim::scenario::{Scenario, loop_inertia_margin};
 
 /// Plant (2 × 3 joints × position, velocity) and controller states of the three-link loop.
 const STATES: usize = 30;
@@ -101,7 +102,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let (k, v) = o.split_once('=').ok_or(format!("{o}: not KEY=VALUE"))?;
         set(&mut doc, k, v)?;
     }
-    let s = ThreeLinkScenario::parse(&toml::to_string(&doc)?)?;
+    let s = Scenario::<3, ThreeLink>::parse(&toml::to_string(&doc)?)?;
     println!("{path} {}", overrides.join(" "));
     let margin = loop_inertia_margin(&s.initial_loop_inertia()?);
     println!("  loop inertia E: smallest real part {margin:.4}");

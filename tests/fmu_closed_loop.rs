@@ -25,7 +25,7 @@ fn fmu_path() -> std::path::PathBuf {
 /// The paper scenario, sampled at 1 ms with 20 Hz filters (stable,
 /// docs/src/theory/sampled-stability.md), `duration` s, with extra `[controller.filters]` keys
 /// (none: the sampled default form, `digital` at the controller period; `form = "zoh_state"`).
-fn sampled_paper_with(duration: f64, filter_keys: &str) -> Scenario {
+fn sampled_paper_with(duration: f64, filter_keys: &str) -> Scenario<2, TwoLink> {
     let text = PAPER
         .replace("mode = \"continuous\"", "mode = \"sampled\"")
         .replace("duration = 10.0", &format!("duration = {duration}"))
@@ -35,7 +35,7 @@ fn sampled_paper_with(duration: f64, filter_keys: &str) -> Scenario {
                 "[controller.filters]\nacceleration_hz = 20.0\nforce_hz = 20.0\n{filter_keys}\n"
             ),
         );
-    Scenario::parse(&text).unwrap()
+    Scenario::<2, TwoLink>::parse(&text).unwrap()
 }
 
 fn max_abs_difference(a: &Trajectory<2>, b: &Trajectory<2>) -> (f64, &'static str) {
@@ -73,7 +73,7 @@ fn sampled_mode_through_the_fmu_equals_the_native_sampled_controller() {
     }
 }
 
-fn sampled_run_matches(s: &Scenario) {
+fn sampled_run_matches(s: &Scenario<2, TwoLink>) {
     let s = s.clone();
     let mut plant = AnalyticPlant::new(&s.plant).unwrap();
     let mut native = NativeSampled::new(native_controller(&s).unwrap());
@@ -111,13 +111,13 @@ fn sampled_run_matches(s: &Scenario) {
 
 /// Continuous mode of the paper scenario, shortened to `duration`, samples every 10 ms, its
 /// line `controller = "native"` replaced by `lines`.
-fn continuous_paper(duration: f64, lines: &str) -> Scenario {
+fn continuous_paper(duration: f64, lines: &str) -> Scenario<2, TwoLink> {
     let text = PAPER
         .replace("duration = 10.0", &format!("duration = {duration}"))
         .replace("output_interval = 1e-3", "output_interval = 1e-2")
         .replacen("step = 1e-4 ", "step = 5e-5 ", 1)
         .replacen("controller = \"native\"", lines, 1);
-    Scenario::parse(&text).unwrap()
+    Scenario::<2, TwoLink>::parse(&text).unwrap()
 }
 
 /// Largest end-effector position difference (m) of both arms over the samples.
@@ -137,7 +137,7 @@ fn position_error(a: &Trajectory<2>, b: &Trajectory<2>) -> f64 {
 
 /// The site FMUs' parameter values of a scenario (their own mapping, as `teleop run` and
 /// `teleop export-ssp` set them).
-fn site_parameters(s: &Scenario) -> SiteParameters {
+fn site_parameters(s: &Scenario<2, TwoLink>) -> SiteParameters {
     use modeldesc::Start;
     use teleop_ssp::{Parameter, ParameterValue};
     let side = |side| {

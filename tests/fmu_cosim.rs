@@ -22,15 +22,19 @@ use teleop_system::components::FmuControllerComponent;
 
 const PAPER: &str = include_str!("../scenarios/paper.toml");
 
-fn paper(filters: &str) -> Scenario {
+fn paper(filters: &str) -> Scenario<2, TwoLink> {
     let text = PAPER.replace("duration = 10.0", "duration = 1.0").replace(
         "[controller.filters]",
         &format!("[controller.filters]\n{filters}\n"),
     );
-    Scenario::parse(&text).unwrap()
+    Scenario::<2, TwoLink>::parse(&text).unwrap()
 }
 
-fn cosim<C>(s: &Scenario, controller: &mut C, coupling: Coupling) -> (Trajectory<2>, f64)
+fn cosim<C>(
+    s: &Scenario<2, TwoLink>,
+    controller: &mut C,
+    coupling: Coupling,
+) -> (Trajectory<2>, f64)
 where
     C: teleop_sim::cosim::ControllerComponent<2, TwoLinkArm>,
 {
@@ -59,7 +63,7 @@ where
     (r.trajectory, r.max_loop_residual)
 }
 
-fn fmu(s: &Scenario) -> FmuControllerComponent<2> {
+fn fmu(s: &Scenario<2, TwoLink>) -> FmuControllerComponent<2> {
     let c = FmuController::from_scenario(support::packaged(), s).unwrap();
     FmuControllerComponent::new(c, 0.0).unwrap()
 }
@@ -167,7 +171,7 @@ fn the_fmus_feedthrough_is_the_native_controllers() {
 
 /// The site FMUs' parameter values for a scenario (their own mapping), as `teleop
 /// export-ssp` writes them.
-fn site_parameters(s: &Scenario) -> teleop_system::system::SiteParameters {
+fn site_parameters(s: &Scenario<2, TwoLink>) -> teleop_system::system::SiteParameters {
     use modeldesc::Start;
     use teleop_ssp::{Parameter, ParameterValue};
     let side = |side| {

@@ -16,7 +16,7 @@ use teleop_sim::scenario::Scenario;
 const PAPER: &str = include_str!("../scenarios/paper.toml");
 const NO_DOB: &str = include_str!("../scenarios/paper-no-dob.toml");
 
-fn sampled(text: &str, plant: &str) -> Scenario {
+fn sampled(text: &str, plant: &str) -> Scenario<2, TwoLink> {
     let t = text
         .replace("mode = \"continuous\"", "mode = \"sampled\"")
         .replace("plant = \"analytic\"", &format!("plant = \"{plant}\""))
@@ -24,10 +24,10 @@ fn sampled(text: &str, plant: &str) -> Scenario {
             "[controller.filters]",
             "[controller.filters]\nacceleration_hz = 20.0\nforce_hz = 20.0\n",
         );
-    Scenario::parse(&t).unwrap()
+    Scenario::<2, TwoLink>::parse(&t).unwrap()
 }
 
-fn run(s: &Scenario, plant: &mut dyn Plant<2>) -> Trajectory<2> {
+fn run(s: &Scenario<2, TwoLink>, plant: &mut dyn Plant<2>) -> Trajectory<2> {
     let mut c = NativeSampled::new(native_controller(s).unwrap());
     run_sampled::<2, TwoLink, _, _>(plant, &mut c, &nominal_models(s), &s.settings, &mut |_| {})
         .unwrap()

@@ -11,7 +11,7 @@ use teleop_sim::run::{native_controller, nominal_models};
 use teleop_sim::scenario::Scenario;
 
 fn run(text: &str) -> Trajectory<2> {
-    let s = Scenario::parse(text).unwrap();
+    let s = Scenario::<2, TwoLink>::parse(text).unwrap();
     let mut plant = plant_rapier::RapierPlant::from_scenario(&s).unwrap();
     let mut c = NativeSampled::new(native_controller(&s).unwrap());
     run_sampled::<2, TwoLink, _, _>(

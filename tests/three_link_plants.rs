@@ -8,7 +8,7 @@ use teleop_core::TheoremReport;
 use teleop_sim::closed_loop::{NativeSampled, NominalModels, Sample, Trajectory, run_sampled};
 use teleop_sim::family::ThreeLink;
 use teleop_sim::plant::Plant;
-use teleop_sim::scenario::{AnyScenario, ThreeLinkScenario};
+use teleop_sim::scenario::Scenario;
 use teleop_sim::summary::{RunIdentity, Summary};
 
 const SAMPLED: &str = include_str!("../scenarios/three-link-sampled.toml");
@@ -16,15 +16,12 @@ const SAMPLED_NO_DOB: &str = include_str!("../scenarios/three-link-sampled-no-do
 const CONTACT: &str = include_str!("../scenarios/three-link-contact-rigid.toml");
 const CONTACT_NO_DOB: &str = include_str!("../scenarios/three-link-contact-rigid-no-dob.toml");
 
-fn three(text: &str) -> ThreeLinkScenario {
-    match AnyScenario::parse(text).unwrap() {
-        AnyScenario::ThreeLink(s) => *s,
-        AnyScenario::TwoLink(_) => panic!("a three-link file loaded as two-link"),
-    }
+fn three(text: &str) -> Scenario<3, ThreeLink> {
+    Scenario::<3, ThreeLink>::parse(text).unwrap()
 }
 
 /// `text` with the plant, the rapier substeps and the duration replaced.
-fn variant(text: &str, plant: &str, substeps: usize, duration: f64) -> ThreeLinkScenario {
+fn variant(text: &str, plant: &str, substeps: usize, duration: f64) -> Scenario<3, ThreeLink> {
     let t = text
         .replacen("plant = \"analytic\"", &format!("plant = \"{plant}\""), 1)
         .replacen("plant = \"rapier\"", &format!("plant = \"{plant}\""), 1)
@@ -33,7 +30,7 @@ fn variant(text: &str, plant: &str, substeps: usize, duration: f64) -> ThreeLink
     three(&t)
 }
 
-fn run(s: &ThreeLinkScenario) -> Trajectory<3> {
+fn run(s: &Scenario<3, ThreeLink>) -> Trajectory<3> {
     let nominal = NominalModels {
         master: s.controller.master,
         slave: s.controller.slave,
@@ -53,9 +50,9 @@ fn run(s: &ThreeLinkScenario) -> Trajectory<3> {
         .unwrap()
 }
 
-fn summary(s: &ThreeLinkScenario, t: &Trajectory<3>) -> Summary<3> {
+fn summary(s: &Scenario<3, ThreeLink>, t: &Trajectory<3>) -> Summary<3> {
     let report = TheoremReport::new(&s.controller.gains);
-    Summary::from_run(t, &RunIdentity::of_three_link(s), &report, 0.0).unwrap()
+    Summary::from_run(t, &RunIdentity::of(s), &report, 0.0).unwrap()
 }
 
 /// max over the samples of |a − b| on the master's and the slave's task-space positions.

@@ -28,7 +28,7 @@ pub struct Case {
     /// Name in the tables.
     pub name: &'static str,
     /// The scenario, in sampled mode.
-    pub scenario: Scenario,
+    pub scenario: Scenario<2, TwoLink>,
     /// The time of its operating point (s): where the zero-delay run rests.
     pub op_time: f64,
     /// Whether the plant is rapier's.
@@ -40,14 +40,14 @@ pub struct CaseResult {
     /// Name in the tables.
     pub name: &'static str,
     /// The scenario.
-    pub scenario: Scenario,
+    pub scenario: Scenario<2, TwoLink>,
     /// Whether the plant is rapier's.
     pub rapier: bool,
     /// The simulated largest stable round trip about the operating point (periods).
     pub simulated: Option<usize>,
 }
 
-fn load(file: &str, edits: &[(&str, &str)]) -> Result<Scenario, String> {
+fn load(file: &str, edits: &[(&str, &str)]) -> Result<Scenario<2, TwoLink>, String> {
     let mut text = std::fs::read_to_string(format!("{DIR}/{file}")).map_err(|e| e.to_string())?;
     for (a, b) in edits {
         if !text.contains(a) {
@@ -55,7 +55,7 @@ fn load(file: &str, edits: &[(&str, &str)]) -> Result<Scenario, String> {
         }
         text = text.replacen(a, b, 1);
     }
-    Scenario::parse(&text)
+    Scenario::<2, TwoLink>::parse(&text)
 }
 
 /// The paper scenario in sampled mode as the project runs it (1 kHz, the W-method at 1 ms,
@@ -108,7 +108,7 @@ pub fn cases() -> Result<Vec<Case>, String> {
 /// The plant of `spec` for a case: analytic with the scenario's integrator, or rapier.
 pub fn plant(
     case_rapier: bool,
-    s: &Scenario,
+    s: &Scenario<2, TwoLink>,
     spec: &PlantSpec<2, TwoLink>,
 ) -> Result<Box<dyn Plant<2>>, SimError> {
     if case_rapier {
@@ -129,7 +129,7 @@ pub fn plant(
 /// `m_eff (2π f)²` and a damper of `2 ζ m_eff 2π f` along the normal (`m_eff = 1/(nᵀ Mx⁻¹ n)`
 /// of the slave at `q`), its surface the tip radius in front of the wall.
 pub fn model_plant(
-    s: &Scenario,
+    s: &Scenario<2, TwoLink>,
     q_slave: &nalgebra::Vector2<f64>,
 ) -> Result<PlantSpec<2, TwoLink>, String> {
     let mut spec = s.plant.clone();
@@ -191,7 +191,7 @@ pub fn operating_point(
 /// Runs about an operating point: the plant there with the disturbance applied.
 pub struct About<'a> {
     rapier: bool,
-    scenario: &'a Scenario,
+    scenario: &'a Scenario<2, TwoLink>,
     op: &'a OperatingPoint<2>,
     kicked: PlantSpec<2, TwoLink>,
     nominal: NominalModels<2, TwoLinkArm>,
@@ -202,7 +202,7 @@ impl<'a> About<'a> {
     /// Runs of `duration` seconds about `op` on the scenario's plant.
     pub fn new(
         rapier: bool,
-        scenario: &'a Scenario,
+        scenario: &'a Scenario<2, TwoLink>,
         op: &'a OperatingPoint<2>,
         duration: f64,
     ) -> Self {

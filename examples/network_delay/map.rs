@@ -8,6 +8,7 @@ use std::fmt::Write;
 use std::path::Path;
 use teleop_core::split::split;
 use teleop_sim::delay_stability::{DelayLoop, OperatingPoint};
+use teleop_sim::family::TwoLink;
 use teleop_sim::interaction::Environment;
 use teleop_sim::scenario::Scenario;
 use teleop_sweep::figures::{FONT, ensure_font};
@@ -25,7 +26,7 @@ struct Panel {
     title: &'static str,
     x_label: &'static str,
     values: Vec<f64>,
-    apply: fn(&mut Scenario, f64),
+    apply: fn(&mut Scenario<2, TwoLink>, f64),
 }
 
 fn panels() -> Vec<Panel> {

@@ -13,6 +13,7 @@ use teleop_sim::closed_loop::{NominalModels, SimError};
 use teleop_sim::cosim::{CosimSettings, Coupling, NativeSite};
 use teleop_sim::delay_stability::simulate::{Probe, largest_stable_near, probe_exact};
 use teleop_sim::delay_stability::{DelayLoop, OperatingPoint, plant_at, spectrum};
+use teleop_sim::family::TwoLink;
 use teleop_sim::plant::Side;
 use teleop_sim::run::run_analytic;
 use teleop_sim::scenario::Scenario;
@@ -34,7 +35,7 @@ fn cases() -> Vec<(&'static str, Vec<(&'static str, &'static str)>)> {
     ]
 }
 
-fn scenario(edits: &[(&str, &str)]) -> Result<Scenario, String> {
+fn scenario(edits: &[(&str, &str)]) -> Result<Scenario<2, TwoLink>, String> {
     let mut text = PAPER.to_string();
     for (a, b) in edits {
         if !text.contains(a) {
@@ -42,7 +43,7 @@ fn scenario(edits: &[(&str, &str)]) -> Result<Scenario, String> {
         }
         text = text.replacen(a, b, 1);
     }
-    Scenario::parse(&text)
+    Scenario::<2, TwoLink>::parse(&text)
 }
 
 /// Writes the neutral-radius table.

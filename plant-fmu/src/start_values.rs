@@ -10,6 +10,7 @@ use teleop_core::Vector;
 use teleop_sim::arm_model::ArmParameters;
 use teleop_sim::closed_loop::LoopSettings;
 use teleop_sim::family::ArmFamily;
+use teleop_sim::family::TwoLink;
 use teleop_sim::friction::JointFriction;
 use teleop_sim::integrator::Integrator;
 use teleop_sim::interaction::{Environment, ForceProfile, RotationalImpedance};
@@ -224,7 +225,7 @@ pub fn rest_kind(r: &RestPosition) -> &'static str {
 /// get 0. Fails, naming the field, for what the FMU cannot represent (a piecewise-linear
 /// profile of more than [`MAX_PROFILE_POINTS`] points).
 pub fn start_values(
-    scenario: &Scenario,
+    scenario: &Scenario<2, TwoLink>,
     side: Side,
     backend: Backend,
 ) -> Result<Vec<(String, Start)>, String> {

@@ -1179,7 +1179,9 @@ fn model_structure(variables: &[Variable], bindings: &[Binding]) -> ModelStructu
 }
 
 /// The paper scenario (the start values of every table).
-pub fn paper() -> teleop_sim::scenario::Scenario {
-    teleop_sim::scenario::Scenario::parse(include_str!("../../scenarios/paper.toml"))
-        .unwrap_or_else(|e| panic!("scenarios/paper.toml: {e}"))
+pub fn paper() -> teleop_sim::scenario::Scenario<2, teleop_sim::family::TwoLink> {
+    teleop_sim::scenario::Scenario::<2, teleop_sim::family::TwoLink>::parse(include_str!(
+        "../../scenarios/paper.toml"
+    ))
+    .unwrap_or_else(|e| panic!("scenarios/paper.toml: {e}"))
 }

@@ -22,7 +22,7 @@ use teleop_sim::friction::{JointFriction, StribeckFriction};
 use teleop_sim::integrator::Integrator;
 use teleop_sim::interaction::{Environment, Hand, RotationalImpedance};
 use teleop_sim::plant::{ArmSpec, Side};
-use teleop_sim::scenario::{LinkEnvironmentSection, ThreeLinkScenario};
+use teleop_sim::scenario::{EnvironmentSection, Scenario};
 use teleop_sim::site::{SiteInteraction, SiteSpec};
 
 /// Number of links.
@@ -179,14 +179,14 @@ pub(crate) fn start_values(side: Side, backend: Backend) -> Vec<(String, Start)>
 /// naming the field, for what the FMU cannot represent (a piecewise-linear profile of more
 /// than [`crate::table::MAX_PROFILE_POINTS`] points).
 pub fn scenario_start_values(
-    scenario: &ThreeLinkScenario,
+    scenario: &Scenario<3, ThreeLink>,
     side: Side,
     backend: Backend,
 ) -> Result<Vec<(String, Start)>, String> {
     let rest = match side {
         Side::Master => rest_kind(&scenario.file.hand.rest),
         Side::Slave => match &scenario.file.environment {
-            LinkEnvironmentSection::SpringDamper { rest, .. } => rest_kind(rest),
+            EnvironmentSection::SpringDamper { rest, .. } => rest_kind(rest),
             _ => "point",
         },
     };

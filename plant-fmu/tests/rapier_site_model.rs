@@ -10,6 +10,7 @@ use plant_fmu::{
     start_values,
 };
 use std::collections::BTreeSet;
+use teleop_sim::family::TwoLink;
 use teleop_sim::plant::Side;
 
 fn env() -> Environment {
@@ -31,9 +32,9 @@ fn vr<M: Model>(name: &str) -> u32 {
         .value_reference
 }
 
-fn scenario(file: &str) -> teleop_sim::scenario::Scenario {
+fn scenario(file: &str) -> teleop_sim::scenario::Scenario<2, TwoLink> {
     let path = format!("{}/../scenarios/{file}", env!("CARGO_MANIFEST_DIR"));
-    teleop_sim::scenario::Scenario::load(std::path::Path::new(&path)).unwrap()
+    teleop_sim::scenario::Scenario::<2, TwoLink>::load(std::path::Path::new(&path)).unwrap()
 }
 
 #[test]

@@ -12,6 +12,7 @@ use plant_fmu::{
     start_values,
 };
 use std::collections::BTreeSet;
+use teleop_sim::family::TwoLink;
 use teleop_sim::plant::Side;
 use teleop_sim::site::{Site, SiteCommand};
 
@@ -112,7 +113,7 @@ fn a_profile_the_fmu_cannot_hold_is_refused() {
         ),
         1,
     );
-    let s = teleop_sim::scenario::Scenario::parse(&text).unwrap();
+    let s = teleop_sim::scenario::Scenario::<2, TwoLink>::parse(&text).unwrap();
     let e = start_values(&s, Side::Master, Backend::Analytic).unwrap_err();
     assert!(
         e.contains("hand.exogenous") && e.contains("at most 8"),

@@ -362,7 +362,9 @@ fn a_three_link_scenario_maps_onto_the_site_it_describes() {
         );
     assert_ne!(pointed, text);
     for text in [text, pointed.as_str()] {
-        let scenario = teleop_sim::scenario::ThreeLinkScenario::parse(text).unwrap();
+        let scenario =
+            teleop_sim::scenario::Scenario::<3, teleop_sim::family::ThreeLink>::parse(text)
+                .unwrap();
         for side in [Side::Master, Side::Slave] {
             let table = build_for(side, plant_fmu::Backend::Analytic, Arms::ThreeLink);
             let mapped =

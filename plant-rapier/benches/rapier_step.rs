@@ -91,7 +91,7 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("scenario on rapier, 10 s");
     g.sample_size(10);
     for (name, text) in [("paper, sampled 1 kHz", paper), ("contact-rigid", contact)] {
-        let sc = teleop_sim::scenario::Scenario::parse(&text).unwrap();
+        let sc = teleop_sim::scenario::Scenario::<2, TwoLink>::parse(&text).unwrap();
         g.bench_function(name, |b| {
             b.iter(|| {
                 let mut plant = RapierPlant::from_scenario(&sc).unwrap();

@@ -594,7 +594,9 @@ impl<const N: usize, F: ArmFamily<N>> Plant<N> for RapierPlant<N, F> {
 
 impl RapierPlant<2, TwoLink> {
     /// The rapier plant of a scenario (`[rapier]` section for the engine's options).
-    pub fn from_scenario(s: &teleop_sim::scenario::Scenario) -> Result<Self, BuildError> {
+    pub fn from_scenario(
+        s: &teleop_sim::scenario::Scenario<2, TwoLink>,
+    ) -> Result<Self, BuildError> {
         Self::new(&s.plant, RapierSettings::from(&s.file.rapier))
     }
 }

@@ -548,7 +548,7 @@ impl RapierSite<2, TwoLink> {
     /// The rapier site of `side` of a scenario (`[rapier]` for the engine's options, the
     /// scenario's `simulation.step` as the internal step).
     pub fn from_scenario(
-        s: &teleop_sim::scenario::Scenario,
+        s: &teleop_sim::scenario::Scenario<2, TwoLink>,
         side: Side,
     ) -> Result<Self, BuildError> {
         Self::new(
@@ -569,15 +569,15 @@ mod tests {
     use teleop_sim::scenario::Scenario;
     use teleop_sim::site::SitePair;
 
-    fn scenario(file: &str, edit: impl Fn(String) -> String) -> Scenario {
+    fn scenario(file: &str, edit: impl Fn(String) -> String) -> Scenario<2, TwoLink> {
         let path = format!("{}/../scenarios/{file}", env!("CARGO_MANIFEST_DIR"));
         let text = std::fs::read_to_string(path).unwrap();
-        Scenario::parse(&edit(text)).unwrap()
+        Scenario::<2, TwoLink>::parse(&edit(text)).unwrap()
     }
 
     /// The paper scenario sampled at 1 kHz on rapier with 20 Hz digital filters (the rapier
     /// cross-check of docs/src/theory/plants.md), shortened to `duration`.
-    fn paper_on_rapier(duration: f64) -> Scenario {
+    fn paper_on_rapier(duration: f64) -> Scenario<2, TwoLink> {
         scenario("paper.toml", |t| {
             t.replace("mode = \"continuous\"", "mode = \"sampled\"")
                 .replace("plant = \"analytic\"", "plant = \"rapier\"")
@@ -589,13 +589,13 @@ mod tests {
         })
     }
 
-    fn rigid_contact(duration: f64) -> Scenario {
+    fn rigid_contact(duration: f64) -> Scenario<2, TwoLink> {
         scenario("contact-rigid.toml", |t| {
             t.replace("duration = 10.0", &format!("duration = {duration:?}"))
         })
     }
 
-    fn run(s: &Scenario, plant: &mut dyn Plant<2>) -> Trajectory<2> {
+    fn run(s: &Scenario<2, TwoLink>, plant: &mut dyn Plant<2>) -> Trajectory<2> {
         let mut ctrl = NativeSampled::new(native_controller(s).unwrap());
         run_sampled::<2, TwoLink, _, _>(
             plant,
@@ -607,7 +607,9 @@ mod tests {
         .unwrap()
     }
 
-    fn site_pair(s: &Scenario) -> SitePair<RapierSite<2, TwoLink>, RapierSite<2, TwoLink>> {
+    fn site_pair(
+        s: &Scenario<2, TwoLink>,
+    ) -> SitePair<RapierSite<2, TwoLink>, RapierSite<2, TwoLink>> {
         SitePair {
             master: RapierSite::from_scenario(s, Side::Master).unwrap(),
             slave: RapierSite::from_scenario(s, Side::Slave).unwrap(),

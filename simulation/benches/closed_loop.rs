@@ -20,20 +20,20 @@ fn sampled_paper_text() -> String {
         )
 }
 
-fn sampled_paper() -> Scenario {
-    Scenario::parse(&sampled_paper_text()).unwrap()
+fn sampled_paper() -> Scenario<2, TwoLink> {
+    Scenario::<2, TwoLink>::parse(&sampled_paper_text()).unwrap()
 }
 
 /// The scenario with the W-method at 1 ms intervals (error-controlled steps inside).
-fn rosenbrock(text: &str) -> Scenario {
+fn rosenbrock(text: &str) -> Scenario<2, TwoLink> {
     let text = text
         .replace("step = 1e-4 ", "step = 1e-3 ")
         .replace("integrator = \"rk4\"", "integrator = \"rosenbrock\"");
-    Scenario::parse(&text).unwrap()
+    Scenario::<2, TwoLink>::parse(&text).unwrap()
 }
 
 fn bench(c: &mut Criterion) {
-    let s = Scenario::parse(PAPER).unwrap();
+    let s = Scenario::<2, TwoLink>::parse(PAPER).unwrap();
     let plant = AnalyticPlant::new(&s.plant).unwrap();
     let ctrl = NativeController::<2, TwoLink>::new(s.controller).unwrap();
     let y = LoopState {

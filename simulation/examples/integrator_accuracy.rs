@@ -5,12 +5,13 @@
 //! 1e-6; RK4 at 1e-4, 2e-4 and 1e-3 s for comparison).
 use std::time::Instant;
 use teleop_sim::closed_loop::Trajectory;
+use teleop_sim::family::TwoLink;
 use teleop_sim::run::run_analytic;
 use teleop_sim::scenario::Scenario;
 
 const PAPER: &str = include_str!("../../scenarios/paper.toml");
 
-fn variant(sampled: bool, integrator: &str, step: f64, tol: f64) -> Scenario {
+fn variant(sampled: bool, integrator: &str, step: f64, tol: f64) -> Scenario<2, TwoLink> {
     let mut t = PAPER
         .replace(
             "step = 1e-4 ",
@@ -28,7 +29,7 @@ fn variant(sampled: bool, integrator: &str, step: f64, tol: f64) -> Scenario {
                 "[controller.filters]\nacceleration_hz = 20.0\nforce_hz = 20.0\n",
             );
     }
-    Scenario::parse(&t).unwrap()
+    Scenario::<2, TwoLink>::parse(&t).unwrap()
 }
 
 fn diff(a: &Trajectory<2>, b: &Trajectory<2>) -> (f64, f64, f64, f64) {

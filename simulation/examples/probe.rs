@@ -1,8 +1,9 @@
 //! Development probe: prints a scenario's key signals at a few instants.
+use teleop_sim::family::TwoLink;
 fn main() {
     let path = std::env::args().nth(1).expect("scenario path");
     let step: f64 = std::env::args().nth(2).map_or(0.5, |s| s.parse().unwrap());
-    let s = teleop_sim::scenario::Scenario::load(path.as_ref()).unwrap();
+    let s = teleop_sim::scenario::Scenario::<2, TwoLink>::load(path.as_ref()).unwrap();
     let t0 = std::time::Instant::now();
     match teleop_sim::run::run_analytic(&s, &mut |_| {}) {
         Ok(traj) => {

@@ -11,7 +11,7 @@
 
 use crate::analytic_plant::{AffineResponse, AnalyticArm, JointState};
 use crate::arm_site::ArmSite;
-use crate::family::{ArmFamily, TwoLink};
+use crate::family::ArmFamily;
 use crate::integrator::Integrator;
 use crate::interaction::Environment;
 use crate::plant::{ContactReport, PlantError, Side, SideSensors};
@@ -323,10 +323,10 @@ impl<const N: usize, F: ArmFamily<N>> AnalyticSite<N, F> {
     }
 }
 
-impl crate::scenario::Scenario {
+impl<const N: usize, F: ArmFamily<N>> crate::scenario::Scenario<N, F> {
     /// The analytic site of `side` at its initial state, with the scenario's integrator and
     /// its `simulation.step` as the internal step.
-    pub fn analytic_site(&self, side: Side) -> Result<AnalyticSite<2, TwoLink>, PlantError> {
+    pub fn analytic_site(&self, side: Side) -> Result<AnalyticSite<N, F>, PlantError> {
         AnalyticSite::new(
             &SiteSpec::of(&self.plant, side),
             self.settings.integrator,
@@ -337,8 +337,7 @@ impl crate::scenario::Scenario {
     /// Both analytic sites as one plant ([`crate::site::SitePair`]).
     pub fn analytic_sites(
         &self,
-    ) -> Result<crate::site::SitePair<AnalyticSite<2, TwoLink>, AnalyticSite<2, TwoLink>>, PlantError>
-    {
+    ) -> Result<crate::site::SitePair<AnalyticSite<N, F>, AnalyticSite<N, F>>, PlantError> {
         Ok(crate::site::SitePair {
             master: self.analytic_site(Side::Master)?,
             slave: self.analytic_site(Side::Slave)?,
@@ -351,6 +350,7 @@ mod tests {
     use super::*;
     use crate::analytic_plant::AnalyticPlant;
     use crate::closed_loop::{NativeSampled, Trajectory, run_sampled};
+    use crate::family::TwoLink;
     use crate::plant::{Command, Commands, Plant};
     use crate::run::{native_controller, nominal_models};
     use crate::scenario::Scenario;
@@ -360,7 +360,7 @@ mod tests {
     const PAPER: &str = include_str!("../../scenarios/paper.toml");
 
     /// The paper scenario sampled at 1 kHz with 20 Hz filters, `extra` replacements applied.
-    fn sampled(duration: f64, replace: &[(&str, &str)]) -> Scenario {
+    fn sampled(duration: f64, replace: &[(&str, &str)]) -> Scenario<2, TwoLink> {
         let mut text = PAPER
             .replace("mode = \"continuous\"", "mode = \"sampled\"")
             .replace("duration = 10.0", &format!("duration = {duration}"))
@@ -372,10 +372,10 @@ mod tests {
             assert!(text.contains(a), "{a}");
             text = text.replacen(a, b, 1);
         }
-        Scenario::parse(&text).unwrap()
+        Scenario::<2, TwoLink>::parse(&text).unwrap()
     }
 
-    fn run(s: &Scenario, plant: &mut dyn Plant<2>) -> Trajectory<2> {
+    fn run(s: &Scenario<2, TwoLink>, plant: &mut dyn Plant<2>) -> Trajectory<2> {
         let mut c = NativeSampled::new(native_controller(s).unwrap());
         run_sampled::<2, TwoLink, _, _>(plant, &mut c, &nominal_models(s), &s.settings, &mut |_| {})
             .unwrap()
@@ -560,7 +560,7 @@ mod tests {
     /// The analytic plant and a site pair read the same contact (compliant wall).
     #[test]
     fn contact_and_energy_match_the_plant() {
-        let s = Scenario::load(std::path::Path::new(concat!(
+        let s = Scenario::<2, TwoLink>::load(std::path::Path::new(concat!(
             env!("CARGO_MANIFEST_DIR"),
             "/../scenarios/contact-compliant.toml"
         )))

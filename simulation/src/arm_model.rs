@@ -216,6 +216,9 @@ pub trait ArmParameters<const N: usize>:
     fn value_mut(&mut self, index: usize) -> Option<&mut f64>;
     /// Every parameter zero (the template an FMU state decoder fills).
     fn zero() -> Self;
+    /// The parameters of `links` (a scenario file's general form of an arm), or the first
+    /// link (0-based) and field they cannot hold, with the reason.
+    fn from_links(links: &[PlanarLink; N]) -> Result<Self, (usize, &'static str, String)>;
 
     /// The value of scalar parameter `index`.
     fn value(&self, index: usize) -> Option<f64> {
@@ -309,6 +312,39 @@ impl ArmParameters<2> for TwoLinkParams {
             2 => &mut self.l1,
             3 => &mut self.l2,
             _ => return None,
+        })
+    }
+
+    /// Point masses at the link ends only: `com = length`, `inertia = 0`.
+    fn from_links(links: &[PlanarLink; 2]) -> Result<Self, (usize, &'static str, String)> {
+        for (i, l) in links.iter().enumerate() {
+            if l.com != l.length {
+                return Err((
+                    i,
+                    "com",
+                    format!(
+                        "{} must equal the length {}: two-link arms are point masses at the \
+                         link ends",
+                        l.com, l.length
+                    ),
+                ));
+            }
+            if l.inertia != 0.0 {
+                return Err((
+                    i,
+                    "inertia",
+                    format!(
+                        "{} must be 0: two-link arms are point masses at the link ends",
+                        l.inertia
+                    ),
+                ));
+            }
+        }
+        Ok(TwoLinkParams {
+            m1: links[0].mass,
+            m2: links[1].mass,
+            l1: links[0].length,
+            l2: links[1].length,
         })
     }
 
@@ -450,6 +486,10 @@ where
             com: 0.0,
             inertia: 0.0,
         }; N]
+    }
+
+    fn from_links(links: &[PlanarLink; N]) -> Result<Self, (usize, &'static str, String)> {
+        Ok(*links)
     }
 }
 

@@ -1704,7 +1704,7 @@ mod tests {
     /// without it would miss.
     #[test]
     fn delayed_loop_gain_exceeds_one_for_the_paper_and_matches_the_scalar_estimate() {
-        let s = Scenario::parse(include_str!("../../scenarios/paper.toml")).unwrap();
+        let s = Scenario::<2, TwoLink>::parse(include_str!("../../scenarios/paper.toml")).unwrap();
         let plant = AnalyticPlant::new(&s.plant).unwrap();
         let q = s.plant.master.initial_q;
         let z = Vector2::zeros();
@@ -1772,7 +1772,7 @@ mod tests {
     /// matrix norm.
     #[test]
     fn loop_friction_jacobian_matches_finite_differences_in_the_stick_phase() {
-        let s = Scenario::parse(include_str!("../../scenarios/paper.toml")).unwrap();
+        let s = Scenario::<2, TwoLink>::parse(include_str!("../../scenarios/paper.toml")).unwrap();
         let plant = AnalyticPlant::new(&s.plant).unwrap();
         let c = NativeController::<2, TwoLink>::new(s.controller).unwrap();
         let y = LoopState {
@@ -1813,7 +1813,7 @@ mod tests {
                 "actuation = \"cartesian\"",
                 &format!("actuation = \"{actuation}\""),
             );
-            let s = Scenario::parse(&text).unwrap();
+            let s = Scenario::<2, TwoLink>::parse(&text).unwrap();
             let plant = AnalyticPlant::new(&s.plant).unwrap();
             let c = NativeController::<2, TwoLink>::new(s.controller).unwrap();
             let mut y = LoopState {

@@ -161,7 +161,7 @@ pub fn preallocation(samples: usize) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scenario::AnyScenario;
+    use crate::scenario::{Check, parse};
 
     const PAPER: &str = include_str!("../../scenarios/paper.toml");
     const SAMPLED: &str = include_str!("../../scenarios/three-link-sampled.toml");
@@ -179,7 +179,7 @@ mod tests {
         // Was: "memory allocation of 272000000000272 bytes failed" (abort) from the
         // trajectory's preallocation of 1e9 s / 1e-3 s samples.
         for base in [PAPER, SAMPLED] {
-            let e = AnyScenario::parse(&with(base, "duration", 1e9)).unwrap_err();
+            let e = parse(&with(base, "duration", 1e9), Check).unwrap_err();
             assert!(e.contains("simulation.duration"), "{e}");
             assert!(e.contains("1e9"), "the limit is named: {e}");
         }
@@ -190,7 +190,7 @@ mod tests {
         // Was: 1e-3 / 1e-300 saturated to usize::MAX, the whole-multiple check passed and the
         // loop ran without end.
         for base in [PAPER, SAMPLED] {
-            let e = AnyScenario::parse(&with(base, "step", 1e-300)).unwrap_err();
+            let e = parse(&with(base, "step", 1e-300), Check).unwrap_err();
             assert!(e.contains("simulation.step"), "{e}");
             assert!(e.contains("integration steps") && e.contains("1e9"), "{e}");
         }
@@ -201,15 +201,15 @@ mod tests {
         // 1e5 s at 1e-4 s steps is 1e9 steps (the limit itself, accepted), recorded every
         // 1e-3 s: 1e8 samples, ten times the sample limit.
         let t = with(&with(PAPER, "duration", 1e5), "output_interval", 1e-3);
-        let e = AnyScenario::parse(&t).unwrap_err();
+        let e = parse(&t, Check).unwrap_err();
         assert!(
             e.contains("simulation.output_interval") && e.contains("1e7"),
             "{e}"
         );
         // Recorded every 1e-2 s: 1e7 + 1 samples, one above; every 2e-2 s: accepted.
-        let e = AnyScenario::parse(&with(&t, "output_interval", 1e-2)).unwrap_err();
+        let e = parse(&with(&t, "output_interval", 1e-2), Check).unwrap_err();
         assert!(e.contains("recorded samples"), "{e}");
-        AnyScenario::parse(&with(&t, "output_interval", 2e-2)).unwrap();
+        parse(&with(&t, "output_interval", 2e-2), Check).unwrap();
     }
 
     #[test]

@@ -28,6 +28,7 @@ use crate::closed_loop::{
     run_sampled,
 };
 use crate::cosim::{Component, ControllerComponent, ControllerFeedthrough, ControllerInputs};
+use crate::family::ArmFamily;
 use crate::plant::Plant;
 use serde::{Deserialize, Serialize};
 use teleop_core::split::{
@@ -411,12 +412,12 @@ where
 /// scenario's controller split into its two sides, its sampled loop settings. What a sweep
 /// runs for each drawn link once the scenario carries one; with [`NetworkSpec::default`] it is
 /// the scenario's own sampled run, bit for bit.
-pub fn run_scenario<P: Plant<2> + ?Sized>(
-    s: &crate::scenario::Scenario,
+pub fn run_scenario<const N: usize, F: ArmFamily<N>, P: Plant<N> + ?Sized>(
+    s: &crate::scenario::Scenario<N, F>,
     spec: &NetworkSpec,
     plant: &mut P,
     progress: &mut dyn FnMut(f64),
-) -> Result<Trajectory<2>, SimError> {
+) -> Result<Trajectory<N>, SimError> {
     if s.settings.mode != crate::closed_loop::Mode::Sampled {
         return Err(SimError::Settings(
             "a networked run is a sampled loop: set simulation.mode = \"sampled\"".into(),
@@ -430,7 +431,7 @@ pub fn run_scenario<P: Plant<2> + ?Sized>(
         master: s.controller.master,
         slave: s.controller.slave,
     };
-    run_networked::<2, crate::family::TwoLink, _>(plant, &mut c, &nominal, &s.settings, progress)
+    run_networked::<N, F, _>(plant, &mut c, &nominal, &s.settings, progress)
 }
 
 #[cfg(test)]

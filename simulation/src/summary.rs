@@ -31,6 +31,7 @@
 //! compare it with `κ2/κ1` only as "measured ≥ bound".
 
 use crate::closed_loop::{Sample, Trajectory};
+use crate::family::ArmFamily;
 use crate::scenario::{ControllerKind, ModeName, PlantKind, Scenario};
 use serde::Serialize;
 use teleop_core::TheoremReport;
@@ -278,8 +279,8 @@ pub struct RunIdentity {
 }
 
 impl RunIdentity {
-    /// The identity of a three-link scenario's run.
-    pub fn of_three_link(s: &crate::scenario::ThreeLinkScenario) -> Self {
+    /// The identity of a run of `s`.
+    pub fn of<const N: usize, F: ArmFamily<N>>(s: &Scenario<N, F>) -> Self {
         let sim = &s.file.simulation;
         Self {
             scenario: s.file.name.clone(),
@@ -293,30 +294,18 @@ impl RunIdentity {
     }
 }
 
-impl Summary<2> {
+impl<const N: usize> Summary<N> {
     /// Summarises a finished run of `scenario`; `report` is the controller's
     /// [`TheoremReport`] and `wall_time_s` the run's wall-clock time.
-    pub fn new(
-        traj: &Trajectory<2>,
-        scenario: &Scenario,
-        report: &TheoremReport<2>,
+    pub fn new<F: ArmFamily<N>>(
+        traj: &Trajectory<N>,
+        scenario: &Scenario<N, F>,
+        report: &TheoremReport<N>,
         wall_time_s: f64,
     ) -> Result<Self, SummaryError> {
-        let sim = &scenario.file.simulation;
-        let id = RunIdentity {
-            scenario: scenario.file.name.clone(),
-            mode: sim.mode,
-            plant: sim.plant,
-            controller: sim.controller,
-            observer: scenario.controller.switches.observer,
-            duration: scenario.settings.duration,
-            settle_time: scenario.file.summary.settle_time,
-        };
-        Summary::from_run(traj, &id, report, wall_time_s)
+        Summary::from_run(traj, &RunIdentity::of(scenario), report, wall_time_s)
     }
-}
 
-impl<const N: usize> Summary<N> {
     /// Summarises a finished run of `N` joints per arm with its identity `id`.
     pub fn from_run(
         traj: &Trajectory<N>,
@@ -362,6 +351,7 @@ impl<const N: usize> Summary<N> {
 mod tests {
     use super::*;
     use crate::closed_loop::SideSample;
+    use crate::family::TwoLink;
     use crate::plant::ContactReport;
     use nalgebra::Vector2;
 
@@ -530,8 +520,8 @@ mod tests {
 
     #[test]
     fn summary_of_the_paper_scenario_with_known_signals() {
-        let scenario =
-            Scenario::parse(include_str!("../../scenarios/paper.toml")).expect("paper.toml");
+        let scenario = Scenario::<2, TwoLink>::parse(include_str!("../../scenarios/paper.toml"))
+            .expect("paper.toml");
         let report = TheoremReport::new(&scenario.controller.gains);
         // Observer error d − d̂ = (1, −2) e^{−20 t} (Lm = 20 I), Δf = (0.1, 0.0) constant.
         let traj = trajectory(1000, 10.0, |s| {

@@ -6,11 +6,12 @@
 //! = 14.97 N.
 
 use teleop_sim::closed_loop::Trajectory;
+use teleop_sim::family::TwoLink;
 use teleop_sim::run::run_analytic;
 use teleop_sim::scenario::Scenario;
 
 fn run(text: &str) -> Trajectory<2> {
-    run_analytic(&Scenario::parse(text).unwrap(), &mut |_| {}).unwrap()
+    run_analytic(&Scenario::<2, TwoLink>::parse(text).unwrap(), &mut |_| {}).unwrap()
 }
 
 fn hold(t: &Trajectory<2>) -> impl Iterator<Item = &teleop_sim::closed_loop::Sample<2>> {

@@ -13,14 +13,14 @@ use teleop_sim::scenario::Scenario;
 
 const PAPER: &str = include_str!("../../scenarios/paper.toml");
 
-fn paper(duration: f64) -> Scenario {
+fn paper(duration: f64) -> Scenario<2, TwoLink> {
     let text = PAPER.replace("duration = 10.0", &format!("duration = {duration}"));
-    Scenario::parse(&text).unwrap()
+    Scenario::<2, TwoLink>::parse(&text).unwrap()
 }
 
 /// The exact coupling at period `h` (one site step per period of at most the scenario's
 /// RK4 step), recorded every 2 ms (a multiple of each period).
-fn exact(s: &Scenario, h: f64) -> (Trajectory<2>, f64) {
+fn exact(s: &Scenario<2, TwoLink>, h: f64) -> (Trajectory<2>, f64) {
     let mut controller = NativeSampled::new(native_controller(s).unwrap());
     let mut master = NativeSite::new(s.analytic_site(Side::Master).unwrap());
     let mut slave = NativeSite::new(s.analytic_site(Side::Slave).unwrap());
@@ -104,7 +104,7 @@ fn sampled_coupling_on_sites_equals_the_sampled_loop_on_the_plant() {
             "[controller.filters]",
             "[controller.filters]\nacceleration_hz = 10.0\nforce_hz = 10.0\nform = \"zoh_state\"\n",
         );
-    let s = Scenario::parse(&text).unwrap();
+    let s = Scenario::<2, TwoLink>::parse(&text).unwrap();
     let mut plant = s.analytic_plant().unwrap();
     let mut c = NativeSampled::new(native_controller(&s).unwrap());
     let a = teleop_sim::closed_loop::run_sampled::<2, TwoLink, _, _>(

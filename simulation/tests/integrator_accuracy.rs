@@ -8,12 +8,13 @@
 //! themselves are held to the same 1e-5 m.
 
 use teleop_sim::closed_loop::Trajectory;
+use teleop_sim::family::TwoLink;
 use teleop_sim::run::run_analytic;
 use teleop_sim::scenario::Scenario;
 
 const PAPER: &str = include_str!("../../scenarios/paper.toml");
 
-fn variant(sampled: bool, integrator: &str, step: f64) -> Scenario {
+fn variant(sampled: bool, integrator: &str, step: f64) -> Scenario<2, TwoLink> {
     assert!(PAPER.contains("step = 1e-4 ") && PAPER.contains("integrator = \"rk4\""));
     let mut t = PAPER
         .replacen("step = 1e-4 ", &format!("step = {step} "), 1)
@@ -31,7 +32,7 @@ fn variant(sampled: bool, integrator: &str, step: f64) -> Scenario {
                 1,
             );
     }
-    Scenario::parse(&t).unwrap()
+    Scenario::<2, TwoLink>::parse(&t).unwrap()
 }
 
 /// Largest per-axis differences of (positions, Δx, Δf) over the common samples.

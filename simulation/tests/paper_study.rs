@@ -3,6 +3,7 @@
 //! Thresholds come from the acceptance criteria or from arguments written next to them.
 
 use teleop_sim::closed_loop::{Sample, SimError, Trajectory};
+use teleop_sim::family::TwoLink;
 use teleop_sim::run::run_analytic;
 use teleop_sim::scenario::Scenario;
 
@@ -10,7 +11,7 @@ const PAPER: &str = include_str!("../../scenarios/paper.toml");
 const NO_DOB: &str = include_str!("../../scenarios/paper-no-dob.toml");
 
 fn run(text: &str) -> Result<Trajectory<2>, SimError> {
-    run_analytic(&Scenario::parse(text).unwrap(), &mut |_| {})
+    run_analytic(&Scenario::<2, TwoLink>::parse(text).unwrap(), &mut |_| {})
 }
 
 fn max_after(t: &Trajectory<2>, t0: f64, f: impl Fn(&Sample<2>) -> f64) -> f64 {

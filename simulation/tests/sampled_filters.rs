@@ -10,6 +10,7 @@ use teleop_core::{
 };
 use teleop_sim::analytic_plant::AnalyticPlant;
 use teleop_sim::closed_loop::{SimError, Trajectory};
+use teleop_sim::family::TwoLink;
 use teleop_sim::plant::{Command, Commands, Plant};
 use teleop_sim::run::run_analytic;
 use teleop_sim::scenario::Scenario;
@@ -18,7 +19,7 @@ const PAPER: &str = include_str!("../../scenarios/paper.toml");
 
 /// The paper scenario sampled at 1 ms for `duration` s, with `filters` (TOML lines) in
 /// `[controller.filters]`.
-fn sampled(duration: f64, filters: &str) -> Scenario {
+fn sampled(duration: f64, filters: &str) -> Scenario<2, TwoLink> {
     let text = PAPER
         .replace("mode = \"continuous\"", "mode = \"sampled\"")
         .replace("duration = 10.0", &format!("duration = {duration}"))
@@ -30,7 +31,7 @@ fn sampled(duration: f64, filters: &str) -> Scenario {
             "[controller.filters]",
             &format!("[controller.filters]\n{filters}\n"),
         );
-    Scenario::parse(&text).unwrap()
+    Scenario::<2, TwoLink>::parse(&text).unwrap()
 }
 
 /// `max ‖Δx‖` for `t ≥ 2 s`, the stability map's criterion.
@@ -49,7 +50,11 @@ type Positions = Vec<(f64, Vector2<f64>, Vector2<f64>)>;
 /// accelerations and forces with `y_k = y_{k−1} + α (u_k − y_{k−1})`, evaluate an unfiltered
 /// controller on the filtered signals, hold its Cartesian commands over ten 0.1 ms plant
 /// steps, advance its observers over the period. Returns `(t, xm, xs)` every period.
-fn independent_loop(s: &Scenario, cutoff_hz: f64, duration: f64) -> Result<Positions, String> {
+fn independent_loop(
+    s: &Scenario<2, TwoLink>,
+    cutoff_hz: f64,
+    duration: f64,
+) -> Result<Positions, String> {
     let h = 1e-3;
     let alpha = 1.0 - (-2.0 * std::f64::consts::PI * cutoff_hz * h).exp();
     let mut config = s.controller;

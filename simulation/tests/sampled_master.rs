@@ -15,7 +15,7 @@ use teleop_sim::scenario::Scenario;
 
 const PAPER: &str = include_str!("../../scenarios/paper.toml");
 
-fn sampled(edits: &[(&str, &str)]) -> Scenario {
+fn sampled(edits: &[(&str, &str)]) -> Scenario<2, TwoLink> {
     let mut text = PAPER
         .replace("mode = \"continuous\"", "mode = \"sampled\"")
         .replace("duration = 10.0", "duration = 2.0")
@@ -27,12 +27,12 @@ fn sampled(edits: &[(&str, &str)]) -> Scenario {
         assert!(text.contains(from), "{from}");
         text = text.replacen(from, to, 1);
     }
-    Scenario::parse(&text).unwrap()
+    Scenario::<2, TwoLink>::parse(&text).unwrap()
 }
 
 /// The loop before the master: the plant read at each period, the command held over its
 /// substeps, the lumped disturbance of the previous command, a sample every `every` periods.
-fn reference(s: &Scenario) -> Result<Trajectory<2>, SimError> {
+fn reference(s: &Scenario<2, TwoLink>) -> Result<Trajectory<2>, SimError> {
     let settings = &s.settings;
     let nominal = nominal_models(s);
     let mut plant = s.analytic_plant()?;
@@ -76,7 +76,7 @@ fn reference(s: &Scenario) -> Result<Trajectory<2>, SimError> {
     Ok(Trajectory { samples })
 }
 
-fn through_master(s: &Scenario) -> Trajectory<2> {
+fn through_master(s: &Scenario<2, TwoLink>) -> Trajectory<2> {
     let mut plant = s.analytic_plant().unwrap();
     let mut c = NativeSampled::new(native_controller(s).unwrap());
     run_sampled::<2, TwoLink, _, _>(

@@ -167,7 +167,7 @@ impl ArmFamily<2> for PlanarTwoLink {
 
 #[test]
 fn planar_point_mass_arm_follows_the_two_link_closed_form() {
-    let s = Scenario::parse(include_str!("../../scenarios/paper.toml")).unwrap();
+    let s = Scenario::<2, TwoLink>::parse(include_str!("../../scenarios/paper.toml")).unwrap();
     let mut st = s.settings;
     st.duration = 1.0;
     let controller = DobController::new(s.controller).unwrap();

@@ -3,24 +3,25 @@
 //! `diag(mh, mh, Jφ)`, so a free hand on an (almost) massless arm answers a torque step on
 //! `φ` as `Jφ φ'' + bφ φ' + kφ φ = τ`, and the loop inertia `E` gains `Cmf Jh` on `φ`.
 
+use teleop_sim::family::ThreeLink;
 use teleop_sim::plant::{Command, Commands, Plant};
-use teleop_sim::scenario::{ThreeLinkScenario, loop_inertia_margin};
+use teleop_sim::scenario::{Scenario, loop_inertia_margin};
 
 /// `scenarios/three-link.toml` with `edits` (exact substring replacements) applied.
-fn scenario(edits: &[(&str, &str)]) -> ThreeLinkScenario {
+fn scenario(edits: &[(&str, &str)]) -> Scenario<3, ThreeLink> {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/three-link.toml");
     let mut text = std::fs::read_to_string(path).unwrap();
     for (from, to) in edits {
         assert!(text.contains(from), "{from} not in three-link.toml");
         text = text.replace(from, to);
     }
-    ThreeLinkScenario::parse(&text).unwrap()
+    Scenario::<3, ThreeLink>::parse(&text).unwrap()
 }
 
 /// Master links of 1 µg-scale mass and inertia (the arm's own inertia ≲ 1e-6 kg·m², against
 /// `Jφ` = 0.05), no gravity, no friction, 0.4 N·m on `φ` from t = 0, the hand with
 /// `Jφ = 0.05 kg·m²`, `bφ = 0.5 N·m·s/rad`, `kφ = 5 N·m/rad`.
-fn free_hand(inertia: f64) -> ThreeLinkScenario {
+fn free_hand(inertia: f64) -> Scenario<3, ThreeLink> {
     let tiny = "{ mass = 1e-6, length = 0.5, com = 0.25, inertia = 1e-9 }";
     let tiny3 = "{ mass = 1e-6, length = 0.3, com = 0.15, inertia = 1e-9 }";
     let arm = format!(
@@ -140,6 +141,6 @@ fn scenario_rotation_inertia_is_optional_and_checked() {
         from,
         "rotation = { inertia = -1.0, damping = 0.5, stiffness = 5.0 }",
     );
-    let e = ThreeLinkScenario::parse(&text).unwrap_err();
+    let e = Scenario::<3, ThreeLink>::parse(&text).unwrap_err();
     assert!(e.contains("hand.rotation") && e.contains("inertia"), "{e}");
 }

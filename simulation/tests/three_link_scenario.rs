@@ -5,28 +5,37 @@
 use nalgebra::Matrix3;
 use teleop_core::{CartesianArm, PlanarLink, TheoremReport};
 use teleop_sim::closed_loop::{SimError, Trajectory};
-use teleop_sim::run::run_three_link;
-use teleop_sim::scenario::{AnyScenario, Scenario, ThreeLinkScenario, loop_inertia_margin};
+use teleop_sim::family::{ArmFamily, ThreeLink, TwoLink};
+use teleop_sim::run::run_analytic as run_three_link;
+use teleop_sim::scenario::{Scenario, ScenarioVisitor, loop_inertia_margin, parse};
 use teleop_sim::summary::{RunIdentity, Summary};
 
 const WITH: &str = include_str!("../../scenarios/three-link.toml");
 const WITHOUT: &str = include_str!("../../scenarios/three-link-no-dob.toml");
 
-fn three(text: &str) -> ThreeLinkScenario {
-    match AnyScenario::parse(text).unwrap() {
-        AnyScenario::ThreeLink(s) => *s,
-        AnyScenario::TwoLink(_) => panic!("a three-link file loaded as two-link"),
+/// The family a scenario file is dispatched to.
+struct FamilyName;
+
+impl ScenarioVisitor for FamilyName {
+    type Output = &'static str;
+    fn visit<const N: usize, F: ArmFamily<N>>(self, _: Scenario<N, F>) -> &'static str {
+        F::NAME
     }
 }
 
-fn error_of(text: &str) -> String {
-    AnyScenario::parse(text).unwrap_err()
+fn three(text: &str) -> Scenario<3, ThreeLink> {
+    assert_eq!(parse(text, FamilyName).unwrap(), "three_link");
+    Scenario::<3, ThreeLink>::parse(text).unwrap()
 }
 
-fn run(s: &ThreeLinkScenario) -> (Trajectory<3>, Summary<3>) {
+fn error_of(text: &str) -> String {
+    parse(text, FamilyName).unwrap_err()
+}
+
+fn run(s: &Scenario<3, ThreeLink>) -> (Trajectory<3>, Summary<3>) {
     let traj = run_three_link(s, &mut |_| {}).unwrap();
     let report = TheoremReport::new(&s.controller.gains);
-    let summary = Summary::from_run(&traj, &RunIdentity::of_three_link(s), &report, 0.0).unwrap();
+    let summary = Summary::from_run(&traj, &RunIdentity::of(s), &report, 0.0).unwrap();
     (traj, summary)
 }
 
@@ -206,10 +215,33 @@ fn length_mismatches_and_foreign_keys_are_named() {
     assert_eq!(full.controller.gains.kmv, Matrix3::identity() * 10.0);
     // Two-link files: the same scenario as the two-link loader's.
     let paper = include_str!("../../scenarios/paper.toml");
-    match AnyScenario::parse(paper).unwrap() {
-        AnyScenario::TwoLink(s) => assert_eq!(*s, Scenario::parse(paper).unwrap()),
-        AnyScenario::ThreeLink(_) => panic!("paper.toml is two-link"),
-    }
+    assert_eq!(parse(paper, FamilyName).unwrap(), "two_link");
+    // The two-link keys are the N = 2 spelling of the link list: the paper's arms as point
+    // masses at the link ends give the same arms (the same numbers, no arithmetic between).
+    let spelled = Scenario::<2, TwoLink>::parse(paper).unwrap();
+    let links = paper.replacen(
+        "[master.true]\nm1 = 2.3\nm2 = 2.3\nl1 = 0.5\nl2 = 0.5",
+        "[master.arm]\nlinks = [\n    { mass = 2.3, length = 0.5, com = 0.5, inertia = 0.0 },\n    \
+             { mass = 2.3, length = 0.5, com = 0.5, inertia = 0.0 },\n]",
+        1,
+    );
+    assert_ne!(links, paper, "paper.toml spells [master.true] as expected");
+    let listed = Scenario::<2, TwoLink>::parse(&links).unwrap();
+    assert_eq!(listed.plant, spelled.plant);
+    assert_eq!(listed.controller, spelled.controller);
+    // A two-link list that is not point masses is refused naming the link's key.
+    let e = error_of(&links.replacen(
+        "com = 0.5, inertia = 0.0 },\n    ",
+        "com = 0.25, inertia = 0.0 },\n    ",
+        1,
+    ));
+    assert!(
+        e.contains("master.arm.links[0].com") && e.contains("point masses"),
+        "{e}"
+    );
+    // A three-link file read as a two-link scenario names the family.
+    let e = Scenario::<2, TwoLink>::parse(WITH).unwrap_err();
+    assert!(e.contains("three_link") || e.contains("3 links"), "{e}");
     let e = error_of(&paper.replacen(
         "stiffness = 243.0",
         "stiffness = 243.0\nrotation = { damping = 1.0, stiffness = 1.0 }",

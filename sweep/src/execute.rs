@@ -8,6 +8,7 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use teleop_sim::closed_loop::SimError;
+use teleop_sim::family::TwoLink;
 use teleop_sim::scenario::Scenario;
 
 /// Why a sweep stopped.
@@ -25,7 +26,8 @@ pub enum SweepError {
 }
 
 /// How one run is simulated and classified ([`run_one`]; tests substitute it).
-type Simulate<'a> = dyn Fn(&Scenario, &Criteria) -> Result<RunResult, SimError> + Sync + 'a;
+type Simulate<'a> =
+    dyn Fn(&Scenario<2, TwoLink>, &Criteria) -> Result<RunResult, SimError> + Sync + 'a;
 
 /// The row of run `run` simulated by `simulate`; a panic is caught and recorded as the run's
 /// outcome ([`crate::outcome::Outcome::Panicked`]), so one broken run never ends a sweep.
@@ -129,14 +131,15 @@ mod tests {
         let dir = scratch("panic");
         let mass = |run: usize| sweep.scenario(run).unwrap().plant.hand.impedance.mass;
         // Run 2 panics; the others are simulated. Was: the panic ended the whole sweep.
-        let first = |s: &Scenario, c: &Criteria| {
+        let first = |s: &Scenario<2, TwoLink>, c: &Criteria| {
             if s.plant.hand.impedance.mass == mass(2) {
                 panic!("run 2 broke, 100% on purpose");
             }
             run_one(s, c)
         };
-        let always =
-            |_: &Scenario, _: &Criteria| -> Result<RunResult, SimError> { panic!("must not run") };
+        let always = |_: &Scenario<2, TwoLink>, _: &Criteria| -> Result<RunResult, SimError> {
+            panic!("must not run")
+        };
         let hook = std::panic::take_hook();
         std::panic::set_hook(Box::new(|_| {})); // the panics are on purpose
         let out = run_sweep_with(&sweep, &dir, &|_, _| {}, &first);

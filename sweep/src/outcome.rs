@@ -82,7 +82,7 @@ pub struct RunResult {
 }
 
 /// Simulates `s` with the plant it names and the native controller.
-pub fn simulate(s: &Scenario) -> Result<Trajectory<2>, SimError> {
+pub fn simulate(s: &Scenario<2, TwoLink>) -> Result<Trajectory<2>, SimError> {
     match s.file.simulation.plant {
         PlantKind::Analytic => run_analytic(s, &mut |_| {}),
         PlantKind::Rapier => {
@@ -124,7 +124,7 @@ fn time_of(e: &SimError) -> f64 {
 
 /// Classifies a simulation result and computes the metrics.
 pub fn classify(
-    s: &Scenario,
+    s: &Scenario<2, TwoLink>,
     result: Result<Trajectory<2>, SimError>,
     criteria: &Criteria,
 ) -> Result<RunResult, SimError> {
@@ -184,13 +184,13 @@ pub fn metrics(traj: &Trajectory<2>, settle: f64) -> Metrics {
 }
 
 /// Runs `s` and classifies it.
-pub fn run_one(s: &Scenario, criteria: &Criteria) -> Result<RunResult, SimError> {
+pub fn run_one(s: &Scenario<2, TwoLink>, criteria: &Criteria) -> Result<RunResult, SimError> {
     classify(s, simulate(s), criteria)
 }
 
 /// The result of a run whose simulation panicked with `payload`: the theorem columns are
 /// still those of its gains (or absent if their evaluation panics too).
-pub fn panicked(s: &Scenario, payload: &(dyn std::any::Any + Send)) -> RunResult {
+pub fn panicked(s: &Scenario<2, TwoLink>, payload: &(dyn std::any::Any + Send)) -> RunResult {
     let message = payload
         .downcast_ref::<&str>()
         .map(|m| (*m).to_owned())

@@ -37,6 +37,7 @@
 use crate::sample::{standard_normal, uniforms};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+use teleop_sim::family::TwoLink;
 use teleop_sim::scenario::{ControllerKind, Scenario, ScenarioFile};
 use toml::{Table, Value};
 
@@ -256,7 +257,7 @@ pub struct Sweep {
     /// The base scenario with `[set]` merged in.
     pub base: Table,
     /// The base scenario as parsed (for reports).
-    pub base_scenario: Scenario,
+    pub base_scenario: Scenario<2, TwoLink>,
     /// Validated parameters, in file order.
     pub parameters: Vec<Parameter>,
     /// A fingerprint of the sweep text and the base scenario text (journal identity).
@@ -445,7 +446,7 @@ impl Sweep {
     }
 
     /// The scenario of run `run` (its draw applied to the base), or why it is invalid.
-    pub fn scenario(&self, run: usize) -> Result<Scenario, String> {
+    pub fn scenario(&self, run: usize) -> Result<Scenario<2, TwoLink>, String> {
         let draw = self.draw(run);
         let mut t = self.base.clone();
         for (p, v) in self.parameters.iter().zip(&draw.values) {
@@ -475,7 +476,7 @@ impl Sweep {
 }
 
 /// Deserialises and validates a scenario table.
-fn build(t: &Table) -> Result<Scenario, String> {
+fn build(t: &Table) -> Result<Scenario<2, TwoLink>, String> {
     let file: ScenarioFile = Value::Table(t.clone())
         .try_into()
         .map_err(|e: toml::de::Error| e.to_string().trim().to_string())?;

@@ -8,6 +8,7 @@ use fmi2_import::{Fmu, Instance, InstanceOptions};
 use std::path::Path;
 use teleop_core::{ControllerConfig, Measurement, PlanarArm, TwoLinkArm, Vector};
 use teleop_sim::closed_loop::{ControllerOutputs, SampledController, SimError};
+use teleop_sim::family::TwoLink;
 use teleop_sim::scenario::Scenario;
 
 /// The native controller's configuration type (two nominal two-link arms).
@@ -235,7 +236,7 @@ impl FmuController<2> {
     /// Opens the FMU at `fmu_path` and prepares it for the scenario's controller.
     pub fn from_scenario(
         fmu_path: impl AsRef<Path>,
-        scenario: &Scenario,
+        scenario: &Scenario<2, TwoLink>,
     ) -> Result<Self, HostError> {
         let fmu = Fmu::open(fmu_path)?;
         Self::new(fmu, &scenario.controller, &scenario.file.name)

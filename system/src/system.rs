@@ -20,9 +20,9 @@ use teleop_sim::cosim::{
     Component as _, Components, ControllerComponent, ControllerInputs, CosimRun, CosimSettings,
     Coupling, NativeSite, SiteComponent,
 };
-use teleop_sim::family::{ArmFamily, TwoLink};
+use teleop_sim::family::{ArmFamily, ThreeLink, TwoLink};
 use teleop_sim::plant::Side;
-use teleop_sim::scenario::{PlantKind, Scenario, ThreeLinkScenario};
+use teleop_sim::scenario::{PlantKind, Scenario};
 use teleop_sim::site::Site;
 use teleop_ssp::{
     Component, Connection, ConnectionGroup, Connector, ConnectorKind, ConnectorType,
@@ -218,7 +218,7 @@ pub struct SystemSpec<'a> {
 /// parameter sets, the connections, and the default experiment (the scenario's duration, the
 /// controller period as the communication step).
 pub fn system_structure(
-    scenario: &Scenario,
+    scenario: &Scenario<2, TwoLink>,
     sites: &SiteParameters,
 ) -> Result<SystemStructure, HostError> {
     let s = &scenario.settings;
@@ -241,7 +241,7 @@ pub fn system_structure(
 /// FMUs (`dob_teleop_3link`, `master_site_3link`, `slave_site_3link`) and their connectors
 /// `master.x[3]` etc.
 pub fn three_link_system_structure(
-    scenario: &ThreeLinkScenario,
+    scenario: &Scenario<3, ThreeLink>,
     sites: &SiteParameters,
 ) -> Result<SystemStructure, HostError> {
     let s = &scenario.settings;
@@ -361,7 +361,7 @@ impl SystemFmus {
 /// Writes the `.ssp` of a scenario to `out`: [`system_structure`], its `.ssv` parameter sets
 /// and the three FMUs under `resources/`.
 pub fn export(
-    scenario: &Scenario,
+    scenario: &Scenario<2, TwoLink>,
     sites: &SiteParameters,
     fmus: &SystemFmus,
     out: &Path,
@@ -512,7 +512,7 @@ pub struct SystemGrid {
 
 impl SystemGrid {
     /// The grid of a scenario's `[simulation]`.
-    pub fn of(scenario: &Scenario) -> Self {
+    pub fn of(scenario: &Scenario<2, TwoLink>) -> Self {
         let s = &scenario.settings;
         Self {
             duration: s.duration,
@@ -629,7 +629,7 @@ pub fn run_parts<const N: usize, F: ArmFamily<N>>(
 /// goes through an FMU or a host's coupling (`teleop run`, `teleop run-fmus`): the scenario's
 /// parts for [`run_parts`].
 pub fn run_system(
-    scenario: &Scenario,
+    scenario: &Scenario<2, TwoLink>,
     parts: &SystemParts<'_>,
     coupling: Coupling,
     progress: &mut dyn FnMut(f64),
@@ -691,7 +691,7 @@ pub fn run_system(
 /// scenario, the sites' `sites`) in the project's co-simulation master with `coupling`:
 /// [`run_system`] with every part an FMU.
 pub fn run_fmus(
-    scenario: &Scenario,
+    scenario: &Scenario<2, TwoLink>,
     sites: &SiteParameters,
     fmus: &SystemFmus,
     coupling: Coupling,

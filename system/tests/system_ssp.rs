@@ -7,6 +7,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use teleop_sim::closed_loop::Actuation;
+use teleop_sim::family::TwoLink;
 use teleop_sim::scenario::Scenario;
 use teleop_ssp::{ConnectorKind, Parameter, ParameterValue, SystemStructure};
 use teleop_system::system::{
@@ -17,13 +18,13 @@ fn workspace() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
-fn scenario(file: &str, edits: &[(&str, &str)]) -> Scenario {
+fn scenario(file: &str, edits: &[(&str, &str)]) -> Scenario<2, TwoLink> {
     let mut text = std::fs::read_to_string(workspace().join("scenarios").join(file)).unwrap();
     for (from, to) in edits {
         assert!(text.contains(from), "{file}: {from}");
         text = text.replacen(from, to, 1);
     }
-    Scenario::parse(&text).unwrap_or_else(|e| panic!("{file}: {e}"))
+    Scenario::<2, TwoLink>::parse(&text).unwrap_or_else(|e| panic!("{file}: {e}"))
 }
 
 /// Stand-in site values of every parameter type the `.ssv` schema has to accept.

@@ -22,10 +22,13 @@ use teleop_sim::cosim::Coupling;
 use teleop_sim::family::{ThreeLink, TwoLink};
 use teleop_sim::plant::Plant;
 use teleop_sim::run::{native_controller, nominal_models, run_analytic};
-use teleop_sim::scenario::{ControllerKind, PlantKind, Scenario, SitesKind, ThreeLinkScenario};
+use teleop_sim::scenario::{ControllerKind, PlantKind, Scenario, SitesKind};
 
 /// Runs the scenario with the plant, controller and coupling it names (module docs).
-pub fn simulate(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<Trajectory<2>, CliError> {
+pub fn simulate(
+    s: &Scenario<2, TwoLink>,
+    progress: &mut dyn FnMut(f64),
+) -> Result<Trajectory<2>, CliError> {
     let sim_err = |source: SimError| CliError::Simulation {
         scenario: s.file.name.clone(),
         source,
@@ -61,7 +64,7 @@ pub fn simulate(s: &Scenario, progress: &mut dyn FnMut(f64)) -> Result<Trajector
 /// parameters from `plant_fmu::three_link::scenario_start_values`) in the co-simulation
 /// master too, with the native controller or its FMU.
 pub fn simulate_three_link(
-    s: &ThreeLinkScenario,
+    s: &Scenario<3, ThreeLink>,
     progress: &mut dyn FnMut(f64),
 ) -> Result<Trajectory<3>, CliError> {
     use teleop_sim::analytic_site::AnalyticSite;
@@ -97,12 +100,12 @@ pub fn simulate_three_link(
     let coupling = sim.coupling();
     match (s.settings.mode, coupling, sim.plant, sim.controller) {
         (Mode::Continuous, _, PlantKind::Analytic, ControllerKind::Native) if native_sites => {
-            teleop_sim::run::run_three_link(s, progress).map_err(sim_err)
+            teleop_sim::run::run_analytic(s, progress).map_err(sim_err)
         }
         (Mode::Sampled, Coupling::Sampled, PlantKind::Analytic, ControllerKind::Native)
             if native_sites =>
         {
-            teleop_sim::run::run_three_link(s, progress).map_err(sim_err)
+            teleop_sim::run::run_analytic(s, progress).map_err(sim_err)
         }
         (Mode::Sampled, Coupling::Sampled, PlantKind::Rapier, ControllerKind::Native)
             if native_sites =>
@@ -224,7 +227,7 @@ fn host_err(scenario: String, e: fmi2_import::HostError) -> CliError {
 /// The run in the co-simulation master: the controller and the sites native or FMUs as the
 /// scenario says, with `coupling`.
 fn co_simulate(
-    s: &Scenario,
+    s: &Scenario<2, TwoLink>,
     coupling: Coupling,
     progress: &mut dyn FnMut(f64),
 ) -> Result<Trajectory<2>, CliError> {
@@ -298,7 +301,7 @@ fn fmu_path(explicit: Option<&Path>, name: &str) -> PathBuf {
 }
 
 /// The plant `simulation.plant` names, at its initial state.
-pub fn build_plant(s: &Scenario) -> Result<Box<dyn Plant<2>>, CliError> {
+pub fn build_plant(s: &Scenario<2, TwoLink>) -> Result<Box<dyn Plant<2>>, CliError> {
     match s.file.simulation.plant {
         PlantKind::Analytic => s
             .analytic_plant()
@@ -321,7 +324,7 @@ pub fn build_plant(s: &Scenario) -> Result<Box<dyn Plant<2>>, CliError> {
 
 /// The controller implementation `simulation.controller` names, for sampled mode.
 pub fn build_controller(
-    s: &Scenario,
+    s: &Scenario<2, TwoLink>,
 ) -> Result<Box<dyn SampledController<2, TwoLinkArm>>, CliError> {
     match s.file.simulation.controller {
         ControllerKind::Native => {

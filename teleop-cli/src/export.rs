@@ -6,14 +6,15 @@ use crate::error::CliError;
 use modeldesc::variable::Start;
 use plant_fmu::Backend;
 use std::path::Path;
+use teleop_sim::family::{ThreeLink, TwoLink};
 use teleop_sim::plant::Side;
-use teleop_sim::scenario::{PlantKind, Scenario, ThreeLinkScenario};
+use teleop_sim::scenario::{PlantKind, Scenario};
 use teleop_ssp::{Parameter, ParameterValue};
 use teleop_system::system::{SiteParameters, SystemFmus, export};
 
 /// The site FMUs' start values for a scenario as SSP parameters (an Enumeration is set as
 /// its Integer value, as FMI 2.0 does).
-pub fn site_parameters(s: &Scenario) -> Result<SiteParameters, CliError> {
+pub fn site_parameters(s: &Scenario<2, TwoLink>) -> Result<SiteParameters, CliError> {
     let backend = match s.file.simulation.plant {
         PlantKind::Analytic => Backend::Analytic,
         PlantKind::Rapier => Backend::Rapier,
@@ -24,7 +25,7 @@ pub fn site_parameters(s: &Scenario) -> Result<SiteParameters, CliError> {
 
 /// [`site_parameters`] of a three-link scenario: the start values of the three-link site
 /// FMUs (`master_site_3link`, `slave_site_3link`, or the rapier ones).
-pub fn three_link_site_parameters(s: &ThreeLinkScenario) -> Result<SiteParameters, CliError> {
+pub fn three_link_site_parameters(s: &Scenario<3, ThreeLink>) -> Result<SiteParameters, CliError> {
     let backend = match s.file.simulation.plant {
         PlantKind::Analytic => Backend::Analytic,
         PlantKind::Rapier => Backend::Rapier,
@@ -58,7 +59,7 @@ fn as_parameters(
 }
 
 /// Writes the package of `s` to `out`, reading the FMUs from `fmu_dir`.
-pub fn export_ssp(s: &Scenario, fmu_dir: &Path, out: &Path) -> Result<(), CliError> {
+pub fn export_ssp(s: &Scenario<2, TwoLink>, fmu_dir: &Path, out: &Path) -> Result<(), CliError> {
     let sites = site_parameters(s)?;
     let fmus = SystemFmus::packaged(fmu_dir, s.file.simulation.plant);
     export(s, &sites, &fmus, out).map_err(|e| CliError::Export(e.to_string()))
@@ -68,7 +69,7 @@ pub fn export_ssp(s: &Scenario, fmu_dir: &Path, out: &Path) -> Result<(), CliErr
 /// `master_site_3link`, `slave_site_3link`, or `master_site_rapier_3link`,
 /// `slave_site_rapier_3link` for the rapier plant) read from `fmu_dir`.
 pub fn export_three_link_ssp(
-    s: &ThreeLinkScenario,
+    s: &Scenario<3, ThreeLink>,
     fmu_dir: &Path,
     out: &Path,
 ) -> Result<(), CliError> {

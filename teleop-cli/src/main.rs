@@ -27,9 +27,10 @@ mod sweep;
 
 use clap::{Parser, Subcommand};
 use error::CliError;
+use outputs::Loaded;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use teleop_sim::scenario::{AnyScenario, FilterFormName};
+use teleop_sim::scenario::FilterFormName;
 
 /// Simulate the disturbance-observer-based 4-channel bilateral teleoperation controller
 /// (two planar arms of two or three links, human hand, environment) from TOML scenario files.
@@ -320,7 +321,7 @@ fn execute(cli: Cli) -> Result<(), CliError> {
             let bar = progress::simulated_time(duration, any.name());
             let mut arms_line = String::new();
             let mut files = match &any {
-                AnyScenario::TwoLink(s) => {
+                Loaded::TwoLink(s) => {
                     let summary = outputs::run_to_dir_then(s, &out, &bar, |traj| {
                         arms_line = arms.write(&out, || outputs::animation_scene(s, traj))?;
                         Ok(())
@@ -328,13 +329,13 @@ fn execute(cli: Cli) -> Result<(), CliError> {
                     print!("{}", report::run_table(&summary));
                     outputs::files_written(s)
                 }
-                AnyScenario::ThreeLink(s) => {
+                Loaded::ThreeLink(s) => {
                     let summary = outputs::run_three_link_to_dir_then(s, &out, &bar, |traj| {
                         arms_line = arms.write(&out, || outputs::animation_scene_three(s, traj))?;
                         Ok(())
                     })?;
                     print!("{}", report::run_table(&summary));
-                    outputs::files_written_three_link(s)
+                    outputs::files_written(s)
                 }
             };
             print!("{arms_line}");
@@ -364,8 +365,8 @@ fn execute(cli: Cli) -> Result<(), CliError> {
             let path =
                 scenario.unwrap_or_else(|| paper::default_scenarios_dir().join("paper.toml"));
             let base = match outputs::load_any(&path)? {
-                AnyScenario::TwoLink(s) => *s,
-                AnyScenario::ThreeLink(_) => {
+                Loaded::TwoLink(s) => *s,
+                Loaded::ThreeLink(_) => {
                     return Err(CliError::Scenario(stability::three_link_refusal(&path)));
                 }
             };
@@ -412,7 +413,7 @@ fn execute(cli: Cli) -> Result<(), CliError> {
                 CliError::Scenario(format!("{}: {e}", scenario.display()))
             };
             match outputs::load_any(&scenario)? {
-                AnyScenario::TwoLink(s) => {
+                Loaded::TwoLink(s) => {
                     let mut file = s.file;
                     let ids = teleop_system::system::site_fmus(file.simulation.plant);
                     fmus(
@@ -427,7 +428,7 @@ fn execute(cli: Cli) -> Result<(), CliError> {
                     let files = outputs::files_written(&s);
                     println!("wrote {} in {}", files.join(", "), out.display());
                 }
-                AnyScenario::ThreeLink(s) => {
+                Loaded::ThreeLink(s) => {
                     let mut file = s.file;
                     let ids = teleop_system::system::site_fmus_3link(file.simulation.plant);
                     fmus(
@@ -439,7 +440,7 @@ fn execute(cli: Cli) -> Result<(), CliError> {
                     let bar = progress::simulated_time(s.settings.duration, &s.file.name);
                     let summary = outputs::run_three_link_to_dir_then(&s, &out, &bar, |_| Ok(()))?;
                     print!("{}", report::run_table(&summary));
-                    let files = outputs::files_written_three_link(&s);
+                    let files = outputs::files_written(&s);
                     println!("wrote {} in {}", files.join(", "), out.display());
                 }
             }
@@ -451,8 +452,8 @@ fn execute(cli: Cli) -> Result<(), CliError> {
         } => {
             let dir = fmu_dir.unwrap_or_else(default_fmu_dir);
             match outputs::load_any(&scenario)? {
-                AnyScenario::TwoLink(s) => export::export_ssp(&s, &dir, &out)?,
-                AnyScenario::ThreeLink(s) => export::export_three_link_ssp(&s, &dir, &out)?,
+                Loaded::TwoLink(s) => export::export_ssp(&s, &dir, &out)?,
+                Loaded::ThreeLink(s) => export::export_three_link_ssp(&s, &dir, &out)?,
             }
             println!("wrote {}", out.display());
         }

@@ -16,8 +16,9 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 use teleop_core::TheoremReport;
 use teleop_sim::closed_loop::Trajectory;
+use teleop_sim::family::{ArmFamily, ThreeLink, TwoLink};
 use teleop_sim::record::{write_csv, write_csv_n};
-use teleop_sim::scenario::{AnyScenario, Scenario, ThreeLinkScenario};
+use teleop_sim::scenario::{Scenario, ScenarioVisitor};
 use teleop_sim::summary::{RunIdentity, Summary};
 
 /// The files a successful run writes into its directory.
@@ -43,16 +44,9 @@ pub fn has_wall<const N: usize>(environment: &teleop_sim::interaction::Environme
 }
 
 /// The files a successful run of `scenario` writes.
-pub fn files_written(scenario: &Scenario) -> Vec<&'static str> {
-    let mut f = RUN_FILES.to_vec();
-    if has_wall(&scenario.plant.environment) {
-        f.push(CONTACT_FILE);
-    }
-    f
-}
-
-/// The files a successful run of a three-link `scenario` writes.
-pub fn files_written_three_link(scenario: &ThreeLinkScenario) -> Vec<&'static str> {
+pub fn files_written<const N: usize, F: ArmFamily<N>>(
+    scenario: &Scenario<N, F>,
+) -> Vec<&'static str> {
     let mut f = RUN_FILES.to_vec();
     if has_wall(&scenario.plant.environment) {
         f.push(CONTACT_FILE);
@@ -61,28 +55,66 @@ pub fn files_written_three_link(scenario: &ThreeLinkScenario) -> Vec<&'static st
 }
 
 /// Loads a two-link scenario file, mapping the loader's message (which names the file and the
-/// offending key or field) to [`CliError::Scenario`]; a three-link file is an error naming
-/// the command's limit.
-pub fn load(path: &Path) -> Result<Scenario, CliError> {
-    match load_any(path)? {
-        AnyScenario::TwoLink(s) => Ok(*s),
-        AnyScenario::ThreeLink(_) => Err(CliError::Scenario(format!(
-            "{}: this command is two-link only; `teleop run` runs \
-             three-link scenarios",
-            path.display()
-        ))),
+/// offending key or field) to [`CliError::Scenario`]; a file of another family is an error
+/// naming the family this command needs.
+pub fn load(path: &Path) -> Result<Scenario<2, TwoLink>, CliError> {
+    Scenario::<2, TwoLink>::load(path).map_err(CliError::Scenario)
+}
+
+/// A scenario of a family the commands that are not generic yet run.
+pub enum Loaded {
+    /// The paper's two-link arms.
+    TwoLink(Box<Scenario<2, TwoLink>>),
+    /// Arms of three links.
+    ThreeLink(Box<Scenario<3, ThreeLink>>),
+}
+
+impl Loaded {
+    /// The scenario's name.
+    pub fn name(&self) -> &str {
+        match self {
+            Self::TwoLink(s) => &s.file.name,
+            Self::ThreeLink(s) => &s.file.name,
+        }
+    }
+
+    /// The loop settings.
+    pub fn settings(&self) -> &teleop_sim::closed_loop::LoopSettings {
+        match self {
+            Self::TwoLink(s) => &s.settings,
+            Self::ThreeLink(s) => &s.settings,
+        }
     }
 }
 
-/// Loads a scenario file of either arm family.
-pub fn load_any(path: &Path) -> Result<AnyScenario, CliError> {
-    AnyScenario::load(path).map_err(CliError::Scenario)
+/// The registry's dispatch into [`Loaded`].
+struct Load;
+
+impl ScenarioVisitor for Load {
+    type Output = Result<Loaded, String>;
+    fn visit<const N: usize, F: ArmFamily<N>>(self, s: Scenario<N, F>) -> Self::Output {
+        let any: Box<dyn std::any::Any> = Box::new(s);
+        match any.downcast::<Scenario<2, TwoLink>>() {
+            Ok(s) => Ok(Loaded::TwoLink(s)),
+            Err(any) => any
+                .downcast::<Scenario<3, ThreeLink>>()
+                .map(Loaded::ThreeLink)
+                .map_err(|_| format!("the {} family runs in no command yet", F::NAME)),
+        }
+    }
+}
+
+/// Loads a scenario file of any arm family.
+pub fn load_any(path: &Path) -> Result<Loaded, CliError> {
+    teleop_sim::scenario::load(path, Load)
+        .and_then(|r| r.map_err(|e| format!("{}: {e}", path.display())))
+        .map_err(CliError::Scenario)
 }
 
 /// [`run_to_dir_then`] for a three-link scenario: the same files (the CSV with the
 /// three-link FMU's 47 columns, one figure panel per axis of `(x, y, φ)`).
 pub fn run_three_link_to_dir_then(
-    scenario: &ThreeLinkScenario,
+    scenario: &Scenario<3, ThreeLink>,
     dir: &Path,
     bar: &ProgressBar,
     more: impl FnOnce(&Trajectory<3>) -> Result<(), CliError>,
@@ -100,7 +132,7 @@ pub fn run_three_link_to_dir_then(
     };
     bar.finish();
     let report = TheoremReport::new(&scenario.controller.gains);
-    let id = RunIdentity::of_three_link(scenario);
+    let id = RunIdentity::of(scenario);
     let summary = Summary::from_run(&traj, &id, &report, wall)?;
     std::fs::create_dir_all(dir).map_err(CliError::io(dir))?;
     let csv = dir.join("trajectory.csv");
@@ -120,7 +152,7 @@ pub fn run_three_link_to_dir_then(
 /// A run that stops early (divergence, singular pose) writes nothing: the simulation returns
 /// no partial trajectory, so the error (time and signal) is the whole result.
 pub fn run_to_dir(
-    scenario: &Scenario,
+    scenario: &Scenario<2, TwoLink>,
     dir: &Path,
     bar: &ProgressBar,
 ) -> Result<Summary<2>, CliError> {
@@ -130,7 +162,7 @@ pub fn run_to_dir(
 /// [`run_to_dir`], then `more` with the trajectory (e.g. the animation) once the files are
 /// written.
 pub fn run_to_dir_then(
-    scenario: &Scenario,
+    scenario: &Scenario<2, TwoLink>,
     dir: &Path,
     bar: &ProgressBar,
     more: impl FnOnce(&Trajectory<2>) -> Result<(), CliError>,
@@ -171,7 +203,10 @@ pub const STILL_FILE: &str = "arms.png";
 /// spring from its rest point (and the operator's exogenous force when the scenario has one);
 /// on the slave the force the environment exerts, `−fe`, with the environment's spring anchor
 /// or wall.
-pub fn animation_scene(scenario: &Scenario, traj: &Trajectory<2>) -> Result<Scene, CliError> {
+pub fn animation_scene(
+    scenario: &Scenario<2, TwoLink>,
+    traj: &Trajectory<2>,
+) -> Result<Scene, CliError> {
     let p = &scenario.plant;
     scene_of(
         &scenario.file.name,
@@ -187,7 +222,7 @@ pub fn animation_scene(scenario: &Scenario, traj: &Trajectory<2>) -> Result<Scen
 
 /// [`animation_scene`] of a three-link scenario's run (the forces drawn on `x, y`).
 pub fn animation_scene_three(
-    scenario: &ThreeLinkScenario,
+    scenario: &Scenario<3, ThreeLink>,
     traj: &Trajectory<3>,
 ) -> Result<Scene, CliError> {
     let p = &scenario.plant;
@@ -402,11 +437,11 @@ mod tests {
     use super::*;
     use teleop_sim::scenario::Scenario;
 
-    fn short(text: &str, duration: &str) -> Scenario {
+    fn short(text: &str, duration: &str) -> Scenario<2, TwoLink> {
         let text = text
             .replacen("duration = 10.0", &format!("duration = {duration}"), 1)
             .replacen("settle_time = 5.0", "settle_time = 0.01", 1);
-        Scenario::parse(&text).unwrap()
+        Scenario::<2, TwoLink>::parse(&text).unwrap()
     }
 
     #[test]

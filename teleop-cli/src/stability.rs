@@ -48,6 +48,7 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use teleop_sim::closed_loop::{SimError, Trajectory};
 use teleop_sim::cosim::Coupling;
+use teleop_sim::family::TwoLink;
 use teleop_sim::plant::PlantError;
 use teleop_sim::scenario::{
     ControllerKind, FilterFormName, FiltersSection, ModeName, PlantKind, Scenario, ScenarioFile,
@@ -206,7 +207,10 @@ fn coupling_description(coupling: Coupling) -> String {
 
 /// One run of `s` in the co-simulation master with `coupling` over the native controller and
 /// the analytic sites (module docs): [`teleop_system::system::run_system`] with every part native.
-pub fn simulate_coupled(s: &Scenario, coupling: Coupling) -> Result<Trajectory<2>, SimError> {
+pub fn simulate_coupled(
+    s: &Scenario<2, TwoLink>,
+    coupling: Coupling,
+) -> Result<Trajectory<2>, SimError> {
     use teleop_system::system::{SystemError, SystemParts, run_system};
     let native = SystemParts {
         controller: None,
@@ -247,7 +251,7 @@ pub fn variant(
     cutoff: Option<f64>,
     form: Option<FilterFormName>,
     duration: f64,
-) -> Result<Scenario, CliError> {
+) -> Result<Scenario<2, TwoLink>, CliError> {
     let mut f = base.clone();
     f.simulation.mode = ModeName::Sampled;
     f.simulation.controller_period = period;
@@ -788,7 +792,7 @@ pub fn three_link_refusal(path: &Path) -> String {
 
 /// Runs the map and writes `stability.csv`, `stability.md` and `stability.png` into `out`.
 pub fn run(
-    base: &Scenario,
+    base: &Scenario<2, TwoLink>,
     settings: &MapSettings,
     out: &Path,
 ) -> Result<(Vec<Cell>, String), CliError> {
@@ -840,8 +844,9 @@ mod tests {
         assert_eq!(output_interval(2e-3), 2e-3);
     }
 
-    fn paper() -> Scenario {
-        Scenario::load(&crate::paper::default_scenarios_dir().join("paper.toml")).unwrap()
+    fn paper() -> Scenario<2, TwoLink> {
+        Scenario::<2, TwoLink>::load(&crate::paper::default_scenarios_dir().join("paper.toml"))
+            .unwrap()
     }
 
     #[test]

@@ -32,6 +32,7 @@ use teleop_core::{
     ControllerConfig, ControllerState, DobController, FilterCutoffs, Gains, Measurement, Switches,
     TwoLinkArm, TwoLinkParams,
 };
+use teleop_sim::family::TwoLink;
 
 /// A raw instance: the library, the callbacks and the sink stay alive with it.
 struct Raw {
@@ -298,11 +299,12 @@ fn benches(c: &mut Criterion) {
     // The rapier slave in contact: the rigid wall of scenarios/contact-rigid.toml (0.1 m to
     // the right of the tip) with gravity 0, pushed by f = (30, 0) N: after 0.5 s the tip rests
     // against the wall, and the command holds it there (checked before and after).
-    let contact = teleop_sim::scenario::Scenario::load(std::path::Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../scenarios/contact-rigid.toml"
-    )))
-    .expect("the contact scenario");
+    let contact =
+        teleop_sim::scenario::Scenario::<2, TwoLink>::load(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../scenarios/contact-rigid.toml"
+        )))
+        .expect("the contact scenario");
     let mut starts = plant_fmu::start_values(
         &contact,
         teleop_sim::plant::Side::Slave,

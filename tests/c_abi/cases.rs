@@ -9,7 +9,7 @@ use teleop_sim::analytic_site::AnalyticSite;
 use teleop_sim::family::{ThreeLink, TwoLink};
 use teleop_sim::interaction::{Environment, Wall};
 use teleop_sim::plant::Side;
-use teleop_sim::scenario::{Scenario, ThreeLinkScenario};
+use teleop_sim::scenario::Scenario;
 use teleop_sim::site::{Site, SiteInteraction, SiteSpec};
 
 /// Two links, analytic: the start values, which are the paper scenario's site.
@@ -84,7 +84,7 @@ pub fn rapier_two_link(side: Side) -> Case<RapierSite<2, TwoLink>> {
         env!("CARGO_MANIFEST_DIR"),
         "/../scenarios/contact-rigid.toml"
     );
-    let s = Scenario::load(std::path::Path::new(path)).unwrap();
+    let s = Scenario::<2, TwoLink>::load(std::path::Path::new(path)).unwrap();
     Case {
         what: "contact-rigid",
         starts: plant_fmu::start_values(&s, side, plant_fmu::Backend::Rapier).unwrap(),
@@ -120,7 +120,7 @@ pub fn rapier_three_link(side: Side) -> Case<RapierSite<3, ThreeLink>> {
             ("plant = \"analytic\"", "plant = \"rapier\""),
         ],
     );
-    let native = |s: &ThreeLinkScenario, side| {
+    let native = |s: &Scenario<3, ThreeLink>, side| {
         RapierSite::<3, ThreeLink>::new(
             &SiteSpec::of(&s.plant, side),
             plant_rapier::RapierSettings::from(&s.file.rapier),
@@ -129,7 +129,7 @@ pub fn rapier_three_link(side: Side) -> Case<RapierSite<3, ThreeLink>> {
         .unwrap()
     };
     // The slave's initial tip, from the spring-damper scenario's own site.
-    let free = ThreeLinkScenario::parse(&rapier).unwrap();
+    let free = Scenario::<3, ThreeLink>::parse(&rapier).unwrap();
     let x0 = native(&free, Side::Slave).sensors().x;
     let wall = format!(
         "kind = \"rigid_wall\"\npoint = [{}, {}]\nnormal = [-1.0, 0.0]",
@@ -145,7 +145,7 @@ pub fn rapier_three_link(side: Side) -> Case<RapierSite<3, ThreeLink>> {
             &wall,
         )],
     );
-    let s = ThreeLinkScenario::parse(&contact).unwrap();
+    let s = Scenario::<3, ThreeLink>::parse(&contact).unwrap();
     Case {
         what: "three-link rigid wall",
         starts: plant_fmu::three_link::scenario_start_values(&s, side, plant_fmu::Backend::Rapier)

@@ -5,7 +5,7 @@ use crate::driver::{Target, Verdict};
 use fmi_fuzz::rng::Rng;
 use teleop_sim::closed_loop::Mode;
 use teleop_sim::grid::run_size;
-use teleop_sim::scenario::AnyScenario;
+use teleop_sim::scenario::{Check, parse};
 
 /// The shipped scenarios, mutated as TOML.
 pub struct Scenarios(TomlSeeds);
@@ -42,10 +42,9 @@ impl Target for Scenarios {
             Ok(t) => t,
             Err(refused) => return refused,
         };
-        match AnyScenario::parse(text) {
+        match parse(text, Check) {
             Err(e) => Verdict::Refused(e),
-            Ok(s) => {
-                let g = s.settings();
+            Ok(g) => {
                 let period = (g.mode == Mode::Sampled).then_some(g.controller_period);
                 match run_size(g.duration, g.step, g.output_interval, period) {
                     Ok(_) => Verdict::Accepted,

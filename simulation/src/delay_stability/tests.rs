@@ -1,5 +1,6 @@
 use super::*;
 use crate::closed_loop::{NativeSampled, run_sampled};
+use crate::family::TwoLink;
 use crate::interaction::Environment;
 use crate::run::{native_controller, nominal_models};
 use crate::scenario::Scenario;
@@ -9,7 +10,7 @@ const PAPER: &str = include_str!("../../../scenarios/paper.toml");
 
 /// The paper scenario in sampled mode as the project runs it: 1 kHz, the W-method at 1 ms,
 /// 20 Hz digital filters.
-fn paper_sampled(duration: f64) -> Scenario {
+fn paper_sampled(duration: f64) -> Scenario<2, TwoLink> {
     let text = PAPER
         .replace("mode = \"continuous\"", "mode = \"sampled\"")
         .replace("duration = 10.0", &format!("duration = {duration}"))
@@ -19,12 +20,12 @@ fn paper_sampled(duration: f64) -> Scenario {
             "[controller.filters]",
             "[controller.filters]\nacceleration_hz = 20.0\nforce_hz = 20.0\n",
         );
-    Scenario::parse(&text).unwrap()
+    Scenario::<2, TwoLink>::parse(&text).unwrap()
 }
 
 /// The paper's loop and its operating point, from the rest of a 10 s sampled run.
 fn paper_point() -> (
-    Scenario,
+    Scenario<2, TwoLink>,
     DelayLoop<2, crate::family::TwoLink, teleop_core::TwoLinkArm>,
     OperatingPoint<2>,
 ) {

@@ -177,7 +177,8 @@ pub struct UnknownFamily {
     pub name: String,
 }
 
-/// The registry: each family once, with its number of joints. [`visit`] and [`NAMES`] are
+/// The registry: each family once, with its number of joints. [`visit`], [`NAMES`] and
+/// [`JOINTS`] are
 /// made from this list and nothing else lists the families.
 macro_rules! families {
     ($($n:literal => $family:ty),* $(,)?) => {
@@ -193,6 +194,9 @@ macro_rules! families {
 
         /// Every family's name, in registration order.
         pub const NAMES: &[&str] = &[$(<$family as ArmFamily<$n>>::NAME),*];
+
+        /// Every family's number of joints, in the order of [`NAMES`].
+        pub const JOINTS: &[usize] = &[$($n),*];
     };
 }
 

@@ -15,7 +15,7 @@ const PAPER: &str = include_str!("../../../scenarios/paper.toml");
 
 /// The paper scenario, shortened to `duration`, sampled at 1 kHz (plant step 0.1 ms) with
 /// 20 Hz filters of `form` when `sampled`.
-fn paper(duration: f64, sampled: Option<&str>) -> Scenario {
+fn paper(duration: f64, sampled: Option<&str>) -> Scenario<2, TwoLink> {
     let mut text = PAPER.replace("duration = 10.0", &format!("duration = {duration}"));
     if let Some(form) = sampled {
         text = text.replace("mode = \"continuous\"", "mode = \"sampled\"").replace(
@@ -23,10 +23,10 @@ fn paper(duration: f64, sampled: Option<&str>) -> Scenario {
             &format!("[controller.filters]\nacceleration_hz = 20.0\nforce_hz = 20.0\nform = \"{form}\"\n"),
         );
     }
-    Scenario::parse(&text).unwrap()
+    Scenario::<2, TwoLink>::parse(&text).unwrap()
 }
 
-fn networked(s: &Scenario, spec: NetworkSpec) -> NetworkedController<2, TwoLinkArm> {
+fn networked(s: &Scenario<2, TwoLink>, spec: NetworkSpec) -> NetworkedController<2, TwoLinkArm> {
     let (master, slave) = split(s.controller).unwrap();
     NetworkedController::new(master, slave, spec, s.settings.controller_period).unwrap()
 }

@@ -1,8 +1,8 @@
-//! The scenario file's format: the two-link sections.
+//! The scenario file's format: its sections and keys, parsed strictly (an unknown key is an
+//! error naming it). Values are checked when the run is built ([`super::build`]).
 
 use super::*;
-use crate::interaction::{ForceProfile, Xy};
-use nalgebra::Matrix2;
+use crate::interaction::{ForceProfile, RotationalImpedance, Xy};
 use serde::{Deserialize, Serialize};
 use teleop_core::TwoLinkParams;
 
@@ -37,39 +37,93 @@ pub struct ScenarioFile {
     pub rapier: RapierSection,
 }
 /// `[master]` / `[slave]`.
+///
+/// The arm is `[master.arm]`, a list of links from the base (the general form, any number of
+/// joints); `[master.true]` with `m1, m2, l1, l2` is its two-link spelling (point masses at
+/// the link ends). The number of links chooses the arm family
+/// ([`ScenarioFile::family`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ArmSection {
-    /// True (physical) parameters.
-    #[serde(rename = "true")]
-    pub true_params: TwoLinkParams,
-    /// Nominal parameters the controller uses (the paper's hatted values).
-    pub nominal: TwoLinkParams,
-    /// Initial joint angles (degrees); the arm starts at rest.
-    pub initial_q_deg: Xy,
+    /// The true (physical) links.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub arm: Option<LinksSection>,
+    /// The true arm in the two-link spelling (`m1, m2, l1, l2`).
+    #[serde(rename = "true", default, skip_serializing_if = "Option::is_none")]
+    pub true_params: Option<TwoLinkParams>,
+    /// The nominal arm the controller uses (the paper's hatted values), in either spelling.
+    pub nominal: NominalSection,
+    /// Initial joint angles (degrees), one per joint; the arm starts at rest.
+    pub initial_q_deg: Vec<f64>,
     /// Extra point mass at the end effector unknown to the controller (kg).
     #[serde(default)]
     pub payload: f64,
     /// Joint friction.
     pub friction: FrictionSection,
-    /// Constant unmeasured Cartesian force on the end effector (N).
-    #[serde(default)]
-    pub constant_disturbance: Xy,
+    /// Constant unmeasured task-space force on the end effector, one entry per task
+    /// coordinate (N; N·m on an angle); zero if omitted.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub constant_disturbance: Option<Vec<f64>>,
 }
 
-/// `[master.friction]`: Stribeck coefficients per joint.
+/// One link of `[master.arm]` / `[master.nominal]` (the FMUs'
+/// `master.nominal.link[i].mass|length|com|inertia`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkSection {
+    /// Mass (kg).
+    pub mass: f64,
+    /// Length from this joint to the next (or the tip) (m).
+    pub length: f64,
+    /// Centre of mass from this joint, along the link (m).
+    pub com: f64,
+    /// Inertia about the centre of mass (kg·m²).
+    pub inertia: f64,
+}
+
+/// `[master.arm]`: the links from the base.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinksSection {
+    /// The links, base first.
+    pub links: Vec<LinkSection>,
+}
+
+/// `[master.nominal]`: `links = [...]` (the general form) or `m1, m2, l1, l2` (the two-link
+/// spelling); one of the two.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct NominalSection {
+    /// The links, base first.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub links: Option<Vec<LinkSection>>,
+    /// Link-1 point mass (kg), two-link spelling.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub m1: Option<f64>,
+    /// Link-2 point mass (kg).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub m2: Option<f64>,
+    /// Link-1 length (m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub l1: Option<f64>,
+    /// Link-2 length (m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub l2: Option<f64>,
+}
+
+/// `[master.friction]`: Stribeck coefficients, one per joint.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FrictionSection {
     /// Coulomb `Fc` per joint (N·m).
-    pub coulomb: Xy,
+    pub coulomb: Vec<f64>,
     /// Static `Fs` per joint (N·m).
     #[serde(rename = "static")]
-    pub static_: Xy,
+    pub static_: Vec<f64>,
     /// Viscous `Fv` per joint (N·m·s/rad).
-    pub viscous: Xy,
+    pub viscous: Vec<f64>,
     /// Stribeck velocity `vs` per joint (rad/s).
-    pub stribeck_velocity: Xy,
+    pub stribeck_velocity: Vec<f64>,
     /// `tanh(qd/ε)` regularisation of `sgn` (rad/s); 0 = exact sign.
     pub epsilon: f64,
 }
@@ -103,18 +157,46 @@ impl Default for RestPosition {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct HandSection {
-    /// `mh` (kg).
+    /// `mh` (kg), on `x, y`.
     pub mass: f64,
     /// `bh` (N·s/m).
     pub damping: f64,
     /// `kh` (N/m).
     pub stiffness: f64,
-    /// Spring rest position.
+    /// The rotational spring–damper on the angle coordinate (`φ`); required by arms that
+    /// have one, refused by arms that have none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rotation: Option<RotationSection>,
+    /// Spring rest position `(x, y)`; a rest angle is the initial `φ`.
     #[serde(default)]
     pub rest: RestPosition,
-    /// Operator force `fh*(t)`.
+    /// Operator force `fh*(t)` on `x, y`.
     #[serde(default)]
     pub exogenous: ForceProfile,
+}
+
+/// `rotation = { inertia, damping, stiffness }` of the hand or the spring–damper environment:
+/// the rotational impedance on `φ` (kg·m², N·m·s/rad, N·m/rad; `inertia` optional, 0).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RotationSection {
+    /// `Jφ` (kg·m²), 0 when omitted.
+    #[serde(default)]
+    pub inertia: f64,
+    /// `bφ` (N·m·s/rad).
+    pub damping: f64,
+    /// `kφ` (N·m/rad).
+    pub stiffness: f64,
+}
+
+impl From<RotationSection> for RotationalImpedance {
+    fn from(r: RotationSection) -> Self {
+        Self {
+            inertia: r.inertia,
+            damping: r.damping,
+            stiffness: r.stiffness,
+        }
+    }
 }
 
 /// `[environment]`.
@@ -129,7 +211,10 @@ pub enum EnvironmentSection {
         damping: f64,
         /// `ke` (N/m).
         stiffness: f64,
-        /// Spring rest position.
+        /// The rotational spring–damper on the angle coordinate (as `hand.rotation`).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        rotation: Option<RotationSection>,
+        /// Spring rest position `(x, y)`; a rest angle is the initial `φ`.
         #[serde(default)]
         rest: RestPosition,
         /// `fe*(t)`.
@@ -158,24 +243,14 @@ pub enum EnvironmentSection {
     Free,
 }
 
-/// A gain matrix: `[a, b]` for `diag(a, b)` or `[[a, b], [c, d]]` row by row.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// A gain of `N` axes: `[a, b, …]` for a diagonal matrix or `[[…], […], …]` row by row.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
-pub enum GainMatrix {
+pub enum GainList {
     /// Diagonal entries.
-    Diagonal(Xy),
+    Diagonal(Vec<f64>),
     /// Full matrix, rows.
-    Full([Xy; 2]),
-}
-
-impl GainMatrix {
-    /// The matrix.
-    pub fn matrix(&self) -> Matrix2<f64> {
-        match self {
-            Self::Diagonal(d) => Matrix2::new(d[0], 0.0, 0.0, d[1]),
-            Self::Full(r) => Matrix2::new(r[0][0], r[0][1], r[1][0], r[1][1]),
-        }
-    }
+    Full(Vec<Vec<f64>>),
 }
 
 /// `[controller.gains]`.
@@ -183,21 +258,21 @@ impl GainMatrix {
 #[serde(deny_unknown_fields)]
 pub struct GainsSection {
     /// `Kmv` (1/s).
-    pub kmv: GainMatrix,
+    pub kmv: GainList,
     /// `Kmp` (1/s²).
-    pub kmp: GainMatrix,
+    pub kmp: GainList,
     /// `Ksv` (1/s).
-    pub ksv: GainMatrix,
+    pub ksv: GainList,
     /// `Ksp` (1/s²).
-    pub ksp: GainMatrix,
+    pub ksp: GainList,
     /// `Cmf` (1/kg).
-    pub cmf: GainMatrix,
+    pub cmf: GainList,
     /// `Csf` (1/kg).
-    pub csf: GainMatrix,
+    pub csf: GainList,
     /// `Lm` (1/s).
-    pub lm: GainMatrix,
+    pub lm: GainList,
     /// `Ls` (1/s).
-    pub ls: GainMatrix,
+    pub ls: GainList,
 }
 
 /// `[controller.filters]`: cutoffs (Hz); omit a key to leave that signal unfiltered.

@@ -1,31 +1,42 @@
 //! Scenario files (TOML): every parameter of a run, named, with unknown keys rejected.
 //!
-//! See `scenarios/paper.toml` for a complete, commented example. Parsing is strict: an unknown
-//! key is an error naming the key, and [`ScenarioFile::build`] rejects invalid values naming
-//! the field (negative mass, a gain matrix that is not positive definite, a singular initial
-//! pose, a step that does not divide the period, …).
+//! One schema for every arm family: `[master.arm]` lists the links from the base (the
+//! general form, any number of joints) and `[master.true]` with `m1, m2, l1, l2` is its
+//! two-link spelling; per-joint values are lists, each gain a list (diagonal) or a matrix;
+//! an arm whose tip has an angle coordinate (`φ`) adds the rotational impedances
+//! `hand.rotation` and `environment.rotation`. The number of links chooses the family
+//! ([`ScenarioFile::family`]); [`load`] and [`parse`] run a [`ScenarioVisitor`] with the
+//! validated [`Scenario<N, F>`] of that family.
+//!
+//! See `scenarios/paper.toml` and `scenarios/three-link.toml` for complete, commented
+//! examples. Parsing is strict: an unknown key is an error naming the key, and
+//! [`ScenarioFile::build`] rejects invalid values naming the field (negative mass, a gain
+//! matrix that is not positive definite, a singular initial pose, a step that does not divide
+//! the period, …).
+//!
+//! The modules: [`file`](self) the format (sections and keys), `simulation` the
+//! `[simulation]` section and its checks, `validate` the checks of single values, `build`
+//! from a file to a run, `loop_inertia` the continuous loop's acceleration matrix.
 
 mod build;
 mod file;
-mod link_file;
 mod loop_inertia;
 mod simulation;
 #[cfg(test)]
 mod tests;
 mod validate;
 
+pub use crate::plant::PlantKind;
 pub use file::*;
-pub use link_file::*;
 pub use loop_inertia::{loop_inertia, loop_inertia_margin};
 pub use simulation::*;
 
 use crate::analytic_plant::AnalyticPlant;
 use crate::closed_loop::LoopSettings;
 use crate::cosim::Coupling;
-use crate::family::{ThreeLink, TwoLink};
-pub use crate::plant::PlantKind;
+use crate::family::ArmFamily;
 use crate::plant::PlantSpec;
-use teleop_core::{ControllerConfig, PlanarArm, PlanarLink, TwoLinkArm};
+use teleop_core::ControllerConfig;
 
 /// A field that failed validation, with the reason.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -44,30 +55,55 @@ pub(crate) fn bad(field: impl Into<String>, message: impl Into<String>) -> Scena
     }
 }
 
-/// A validated scenario, ready to run.
+/// A validated scenario of arm family `F` (`N` joints per arm), ready to run.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Scenario {
+pub struct Scenario<const N: usize, F: ArmFamily<N>> {
     /// The file it came from (for reports).
     pub file: ScenarioFile,
     /// Plant specification.
-    pub plant: PlantSpec<2, TwoLink>,
+    pub plant: PlantSpec<N, F>,
     /// Controller configuration with the nominal models.
-    pub controller: ControllerConfig<2, TwoLinkArm, TwoLinkArm>,
+    pub controller: ControllerConfig<N, F::Arm, F::Arm>,
     /// Loop settings.
     pub settings: LoopSettings,
 }
 
-impl Scenario {
-    /// Reads and validates a scenario file.
+/// Code run with a scenario of the family its file names ([`load`], [`parse`],
+/// [`ScenarioFile::visit`]).
+pub trait ScenarioVisitor {
+    /// What the code returns.
+    type Output;
+    /// Runs the code with `scenario`.
+    fn visit<const N: usize, F: ArmFamily<N>>(self, scenario: Scenario<N, F>) -> Self::Output;
+}
+
+/// Parses scenario text into its file (unknown keys named).
+pub fn parse_file(text: &str) -> Result<ScenarioFile, String> {
+    toml::from_str(text).map_err(|e| e.to_string())
+}
+
+/// Parses and validates scenario text of any family, then runs `v` with it.
+pub fn parse<V: ScenarioVisitor>(text: &str, v: V) -> Result<V::Output, String> {
+    parse_file(text)?.visit(v).map_err(|e| e.to_string())
+}
+
+/// Reads and validates a scenario file of any family, then runs `v` with it; errors name
+/// the file.
+pub fn load<V: ScenarioVisitor>(path: &std::path::Path, v: V) -> Result<V::Output, String> {
+    let text = crate::text_file::read(path)?;
+    parse(&text, v).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+impl<const N: usize, F: ArmFamily<N>> Scenario<N, F> {
+    /// Reads and validates a scenario file of family `F`.
     pub fn load(path: &std::path::Path) -> Result<Self, String> {
         let text = crate::text_file::read(path)?;
         Self::parse(&text).map_err(|e| format!("{}: {e}", path.display()))
     }
 
-    /// Parses and validates scenario text.
+    /// Parses and validates scenario text of family `F`.
     pub fn parse(text: &str) -> Result<Self, String> {
-        let file: ScenarioFile = toml::from_str(text).map_err(|e| e.to_string())?;
-        file.build().map_err(|e| e.to_string())
+        parse_file(text)?.build().map_err(|e| e.to_string())
     }
 
     /// How the controller and the sites exchange values: `simulation.coupling`, by default
@@ -78,88 +114,7 @@ impl Scenario {
 
     /// The analytic plant of this scenario at its initial state, with the scenario's
     /// integrator.
-    pub fn analytic_plant(&self) -> Result<AnalyticPlant<2, TwoLink>, crate::plant::PlantError> {
-        AnalyticPlant::new(&self.plant).map(|p| p.with_integrator(self.settings.integrator))
-    }
-}
-/// The three-link arms' links.
-pub type Links3 = [PlanarLink; THREE];
-
-/// A validated three-link scenario, ready to run.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ThreeLinkScenario {
-    /// The file it came from.
-    pub file: LinkScenarioFile,
-    /// Plant specification.
-    pub plant: PlantSpec<THREE, ThreeLink>,
-    /// Controller configuration with the nominal models.
-    pub controller: ControllerConfig<THREE, PlanarArm<THREE>, PlanarArm<THREE>>,
-    /// Loop settings.
-    pub settings: LoopSettings,
-}
-
-/// A scenario of either arm family: the two-link file (`[master.true]`) or a link list
-/// (`[master.arm]`).
-#[derive(Debug, Clone, PartialEq)]
-pub enum AnyScenario {
-    /// The paper's two-link arms.
-    TwoLink(Box<Scenario>),
-    /// Arms of three links.
-    ThreeLink(Box<ThreeLinkScenario>),
-}
-
-impl AnyScenario {
-    /// Reads and validates a scenario file of either family.
-    pub fn load(path: &std::path::Path) -> Result<Self, String> {
-        let text = crate::text_file::read(path)?;
-        Self::parse(&text).map_err(|e| format!("{}: {e}", path.display()))
-    }
-
-    /// Parses scenario text: a `[master.arm]` table makes it a three-link scenario.
-    pub fn parse(text: &str) -> Result<Self, String> {
-        let value: toml::Table = toml::from_str(text).map_err(|e| e.to_string())?;
-        let links = value.get("master").and_then(|m| m.get("arm")).is_some();
-        if links {
-            ThreeLinkScenario::parse(text).map(|s| Self::ThreeLink(Box::new(s)))
-        } else {
-            Scenario::parse(text).map(|s| Self::TwoLink(Box::new(s)))
-        }
-    }
-
-    /// The scenario's name.
-    pub fn name(&self) -> &str {
-        match self {
-            Self::TwoLink(s) => &s.file.name,
-            Self::ThreeLink(s) => &s.file.name,
-        }
-    }
-
-    /// The loop settings.
-    pub fn settings(&self) -> &LoopSettings {
-        match self {
-            Self::TwoLink(s) => &s.settings,
-            Self::ThreeLink(s) => &s.settings,
-        }
-    }
-}
-
-impl ThreeLinkScenario {
-    /// Reads and validates a three-link scenario file.
-    pub fn load(path: &std::path::Path) -> Result<Self, String> {
-        let text = crate::text_file::read(path)?;
-        Self::parse(&text).map_err(|e| format!("{}: {e}", path.display()))
-    }
-
-    /// Parses and validates three-link scenario text.
-    pub fn parse(text: &str) -> Result<Self, String> {
-        let file: LinkScenarioFile = toml::from_str(text).map_err(|e| e.to_string())?;
-        file.build().map_err(|e| e.to_string())
-    }
-
-    /// The analytic plant at its initial state, with the scenario's integrator.
-    pub fn analytic_plant(
-        &self,
-    ) -> Result<AnalyticPlant<THREE, ThreeLink>, crate::plant::PlantError> {
+    pub fn analytic_plant(&self) -> Result<AnalyticPlant<N, F>, crate::plant::PlantError> {
         AnalyticPlant::new(&self.plant).map(|p| p.with_integrator(self.settings.integrator))
     }
 
@@ -175,5 +130,17 @@ impl ThreeLinkScenario {
             self.controller.switches.acceleration_terms,
             (p.hand.attached(), p.environment.attached()),
         )
+    }
+}
+
+/// The visitor that only validates: `parse(text, Check)` checks a scenario of any family
+/// and returns its loop settings.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Check;
+
+impl ScenarioVisitor for Check {
+    type Output = LoopSettings;
+    fn visit<const N: usize, F: ArmFamily<N>>(self, s: Scenario<N, F>) -> LoopSettings {
+        s.settings
     }
 }

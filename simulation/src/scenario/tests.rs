@@ -1,6 +1,7 @@
 //! Tests of the two-link schema.
 
 use super::*;
+use crate::family::TwoLink;
 use crate::integrator::Integrator;
 use crate::interaction::Impedance;
 use teleop_core::{CartesianArm, FilterForm, Gains};
@@ -24,7 +25,7 @@ fn a_loop_inertia_that_is_not_finite_has_no_margin_instead_of_hanging() {
 
 #[test]
 fn paper_scenario_parses_with_the_papers_numbers() {
-    let s = Scenario::parse(PAPER).unwrap();
+    let s = Scenario::<2, TwoLink>::parse(PAPER).unwrap();
     assert_eq!(s.plant.master.params.m1, 2.3);
     assert_eq!(s.controller.master.params.l1, 0.62);
     assert_eq!(s.controller.slave.params.m2, 1.29);
@@ -42,30 +43,31 @@ fn paper_scenario_parses_with_the_papers_numbers() {
 
 #[test]
 fn integrator_key_selects_the_w_method_and_its_tolerance() {
-    let rk4 = Scenario::parse(PAPER).unwrap();
+    let rk4 = Scenario::<2, TwoLink>::parse(PAPER).unwrap();
     assert_eq!(rk4.settings.integrator, Integrator::Rk4);
     let text = PAPER.replacen("integrator = \"rk4\"", "integrator = \"rosenbrock\"", 1);
-    let w = Scenario::parse(&text).unwrap();
+    let w = Scenario::<2, TwoLink>::parse(&text).unwrap();
     assert_eq!(
         w.settings.integrator,
         Integrator::Rosenbrock { tolerance: 1e-6 }
     );
     assert!(w.analytic_plant().unwrap().integrator().is_rosenbrock());
-    let e = Scenario::parse(&text.replacen(
+    let e = Scenario::<2, TwoLink>::parse(&text.replacen(
         "integrator = \"rosenbrock\"",
         "integrator = \"rosenbrock\"\ntolerance = -1.0",
         1,
     ))
     .unwrap_err();
     assert!(e.starts_with("simulation.tolerance"), "{e}");
-    let e = Scenario::parse(&text.replacen("\"rosenbrock\"", "\"euler\"", 1)).unwrap_err();
+    let e = Scenario::<2, TwoLink>::parse(&text.replacen("\"rosenbrock\"", "\"euler\"", 1))
+        .unwrap_err();
     assert!(e.contains("euler") && e.contains("rosenbrock"), "{e}");
 }
 
 #[test]
 fn unknown_key_is_rejected_naming_the_key() {
     let text = PAPER.replacen("mass = 11.6", "mass = 11.6\nstiffnes = 1.0", 1);
-    let e = Scenario::parse(&text).unwrap_err();
+    let e = Scenario::<2, TwoLink>::parse(&text).unwrap_err();
     assert!(e.contains("stiffnes"), "{e}");
 }
 
@@ -86,19 +88,20 @@ fn sampled_with_filters(period: f64, extra: &str) -> String {
 
 #[test]
 fn filter_form_defaults_to_digital_at_the_controller_period_in_sampled_mode() {
-    let s = Scenario::parse(&sampled_with_filters(2e-3, "")).unwrap();
+    let s = Scenario::<2, TwoLink>::parse(&sampled_with_filters(2e-3, "")).unwrap();
     assert_eq!(
         s.controller.filters.form,
         FilterForm::Digital { period: 2e-3 }
     );
-    let s = Scenario::parse(&sampled_with_filters(2e-3, "form = \"zoh_state\"")).unwrap();
+    let s =
+        Scenario::<2, TwoLink>::parse(&sampled_with_filters(2e-3, "form = \"zoh_state\"")).unwrap();
     assert_eq!(s.controller.filters.form, FilterForm::ZohState);
     // Continuous mode: the continuous filter.
     let text = PAPER.replace(
         "[controller.filters]",
         "[controller.filters]\nacceleration_hz = 20.0\n",
     );
-    let s = Scenario::parse(&text).unwrap();
+    let s = Scenario::<2, TwoLink>::parse(&text).unwrap();
     assert_eq!(s.controller.filters.form, FilterForm::ZohState);
 }
 
@@ -109,7 +112,7 @@ fn digital_form_is_rejected_where_it_cannot_run_and_accepted_by_the_fmu() {
         "[controller.filters]",
         "[controller.filters]\nform = \"digital\"\n",
     );
-    let e = Scenario::parse(&text).unwrap_err();
+    let e = Scenario::<2, TwoLink>::parse(&text).unwrap_err();
     assert!(e.starts_with("controller.filters.form"), "{e}");
     assert!(e.contains("continuous mode has no period"), "{e}");
     // The controller FMU runs both forms (its filter.form parameter): accepted with
@@ -117,10 +120,11 @@ fn digital_form_is_rejected_where_it_cannot_run_and_accepted_by_the_fmu() {
     for extra in ["form = \"digital\"", "", "form = \"zoh_state\""] {
         let text = sampled_with_filters(1e-3, extra)
             .replace("controller = \"native\"", "controller = \"fmu\"");
-        assert!(Scenario::parse(&text).is_ok(), "{extra}");
+        assert!(Scenario::<2, TwoLink>::parse(&text).is_ok(), "{extra}");
     }
     // An unknown form is named.
-    let e = Scenario::parse(&sampled_with_filters(1e-3, "form = \"bilinear\"")).unwrap_err();
+    let e = Scenario::<2, TwoLink>::parse(&sampled_with_filters(1e-3, "form = \"bilinear\""))
+        .unwrap_err();
     assert!(e.contains("bilinear") && e.contains("digital"), "{e}");
 }
 
@@ -142,14 +146,14 @@ fn invalid_values_are_rejected_naming_the_field() {
     ];
     for (from, to, field) in cases {
         assert!(PAPER.contains(from), "{from}");
-        let e = Scenario::parse(&PAPER.replacen(from, to, 1)).unwrap_err();
+        let e = Scenario::<2, TwoLink>::parse(&PAPER.replacen(from, to, 1)).unwrap_err();
         assert!(e.starts_with(field), "{field}: {e}");
     }
 }
 
 /// `text` with `lines` (`key = value`) set in `[simulation]`: replacing the key's line
 /// where the text has one (`plant`, `controller`), added otherwise.
-fn simulation_with(text: &str, lines: &str) -> Result<Scenario, String> {
+fn simulation_with(text: &str, lines: &str) -> Result<Scenario<2, TwoLink>, String> {
     let mut text = text.to_owned();
     for line in lines.lines() {
         let key = line.split('=').next().unwrap().trim();
@@ -165,15 +169,18 @@ fn simulation_with(text: &str, lines: &str) -> Result<Scenario, String> {
             None => text = text.replacen("[simulation]", &format!("[simulation]\n{line}"), 1),
         }
     }
-    Scenario::parse(&text)
+    Scenario::<2, TwoLink>::parse(&text)
 }
 
 #[test]
 fn coupling_defaults_to_the_mode_and_names_every_host() {
     let sampled = sampled_with_filters(1e-3, "");
-    assert_eq!(Scenario::parse(PAPER).unwrap().coupling(), Coupling::Exact);
     assert_eq!(
-        Scenario::parse(&sampled).unwrap().coupling(),
+        Scenario::<2, TwoLink>::parse(PAPER).unwrap().coupling(),
+        Coupling::Exact
+    );
+    assert_eq!(
+        Scenario::<2, TwoLink>::parse(&sampled).unwrap().coupling(),
         Coupling::Sampled
     );
     for (name, c) in [

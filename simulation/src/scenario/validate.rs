@@ -1,9 +1,11 @@
 //! Checks of single values, each naming the field it checks.
 
 use super::*;
+use crate::arm_model::ArmParameters;
+use crate::family::ArmFamily;
 use crate::interaction::Xy;
 use nalgebra::Vector2;
-use teleop_core::{FilterCutoffs, FilterForm, PlanarLink, TwoLinkParams, Vector};
+use teleop_core::{FilterCutoffs, FilterForm, Matrix, PlanarLink, TwoLinkParams, Vector, theorem};
 
 pub(super) fn positive(field: &str, v: f64) -> Result<f64, ScenarioError> {
     if v.is_finite() && v > 0.0 {
@@ -101,27 +103,25 @@ pub(super) fn vector<const N: usize>(field: &str, v: &[f64]) -> Result<Vector<N>
     Ok(Vector::<N>::from_fn(|i, _| v[i]))
 }
 
-/// The links of `section` as `N` validated [`PlanarLink`]s.
+/// `links` as `N` validated [`PlanarLink`]s, naming `{field}.links[i].key`.
 pub(super) fn links<const N: usize>(
     field: &str,
-    section: &LinksSection,
+    links: &[LinkSection],
 ) -> Result<[PlanarLink; N], ScenarioError> {
-    let l = &section.links;
-    if l.len() != N {
+    if links.len() != N {
         return Err(bad(
             format!("{field}.links"),
             format!(
-                "{} links: this scenario family has arms of {N} links (two-link arms use \
-                 [master.true] with m1, m2, l1, l2)",
-                l.len()
+                "{} links: these arms have {N} (as many as the master's arm)",
+                links.len()
             ),
         ));
     }
     let out: [PlanarLink; N] = std::array::from_fn(|i| PlanarLink {
-        mass: l[i].mass,
-        length: l[i].length,
-        com: l[i].com,
-        inertia: l[i].inertia,
+        mass: links[i].mass,
+        length: links[i].length,
+        com: links[i].com,
+        inertia: links[i].inertia,
     });
     for (i, link) in out.iter().enumerate() {
         link.validate().map_err(|(name, v)| {
@@ -132,4 +132,131 @@ pub(super) fn links<const N: usize>(
         })?;
     }
     Ok(out)
+}
+
+/// The two-link spelling `m1, m2, l1, l2` as links (point masses at the link ends), checked
+/// naming `{field}.m1` …
+fn point_masses<const N: usize>(
+    field: &str,
+    p: &TwoLinkParams,
+) -> Result<[PlanarLink; N], ScenarioError> {
+    params(field, p)?;
+    let two = [
+        PlanarLink::point_mass(p.m1, p.l1),
+        PlanarLink::point_mass(p.m2, p.l2),
+    ];
+    <[PlanarLink; N]>::try_from(&two[..]).map_err(|_| {
+        bad(
+            field,
+            format!(
+                "m1, m2, l1, l2 spell arms of 2 links; these arms have {N}: give links = [...]"
+            ),
+        )
+    })
+}
+
+/// The number of joints of an arm section: its `arm.links`, 2 for the two-link spelling.
+pub(super) fn joints(a: &ArmSection) -> Option<usize> {
+    match (&a.arm, &a.true_params) {
+        (Some(l), None) => Some(l.links.len()),
+        (None, Some(_)) => Some(2),
+        _ => None,
+    }
+}
+
+/// The true arm of `[side]` as links: `[side.arm] links` or the two-link `[side.true]`.
+pub(super) fn true_links<const N: usize>(
+    side: &str,
+    a: &ArmSection,
+) -> Result<[PlanarLink; N], ScenarioError> {
+    match (&a.arm, &a.true_params) {
+        (Some(l), None) => links::<N>(&format!("{side}.arm"), &l.links),
+        (None, Some(p)) => point_masses::<N>(&format!("{side}.true"), p),
+        (Some(_), Some(_)) => Err(bad(
+            format!("{side}.true"),
+            format!("the arm is given twice: keep [{side}.arm] or [{side}.true]"),
+        )),
+        (None, None) => Err(bad(
+            side,
+            format!(
+                "needs its arm: [{side}.arm] with links = [...] (or, for two-link arms, \
+                 [{side}.true] with m1, m2, l1, l2)"
+            ),
+        )),
+    }
+}
+
+/// The nominal arm `[field]` as links: `links = [...]` or the two-link `m1, m2, l1, l2`.
+pub(super) fn nominal_links<const N: usize>(
+    field: &str,
+    n: &NominalSection,
+) -> Result<[PlanarLink; N], ScenarioError> {
+    let keys = [("m1", n.m1), ("m2", n.m2), ("l1", n.l1), ("l2", n.l2)];
+    let spelled = keys.iter().any(|(_, v)| v.is_some());
+    match (&n.links, spelled) {
+        (Some(l), false) => links::<N>(field, l),
+        (None, true) => {
+            let mut v = [0.0; 4];
+            for (slot, (key, value)) in v.iter_mut().zip(keys) {
+                *slot = value.ok_or_else(|| {
+                    bad(
+                        format!("{field}.{key}"),
+                        "missing (the two-link spelling needs m1, m2, l1, l2)",
+                    )
+                })?;
+            }
+            let [m1, m2, l1, l2] = v;
+            point_masses::<N>(field, &TwoLinkParams { m1, m2, l1, l2 })
+        }
+        (Some(_), true) => Err(bad(
+            field,
+            "the arm is given twice: keep links = [...] or m1, m2, l1, l2",
+        )),
+        (None, false) => Err(bad(
+            field,
+            "needs links = [...] (or, for two-link arms, m1, m2, l1, l2)",
+        )),
+    }
+}
+
+/// The links as the family's parameters, naming `{field}.links[i].key` of a link they
+/// cannot hold.
+pub(super) fn family_params<const N: usize, F: ArmFamily<N>>(
+    field: &str,
+    links: &[PlanarLink; N],
+) -> Result<F::Params, ScenarioError> {
+    F::Params::from_links(links)
+        .map_err(|(i, key, why)| bad(format!("{field}.links[{i}].{key}"), why))
+}
+
+/// Gain `field` as an `N × N` matrix: finite and positive definite.
+pub(super) fn gain<const N: usize>(field: &str, g: &GainList) -> Result<Matrix<N>, ScenarioError> {
+    let m = match g {
+        GainList::Diagonal(d) => Matrix::<N>::from_diagonal(&vector::<N>(field, d)?),
+        GainList::Full(rows) => {
+            if rows.len() != N || rows.iter().any(|r| r.len() != N) {
+                return Err(bad(
+                    field,
+                    format!(
+                        "a {N} × {N} matrix needs {N} rows of {N} entries (got {} rows of \
+                         {:?} entries)",
+                        rows.len(),
+                        rows.iter().map(Vec::len).collect::<Vec<_>>()
+                    ),
+                ));
+            }
+            Matrix::<N>::from_fn(|i, j| rows[i][j])
+        }
+    };
+    if !m.iter().all(|v| v.is_finite()) {
+        return Err(bad(field, "entries must be finite"));
+    }
+    let lmin = theorem::sym_eig_min(&m);
+    if lmin <= 0.0 {
+        return Err(bad(
+            field,
+            format!("not positive definite (smallest eigenvalue of its symmetric part {lmin:.6})"),
+        ));
+    }
+    Ok(m)
 }
