@@ -91,5 +91,5 @@ macro_rules! controller_fmu {
     };
 }
 
-controller_fmu!(two_link_controller: 2, controller_fmu::two_link::TwoLink);
-controller_fmu!(three_link_controller: 3, controller_fmu::three_link::ThreeLink);
+controller_fmu!(two_link_controller: 2, controller_fmu::TwoLink);
+controller_fmu!(three_link_controller: 3, controller_fmu::ThreeLink);

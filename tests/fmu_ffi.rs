@@ -7,22 +7,21 @@
 #[path = "fmu_support.rs"]
 mod support;
 
-use controller_fmu::ArmFamily;
-use controller_fmu::three_link::ThreeLink;
-use controller_fmu::two_link::TwoLink;
+use controller_fmu::{ArmFamily, ControllerFamily, ThreeLink, TwoLink};
 use fmi2_import::{Fmu, HostError, Instance, InstanceOptions, Status};
 use fmi2_sys::{fmi2DoStepStatus, fmi2LastSuccessfulTime, fmi2ModelExchange};
 use teleop_core::{
     ControllerConfig, ControllerState, DobController, FilterCutoffs, FilterForm, Gains, Matrix,
     Measurement, PlanarArm, PlanarLink, Switches, TwoLinkArm, TwoLinkParams, Vector,
 };
+use teleop_sim::arm_model::ArmParameters;
 
 /// A controller FMU under test: its family, and what the suite types in from the FMU's
 /// documented defaults (its page `fmus/<id>/README.md` and the family's defaults), so that the
 /// native controller is built independently of the FMU's table.
 trait Controller<const N: usize> {
     /// The arm family.
-    type Family: ArmFamily<N>;
+    type Family: ControllerFamily<N>;
     /// The joint positions the input trajectory moves around (master, slave): the documented
     /// initial poses, away from the singular `sin q2 = 0`.
     const BASE_Q: [[f64; N]; 2];
@@ -63,8 +62,8 @@ impl Controller<3> for ThreeLinks {
         let (p, r) = (PlanarLink::point_mass, PlanarLink::uniform_rod);
         let i = Matrix::<3>::identity();
         DobController::new(ControllerConfig {
-            master: arm([p(2.82, 0.62), p(2.36, 0.56), r(0.5, 0.15)]),
-            slave: arm([p(1.16, 0.38), p(1.29, 0.52), r(0.35, 0.12)]),
+            master: arm([p(2.82, 0.62), p(2.36, 0.56), r(1.2, 0.3)]),
+            slave: arm([p(1.16, 0.38), p(1.29, 0.52), r(0.96, 0.3)]),
             gains: Gains {
                 kmv: i * 10.0,
                 kmp: i * 20.0,
@@ -86,7 +85,7 @@ impl Controller<3> for ThreeLinks {
 /// The packaged FMU of `C`'s family, found by the identifier its model states.
 fn fmu<const N: usize, C: Controller<N>>() -> &'static Fmu {
     support::packaged_fmu(
-        <C::Family as ArmFamily<N>>::table()
+        <C::Family as ControllerFamily<N>>::table()
             .description
             .model_identifier(),
     )
@@ -236,10 +235,12 @@ fn filters(cutoff: f64) -> FilterCutoffs {
 /// The name of nominal parameter `k` of `side` (`master.nominal.m1`,
 /// `slave.nominal.link[2].mass`).
 fn nominal<const N: usize, C: Controller<N>>(side: &str, k: usize) -> String {
-    format!(
-        "{side}.nominal.{}",
-        <C::Family as ArmFamily<N>>::NOMINAL[k].name()
-    )
+    format!("{side}.nominal.{}", parameter::<N, C>(k).name.fmu_name())
+}
+
+/// Scalar parameter `k` of the family's arm.
+fn parameter<const N: usize, C: Controller<N>>(k: usize) -> teleop_sim::arm_model::ArmParameter {
+    <<C::Family as ArmFamily<N>>::Params as ArmParameters<N>>::parameter(k).unwrap()
 }
 
 /// Asserts that the instance's directional derivatives of every output `outs` with respect to
@@ -301,7 +302,7 @@ fn identity_and_exported_symbols_are_exactly_the_cosimulation_set<
     assert_eq!(f.version(), fmi2_sys::FMI2_VERSION);
     assert_eq!(f.types_platform(), fmi2_sys::FMI2_TYPES_PLATFORM);
     // The packaged description is the model's own.
-    let own = &<C::Family as ArmFamily<N>>::table().description;
+    let own = &<C::Family as ControllerFamily<N>>::table().description;
     assert_eq!(f.description().model_identifier, own.model_identifier());
     assert_eq!(f.description().guid, own.guid());
     assert!(f.description().capability("canGetAndSetFMUstate"));
@@ -577,13 +578,16 @@ fn refusals_name_the_variable<const N: usize, C: Controller<N>>() {
     let mut i = instance::<N, C>("min");
     i.setup_experiment(0.0, None).unwrap();
     i.enter_initialization_mode().unwrap();
-    let last = nominal::<N, C>("slave", <C::Family as ArmFamily<N>>::NOMINAL.len() - 1);
+    let last = nominal::<N, C>(
+        "slave",
+        <<C::Family as ArmFamily<N>>::Params as ArmParameters<N>>::PARAMETER_COUNT - 1,
+    );
     assert_error(i.set_real(&[vr(&last)], &[-1.0]), &[&last, "-1"]);
     // On the bound but outside the domain (a massless link): initialization names it.
     let mut i = instance::<N, C>("massless");
     i.setup_experiment(0.0, None).unwrap();
     i.enter_initialization_mode().unwrap();
-    let mass = <C::Family as ArmFamily<N>>::NOMINAL[0].name();
+    let mass = parameter::<N, C>(0).name.fmu_name();
     i.set_real(&[vr(&format!("master.nominal.{mass}"))], &[0.0])
         .unwrap();
     assert_error(

@@ -7,27 +7,8 @@
 
 use teleop_core::{Gains, Matrix};
 
-/// Master or slave.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Side {
-    /// The master (operator) robot.
-    Master,
-    /// The slave (remote) robot.
-    Slave,
-}
-
-impl Side {
-    /// Both sides, master first.
-    pub const ALL: [Side; 2] = [Side::Master, Side::Slave];
-
-    /// The name prefix (`master`, `slave`).
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Master => "master",
-            Self::Slave => "slave",
-        }
-    }
-}
+/// Master or slave: the simulation's [`teleop_sim::plant::Side`].
+pub use teleop_sim::plant::Side;
 
 /// A measured signal of `teleop_core::Measurement`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -94,6 +75,11 @@ impl OutputSignal {
         OutputSignal::Dxd,
         OutputSignal::Df,
     ];
+
+    /// The outputs a host reads each step to actuate and monitor the arms, in the order of
+    /// the value references: per side the command, its joint torques and the disturbance
+    /// estimate (the tracking errors are left out).
+    pub const COMMANDS: &'static [OutputSignal] = Self::ALL.split_at(6).0;
 
     /// The field of `output` this signal names.
     pub fn value<const N: usize>(self, output: &teleop_core::Output<N>) -> &teleop_core::Vector<N> {
@@ -188,81 +174,6 @@ impl GainId {
     }
 }
 
-/// One nominal (hatted) arm parameter: a field of `teleop_core::TwoLinkParams` for the
-/// two-link family, a field of one `teleop_core::PlanarLink` for the planar families.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum NominalParam {
-    /// `m1` (kg).
-    M1,
-    /// `m2` (kg).
-    M2,
-    /// `l1` (m).
-    L1,
-    /// `l2` (m).
-    L2,
-    /// A field of link `link` (0-based) of a planar arm.
-    Link {
-        /// Link, 0-based from the base.
-        link: usize,
-        /// Which field.
-        field: LinkField,
-    },
-}
-
-/// A field of `teleop_core::PlanarLink`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum LinkField {
-    /// `mass` (kg).
-    Mass,
-    /// `length` (m).
-    Length,
-    /// `com`, the centre of mass's distance from the link's joint (m).
-    Com,
-    /// `inertia` about the centre of mass (kg·m²).
-    Inertia,
-}
-
-impl LinkField {
-    /// Every field, in the order of the value references.
-    pub const ALL: [LinkField; 4] = [
-        LinkField::Mass,
-        LinkField::Length,
-        LinkField::Com,
-        LinkField::Inertia,
-    ];
-
-    /// The field name of `PlanarLink`.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Mass => "mass",
-            Self::Length => "length",
-            Self::Com => "com",
-            Self::Inertia => "inertia",
-        }
-    }
-}
-
-impl NominalParam {
-    /// The two-link parameters, in the order of the value references.
-    pub const ALL: [NominalParam; 4] = [
-        NominalParam::M1,
-        NominalParam::M2,
-        NominalParam::L1,
-        NominalParam::L2,
-    ];
-
-    /// The name after `<side>.nominal.`: `m1`, or `link[2].mass` (1-based FMI array index).
-    pub fn name(self) -> String {
-        match self {
-            Self::M1 => "m1".into(),
-            Self::M2 => "m2".into(),
-            Self::L1 => "l1".into(),
-            Self::L2 => "l2".into(),
-            Self::Link { link, field } => format!("link[{}].{}", link + 1, field.as_str()),
-        }
-    }
-}
-
 /// A Boolean switch.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum SwitchId {
@@ -342,12 +253,13 @@ pub enum Binding {
     },
     /// `Gains::gamma` of (18)–(19).
     Gamma,
-    /// A nominal model parameter of `side`.
+    /// A nominal model parameter of `side`: scalar parameter `index` of the family's
+    /// parameters (`teleop_sim::arm_model::ArmParameters::parameter`).
     Nominal {
         /// Which robot.
         side: Side,
-        /// Which parameter.
-        param: NominalParam,
+        /// Which parameter, 0-based.
+        index: usize,
     },
     /// The gravity of both nominal models (m/s²).
     Gravity,

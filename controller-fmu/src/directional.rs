@@ -17,7 +17,7 @@
 //!   number of knowns).
 //!
 //! Step choice: the nonlinearity's length scale is `|sin q2|` (`M̂x ∝ 1/sin² q2` near the
-//! singularity, for two links and for three in `(x, y, φ)`, [`ArmFamily::length_scale`]) and
+//! singularity, for two links and for three in `(x, y, φ)`, [`ControllerFamily::length_scale`]) and
 //! about 1 rad elsewhere. With `τ ‖d‖∞ = η`, `η = 1e-3 · min(1, |sin q2m|,
 //! |sin q2s|)`, the truncation error `η⁴ g⁽⁵⁾ / 30` is about `3e-14` relative to the output
 //! scale on a unit length scale, and the round-off `1.5 ε |g| / η` about `3e-13`: together
@@ -25,7 +25,7 @@
 //! the two). The `qd` dependence is quadratic, for which the formula is exact.
 #![deny(unsafe_code)]
 
-use crate::family::ArmFamily;
+use crate::family::ControllerFamily;
 use crate::parameters::ControllerOf;
 use teleop_core::{ControllerError, ControllerState, DobController, Measurement, Output, Vector};
 
@@ -39,7 +39,7 @@ pub const STEP: f64 = 1e-3;
 /// `follow_inputs` is true before initialization is complete, when the filter states are set
 /// from the inputs (`ControllerState::initial`): the filtered signals then pass the inputs
 /// through, so their blocks are those of the unfiltered law.
-pub fn output_derivative<const N: usize, F: ArmFamily<N>>(
+pub fn output_derivative<const N: usize, F: ControllerFamily<N>>(
     controller: &ControllerOf<N, F>,
     state: &ControllerState<N>,
     follow_inputs: bool,
@@ -65,7 +65,7 @@ pub fn output_derivative<const N: usize, F: ArmFamily<N>>(
 }
 
 /// The exact contribution of the `x`, `x'`, `x''`, `fh`, `fe` components of the seed.
-fn affine_part<const N: usize, F: ArmFamily<N>>(
+fn affine_part<const N: usize, F: ControllerFamily<N>>(
     controller: &ControllerOf<N, F>,
     state: &ControllerState<N>,
     follow_inputs: bool,
@@ -125,7 +125,7 @@ fn affine_part<const N: usize, F: ArmFamily<N>>(
 
 /// The contribution of the `q`, `qd` components of the seed, by a 4th-order central
 /// difference along the seed direction.
-fn nonlinear_part<const N: usize, F: ArmFamily<N>>(
+fn nonlinear_part<const N: usize, F: ControllerFamily<N>>(
     controller: &ControllerOf<N, F>,
     state: &ControllerState<N>,
     master: &Measurement<N>,

@@ -1,67 +1,98 @@
-//! The arm family a controller FMU is built for: everything the variable table, the
-//! parameters, the state payload and the directional derivatives need to know about the
-//! nominal arms, and the FMU's identity.
+//! What the controller FMU adds to an arm family.
 //!
-//! The rest of the crate is generic in the number of joints `N` and in an [`ArmFamily`]:
-//! one table generator, one model ([`crate::model::DobModel`]), one payload codec. Two
-//! families are instantiated: [`crate::two_link::TwoLink`] (the paper's Section IV arms,
-//! FMU `dob_teleop`) and [`crate::three_link::ThreeLink`] (planar three-link arms in the task
-//! space `(x, y, φ)`, FMU `dob_teleop_3link`).
+//! Everything a family decides (its name, the identifier suffix, the nominal arm and its
+//! scalar parameters with units and bounds, the defaults: nominal and true arms, initial
+//! joint angles, gains) is `teleop_sim::family::ArmFamily<N>`'s. The FMU adds only its own
+//! text and its variable table, one static per family: [`ControllerFamily`], implemented here
+//! for the two registered families [`TwoLink`] (FMU `dob_teleop`) and [`ThreeLink`] (FMU
+//! `dob_teleop_3link`).
+//!
+//! The rest of the crate is generic in `(N, F: ControllerFamily<N>)`: one table generator,
+//! one model ([`crate::model::DobModel`]), one payload codec.
 
-use crate::binding::{NominalParam, Side};
-use crate::table::Table;
-use std::fmt::Debug;
-use teleop_core::{CartesianArm, Gains, Vector};
+use crate::binding::Side;
+use crate::table::{GRAVITY, TABLE, Table, build_table};
+use std::sync::LazyLock;
+use teleop_core::{CartesianArm, Vector};
+use teleop_sim::arm_model::ArmParameters;
+pub use teleop_sim::family::{ArmFamily, ThreeLink, TwoLink};
 
-/// A family of nominal arms with `N` joints and its FMU identity.
-pub trait ArmFamily<const N: usize>:
-    Debug + Clone + Copy + PartialEq + Send + Sync + 'static
-{
-    /// The nominal arm model the controller evaluates.
-    type Arm: CartesianArm<N> + Debug + Clone + Copy + PartialEq + Send + Sync + 'static;
-    /// The arm's physical parameters (the hatted ones), without gravity and tolerance.
-    type Params: Debug + Clone + Copy + PartialEq + Send + Sync + 'static;
-
-    /// The family's name (`"two_link"`): what an FMU folder's metadata names it by.
-    const NAME: &'static str;
+/// An arm family with its controller FMU.
+pub trait ControllerFamily<const N: usize>: ArmFamily<N> {
     /// `modelName`.
     const MODEL_NAME: &'static str;
-    /// What the family appends to every model identifier (`""`, `"_3link"`): the
-    /// controller FMU is `dob_teleop{suffix}` ([`crate::table::model_identifier`]).
-    const IDENTIFIER_SUFFIX: &'static str;
     /// The `description` attribute of the model.
     const DESCRIPTION: &'static str;
-    /// The nominal parameters of one arm, in value-reference (and payload) order.
-    const NOMINAL: &'static [NominalParam];
 
-    /// The family's variable table, built and checked on first use (one static per family).
+    /// The family's variable table, built and checked on first use
+    /// (`static T: LazyLock<Table> = LazyLock::new(build_table::<N, Family>)`).
     fn table() -> &'static Table;
 
-    /// Unit and description of the nominal parameter `param` of `side`.
-    fn nominal_meta(side: Side, param: NominalParam) -> (&'static str, String);
-    /// The declared inclusive lower bound of `param` (`None`: unbounded).
-    fn nominal_min(param: NominalParam) -> Option<f64>;
-    /// The start values of the nominal parameters of `side`.
-    fn nominal_default(side: Side) -> Self::Params;
-    /// Every parameter zero (the state decoder's template).
-    fn zero_params() -> Self::Params;
-    /// The field of `params` that `param` names (`None`: not a parameter of this family).
-    fn param_mut(params: &mut Self::Params, param: NominalParam) -> Option<&mut f64>;
-    /// Checks the parameters, naming the first bad one with its value and what it must be.
-    fn validate(params: &Self::Params) -> Result<(), (NominalParam, f64, &'static str)>;
-    /// The nominal arm of these parameters.
-    fn arm(params: Self::Params, gravity: f64, singularity_tolerance: f64) -> Self::Arm;
-
-    /// The start values of the gains (the paper's Section IV values for `N` axes).
-    fn default_gains() -> Gains<N>;
-    /// The start values of the joint-position inputs of `side` (rad).
-    fn initial_q(side: Side) -> [f64; N];
-    /// The start values of the task-position inputs of `side`: the true arm's forward
-    /// kinematics at [`ArmFamily::initial_q`].
-    fn initial_x(side: Side) -> [f64; N];
-    /// Whether task coordinate `index` (0-based) is an angle (rad; its force is a torque).
-    fn is_angle(index: usize) -> bool;
     /// The length scale of the nominal model's nonlinearity at `q` (1 far from a singularity,
-    /// `|sin q2|` near one), for the central-difference step of [`crate::directional`].
-    fn length_scale(q: &Vector<N>) -> f64;
+    /// `|sin q2|` near one), for the central-difference step of [`crate::directional`]. The
+    /// default is that of planar arms in `(x, y)` or `(x, y, φ)`: `det J = l₁ l₂ sin q₂`.
+    fn length_scale(q: &Vector<N>) -> f64 {
+        1.0f64.min(q[1].sin().abs())
+    }
+}
+
+/// The start values of the joint-position inputs of `side` (rad): the family's initial pose.
+pub fn initial_q<const N: usize, F: ArmFamily<N>>(side: Side) -> [f64; N] {
+    F::defaults().arm(side).initial_q
+}
+
+/// The start values of the task-position inputs of `side`: the true arm's forward kinematics
+/// at [`initial_q`] (measurements are of the true arm, docs/src/paper/departures.md, item 5).
+pub fn initial_x<const N: usize, F: ArmFamily<N>>(side: Side) -> [f64; N] {
+    let arm = *F::defaults().arm(side);
+    let x = arm
+        .true_arm
+        .model(0.0, GRAVITY)
+        .forward_kinematics(&Vector::<N>::from(arm.initial_q));
+    std::array::from_fn(|i| x[i])
+}
+
+impl ControllerFamily<2> for TwoLink {
+    const MODEL_NAME: &'static str = "DobTeleoperationController";
+    const DESCRIPTION: &'static str = "Disturbance-observer-based 4-channel bilateral \
+        teleoperation controller for two planar two-link arms (master and slave): control \
+        laws (4)-(5), disturbance observers (18)-(19), conditions of Theorems 1-2";
+
+    fn table() -> &'static Table {
+        &TABLE
+    }
+}
+
+static THREE_LINK_TABLE: LazyLock<Table> = LazyLock::new(build_table::<3, ThreeLink>);
+
+impl ControllerFamily<3> for ThreeLink {
+    const MODEL_NAME: &'static str = "DobTeleoperationController3Link";
+    const DESCRIPTION: &'static str = "Disturbance-observer-based 4-channel bilateral \
+        teleoperation controller for two planar three-link arms (master and slave) in the task \
+        space (x, y, phi): control laws (4)-(5), disturbance observers (18)-(19), conditions \
+        of Theorems 1-2";
+
+    fn table() -> &'static Table {
+        &THREE_LINK_TABLE
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn two_link_initial_positions_are_the_forward_kinematics_of_half_metre_links() {
+        // Hand-evaluated h(q) = l1 (cos q1, sin q1) + l2 (cos q12, sin q12), l1 = l2 = 0.5:
+        // master q = (30°, 135°): x = 0.5 (√3/2 + cos 165°), y = 0.5 (1/2 + sin 165°);
+        // slave q = (0, 90°): (0.5, 0.5). Round-off of a few ulps only, hence 1e-15.
+        let cos165 = -(6f64.sqrt() + 2f64.sqrt()) / 4.0;
+        let sin165 = (6f64.sqrt() - 2f64.sqrt()) / 4.0;
+        let m = initial_x::<2, TwoLink>(Side::Master);
+        assert!((m[0] - 0.5 * (3f64.sqrt() / 2.0 + cos165)).abs() < 1e-15);
+        assert!((m[1] - 0.5 * (0.5 + sin165)).abs() < 1e-15);
+        let s = initial_x::<2, TwoLink>(Side::Slave);
+        assert!((s[0] - 0.5).abs() < 1e-15);
+        assert!((s[1] - 0.5).abs() < 1e-15);
+    }
 }

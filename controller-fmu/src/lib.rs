@@ -1,17 +1,16 @@
 //! The DOB 4-channel bilateral teleoperation controller of `teleop-core` as an FMI 2.0
 //! co-simulation model for the generic layer `fmi2-export`, generic in the number of joints
-//! and the arm family ([`family`]): the two-link model [`ControllerModel`] (exported as the
-//! FMU `dob_teleop` by the thin `cdylib` crate `fmus/dob_teleop`) and the three-link model
-//! [`ThreeLinkModel`] (FMU `dob_teleop_3link`, crate `fmus/dob_teleop_3link`).
+//! and the arm family (`teleop_sim::family`): the two-link model [`ControllerModel`] (exported
+//! as the FMU `dob_teleop` by the thin `cdylib` crate `fmus/dob_teleop`) and the three-link
+//! model [`ThreeLinkModel`] (FMU `dob_teleop_3link`, crate `fmus/dob_teleop_3link`).
 //!
-//! - [`family`]: what a family of nominal arms gives the FMU ([`two_link`], [`three_link`]);
+//! - [`family`]: what the controller FMU adds to an arm family (its text and table static);
 //! - [`binding`]: what each variable means for the controller (a field of `teleop_core`'s
 //!   types);
 //! - [`table`]: the variable table (FMI attributes and bindings) and the model's identity,
 //!   capabilities and units: one definition behind the XML, the accessors and the generated docs;
 //! - [`structure`]: `<ModelStructure>` derived from the bindings by the structure of the laws
 //!   (4)–(5);
-//! - [`defaults`]: the paper's Section IV values behind the two-link start values;
 //! - [`parameters`]: the typed parameters and the controller they define;
 //! - [`model`]: [`ControllerModel`], the [`fmi2_export::Model`] implementation;
 //! - [`start_values`]: the one mapping from a native two-link configuration to the
@@ -40,7 +39,6 @@
 #![forbid(unsafe_code)]
 
 pub mod binding;
-pub mod defaults;
 pub mod directional;
 pub mod family;
 pub mod model;
@@ -49,10 +47,8 @@ pub mod start_values;
 pub mod state;
 pub mod structure;
 pub mod table;
-pub mod three_link;
-pub mod two_link;
 
-pub use family::ArmFamily;
+pub use family::{ArmFamily, ControllerFamily, ThreeLink, TwoLink};
 pub use model::{ControllerModel, DobModel, ThreeLinkModel};
 pub use parameters::{BuildError, Controller, ControllerOf, Parameters};
 pub use state::Snapshot;
@@ -62,13 +58,10 @@ pub use table::description;
 /// [`ArmFamily::NAME`]), `None` if there is no such family.
 pub fn description_of(family: &str) -> Option<&'static modeldesc::ModelDescription> {
     if family == TwoLink::NAME {
-        Some(&<TwoLink as ArmFamily<2>>::table().description)
+        Some(&<TwoLink as ControllerFamily<2>>::table().description)
     } else if family == ThreeLink::NAME {
-        Some(&<ThreeLink as ArmFamily<3>>::table().description)
+        Some(&<ThreeLink as ControllerFamily<3>>::table().description)
     } else {
         None
     }
 }
-
-use three_link::ThreeLink;
-use two_link::TwoLink;

@@ -22,12 +22,12 @@
 
 use crate::binding::{Binding, CalcId, InputSignal, Side};
 use crate::directional;
-use crate::family::ArmFamily;
+use crate::family::ControllerFamily;
+use crate::family::ThreeLink;
+use crate::family::TwoLink;
 use crate::parameters::{BuildError, ControllerOf, Parameters};
 use crate::state::Snapshot;
 use crate::table::{Fast, Table};
-use crate::three_link::ThreeLink;
-use crate::two_link::TwoLink;
 use fmi2_export::fmu_state::LayerState;
 use fmi2_export::{Environment, Log, Model, ModelError, State, Step};
 use modeldesc::{ModelDescription, Start};
@@ -44,7 +44,7 @@ pub type ThreeLinkModel = DobModel<3, ThreeLink>;
 
 /// One instance of the controller model of arm family `F`.
 #[derive(Debug, Clone)]
-pub struct DobModel<const N: usize, F: ArmFamily<N>> {
+pub struct DobModel<const N: usize, F: ControllerFamily<N>> {
     table: &'static Table,
     s: Snapshot<N, F>,
     controller: Result<ControllerOf<N, F>, BuildError>,
@@ -98,13 +98,13 @@ fn build_error(e: BuildError) -> ModelError {
     match e {
         BuildError::Nominal {
             side,
-            param,
+            name,
             value,
             requirement,
         } => ModelError::new(format!(
             "nominal {} parameter {} = {value} is not {requirement}",
-            side.as_str(),
-            param.name()
+            side.name(),
+            name.fmu_name()
         )),
         BuildError::Controller(ControllerError::Gains(g)) => ModelError::new(format!(
             "Kv of (14) does not exist for the current gains: {g}"
@@ -117,7 +117,7 @@ fn controller_error(e: ControllerError) -> ModelError {
     ModelError::new(e.to_string())
 }
 
-impl<const N: usize, F: ArmFamily<N>> Snapshot<N, F> {
+impl<const N: usize, F: ControllerFamily<N>> Snapshot<N, F> {
     /// Applies every start value of the table.
     fn start_values(table: &Table) -> Self {
         let mut s = Self::zero();
@@ -147,7 +147,7 @@ impl<const N: usize, F: ArmFamily<N>> Snapshot<N, F> {
     }
 }
 
-impl<const N: usize, F: ArmFamily<N>> DobModel<N, F> {
+impl<const N: usize, F: ControllerFamily<N>> DobModel<N, F> {
     /// A new instance with every variable at its start value.
     pub fn new() -> Self {
         let table: &'static Table = F::table();
@@ -308,7 +308,7 @@ impl<const N: usize, F: ArmFamily<N>> DobModel<N, F> {
 
 /// The input-dependent part of the laws at the held inputs of `s`.
 #[inline]
-fn nominal_terms<const N: usize, F: ArmFamily<N>>(
+fn nominal_terms<const N: usize, F: ControllerFamily<N>>(
     s: &Snapshot<N, F>,
     c: &ControllerOf<N, F>,
 ) -> Result<NominalTerms<N>, ControllerError> {
@@ -319,7 +319,7 @@ fn nominal_terms<const N: usize, F: ArmFamily<N>>(
 /// The laws with `terms` (of the held inputs) at the controller state the outputs see: before
 /// initialization is complete, the filters follow the inputs (`ControllerState::initial`).
 #[inline]
-fn evaluate_with<const N: usize, F: ArmFamily<N>>(
+fn evaluate_with<const N: usize, F: ControllerFamily<N>>(
     s: &Snapshot<N, F>,
     c: &ControllerOf<N, F>,
     terms: &NominalTerms<N>,
@@ -334,7 +334,7 @@ fn evaluate_with<const N: usize, F: ArmFamily<N>>(
     }
 }
 
-impl<const N: usize, F: ArmFamily<N>> Default for DobModel<N, F> {
+impl<const N: usize, F: ControllerFamily<N>> Default for DobModel<N, F> {
     fn default() -> Self {
         Self::new()
     }
@@ -352,7 +352,7 @@ fn calculated<const N: usize>(r: &TheoremReport<N>, id: CalcId) -> Option<f64> {
     }
 }
 
-impl<const N: usize, F: ArmFamily<N>> Model for DobModel<N, F> {
+impl<const N: usize, F: ControllerFamily<N>> Model for DobModel<N, F> {
     type State = Snapshot<N, F>;
 
     /// 2: the filter form and sample period joined the payload.
@@ -672,7 +672,7 @@ impl<const N: usize, F: ArmFamily<N>> Model for DobModel<N, F> {
 /// initialization), and a state past initialization passes the theorem check of
 /// `fmi2ExitInitializationMode` again, with its policy: a state that could step with gains
 /// initialization refuses is refused.
-fn validate_snapshot<const N: usize, F: ArmFamily<N>>(
+fn validate_snapshot<const N: usize, F: ControllerFamily<N>>(
     table: &'static Table,
     s: &Snapshot<N, F>,
     layer: &LayerState,

@@ -1,11 +1,12 @@
 //! Every parameter of the controller FMU, typed, and the controller they define.
 
-use crate::binding::{Binding, FilterId, NominalParam, Side, SwitchId};
-use crate::family::ArmFamily;
-use crate::two_link::TwoLink;
+use crate::binding::{Binding, FilterId, Side, SwitchId};
+use crate::family::TwoLink;
 use teleop_core::{
     ControllerConfig, ControllerError, DobController, FilterCutoffs, Gains, Switches,
 };
+use teleop_sim::arm_model::{ArmParameters, ParameterName};
+use teleop_sim::family::ArmFamily;
 
 /// The controller an FMU of family `F` runs: two nominal arms of the family.
 pub type ControllerOf<const N: usize, F> =
@@ -49,7 +50,7 @@ pub enum BuildError {
         /// Which arm.
         side: Side,
         /// Which parameter.
-        param: NominalParam,
+        name: ParameterName,
         /// Its value.
         value: f64,
         /// What it must be (`positive and finite`, ...).
@@ -62,7 +63,7 @@ pub enum BuildError {
 impl<const N: usize, F: ArmFamily<N>> Parameters<N, F> {
     /// All-zero parameters, before the start values of the variable table are applied.
     pub fn zero() -> Self {
-        let z = F::zero_params();
+        let z = F::Params::zero();
         let zm = teleop_core::Matrix::<N>::zeros();
         Self {
             gains: Gains {
@@ -116,24 +117,21 @@ impl<const N: usize, F: ArmFamily<N>> Parameters<N, F> {
 
     /// The nominal arm of `side`.
     pub fn arm(&self, side: Side) -> F::Arm {
-        F::arm(
-            *self.nominal(side),
-            self.gravity,
-            self.singularity_tolerance,
-        )
+        self.nominal(side)
+            .nominal_model(self.gravity, self.singularity_tolerance)
     }
 
     /// Builds the controller these parameters define.
     pub fn build(&self) -> Result<ControllerOf<N, F>, BuildError> {
         for side in Side::ALL {
-            F::validate(self.nominal(side)).map_err(|(param, value, requirement)| {
-                BuildError::Nominal {
+            self.nominal(side)
+                .validate()
+                .map_err(|e| BuildError::Nominal {
                     side,
-                    param,
-                    value,
-                    requirement,
-                }
-            })?;
+                    name: e.name,
+                    value: e.value,
+                    requirement: e.requirement,
+                })?;
         }
         DobController::new(ControllerConfig {
             master: self.arm(Side::Master),
@@ -158,7 +156,7 @@ impl<const N: usize, F: ArmFamily<N>> Parameters<N, F> {
         Some(match binding {
             Binding::Gain { gain, row, col } => &mut gain.matrix_mut(&mut self.gains)[(row, col)],
             Binding::Gamma => &mut self.gains.gamma,
-            Binding::Nominal { side, param } => F::param_mut(self.nominal_mut(side), param)?,
+            Binding::Nominal { side, index } => self.nominal_mut(side).value_mut(index)?,
             Binding::Gravity => &mut self.gravity,
             Binding::SingularityTolerance => &mut self.singularity_tolerance,
             Binding::FilterCutoff(FilterId::Acceleration) => &mut self.acceleration_cutoff_hz,

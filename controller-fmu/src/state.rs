@@ -15,11 +15,12 @@
 //! byte; the model then validates the values like inputs ([`crate::ControllerModel`]).
 
 use crate::binding::{InputSignal, Side};
-use crate::family::ArmFamily;
+use crate::family::ControllerFamily;
+use crate::family::TwoLink;
 use crate::parameters::Parameters;
 use crate::table::DIM;
-use crate::two_link::TwoLink;
 use teleop_core::{ControllerState, Measurement, Vector};
+use teleop_sim::arm_model::ArmParameters;
 
 /// Number of inputs of the two-link FMU: 2 sides × 6 signals × `DIM` components.
 pub const INPUTS: usize = 2 * 6 * DIM;
@@ -29,7 +30,7 @@ pub const INPUT_VECTORS: usize = 2 * 6;
 
 /// Everything an FMU state of family `F` holds of the model (default: the two-link FMU's).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Snapshot<const N: usize, F: ArmFamily<N>> {
+pub struct Snapshot<const N: usize, F: ControllerFamily<N>> {
     /// Parameters.
     pub params: Parameters<N, F>,
     /// The held inputs in value-reference order, vector by vector (`side × 6 + signal`) and
@@ -44,7 +45,7 @@ pub struct Snapshot<const N: usize, F: ArmFamily<N>> {
     pub gains_changed: bool,
 }
 
-impl<const N: usize, F: ArmFamily<N>> Snapshot<N, F> {
+impl<const N: usize, F: ControllerFamily<N>> Snapshot<N, F> {
     /// Every field zero (the decoder's template, and the start before the table's start
     /// values are applied).
     pub fn zero() -> Self {
@@ -127,7 +128,7 @@ trait Fields {
 }
 
 /// The payload fields, in their one fixed order.
-fn visit<const N: usize, F: ArmFamily<N>>(s: &mut Snapshot<N, F>, f: &mut impl Fields) {
+fn visit<const N: usize, F: ControllerFamily<N>>(s: &mut Snapshot<N, F>, f: &mut impl Fields) {
     let p = &mut s.params;
     let g = &mut p.gains;
     f.matrix("gains.Kmv", &mut g.kmv);
@@ -143,8 +144,8 @@ fn visit<const N: usize, F: ArmFamily<N>>(s: &mut Snapshot<N, F>, f: &mut impl F
         ("master.nominal", &mut p.master_nominal),
         ("slave.nominal", &mut p.slave_nominal),
     ] {
-        for &param in F::NOMINAL {
-            if let Some(v) = F::param_mut(n, param) {
+        for index in 0..F::Params::PARAMETER_COUNT {
+            if let Some(v) = n.value_mut(index) {
                 f.real(name, v);
             }
         }
@@ -219,13 +220,13 @@ pub fn payload_len() -> usize {
 }
 
 /// Length of the payload of family `F`.
-pub fn payload_len_of<const N: usize, F: ArmFamily<N>>() -> usize {
+pub fn payload_len_of<const N: usize, F: ControllerFamily<N>>() -> usize {
     let mut buf = Vec::new();
     Snapshot::<N, F>::zero().encode(&mut buf);
     buf.len()
 }
 
-impl<const N: usize, F: ArmFamily<N>> Snapshot<N, F> {
+impl<const N: usize, F: ControllerFamily<N>> Snapshot<N, F> {
     /// Appends the payload to `out`.
     pub fn encode(&self, out: &mut Vec<u8>) {
         let mut copy = *self;
@@ -289,7 +290,7 @@ mod tests {
 
     #[test]
     fn three_link_layout_is_as_documented_and_round_trips() {
-        use crate::three_link::ThreeLink;
+        use crate::family::ThreeLink;
         // 8 gain matrices of 9 reals + γ + 2 × 3 links × 4 fields + g + tol + 2 cutoffs + the
         // sample period + 36 inputs + 6 state vectors × 3; 3 + 1 + 2 flags.
         let reals = 8 * 9 + 1 + 24 + 2 + 2 + 1 + 36 + 18;

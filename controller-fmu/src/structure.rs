@@ -241,11 +241,11 @@ mod tests {
     //! must change exactly the unknowns declared to depend on it (at a generic point, where no
     //! structural dependency vanishes by accident).
     use super::*;
-    use crate::binding::{FilterId, NominalParam};
-    use crate::family::ArmFamily;
+    use crate::binding::FilterId;
+    use crate::family::ControllerFamily;
     use crate::table::{TABLE, by_name};
-    use crate::two_link::TwoLink;
     use modeldesc::{ScalarType as ScalarKind, Start as StartValue};
+    use teleop_sim::arm_model::ArmParameters;
 
     fn variables() -> &'static [Variable] {
         TABLE.description.variables()
@@ -277,12 +277,12 @@ mod tests {
                 gain.matrix_mut(&mut cfg.gains)[(row, col)] = real()
             }
             Binding::Gamma => cfg.gains.gamma = real(),
-            Binding::Nominal { side, param } => {
+            Binding::Nominal { side, index } => {
                 let arm = match side {
                     Side::Master => &mut cfg.master,
                     Side::Slave => &mut cfg.slave,
                 };
-                if let Some(v) = <TwoLink as ArmFamily<2>>::param_mut(&mut arm.params, param) {
+                if let Some(v) = arm.params.value_mut(index) {
                     *v = real();
                 }
                 // Rebuilt, so that its constant products follow the parameter.
@@ -446,7 +446,8 @@ mod tests {
             Binding::Input { side, signal: InputSignal::Qd, .. } if side == own
         ) || matches!(
             binding_of(known),
-            Binding::Nominal { side, param: NominalParam::M1 | NominalParam::L1 } if side == own
+            // m1 and l1 (`TwoLinkParams`' parameters 0 and 2).
+            Binding::Nominal { side, index: 0 | 2 } if side == own
         )
     }
 
@@ -522,7 +523,7 @@ mod tests {
     #[test]
     fn three_link_output_dependencies_are_exactly_what_the_laws_read() {
         use crate::ThreeLinkModel;
-        let table = <crate::three_link::ThreeLink as ArmFamily<3>>::table();
+        let table = <crate::family::ThreeLink as ControllerFamily<3>>::table();
         let vars = table.description.variables();
         let model = ThreeLinkModel::new();
         let c = model.controller().unwrap();

@@ -17,21 +17,22 @@
 //! variable is its position plus one. One generator, [`build_table`], loops over `0..N` for
 //! every vector and matrix; the nominal arm parameters (`m1, m2, l1, l2` for two links,
 //! `link[i].mass, link[i].length, link[i].com, link[i].inertia` for planar links), the
-//! identity and the start values come from the [`ArmFamily`]. Task coordinates that are
+//! the identity and the start values come from the family (`teleop_sim::family::ArmFamily`,
+//! with the FMU's text from [`ControllerFamily`]). Task coordinates that are
 //! angles (`φ` of the three-link arm) get angular units: `rad` for positions, `N.m` for their
 //! forces, and the matching units of the gain entries that couple them.
 
 use crate::binding::{
     Binding, CalcId, FilterId, GainId, InputSignal, OutputSignal, Side, SwitchId,
 };
-use crate::family::ArmFamily;
+use crate::family::{ControllerFamily, TwoLink, initial_q, initial_x};
 use crate::structure;
-use crate::two_link::TwoLink;
 use modeldesc::{
     Causality, CoSimulationCapabilities, DefaultExperiment, Identity, Initial, ModelDescription,
     NamingConvention, ScalarType, Spec, Start, UnitDefinition, Variability, Variable,
 };
 use std::sync::LazyLock;
+use teleop_sim::arm_model::ArmParameters;
 
 /// First value reference of the inputs.
 pub const INPUT_VR_BASE: u32 = 0;
@@ -53,16 +54,10 @@ pub const FILTER_FORM_DIGITAL: i32 = 2;
 pub const DIM: usize = 2;
 
 /// `modelName` of the two-link FMU.
-pub const MODEL_NAME: &str = TwoLink::MODEL_NAME;
+pub const MODEL_NAME: &str = <TwoLink as ControllerFamily<2>>::MODEL_NAME;
 
-/// What every controller FMU's identifier starts with.
-pub const IDENTIFIER_STEM: &str = "dob_teleop";
-
-/// `modelIdentifier` of the controller FMU of the family `F`: [`IDENTIFIER_STEM`] and the
-/// family's suffix (`dob_teleop`, `dob_teleop_3link`), the shared library's base name.
-pub fn model_identifier<const N: usize, F: ArmFamily<N>>() -> String {
-    format!("{IDENTIFIER_STEM}{}", F::IDENTIFIER_SUFFIX)
-}
+/// Gravitational acceleration of the nominal models (m/s²): the start value of `gravity`.
+pub const GRAVITY: f64 = 9.81;
 
 /// The capabilities of this FMU.
 pub const CAPABILITIES: CoSimulationCapabilities = CoSimulationCapabilities {
@@ -128,13 +123,13 @@ impl Table {
 
 /// Builds and checks the variable table of family `F` (panics if the generated description
 /// is invalid: a programming error, caught by every test that loads the table).
-pub fn build_table<const N: usize, F: ArmFamily<N>>() -> Table {
+pub fn build_table<const N: usize, F: ControllerFamily<N>>() -> Table {
     let (variables, bindings): (Vec<Variable>, Vec<Binding>) = build::<N, F>().into_iter().unzip();
     let structure = structure::model_structure(&variables, &bindings);
     let spec = Spec {
         identity: Identity {
             model_name: F::MODEL_NAME.into(),
-            model_identifier: model_identifier::<N, F>(),
+            model_identifier: F::controller_identifier(),
             description: F::DESCRIPTION.into(),
             version: env!("CARGO_PKG_VERSION").into(),
             generation_tool: "teleop modeldesc".into(),
@@ -203,6 +198,43 @@ pub fn output_vr(signal: OutputSignal, index: usize) -> u32 {
     output_vr_of(DIM, signal, index)
 }
 
+/// The name of component `index` (0-based) of input `signal` of `side`: `master.q[1]`,
+/// `slave.fe[2]` (the table's).
+pub fn input_name_of(side: Side, signal: InputSignal, index: usize) -> String {
+    format!(
+        "{}.{}[{}]",
+        side.name(),
+        input_name(side, signal),
+        index + 1
+    )
+}
+
+/// The name of component `index` (0-based) of output `signal`: `master.f[1]` (the table's).
+pub fn output_name_of(signal: OutputSignal, index: usize) -> String {
+    format!("{}[{}]", output_meta(signal).0, index + 1)
+}
+
+/// Every input of an FMU of `dim` joints, in value-reference order: per side `q`, `qd`, `x`,
+/// `xd`, `xdd` and the measured force (`fh` on the master, `fe` on the slave).
+pub fn input_names(dim: usize) -> Vec<String> {
+    let mut out = Vec::with_capacity(2 * InputSignal::ALL.len() * dim);
+    for side in Side::ALL {
+        for signal in InputSignal::ALL {
+            out.extend((0..dim).map(|index| input_name_of(side, signal, index)));
+        }
+    }
+    out
+}
+
+/// The outputs `signals` of an FMU of `dim` joints, each with its `dim` components, in the
+/// order given.
+pub fn output_names(dim: usize, signals: &[OutputSignal]) -> Vec<String> {
+    signals
+        .iter()
+        .flat_map(|&signal| (0..dim).map(move |index| output_name_of(signal, index)))
+        .collect()
+}
+
 /// [`input_vr`] for an FMU of `dim` joints.
 pub fn input_vr_of(dim: usize, side: Side, signal: InputSignal, index: usize) -> u32 {
     let side = Side::ALL.iter().position(|s| *s == side).unwrap_or(0);
@@ -263,7 +295,7 @@ enum Axis {
     Angular,
 }
 
-fn axis<const N: usize, F: ArmFamily<N>>(index: usize) -> Axis {
+fn axis<const N: usize, F: ControllerFamily<N>>(index: usize) -> Axis {
     if F::is_angle(index) {
         Axis::Angular
     } else {
@@ -334,14 +366,14 @@ fn input_name(side: Side, signal: InputSignal) -> &'static str {
 
 /// Start value of an input: the family's initial pose at rest, no force
 /// (docs/src/paper/departures.md, item 5).
-fn input_start<const N: usize, F: ArmFamily<N>>(
+fn input_start<const N: usize, F: ControllerFamily<N>>(
     side: Side,
     signal: InputSignal,
     index: usize,
 ) -> f64 {
     match signal {
-        InputSignal::Q => F::initial_q(side)[index],
-        InputSignal::X => F::initial_x(side)[index],
+        InputSignal::Q => initial_q::<N, F>(side)[index],
+        InputSignal::X => initial_x::<N, F>(side)[index],
         InputSignal::Qd | InputSignal::Xd | InputSignal::Xdd | InputSignal::Force => 0.0,
     }
 }
@@ -396,7 +428,10 @@ fn gain_meta(gain: GainId) -> (&'static str, &'static str) {
 }
 
 /// The description of a task-space variable, noting the angular coordinate (`φ`).
-fn task_description<const N: usize, F: ArmFamily<N>>(description: &str, index: usize) -> String {
+fn task_description<const N: usize, F: ControllerFamily<N>>(
+    description: &str,
+    index: usize,
+) -> String {
     if F::is_angle(index) {
         format!(
             "{description} (component {}: tip-link angle phi)",
@@ -408,7 +443,7 @@ fn task_description<const N: usize, F: ArmFamily<N>>(description: &str, index: u
 }
 
 /// Builds the table in value-reference order.
-fn build<const N: usize, F: ArmFamily<N>>() -> Vec<(Variable, Binding)> {
+fn build<const N: usize, F: ControllerFamily<N>>() -> Vec<(Variable, Binding)> {
     use Causality as C;
     use ScalarType as T;
     use Variability as V;
@@ -428,14 +463,8 @@ fn build<const N: usize, F: ArmFamily<N>>() -> Vec<(Variable, Binding)> {
                 } else {
                     (unit, description.to_owned())
                 };
-                let name = format!(
-                    "{}.{}[{}]",
-                    side.as_str(),
-                    input_name(side, signal),
-                    index + 1
-                );
                 let v = Variable::new(
-                    name,
+                    input_name_of(side, signal, index),
                     input_vr_of(N, side, signal, index),
                     T::Real,
                     C::Input,
@@ -458,7 +487,7 @@ fn build<const N: usize, F: ArmFamily<N>>() -> Vec<(Variable, Binding)> {
 
     // Outputs: Real, continuous, initial = calculated (no start).
     for signal in OutputSignal::ALL {
-        let (prefix, unit, description) = output_meta(signal);
+        let (_, unit, description) = output_meta(signal);
         let task = !matches!(signal, OutputSignal::TauM | OutputSignal::TauS);
         for index in 0..N {
             let (unit, description) = if task && F::is_angle(index) {
@@ -470,7 +499,7 @@ fn build<const N: usize, F: ArmFamily<N>>() -> Vec<(Variable, Binding)> {
                 (unit, description.to_owned())
             };
             let v = Variable::new(
-                format!("{prefix}[{}]", index + 1),
+                output_name_of(signal, index),
                 output_vr_of(N, signal, index),
                 T::Real,
                 C::Output,
@@ -501,7 +530,8 @@ fn build<const N: usize, F: ArmFamily<N>>() -> Vec<(Variable, Binding)> {
         out.push((v, binding));
         vr += 1;
     };
-    let paper = F::default_gains();
+    let defaults = F::defaults();
+    let paper = defaults.gains;
     for gain in GainId::ALL {
         let (unit, description) = gain_meta(gain);
         for row in 0..N {
@@ -529,21 +559,22 @@ fn build<const N: usize, F: ArmFamily<N>>() -> Vec<(Variable, Binding)> {
         Binding::Gamma,
     );
     for side in Side::ALL {
-        let mut defaults = F::nominal_default(side);
-        for &p in F::NOMINAL {
-            let (unit, description) = F::nominal_meta(side, p);
-            let start = F::param_mut(&mut defaults, p).map_or(f64::NAN, |v| *v);
+        let nominal = &defaults.arm(side).nominal;
+        for index in 0..F::Params::PARAMETER_COUNT {
+            let Some(p) = F::Params::parameter(index) else {
+                continue;
+            };
             param(
                 &mut out,
-                format!("{}.nominal.{}", side.as_str(), p.name()),
+                format!("{}.nominal.{}", side.name(), p.name.fmu_name()),
                 V::Fixed,
-                Start::Real(start),
-                Some(unit),
-                &description,
-                Binding::Nominal { side, param: p },
+                Start::Real(nominal.value(index).unwrap_or(f64::NAN)),
+                Some(p.unit),
+                &format!("Nominal {} {}", side.name(), p.description()),
+                Binding::Nominal { side, index },
             );
             if let Some((v, _)) = out.last_mut() {
-                v.min = F::nominal_min(p);
+                v.min = p.lower_bound;
             }
         }
     }
@@ -551,7 +582,7 @@ fn build<const N: usize, F: ArmFamily<N>>() -> Vec<(Variable, Binding)> {
         &mut out,
         "gravity".into(),
         V::Fixed,
-        Start::Real(crate::defaults::GRAVITY),
+        Start::Real(GRAVITY),
         Some("m/s2"),
         "Gravitational acceleration along -y of the nominal models",
         Binding::Gravity,

@@ -736,7 +736,7 @@ fn check_all_pairs(i: &mut Fmu) {
                 ControllerModel::description()
                     .by_vr(outs[n])
                     .map_or("?", |v| v.name.as_str()),
-                side.as_str()
+                side.name()
             );
             checked += 1;
         }

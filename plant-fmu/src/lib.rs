@@ -18,7 +18,7 @@
 //!   [`SlaveSiteRapierModel`], [`MasterSite3LinkModel`], [`SlaveSite3LinkModel`],
 //!   [`MasterSiteRapier3LinkModel`], [`SlaveSiteRapier3LinkModel`] (the
 //!   [`fmi2_export::Model`]s, one generic `SiteModel`);
-//! - [`three_link`]: the three-link arms, their defaults and parameters;
+//! - [`three_link`]: the three-link sites, their defaults (the family's) and parameters;
 //! - [`state`]: the FMU-state payload.
 #![forbid(unsafe_code)]
 

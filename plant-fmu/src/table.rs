@@ -805,6 +805,36 @@ fn rapier_parameters() -> Vec<Param> {
     ]
 }
 
+/// The measured motion signals of a site, the first of its outputs, each with its `n`
+/// components; the measured force ([`force_name`]) follows them.
+pub const SENSORS: [&str; 5] = ["q", "qd", "x", "xd", "xdd"];
+
+/// The slave site's contact outputs: the force vector, then the penetration depth.
+pub const CONTACT: [&str; 2] = ["contact.force", "contact.penetration"];
+
+/// The measured force of `side`: `fh` (the hand's, master) or `fe` (the environment's, slave).
+pub fn force_name(side: Side) -> &'static str {
+    match side {
+        Side::Master => "fh",
+        Side::Slave => "fe",
+    }
+}
+
+/// The outputs a controller reads from the site of `side` with `n` joints, in value-reference
+/// order: [`SENSORS`] and [`force_name`], components `1..n`.
+pub fn sensor_names(side: Side, n: usize) -> Vec<String> {
+    let signals = SENSORS.into_iter().chain([force_name(side)]);
+    signals
+        .flat_map(|s| (1..=n).map(move |i| format!("{s}[{i}]")))
+        .collect()
+}
+
+/// The slave site's contact outputs for `n` joints, in value-reference order ([`CONTACT`]).
+pub fn contact_names(n: usize) -> Vec<String> {
+    let force = (1..=n).map(|i| format!("{}[{i}]", CONTACT[0]));
+    force.chain([CONTACT[1].to_owned()]).collect()
+}
+
 /// Inputs and outputs of a site (on `φ`, for three links, forces are torques and positions
 /// angles).
 fn io(side: Side, arms: Arms) -> Vec<(Variable, Binding)> {
@@ -841,14 +871,8 @@ fn io(side: Side, arms: Arms) -> Vec<(Variable, Binding)> {
         }
     }
     let force = match side {
-        Side::Master => (
-            "fh",
-            "Hand force on the master measured at the end effector",
-        ),
-        Side::Slave => (
-            "fe",
-            "Environment force measured at the slave's end effector",
-        ),
+        Side::Master => "Hand force on the master measured at the end effector",
+        Side::Slave => "Environment force measured at the slave's end effector",
     };
     let exo = match side {
         Side::Master => "The operator's exogenous force fh*(t)",
@@ -877,27 +901,32 @@ fn io(side: Side, arms: Arms) -> Vec<(Variable, Binding)> {
         fn(usize) -> OutputId,
     );
     let vectors: [VecOut; 8] = [
-        ("q", ["rad", "rad"], "Joint positions", OutputId::Q),
-        ("qd", ["rad/s", "rad/s"], "Joint velocities", OutputId::Qd),
+        (SENSORS[0], ["rad", "rad"], "Joint positions", OutputId::Q),
         (
-            "x",
+            SENSORS[1],
+            ["rad/s", "rad/s"],
+            "Joint velocities",
+            OutputId::Qd,
+        ),
+        (
+            SENSORS[2],
             ["m", "rad"],
             "End-effector position (base frame)",
             OutputId::X,
         ),
         (
-            "xd",
+            SENSORS[3],
             ["m/s", "rad/s"],
             "End-effector velocity",
             OutputId::Xd,
         ),
         (
-            "xdd",
+            SENSORS[4],
             ["m/s2", "rad/s2"],
             "End-effector acceleration under the current command (depends on f, tau)",
             OutputId::Xdd,
         ),
-        (force.0, ["N", "N.m"], force.1, OutputId::Force),
+        (force_name(side), ["N", "N.m"], force, OutputId::Force),
         (
             "friction.tau",
             ["N.m", "N.m"],
@@ -931,7 +960,7 @@ fn io(side: Side, arms: Arms) -> Vec<(Variable, Binding)> {
         for i in 0..n {
             push(
                 &mut out,
-                format!("contact.force[{}]", i + 1),
+                format!("{}[{}]", CONTACT[0], i + 1),
                 task_unit(i, "N", "N.m"),
                 "Force of the environment on the end effector (-fe; a wall's penalty force)",
                 OutputId::ContactForce(i),
@@ -940,7 +969,7 @@ fn io(side: Side, arms: Arms) -> Vec<(Variable, Binding)> {
         }
         push(
             &mut out,
-            "contact.penetration".into(),
+            CONTACT[1].into(),
             "m",
             "Penetration depth into a wall (0 otherwise)",
             OutputId::Penetration,

@@ -3,13 +3,11 @@
 //! with the hand or the environment, from the same table generator, model and payload codec
 //! as the two-link site FMUs.
 //!
-//! Their defaults ([`default_spec`]) are the three-link controller FMU's true arms and
-//! initial poses (`controller_fmu::three_link`: the paper's Section IV arms with a wrist rod as
-//! link 3), and otherwise the paper scenario's (`scenarios/paper.toml`: gravity, the hand and
-//! environment impedances, the Stribeck friction of joints 1–2, the integrator and its step),
-//! with what the paper does not have chosen here: a lighter friction on the wrist joint (the
-//! paper's `Fs/ε` slope on the wrist's small inertia would make RK4 at 1e-4 s unstable) and
-//! rotational spring-dampers on `φ` for the hand and the environment.
+//! Their defaults ([`default_spec`]) are the three-link family's (`teleop_sim::family::ThreeLink`:
+//! true arms, initial poses, joint friction, the hand's and environment's rotational
+//! spring-dampers on `φ`, the same defaults as the three-link controller FMU's) and otherwise
+//! the paper scenario's (`scenarios/paper.toml`: gravity, the hand and environment
+//! impedances, the integrator and its step).
 
 use crate::build::{ParameterValues, Reader, site_spec_with};
 use crate::start_values::{Backend, BackendValues, rest_kind, site_start_values};
@@ -17,10 +15,9 @@ use crate::table::Table;
 use modeldesc::Start;
 use teleop_core::{CartesianArm, PlanarLink, Vector};
 use teleop_sim::arm_model::ArmParameters;
-use teleop_sim::family::ThreeLink;
-use teleop_sim::friction::{JointFriction, StribeckFriction};
+use teleop_sim::family::{ArmFamily, ThreeLink};
 use teleop_sim::integrator::Integrator;
-use teleop_sim::interaction::{Environment, Hand, RotationalImpedance};
+use teleop_sim::interaction::{Environment, Hand};
 use teleop_sim::plant::{ArmSpec, Side};
 use teleop_sim::scenario::{LinkEnvironmentSection, ThreeLinkScenario};
 use teleop_sim::site::{SiteInteraction, SiteSpec};
@@ -34,76 +31,21 @@ pub type ThreeLinkSpec = SiteSpec<LINKS, ThreeLink>;
 /// The native site the FMUs simulate.
 pub type ThreeLinkSite = teleop_sim::analytic_site::AnalyticSite<LINKS, ThreeLink>;
 
-const DEG: f64 = std::f64::consts::PI / 180.0;
-
-/// True master links: the paper's 2.3 kg, 0.5 m point masses twice and a 0.4 kg, 0.15 m
-/// wrist rod (the three-link controller FMU's `TRUE_MASTER`).
-pub const TRUE_MASTER: [PlanarLink; LINKS] = [
-    PlanarLink::point_mass(2.3, 0.5),
-    PlanarLink::point_mass(2.3, 0.5),
-    PlanarLink::uniform_rod(0.4, 0.15),
-];
-
-/// True slave links: the paper's 1.5 kg, 0.5 m twice and a 0.3 kg, 0.12 m wrist rod
-/// (`TRUE_SLAVE` of the controller FMU).
-pub const TRUE_SLAVE: [PlanarLink; LINKS] = [
-    PlanarLink::point_mass(1.5, 0.5),
-    PlanarLink::point_mass(1.5, 0.5),
-    PlanarLink::uniform_rod(0.3, 0.12),
-];
-
-/// Initial master joint angles `(30°, 135°, −75°)` (rad; the controller FMU's).
-pub const INITIAL_Q_MASTER: [f64; LINKS] = [30.0 * DEG, 135.0 * DEG, -75.0 * DEG];
-
-/// Initial slave joint angles `(0, 90°, 15°)` (rad; the controller FMU's).
-pub const INITIAL_Q_SLAVE: [f64; LINKS] = [0.0, 90.0 * DEG, 15.0 * DEG];
-
-/// The wrist joint's Stribeck friction: `Fc = 0.005`, `Fs = 0.01 N·m`, `Fv = 0.0015
-/// N·m·s/rad` (a hundredth of the paper's Coulomb and viscous levels) with the paper's
-/// Stribeck velocity. With `ε = 1e-3 rad/s` the slope at rest, `Fs/ε = 10 N·m·s/rad`, on the
-/// slave wrist's `m l²/3 = 1.4e-3 kg·m²` is a rate of 7e3 1/s, `h λ = 0.7` at the paper's
-/// RK4 step of 1e-4 s (RK4 is stable to 2.78 on the real axis).
-pub const WRIST_FRICTION: JointFriction = JointFriction {
-    coulomb: 0.005,
-    r#static: 0.01,
-    viscous: 0.0015,
-    stribeck_velocity: 0.189,
-};
-
-/// The hand's rotational spring-damper on `φ`: a wrist held loosely (1 N·m/rad,
-/// 0.1 N·m·s/rad).
-pub const HAND_ROTATION: RotationalImpedance = RotationalImpedance {
-    inertia: 0.0,
-    damping: 0.1,
-    stiffness: 1.0,
-};
-
-/// The environment's rotational spring-damper on `φ` (0.5 N·m/rad, 0.05 N·m·s/rad): small
-/// beside the translational `be = 800 N·s/m`, which already resists the wrist's rotation
-/// through the tip (`be l₃² ≈ 11.5 N·m·s/rad`).
-pub const ENVIRONMENT_ROTATION: RotationalImpedance = RotationalImpedance {
-    inertia: 0.0,
-    damping: 0.05,
-    stiffness: 0.5,
-};
-
 /// The default site of `side` (the FMU's start values), built here without the table.
 pub fn default_spec(side: Side) -> ThreeLinkSpec {
     let paper = crate::table::paper();
     let plant = &paper.plant;
-    let (links, q, two) = match side {
-        Side::Master => (TRUE_MASTER, INITIAL_Q_MASTER, &plant.master),
-        Side::Slave => (TRUE_SLAVE, INITIAL_Q_SLAVE, &plant.slave),
+    let family = ThreeLink::defaults();
+    let defaults = family.arm(side);
+    let two = match side {
+        Side::Master => &plant.master,
+        Side::Slave => &plant.slave,
     };
-    let j = &two.friction.joints;
     let arm = ArmSpec::<LINKS, ThreeLink> {
-        params: links,
+        params: defaults.true_arm,
         payload: two.payload,
-        friction: StribeckFriction {
-            joints: [j[0], j[1], WRIST_FRICTION],
-            epsilon: two.friction.epsilon,
-        },
-        initial_q: Vector::<LINKS>::from(q),
+        friction: defaults.friction,
+        initial_q: Vector::<LINKS>::from(defaults.initial_q),
         disturbance: Vector::<LINKS>::zeros(),
     };
     let x0 = arm.arm(plant.gravity).forward_kinematics(&arm.initial_q);
@@ -112,7 +54,7 @@ pub fn default_spec(side: Side) -> ThreeLinkSpec {
             impedance: plant.hand.impedance,
             rest: x0,
             exogenous: plant.hand.exogenous.clone(),
-            rotation: HAND_ROTATION,
+            rotation: family.hand_rotation,
         }),
         Side::Slave => {
             let Environment::SpringDamper {
@@ -127,7 +69,7 @@ pub fn default_spec(side: Side) -> ThreeLinkSpec {
                 impedance: *impedance,
                 rest: x0,
                 exogenous: exogenous.clone(),
-                rotation: ENVIRONMENT_ROTATION,
+                rotation: family.environment_rotation,
             })
         }
     };

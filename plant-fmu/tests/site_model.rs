@@ -419,3 +419,42 @@ fn a_step_of_too_many_internal_steps_is_refused() {
     assert_eq!(fmu.exit_initialization_mode(), Status::Ok);
     assert_eq!(fmu.do_step(0.0, 1e-3, false), Status::Error);
 }
+
+/// The names a controller connects by are the site tables' own outputs: the first `6 n` in
+/// value-reference order, and on the slave the contact outputs from value reference 150, for
+/// every family and backend.
+#[test]
+fn sensor_and_contact_names_are_the_tables_outputs() {
+    use modeldesc::Causality;
+    use plant_fmu::table::{contact_names, sensor_names};
+    for (family, n) in [("two_link", 2), ("three_link", 3)] {
+        for backend in [Backend::Analytic, Backend::Rapier] {
+            for side in [Side::Master, Side::Slave] {
+                let md = plant_fmu::description_of(family, side, backend).unwrap();
+                let outputs: Vec<&modeldesc::Variable> = md
+                    .variables()
+                    .iter()
+                    .filter(|v| v.causality == Causality::Output)
+                    .collect();
+                let names = |vs: &[&modeldesc::Variable]| -> Vec<String> {
+                    vs.iter().map(|v| v.name.clone()).collect()
+                };
+                assert_eq!(sensor_names(side, n), names(&outputs[..6 * n]));
+                let contact: Vec<&modeldesc::Variable> = outputs
+                    .iter()
+                    .copied()
+                    .filter(|v| v.value_reference >= 150)
+                    .collect();
+                let want = if side == Side::Slave {
+                    contact_names(n)
+                } else {
+                    Vec::new()
+                };
+                assert_eq!(want, names(&contact), "{family} {side:?} {backend:?}");
+            }
+        }
+    }
+    // Typed in: the slave's force is the environment's, the penetration comes last.
+    assert_eq!(sensor_names(Side::Slave, 2)[10], "fe[1]");
+    assert_eq!(contact_names(3)[3], "contact.penetration");
+}

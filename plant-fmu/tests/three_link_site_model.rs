@@ -166,11 +166,13 @@ fn the_tables_have_three_components_and_their_units() {
     }
 }
 
-/// The start values are the three-link controller FMU's true arms and initial poses, the
-/// paper's hand and environment impedances and the first two joints' friction.
+/// The start values are the three-link family's true arms and initial poses (those the
+/// three-link controller FMU starts from), the paper's hand and environment impedances and the
+/// first two joints' friction.
 #[test]
-fn the_defaults_are_the_three_link_controller_fmus_arms() {
-    use controller_fmu::three_link as c;
+fn the_defaults_are_the_three_link_familys_arms() {
+    use teleop_sim::family::{ArmFamily, ThreeLink};
+    let d = ThreeLink::defaults();
     fn arm<M: Model>(links: &[teleop_core::PlanarLink; LINKS], q: &[f64; LINKS]) {
         for (i, l) in links.iter().enumerate() {
             let name = |f: &str| format!("arm.link[{}].{f}", i + 1);
@@ -188,14 +190,14 @@ fn the_defaults_are_the_three_link_controller_fmus_arms() {
         assert_eq!(start::<M>("gravity"), 9.81);
         assert_eq!(start::<M>("integrator.step"), 1e-4);
     }
-    arm::<MasterSite3LinkModel>(&c::TRUE_MASTER, &c::INITIAL_Q_MASTER);
-    arm::<SlaveSite3LinkModel>(&c::TRUE_SLAVE, &c::INITIAL_Q_SLAVE);
-    // The wrist rods by hand: I = m l² / 12, com = l / 2.
-    assert_eq!(
-        start::<SlaveSite3LinkModel>("arm.link[3].inertia"),
-        0.3 * 0.12 * 0.12 / 12.0
-    );
-    assert_eq!(start::<MasterSite3LinkModel>("arm.link[3].com"), 0.075);
+    arm::<MasterSite3LinkModel>(&d.master.true_arm, &d.master.initial_q);
+    arm::<SlaveSite3LinkModel>(&d.slave.true_arm, &d.slave.initial_q);
+    // The wrist rods by hand (0.8 kg and 1.0 kg, 0.3 m): I = m l² / 12, com = l / 2; the
+    // inertia to round-off (a few ulps of 6e-3).
+    let inertia = start::<SlaveSite3LinkModel>("arm.link[3].inertia");
+    assert!((inertia - 0.8 * 0.3 * 0.3 / 12.0).abs() < 1e-17);
+    assert_eq!(start::<MasterSite3LinkModel>("arm.link[3].com"), 0.15);
+    assert_eq!(start::<MasterSite3LinkModel>("arm.link[3].mass"), 1.0);
     assert_eq!(start::<MasterSite3LinkModel>("hand.mass"), 11.6);
     assert_eq!(start::<SlaveSite3LinkModel>("environment.damping"), 800.0);
     assert_eq!(
@@ -208,25 +210,16 @@ fn the_defaults_are_the_three_link_controller_fmus_arms() {
     );
     // The initial tip (x, y, φ) is the controller FMU's initial task position (the true
     // arm's forward kinematics), which it checks by hand.
-    for (side, q) in [
-        (Side::Master, c::INITIAL_Q_MASTER),
-        (Side::Slave, c::INITIAL_Q_SLAVE),
-    ] {
+    for side in [Side::Master, Side::Slave] {
         let site = three_link::default_site(side);
         let x = site.sensors().x;
-        let want = <c::ThreeLink as controller_fmu::ArmFamily<3>>::initial_x(match side {
-            Side::Master => controller_fmu::binding::Side::Master,
-            Side::Slave => controller_fmu::binding::Side::Slave,
-        });
+        let want = controller_fmu::family::initial_x::<3, ThreeLink>(side);
         for i in 0..LINKS {
             // The same forward kinematics on the same links: a few ulps at most.
             assert!((x[i] - want[i]).abs() < 1e-15, "{side:?} x[{}]", i + 1);
         }
-        let links = match side {
-            Side::Master => c::TRUE_MASTER,
-            Side::Slave => c::TRUE_SLAVE,
-        };
-        let fk = PlanarArm::new(links, 9.81).forward_kinematics(&q.into());
+        let a = d.arm(side);
+        let fk = PlanarArm::new(a.true_arm, 9.81).forward_kinematics(&a.initial_q.into());
         assert_eq!(fk, x);
     }
 }
@@ -314,7 +307,7 @@ fn the_rotational_hand_spring_is_a_torque_on_phi() {
         .collect();
     let mut y = [0.0; 3];
     assert_eq!(fmu.get_real(&fh, &mut y), Status::Ok);
-    let k = three_link::HAND_ROTATION.stiffness;
+    let k = 1.0; // the three-link family's hand rotation stiffness (N·m/rad)
     // −k (φ − φ_rest) = k δ, to the round-off of φ_rest = φ0 + δ (a few ulps of 1.6 rad).
     assert!((y[2] - k * delta).abs() < 1e-14, "fh[3] = {}", y[2]);
     assert_eq!(y[0], 0.0);

@@ -23,6 +23,9 @@ pub enum Side {
 }
 
 impl Side {
+    /// Both sides, master first (the order of every table that lists both).
+    pub const ALL: [Side; 2] = [Side::Master, Side::Slave];
+
     /// `"master"` or `"slave"`, as in variable names.
     pub fn name(self) -> &'static str {
         match self {

@@ -13,19 +13,12 @@ use teleop_sim::scenario::Scenario;
 /// The native controller's configuration type (two nominal two-link arms).
 pub type Config = ControllerConfig<2, TwoLinkArm, TwoLinkArm>;
 
-/// Input names in the order [`FmuController`] writes them for arms of `n` joints: per side
-/// `q`, `qd`, `x`, `xd`, `xdd` and the measured force (`fh` on the master, `fe` on the slave),
-/// components `1..n`.
+/// Input names in the order [`FmuController`] writes them for arms of `n` joints: the
+/// controller FMU's inputs in value-reference order (`controller_fmu::table::input_names`:
+/// per side `q`, `qd`, `x`, `xd`, `xdd` and the measured force, `fh` on the master, `fe` on
+/// the slave, components `1..n`).
 pub fn input_names_for(n: usize) -> Vec<String> {
-    let mut out = Vec::with_capacity(12 * n);
-    for (side, force) in [("master", "fh"), ("slave", "fe")] {
-        for signal in ["q", "qd", "x", "xd", "xdd", force] {
-            for i in 1..=n {
-                out.push(format!("{side}.{signal}[{i}]"));
-            }
-        }
-    }
-    out
+    controller_fmu::table::input_names(n)
 }
 
 /// [`input_names_for`] two joints.
@@ -33,18 +26,11 @@ pub fn input_names() -> Vec<String> {
     input_names_for(2)
 }
 
-/// Output names in the order of [`FmuController`]'s reads for arms of `n` joints: per side
-/// `f`, `tau`, `dHat`, components `1..n`.
+/// Output names in the order of [`FmuController`]'s reads for arms of `n` joints: the
+/// controller FMU's command outputs (`OutputSignal::COMMANDS`: per side `f`, `tau`, `dHat`,
+/// components `1..n`).
 pub fn output_names_for(n: usize) -> Vec<String> {
-    let mut out = Vec::with_capacity(6 * n);
-    for side in ["master", "slave"] {
-        for signal in ["f", "tau", "dHat"] {
-            for i in 1..=n {
-                out.push(format!("{side}.{signal}[{i}]"));
-            }
-        }
-    }
-    out
+    controller_fmu::table::output_names(n, controller_fmu::binding::OutputSignal::COMMANDS)
 }
 
 /// [`output_names_for`] two joints.

@@ -61,21 +61,17 @@ pub fn site_fmus_3link(plant: PlantKind) -> [&'static str; 2] {
     }
 }
 
-/// The site FMUs' output names for arms of `n` joints: the sensors the controller reads (per
-/// side `q`, `qd`, `x`, `xd`, `xdd`, then `fh` on the master, `fe` on the slave, components
-/// `1..n`; the same order as [`crate::controller::input_names_for`] without the side prefix)
-/// and, on the slave (`side` 1), the contact.
+/// The site FMUs' output names for arms of `n` joints, the site tables' own
+/// (`plant_fmu::table`): the sensors the controller reads (per side `q`, `qd`, `x`, `xd`,
+/// `xdd`, then `fh` on the master, `fe` on the slave, components `1..n`; the same order as
+/// [`crate::controller::input_names_for`] without the side prefix) and, on the slave (`side`
+/// 1), the contact.
 pub fn site_output_names_for(side: usize, n: usize) -> Vec<String> {
-    let force = if side == 0 { "fh" } else { "fe" };
-    let mut out = Vec::with_capacity(7 * n + 1);
-    for signal in ["q", "qd", "x", "xd", "xdd", force] {
-        for i in 1..=n {
-            out.push(format!("{signal}[{i}]"));
-        }
-    }
-    if side == 1 {
-        out.extend((1..=n).map(|i| format!("contact.force[{i}]")));
-        out.push("contact.penetration".to_owned());
+    use plant_fmu::table::{contact_names, sensor_names};
+    let side = if side == 0 { Side::Master } else { Side::Slave };
+    let mut out = sensor_names(side, n);
+    if side == Side::Slave {
+        out.extend(contact_names(n));
     }
     out
 }

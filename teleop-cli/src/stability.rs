@@ -1088,8 +1088,7 @@ mod tests {
         // The FMU's start values come from its own table (the paper's Section IV pose at
         // rest); the map's from the analytic sites of paper.toml: both the forward kinematics
         // of the same joint angles, equal to round-off (1e-15 m on 1 m arms).
-        use controller_fmu::binding::Side as FmuSide;
-        use controller_fmu::defaults;
+        use controller_fmu::family::{TwoLink, initial_q, initial_x};
         use teleop_sim::cosim::{Component, ControllerInputs, NativeSite};
         use teleop_sim::plant::Side;
         let s = paper();
@@ -1103,13 +1102,13 @@ mod tests {
         for (m, q, x) in [
             (
                 &start.master,
-                defaults::INITIAL_Q_MASTER,
-                defaults::initial_x(FmuSide::Master),
+                initial_q::<2, TwoLink>(Side::Master),
+                initial_x::<2, TwoLink>(Side::Master),
             ),
             (
                 &start.slave,
-                defaults::INITIAL_Q_SLAVE,
-                defaults::initial_x(FmuSide::Slave),
+                initial_q::<2, TwoLink>(Side::Slave),
+                initial_x::<2, TwoLink>(Side::Slave),
             ),
         ] {
             for i in 0..2 {

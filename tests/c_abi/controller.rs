@@ -7,12 +7,12 @@ use crate::counting::allocations;
 use crate::instance::{CInstance, vr};
 use controller_fmu::binding::{InputSignal, OutputSignal, Side};
 use controller_fmu::table::{input_vr_of, output_vr_of};
-use controller_fmu::{ArmFamily, DobModel};
+use controller_fmu::{ControllerFamily, DobModel};
 use fmi2_export::sys::*;
 
 /// 1000 steps with every accessor, from the start values (a valid pose) perturbed a little
 /// at each step.
-pub fn the_step_path_and_every_accessor_allocate_nothing<const N: usize, F: ArmFamily<N>>() {
+pub fn the_step_path_and_every_accessor_allocate_nothing<const N: usize, F: ControllerFamily<N>>() {
     let inputs: Vec<u32> = Side::ALL
         .iter()
         .flat_map(|&side| {

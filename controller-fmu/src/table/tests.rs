@@ -65,7 +65,7 @@ fn bindings_match_names_and_vr_helpers() {
                 index,
             } => {
                 assert_eq!(v.value_reference, input_vr(side, signal, index));
-                assert!(v.name.starts_with(side.as_str()), "{}", v.name);
+                assert!(v.name.starts_with(side.name()), "{}", v.name);
                 assert!(v.name.ends_with(&format!("[{}]", index + 1)), "{}", v.name);
             }
             Binding::Output { signal, index } => {
@@ -175,7 +175,7 @@ fn the_table_fits_the_layer() {
 #[test]
 fn the_identifier_is_the_stem_and_the_familys_name_finds_the_description() {
     // The two-link family appends nothing.
-    assert_eq!(description().model_identifier(), IDENTIFIER_STEM);
+    assert_eq!(description().model_identifier(), "dob_teleop");
     let found = crate::description_of("two_link").map(|d| d.guid());
     assert_eq!(found, Some(description().guid()));
     assert!(crate::description_of("four_link").is_none());
@@ -184,8 +184,7 @@ fn the_identifier_is_the_stem_and_the_familys_name_finds_the_description() {
 /// The three-link table: the same generator with `N = 3` and the planar links' parameters.
 mod three_link {
     use super::*;
-    use crate::binding::{LinkField, NominalParam};
-    use crate::three_link::ThreeLink;
+    use crate::family::{ControllerFamily, ThreeLink};
 
     fn table() -> &'static Table {
         ThreeLink::table()
@@ -241,10 +240,8 @@ mod three_link {
             table().binding("master.nominal.link[2].com"),
             Some(Binding::Nominal {
                 side: Side::Master,
-                param: NominalParam::Link {
-                    link: 1,
-                    field: LinkField::Com
-                }
+                // Link 2 (index 1) of 4 fields each, its third field: 1 · 4 + 2.
+                index: 6
             })
         );
     }
@@ -296,8 +293,10 @@ mod three_link {
         assert_eq!(start("master.nominal.link[2].length"), 0.56);
         assert_eq!(start("master.nominal.link[2].com"), 0.56);
         assert_eq!(start("slave.nominal.link[1].inertia"), 0.0);
-        assert_eq!(start("slave.nominal.link[3].com"), 0.06);
-        assert!((start("slave.nominal.link[3].inertia") - 0.35 * 0.0144 / 12.0).abs() < 1e-18);
+        assert_eq!(start("slave.nominal.link[3].com"), 0.15); // half the 0.3 m wrist rod
+        // The nominal slave wrist, a uniform rod of 0.96 kg and 0.3 m: I = m l² / 12, to
+        // round-off (a few ulps of 7.2e-3).
+        assert!((start("slave.nominal.link[3].inertia") - 0.96 * 0.09 / 12.0).abs() < 1e-17);
         let deg = std::f64::consts::PI / 180.0;
         assert_eq!(start("master.q[3]"), -75.0 * deg);
         assert_eq!(start("slave.q[3]"), 15.0 * deg);
@@ -318,8 +317,38 @@ mod three_link {
     #[test]
     fn the_identifier_is_the_stem_with_the_suffix_and_the_name_finds_it() {
         let md = &table().description;
-        assert_eq!(md.model_identifier(), format!("{IDENTIFIER_STEM}_3link"));
+        assert_eq!(md.model_identifier(), "dob_teleop_3link");
         let found = crate::description_of("three_link").map(|d| d.guid());
         assert_eq!(found, Some(md.guid()));
     }
+}
+
+/// The name lists a host connects by are the tables' own variables, in value-reference order.
+#[test]
+fn input_and_command_names_are_the_tables_in_order() {
+    use crate::family::{ControllerFamily, ThreeLink};
+    fn check(table: &Table, dim: usize) {
+        let of = |c: Causality| -> Vec<String> {
+            table
+                .description
+                .variables()
+                .iter()
+                .filter(|v| v.causality == c)
+                .map(|v| v.name.clone())
+                .collect()
+        };
+        assert_eq!(input_names(dim), of(Causality::Input));
+        let outputs = of(Causality::Output);
+        // The commands are the first six output vectors (error.* follow).
+        assert_eq!(
+            output_names(dim, OutputSignal::COMMANDS),
+            outputs[..6 * dim]
+        );
+        assert_eq!(outputs[6 * dim], "error.dx[1]");
+    }
+    check(&TABLE, 2);
+    check(ThreeLink::table(), 3);
+    // Typed in from the layout: the master's six signals of two components, then the slave.
+    assert_eq!(input_names(2)[11], "master.fh[2]");
+    assert_eq!(input_names(3)[18], "slave.q[1]");
 }
