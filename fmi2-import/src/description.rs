@@ -51,7 +51,11 @@ pub fn read_text(path: &Path, limits: &Limits) -> Result<String, HostError> {
         source,
     };
     let file = std::fs::File::open(path).map_err(io)?;
-    let mut bytes = Vec::new();
+    // Sized from the file as `read_to_string` sizes it (within the limit): one allocation.
+    let hint = file
+        .metadata()
+        .map_or(0, |m| m.len().min(limits.text_bytes));
+    let mut bytes = Vec::with_capacity(usize::try_from(hint).unwrap_or(0));
     file.take(limits.text_bytes.saturating_add(1))
         .read_to_end(&mut bytes)
         .map_err(io)?;
