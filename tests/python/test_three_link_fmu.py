@@ -62,14 +62,14 @@ def test_structured_names_and_counts(fmu3):
 def test_error_outputs_at_the_start_values_are_the_pose_differences(fmu3):
     """At the start values both arms rest in their documented poses: error.dx is the difference
     of the tips' forward kinematics (by hand: tip = sum l_i (cos theta_i, sin theta_i), phi =
-    theta_3, with the true links 0.5, 0.5, 0.15 m (master) and 0.5, 0.5, 0.12 m (slave)), and the
+    theta_3, with the true links 0.5, 0.5, 0.3 m of the three-link family's defaults on both sides), and the
     observers start at zero."""
     deg = np.pi / 180
     def tip(lengths, q):
         th = np.cumsum(q)
         return np.array([np.dot(lengths, np.cos(th)), np.dot(lengths, np.sin(th)), th[-1]])
-    xm = tip([0.5, 0.5, 0.15], np.array([30, 135, -75]) * deg)
-    xs = tip([0.5, 0.5, 0.12], np.array([0, 90, 15]) * deg)
+    xm = tip([0.5, 0.5, 0.3], np.array([30, 135, -75]) * deg)
+    xs = tip([0.5, 0.5, 0.3], np.array([0, 90, 15]) * deg)
     out = ["error.dx[1]", "error.dx[2]", "error.dx[3]", "master.dHat[3]", "slave.dHat[3]"]
     res = simulate_fmu(fmu3, start_time=0.0, stop_time=0.01, output_interval=1e-3, output=out)
     assert len(res) == 11
