@@ -28,6 +28,17 @@ pub trait ControllerFamily<const N: usize>: ArmFamily<N> {
     /// (`static T: LazyLock<Table> = LazyLock::new(build_table::<N, Family>)`).
     fn table() -> &'static Table;
 
+    /// The start value of `filter.accelerationCutoff` and `filter.forceCutoff` (Hz), with the
+    /// start form `zoh_state` and the 1 ms default experiment step. The FMUs connected with no
+    /// parameter set must be stable in every host's coupling, and unfiltered the sampled
+    /// algebraic loop diverges within milliseconds in all of them (sampled-stability.md, "The
+    /// loop"). The stability map's 1 ms `zoh_state` row in the sampled, Ecos and libcosim
+    /// couplings (`teleop stability-map --periods 1e-3 --coupling sampled,ecos,libcosim`) is
+    /// stable from 5 to 30 Hz and diverges from 50 Hz: 20 Hz keeps a factor 2.5 to that
+    /// boundary, lets the observers' estimate through (paper study, 10 s, after 5 s: ‖Δx‖ ≤
+    /// 2.0e-3 m with them, ≥ 0.16 m without) and is the cutoff the sampled scenarios use.
+    const FILTER_CUTOFF_HZ: f64 = 20.0;
+
     /// The length scale of the nominal model's nonlinearity at `q` (1 far from a singularity,
     /// `|sin q2|` near one), for the central-difference step of [`crate::directional`]. The
     /// default is that of planar arms in `(x, y)` or `(x, y, φ)`: `det J = l₁ l₂ sin q₂`.

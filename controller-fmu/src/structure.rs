@@ -466,12 +466,22 @@ mod tests {
         assert_eq!(cfg.slave, nominal(1.16, 1.29, 0.38, 0.52));
         assert_eq!(cfg.gains, Gains::paper());
         assert_eq!(cfg.switches, Switches::default());
-        assert_eq!(cfg.filters, FilterCutoffs::default());
+        // Both filters on at the family's default cutoff, in the FMU's default form.
+        let on = FilterCutoffs {
+            acceleration_hz: Some(20.0),
+            force_hz: Some(20.0),
+            form: teleop_core::FilterForm::ZohState,
+        };
+        assert_eq!(cfg.filters, on);
     }
 
     #[test]
     fn output_dependencies_are_exactly_what_the_laws_read() {
-        let cfg = start_config();
+        // The unfiltered dependencies (the listed superset); filters only zero some partials.
+        let cfg = Config {
+            filters: FilterCutoffs::default(),
+            ..start_config()
+        };
         let base = generic_point();
         let state = ControllerState {
             dhat_m: Vector::<2>::new(1.0, -2.0),
@@ -525,8 +535,11 @@ mod tests {
         use crate::ThreeLinkModel;
         let table = <crate::family::ThreeLink as ControllerFamily<3>>::table();
         let vars = table.description.variables();
-        let model = ThreeLinkModel::new();
-        let c = model.controller().unwrap();
+        // The structure lists the unfiltered dependencies; the start values' filters (off
+        // here) only zero some of them (module docs).
+        let mut p = *ThreeLinkModel::new().parameters();
+        (p.acceleration_cutoff_hz, p.force_cutoff_hz) = (0.0, 0.0);
+        let c = p.build().unwrap();
         let generic = |o: f64| {
             let v = |k: f64| {
                 Vector::<3>::from_fn(|r, _| 0.3 + 0.17 * (o + 3.1 * k + 1.7 * r as f64).sin())

@@ -652,7 +652,7 @@ fn build<const N: usize, F: ControllerFamily<N>>() -> Vec<(Variable, Binding)> {
             &mut out,
             name.into(),
             V::Fixed,
-            Start::Real(0.0),
+            Start::Real(F::FILTER_CUTOFF_HZ),
             Some("Hz"),
             description,
             Binding::FilterCutoff(filter),

@@ -82,6 +82,12 @@ fn cutoffs(acceleration_hz: Option<f64>, force_hz: Option<f64>) -> FilterCutoffs
     f
 }
 
+/// The FMU's start filters: 20 Hz on the accelerations and the forces, `zoh_state` (the
+/// stability map's choice at the 1 ms default step, docs/src/fmi/hosts.md).
+fn start_filters() -> FilterCutoffs {
+    cutoffs(Some(20.0), Some(20.0))
+}
+
 /// Deterministic measurements away from the singular poses, varying with `k`.
 fn measurements(k: f64) -> (Measurement<2>, Measurement<2>) {
     let v = |a: f64, b: f64| Vector2::new((a * k + 0.3).sin(), (b * k + 1.1).cos());
@@ -175,7 +181,7 @@ fn start_values_are_the_papers_section_iv() {
     assert_eq!(n(&p.slave_nominal), (1.16, 1.29, 0.38, 0.52));
     assert_eq!((p.gravity, p.singularity_tolerance), (9.81, 1e-3));
     assert_eq!(p.switches, Switches::default());
-    assert_eq!(p.filters(), FilterCutoffs::default());
+    assert_eq!(p.filters(), start_filters());
     assert!(!p.violation_is_warning);
     let (m, s) = i.model().inputs();
     // Initial poses (30°, 135°) and (0, 90°), to round-off of the degree conversion.
@@ -186,7 +192,7 @@ fn start_values_are_the_papers_section_iv() {
 
 #[test]
 fn life_cycle_outputs_equal_evaluate_and_steps_equal_advance_bit_exactly() {
-    let c = reference(FilterCutoffs::default());
+    let c = reference(start_filters());
     let mut i = initialized();
     assert_eq!(i.state(), State::StepComplete);
     // Right after initialization, at the start values: observers at zero.
@@ -268,7 +274,7 @@ fn illegal_call_sequences_are_errors_that_keep_the_state() {
     // start values with the observers at zero.
     call!(i.get_real(&[output_vr(OutputSignal::Fm, 0)], &mut out)).unwrap();
     let (m, s) = i.model().inputs();
-    let ev = reference(FilterCutoffs::default())
+    let ev = reference(start_filters())
         .evaluate(&ControllerState::initial(&m, &s), &m, &s)
         .unwrap();
     assert_eq!(out[0].to_bits(), ev.output.fm[0].to_bits());
@@ -347,7 +353,7 @@ fn non_finite_and_out_of_range_values_are_rejected_and_change_nothing() {
     let mut i = new_instance();
     let e = call!(i.set_real(&[vr("filter.forceCutoff")], &[-1.0])).unwrap_err();
     assert!(e.contains("outside [0, inf]"), "{e}");
-    assert_eq!(i.model().parameters().force_cutoff_hz, 0.0);
+    assert_eq!(i.model().parameters().force_cutoff_hz, 20.0);
 }
 
 #[test]

@@ -177,7 +177,8 @@ def run_container(ssp, stop, step, outputs, workdir):
     return out
 
 
-def run_ecos(ssp, stop, step, outputs):
+def run_ecos(ssp, stop, step, outputs, parameter_set="scenario"):
+    """`parameter_set=None` runs the FMUs' start values (Ecos applies no set unless named)."""
     from ecospy import EcosLib, EcosSimulation, SimulationListener
 
     EcosLib.set_log_level("warn")
@@ -190,7 +191,10 @@ def run_ecos(ssp, stop, step, outputs):
 
     with EcosSimulation(ssp_path=str(ssp), step_size=step) as sim:
         sim.add_listener("recorder", Recorder())
-        sim.init(start_time=0.0, parameter_set="scenario")
+        if parameter_set is None:
+            sim.init(start_time=0.0)
+        else:
+            sim.init(start_time=0.0, parameter_set=parameter_set)
         rows.insert(0, [0.0] + [sim.get_real(n) for n in names])
         sim.step(int(round(stop / step)))
         sim.terminate()

@@ -133,8 +133,10 @@ fn start_values_are_the_papers() {
         ("slave.nominal.l2", 0.52),
         ("gravity", 9.81),
         ("singularityTolerance", 1e-3),
-        ("filter.accelerationCutoff", 0.0),
-        ("filter.forceCutoff", 0.0),
+        // The stability map's choice at 1 ms (ControllerFamily::FILTER_CUTOFF_HZ), both filters on.
+        ("filter.accelerationCutoff", 20.0),
+        ("filter.forceCutoff", 20.0),
+        ("filter.samplePeriod", 1e-3),
     ] {
         assert_eq!(start(name), value, "{name}");
     }
