@@ -18,6 +18,7 @@ mod error;
 mod export;
 mod figures;
 mod gif_file;
+mod host_guard;
 mod outputs;
 mod paper;
 mod progress;
@@ -178,18 +179,18 @@ enum Command {
         #[arg(
             long,
             value_delimiter = ',',
-            default_value = "0.25e-3,0.5e-3,1e-3,2e-3"
+            default_value = stability::DEFAULT_PERIODS
         )]
         periods: Vec<f64>,
         /// Filter cutoffs (Hz), comma-separated; "no filter" is always added.
-        #[arg(long, value_delimiter = ',', default_value = "5,10,20,30,50,100")]
+        #[arg(long, value_delimiter = ',', default_value = stability::DEFAULT_CUTOFFS)]
         cutoffs: Vec<f64>,
         /// Filter forms, comma-separated: zoh_state, digital (one table each).
         #[arg(
             long,
             value_delimiter = ',',
-            default_value = "zoh_state,digital",
-            value_parser = parse_form
+            default_value = stability::DEFAULT_FORMS,
+            value_parser = stability::parse_form
         )]
         forms: Vec<FilterFormName>,
         /// Couplings of the co-simulation master, comma-separated: sampled (alias native),
@@ -198,14 +199,14 @@ enum Command {
         #[arg(long = "coupling", value_delimiter = ',', value_parser = parse_map_coupling)]
         couplings: Vec<teleop_sim::cosim::Coupling>,
         /// Duration of each run (s).
-        #[arg(long, default_value_t = 3.0)]
+        #[arg(long, default_value_t = stability::DEFAULT_DURATION)]
         duration: f64,
         /// Start of the window where the position error must be small (s).
         /// (The exact continuous run still has max ‖Δx‖ = 0.055 m over t ≥ 1 s, hence 2 s.)
-        #[arg(long, default_value_t = 2.0)]
+        #[arg(long, default_value_t = stability::DEFAULT_AFTER)]
         after: f64,
         /// Largest ‖Δx‖ (m) after AFTER for a stable run.
-        #[arg(long, default_value_t = 0.05)]
+        #[arg(long, default_value_t = stability::DEFAULT_TOLERANCE)]
         tolerance: f64,
         /// Base scenario [default: the repository's scenarios/paper.toml].
         #[arg(long, value_name = "FILE")]
@@ -265,8 +266,14 @@ enum Command {
         and the controller period as the step, libcosim's osp:FixedStepAlgorithm), one .ssv \
         parameter set per FMU named \"scenario\" with the scenario's start values, and the \
         FMUs under resources/ (read from FMU_DIR: dob_teleop.fmu, master_site.fmu, \
-        slave_site.fmu; `cargo xtask package` builds them). The book's page \
-        docs/src/fmi/hosts.md shows how fmpy, Ecos and libcosim run it."
+        slave_site.fmu; `cargo xtask package` builds them). It then prints the few lines \
+        that run it in fmpy, Ecos and libcosim; the book's page docs/src/fmi/hosts.md has the \
+        whole scripts.\n\
+        \nA host runs the scenario as a sampled loop at the controller period, whatever its \
+        mode. Before writing, the export runs it so in each host's coupling (fmpy's container: \
+        sampled; Ecos, libcosim: Jacobi) and refuses a scenario that diverges in any of them, \
+        such as a continuous-mode scenario without filters, naming the filter cutoffs the \
+        stability map finds stable at that period; --force writes it anyway, with a warning."
     )]
     ExportSsp {
         /// Scenario file (TOML).
@@ -277,6 +284,9 @@ enum Command {
         /// Where the packaged FMUs are [default: the workspace's target/fmu].
         #[arg(long, value_name = "FMU_DIR")]
         fmu_dir: Option<PathBuf>,
+        /// Write the package even if the scenario diverges in a host's coupling.
+        #[arg(long)]
+        force: bool,
     },
 }
 
@@ -449,13 +459,33 @@ fn execute(cli: Cli) -> Result<(), CliError> {
             scenario,
             out,
             fmu_dir,
+            force,
         } => {
             let dir = fmu_dir.unwrap_or_else(default_fmu_dir);
-            match outputs::load_any(&scenario)? {
+            let loaded = outputs::load_any(&scenario)?;
+            let checked = match host_guard::check(&loaded)? {
+                host_guard::Verdict::Diverges(why) if !force => {
+                    return Err(CliError::Export(why));
+                }
+                host_guard::Verdict::Diverges(why) => {
+                    eprintln!("warning: written anyway (--force): {why}");
+                    String::new()
+                }
+                host_guard::Verdict::Runs(runs) => host_guard::summary(&runs),
+            };
+            let (duration, period) = {
+                let s = loaded.settings();
+                (s.duration, s.controller_period)
+            };
+            match loaded {
                 Loaded::TwoLink(s) => export::export_ssp(&s, &dir, &out)?,
                 Loaded::ThreeLink(s) => export::export_three_link_ssp(&s, &dir, &out)?,
             }
             println!("wrote {}", out.display());
+            print!(
+                "{checked}{}",
+                host_guard::how_to_run(&out, duration, period)
+            );
         }
     }
     Ok(())
@@ -492,17 +522,6 @@ fn parse_size(text: &str) -> Result<(u32, u32), String> {
         w.trim().parse().map_err(|_| bad())?,
         h.trim().parse().map_err(|_| bad())?,
     ))
-}
-
-/// A filter form as named in scenario files.
-fn parse_form(text: &str) -> Result<FilterFormName, String> {
-    match text {
-        "zoh_state" => Ok(FilterFormName::ZohState),
-        "digital" => Ok(FilterFormName::Digital),
-        other => Err(format!(
-            "unknown filter form {other:?} (zoh_state or digital)"
-        )),
-    }
 }
 
 fn main() -> ExitCode {

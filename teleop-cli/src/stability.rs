@@ -57,6 +57,30 @@ use teleop_sim::scenario::{
 /// Largest plant substep of the sampled runs (s).
 pub const MAX_PLANT_STEP: f64 = 1e-4;
 
+/// The map's default controller periods (s), as the command takes them.
+pub const DEFAULT_PERIODS: &str = "0.25e-3,0.5e-3,1e-3,2e-3";
+/// The map's default filter cutoffs (Hz).
+pub const DEFAULT_CUTOFFS: &str = "5,10,20,30,50,100";
+/// The map's default filter forms.
+pub const DEFAULT_FORMS: &str = "zoh_state,digital";
+/// The map's default duration of each run (s).
+pub const DEFAULT_DURATION: f64 = 3.0;
+/// The map's default start of the window where the error must be small (s; module docs).
+pub const DEFAULT_AFTER: f64 = 2.0;
+/// The map's default largest `‖Δx‖` after the window start for a stable run (m).
+pub const DEFAULT_TOLERANCE: f64 = 0.05;
+
+/// A filter form by its scenario-file name.
+pub fn parse_form(text: &str) -> Result<FilterFormName, String> {
+    match text {
+        "zoh_state" => Ok(FilterFormName::ZohState),
+        "digital" => Ok(FilterFormName::Digital),
+        other => Err(format!(
+            "unknown filter form {other:?} (zoh_state or digital)"
+        )),
+    }
+}
+
 /// What to sweep and how to judge.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MapSettings {
@@ -78,6 +102,27 @@ pub struct MapSettings {
 }
 
 impl MapSettings {
+    /// The command's defaults: every default period, cutoff and form, no coupling.
+    pub fn defaults() -> Self {
+        let numbers = |list: &str| -> Vec<f64> {
+            list.split(',')
+                .map(|v| v.parse().expect("the default lists are numbers"))
+                .collect()
+        };
+        Self {
+            periods: numbers(DEFAULT_PERIODS),
+            cutoffs: numbers(DEFAULT_CUTOFFS),
+            forms: DEFAULT_FORMS
+                .split(',')
+                .map(|f| parse_form(f).expect("the default forms are forms"))
+                .collect(),
+            couplings: Vec::new(),
+            duration: DEFAULT_DURATION,
+            after: DEFAULT_AFTER,
+            tolerance: DEFAULT_TOLERANCE,
+        }
+    }
+
     /// Checks the values, naming the option.
     pub fn validate(&self) -> Result<(), CliError> {
         let bad = |option, message: String| Err(CliError::Option { option, message });

@@ -161,8 +161,15 @@ fn three_link_export_ssp_names_the_three_link_fmus_and_round_trips() {
         ssp.as_os_str(),
         "--fmu-dir".as_ref(),
         dir.as_os_str(),
+        // Unfiltered, refused without it: these tests are about the wiring.
+        "--force".as_ref(),
     ]);
     assert!(o.status.success(), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stderr).contains("without measurement filters"),
+        "{}",
+        text(&o.stderr)
+    );
     let p = teleop_ssp::Package::open(&ssp).unwrap();
     let s = &p.structure;
     let sources: Vec<&str> = s.components.iter().map(|c| c.source.as_str()).collect();
