@@ -47,6 +47,7 @@ fn build(defect: u32, dir: &Path) -> PathBuf {
             "-O1",
             "-std=c99",
             "-D_POSIX_C_SOURCE=200809L",
+            "-pthread",
         ])
         .arg(format!("-DDEFECT={defect}"))
         .arg("-o")

@@ -9,11 +9,27 @@
 //! pointer passed back by an FMU is detected (its messages go to [`stray_messages`]) instead
 //! of being dereferenced. A sink may carry a hook ([`LogSink::set_hook`]) that runs on every
 //! message with no lock held, so it may call back into the FMU (or free the instance).
+//!
+//! An FMU cannot make the host's memory grow without bound through its logger: a message is
+//! kept to [`MAX_MESSAGE_BYTES`] (longer ones are cut and say so), and a sink holds the latest
+//! [`MAX_MESSAGES`] messages (older ones are dropped and counted, [`LogSink::dropped`]), as does
+//! the stray list.
 
 use crate::error::Status;
 use fmi2_sys::*;
+use std::collections::VecDeque;
 use std::ffi::{CStr, c_char, c_void};
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError, Weak};
+
+/// The longest message text (and format) kept, in bytes; `csrc/logger.c`'s `LOG_MAX` is this
+/// plus the terminating NUL. Long enough for any diagnostic, short enough that a sink at
+/// [`MAX_MESSAGES`] stays below a gigabyte even if every message is this long.
+pub const MAX_MESSAGE_BYTES: usize = 65_535;
+
+/// The most messages a sink (and the stray list) holds; the oldest go first. An FMU that logs
+/// on every step of a long run with logging on still leaves its latest messages, the ones an
+/// error report needs.
+pub const MAX_MESSAGES: usize = 10_000;
 
 /// One message received by the logger.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -38,10 +54,33 @@ pub struct LogMessage {
 /// runs is stored but not passed to the hook again).
 pub type Hook = Box<dyn FnMut(&LogMessage) + Send>;
 
+/// The latest messages of a sink, numbered from 0 (since the last clear) so that
+/// [`LogSink::since`] stays right when old ones are dropped.
+#[derive(Default)]
+struct Held {
+    messages: VecDeque<LogMessage>,
+    /// How many were received since the last clear (held or dropped).
+    received: usize,
+}
+
+impl Held {
+    fn push(&mut self, m: LogMessage) {
+        if self.messages.len() == MAX_MESSAGES {
+            self.messages.pop_front();
+        }
+        self.messages.push_back(m);
+        self.received += 1;
+    }
+
+    fn dropped(&self) -> usize {
+        self.received - self.messages.len()
+    }
+}
+
 /// The messages of one instance.
 #[derive(Default)]
 pub struct LogSink {
-    messages: Mutex<Vec<LogMessage>>,
+    messages: Mutex<Held>,
     hook: Mutex<Option<Hook>>,
 }
 
@@ -59,7 +98,10 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
 }
 
 static LIVE: Mutex<Vec<(usize, Weak<LogSink>)>> = Mutex::new(Vec::new());
-static STRAY: Mutex<Vec<LogMessage>> = Mutex::new(Vec::new());
+static STRAY: Mutex<Held> = Mutex::new(Held {
+    messages: VecDeque::new(),
+    received: 0,
+});
 
 impl LogSink {
     /// A new, registered sink.
@@ -90,43 +132,50 @@ impl LogSink {
         *lock(&self.hook) = None;
     }
 
-    /// Every message so far.
+    /// The messages held (the latest [`MAX_MESSAGES`] since the last clear).
     pub fn messages(&self) -> Vec<LogMessage> {
-        lock(&self.messages).clone()
+        lock(&self.messages).messages.iter().cloned().collect()
     }
 
-    /// The number of messages so far.
+    /// The number of messages received since the last clear, held or dropped: the index the
+    /// next message gets (see [`LogSink::since`]).
     pub fn len(&self) -> usize {
-        lock(&self.messages).len()
+        lock(&self.messages).received
     }
 
-    /// Whether no message was received.
+    /// Whether no message was received since the last clear.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
 
-    /// The messages from index `from` on.
+    /// How many of the messages received since the last clear were dropped to keep the
+    /// latest [`MAX_MESSAGES`].
+    pub fn dropped(&self) -> usize {
+        lock(&self.messages).dropped()
+    }
+
+    /// The held messages with index `from` or later (indices as [`LogSink::len`] counts).
     pub fn since(&self, from: usize) -> Vec<LogMessage> {
-        lock(&self.messages)
-            .get(from..)
-            .map(<[_]>::to_vec)
-            .unwrap_or_default()
+        let held = lock(&self.messages);
+        let skip = from.saturating_sub(held.dropped());
+        held.messages.iter().skip(skip).cloned().collect()
     }
 
-    /// Takes every message out of the sink.
+    /// Takes every held message out of the sink (a clear).
     pub fn take(&self) -> Vec<LogMessage> {
-        std::mem::take(&mut *lock(&self.messages))
+        std::mem::take(&mut *lock(&self.messages)).messages.into()
     }
 
-    /// Drops every message.
+    /// Drops every message and restarts the count.
     pub fn clear(&self) {
-        lock(&self.messages).clear();
+        *lock(&self.messages) = Held::default();
     }
 }
 
-/// Messages whose `componentEnvironment` was not a live sink of this host.
+/// Messages whose `componentEnvironment` was not a live sink of this host (the latest
+/// [`MAX_MESSAGES`]).
 pub fn stray_messages() -> Vec<LogMessage> {
-    lock(&STRAY).clone()
+    lock(&STRAY).messages.iter().cloned().collect()
 }
 
 /// Whether a printf format contains a conversion other than `%%`.
@@ -140,13 +189,24 @@ fn has_conversions(format: &str) -> bool {
     false
 }
 
-fn text(p: *const c_char) -> String {
+/// A C string as text of at most [`MAX_MESSAGE_BYTES`] (plus the note saying it was cut);
+/// `full_length` is the length before the C logger cut it, if it did.
+fn text(p: *const c_char, full_length: usize) -> String {
     if p.is_null() {
         return String::new();
     }
     // SAFETY: the FMU passes NUL-terminated strings valid for the duration of the call
     // (FMI 2.0 §2.1.5, fmi2CallbackLogger), and the C logger passes its own buffer.
-    unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned()
+    let bytes = unsafe { CStr::from_ptr(p) }.to_bytes();
+    let full = full_length.max(bytes.len());
+    if full <= MAX_MESSAGE_BYTES && bytes.len() == full {
+        return String::from_utf8_lossy(bytes).into_owned();
+    }
+    let kept = &bytes[..bytes.len().min(MAX_MESSAGE_BYTES)];
+    format!(
+        "{} [cut: {full} bytes, the host keeps {MAX_MESSAGE_BYTES}]",
+        String::from_utf8_lossy(kept)
+    )
 }
 
 /// Called by the C logger with the formatted message.
@@ -158,16 +218,17 @@ pub extern "C" fn fmi2_import_log_forward(
     category: *const c_char,
     message: *const c_char,
     format: *const c_char,
+    full_length: usize,
 ) {
-    let raw = text(format);
+    let raw = text(format, 0);
     let entry = LogMessage {
-        instance_name: text(instance_name),
+        instance_name: text(instance_name, 0),
         // An out-of-range status is itself worth seeing; map it to Fatal.
         status: Status::from_raw(status).unwrap_or(Status::Fatal),
-        category: text(category),
+        category: text(category, 0),
         unformatted_conversions: has_conversions(&raw),
         raw,
-        message: text(message),
+        message: text(message, full_length),
     };
     let sink = lock(&LIVE)
         .iter()
@@ -255,6 +316,74 @@ mod tests {
             );
         }
         assert_eq!(sink.messages()[1].message, format!("<{long}>"));
+        sink.unregister();
+    }
+
+    #[test]
+    fn a_message_longer_than_the_limit_is_cut_and_says_how_long_it_was() {
+        let sink = LogSink::new();
+        let long = std::ffi::CString::new("y".repeat(1 << 20)).unwrap();
+        // SAFETY: one `%s` with one string argument.
+        unsafe {
+            (logger().unwrap())(
+                sink.environment(),
+                c"inst".as_ptr(),
+                fmi2OK,
+                c"logEvents".as_ptr(),
+                c"%s".as_ptr(),
+                long.as_ptr(),
+            );
+        }
+        let m = &sink.messages()[0].message;
+        // The first MAX_MESSAGE_BYTES bytes of the formatted text, then the note with the
+        // length printf would have printed: the argument's 2^20 bytes.
+        let (kept, note) = m.split_at(MAX_MESSAGE_BYTES);
+        assert!(kept.bytes().all(|b| b == b'y'));
+        assert_eq!(note, " [cut: 1048576 bytes, the host keeps 65535]");
+        sink.unregister();
+    }
+
+    #[test]
+    fn a_sink_keeps_the_latest_messages_and_counts_the_dropped_ones() {
+        let sink = LogSink::new();
+        let log = logger().unwrap();
+        let extra = 5;
+        for i in 0..MAX_MESSAGES + extra {
+            let text = std::ffi::CString::new(format!("m{i}")).unwrap();
+            // SAFETY: the text goes through one `%s`.
+            unsafe {
+                log(
+                    sink.environment(),
+                    c"i".as_ptr(),
+                    fmi2OK,
+                    c"c".as_ptr(),
+                    c"%s".as_ptr(),
+                    text.as_ptr(),
+                )
+            };
+        }
+        assert_eq!(sink.len(), MAX_MESSAGES + extra);
+        assert_eq!(sink.dropped(), extra);
+        let held = sink.messages();
+        assert_eq!(held.len(), MAX_MESSAGES);
+        assert_eq!(held[0].message, format!("m{extra}"));
+        // Indices count every message received, so `since` of a recent index is exact...
+        let last: Vec<String> = sink
+            .since(MAX_MESSAGES + extra - 2)
+            .into_iter()
+            .map(|m| m.message)
+            .collect();
+        assert_eq!(
+            last,
+            [
+                format!("m{}", MAX_MESSAGES + 3),
+                format!("m{}", MAX_MESSAGES + 4)
+            ]
+        );
+        // ...and one older than the oldest held gives every held message.
+        assert_eq!(sink.since(0).len(), MAX_MESSAGES);
+        sink.clear();
+        assert_eq!((sink.len(), sink.dropped()), (0, 0));
         sink.unregister();
     }
 
