@@ -10,7 +10,6 @@ use teleop_core::Vector;
 use teleop_sim::arm_model::ArmParameters;
 use teleop_sim::closed_loop::LoopSettings;
 use teleop_sim::family::ArmFamily;
-use teleop_sim::family::TwoLink;
 use teleop_sim::friction::JointFriction;
 use teleop_sim::integrator::Integrator;
 use teleop_sim::interaction::{Environment, ForceProfile, RotationalImpedance};
@@ -220,12 +219,13 @@ pub fn rest_kind(r: &RestPosition) -> &'static str {
 }
 
 /// The start value of every parameter of the site FMU of `side` and `backend` for
-/// `scenario`, by variable name (inputs and outputs have none here). Parameters a kind does
+/// `scenario` of any arm family (the two-link FMUs for two links, the `_3link` ones for
+/// three), by variable name (inputs and outputs have none here). Parameters a kind does
 /// not use (a sine's amplitude under a constant profile, the wall under a spring-damper)
 /// get 0. Fails, naming the field, for what the FMU cannot represent (a piecewise-linear
 /// profile of more than [`MAX_PROFILE_POINTS`] points).
-pub fn start_values(
-    scenario: &Scenario<2, TwoLink>,
+pub fn start_values<const N: usize, F: ArmFamily<N>>(
+    scenario: &Scenario<N, F>,
     side: Side,
     backend: Backend,
 ) -> Result<Vec<(String, Start)>, String> {

@@ -10,7 +10,7 @@
 //! impedances, the integrator and its step).
 
 use crate::build::{ParameterValues, Reader, site_spec_with};
-use crate::start_values::{Backend, BackendValues, rest_kind, site_start_values};
+use crate::start_values::{Backend, BackendValues, site_start_values};
 use crate::table::Table;
 use modeldesc::Start;
 use teleop_core::{CartesianArm, PlanarLink, Vector};
@@ -19,7 +19,6 @@ use teleop_sim::family::{ArmFamily, ThreeLink};
 use teleop_sim::integrator::Integrator;
 use teleop_sim::interaction::{Environment, Hand};
 use teleop_sim::plant::{ArmSpec, Side};
-use teleop_sim::scenario::{EnvironmentSection, Scenario};
 use teleop_sim::site::{SiteInteraction, SiteSpec};
 
 /// Number of links.
@@ -112,33 +111,6 @@ pub(crate) fn start_values(side: Side, backend: Backend) -> Vec<(String, Start)>
     };
     site_start_values(&default_spec(side), "initial", &backend)
         .unwrap_or_else(|e| panic!("the default three-link {side:?} site: {e}"))
-}
-
-/// The start value of every parameter of the three-link site FMU of `side` for a
-/// three-link scenario, by variable name (the two-link [`crate::start_values()`] for
-/// three links): the scenario's arms, hand or environment with its rotational
-/// spring-damper, integrator and step (`backend` analytic) or `[rapier]` options. Fails,
-/// naming the field, for what the FMU cannot represent (a piecewise-linear profile of more
-/// than [`crate::table::MAX_PROFILE_POINTS`] points).
-pub fn scenario_start_values(
-    scenario: &Scenario<3, ThreeLink>,
-    side: Side,
-    backend: Backend,
-) -> Result<Vec<(String, Start)>, String> {
-    let rest = match side {
-        Side::Master => rest_kind(&scenario.file.hand.rest),
-        Side::Slave => match &scenario.file.environment {
-            EnvironmentSection::SpringDamper { rest, .. } => rest_kind(rest),
-            _ => "point",
-        },
-    };
-    let backend = BackendValues::of(
-        backend,
-        &scenario.settings,
-        scenario.file.simulation.tolerance,
-        &scenario.file.rapier,
-    );
-    site_start_values(&SiteSpec::of(&scenario.plant, side), rest, &backend)
 }
 
 /// The three-link site specification the parameters define, or why there is none (naming

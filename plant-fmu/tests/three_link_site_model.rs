@@ -361,8 +361,7 @@ fn a_three_link_scenario_maps_onto_the_site_it_describes() {
         for side in [Side::Master, Side::Slave] {
             let table = build_for(side, plant_fmu::Backend::Analytic, Arms::ThreeLink);
             let mapped =
-                three_link::scenario_start_values(&scenario, side, plant_fmu::Backend::Analytic)
-                    .unwrap();
+                plant_fmu::start_values(&scenario, side, plant_fmu::Backend::Analytic).unwrap();
             let names: BTreeSet<&str> = mapped.iter().map(|(n, _)| n.as_str()).collect();
             let params: BTreeSet<&str> = table
                 .description

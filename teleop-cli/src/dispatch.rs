@@ -61,7 +61,7 @@ pub fn simulate(
 /// `run_sampled`; the controller FMU or another coupling over the analytic sites in the
 /// co-simulation master (`run_parts`); the site FMUs (`master_site_3link`,
 /// `slave_site_3link`, or `master_site_rapier_3link`, `slave_site_rapier_3link` on rapier;
-/// parameters from `plant_fmu::three_link::scenario_start_values`) in the co-simulation
+/// parameters from `plant_fmu::start_values`) in the co-simulation
 /// master too, with the native controller or its FMU.
 pub fn simulate_three_link(
     s: &Scenario<3, ThreeLink>,
@@ -90,7 +90,7 @@ pub fn simulate_three_link(
     let site_parameters = if native_sites {
         None
     } else {
-        Some(crate::export::three_link_site_parameters(s)?)
+        Some(crate::export::site_parameters(s)?)
     };
     let [master_fmu, slave_fmu] = teleop_system::system::site_fmus_3link(sim.plant);
     let site_paths = [

@@ -6,31 +6,22 @@ use crate::error::CliError;
 use modeldesc::variable::Start;
 use plant_fmu::Backend;
 use std::path::Path;
-use teleop_sim::family::{ThreeLink, TwoLink};
+use teleop_sim::family::{ArmFamily, ThreeLink, TwoLink};
 use teleop_sim::plant::Side;
 use teleop_sim::scenario::{PlantKind, Scenario};
 use teleop_ssp::{Parameter, ParameterValue};
 use teleop_system::system::{SiteParameters, SystemFmus, export};
 
-/// The site FMUs' start values for a scenario as SSP parameters (an Enumeration is set as
-/// its Integer value, as FMI 2.0 does).
-pub fn site_parameters(s: &Scenario<2, TwoLink>) -> Result<SiteParameters, CliError> {
+/// The site FMUs' start values for a scenario of any arm family as SSP parameters (an
+/// Enumeration is set as its Integer value, as FMI 2.0 does).
+pub fn site_parameters<const N: usize, F: ArmFamily<N>>(
+    s: &Scenario<N, F>,
+) -> Result<SiteParameters, CliError> {
     let backend = match s.file.simulation.plant {
         PlantKind::Analytic => Backend::Analytic,
         PlantKind::Rapier => Backend::Rapier,
     };
-    let side = |side: Side| plant_fmu::start_values(s, side, backend);
-    as_parameters(side)
-}
-
-/// [`site_parameters`] of a three-link scenario: the start values of the three-link site
-/// FMUs (`master_site_3link`, `slave_site_3link`, or the rapier ones).
-pub fn three_link_site_parameters(s: &Scenario<3, ThreeLink>) -> Result<SiteParameters, CliError> {
-    let backend = match s.file.simulation.plant {
-        PlantKind::Analytic => Backend::Analytic,
-        PlantKind::Rapier => Backend::Rapier,
-    };
-    as_parameters(|side| plant_fmu::three_link::scenario_start_values(s, side, backend))
+    as_parameters(|side| plant_fmu::start_values(s, side, backend))
 }
 
 /// Both sides' start values as SSP parameters.
@@ -73,7 +64,7 @@ pub fn export_three_link_ssp(
     fmu_dir: &Path,
     out: &Path,
 ) -> Result<(), CliError> {
-    let sites = three_link_site_parameters(s)?;
+    let sites = site_parameters(s)?;
     let fmus = SystemFmus::packaged_3link(fmu_dir, s.file.simulation.plant);
     let structure = teleop_system::system::three_link_system_structure(s, &sites)
         .map_err(|e| CliError::Export(e.to_string()))?;

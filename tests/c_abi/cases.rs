@@ -98,7 +98,7 @@ pub fn rapier_two_link(side: Side) -> Case<RapierSite<2, TwoLink>> {
 /// Three links on rapier: `scenarios/three-link.toml` in sampled mode on rapier at the rapier
 /// step 1e-4 s, the environment a rigid wall 0.1 m to the right of the slave's initial tip
 /// (normal −x), as `scenarios/contact-rigid.toml` is for two links; its start values through
-/// `three_link::scenario_start_values`.
+/// `plant_fmu::start_values`.
 pub fn rapier_three_link(side: Side) -> Case<RapierSite<3, ThreeLink>> {
     let text = include_str!("../../scenarios/three-link.toml");
     let edit = |text: &str, edits: &[(&str, &str)]| {
@@ -148,8 +148,7 @@ pub fn rapier_three_link(side: Side) -> Case<RapierSite<3, ThreeLink>> {
     let s = Scenario::<3, ThreeLink>::parse(&contact).unwrap();
     Case {
         what: "three-link rigid wall",
-        starts: plant_fmu::three_link::scenario_start_values(&s, side, plant_fmu::Backend::Rapier)
-            .unwrap(),
+        starts: plant_fmu::start_values(&s, side, plant_fmu::Backend::Rapier).unwrap(),
         native: native(&s, side),
         command: push_command::<3>,
         steps: 800,
