@@ -1,5 +1,6 @@
-//! `documentation/index.html` of an FMU: what it is, its variables (from its model
-//! description) and how to run it with fmpy. Plain HTML with inline CSS, no JavaScript.
+//! `documentation/index.html` of an FMU: what it is, the system it is part of
+//! ([`crate::docs_system`]), its variables (from its model description) and how to run it with
+//! fmpy. Plain HTML with inline CSS, no JavaScript.
 
 use std::fmt::Write as _;
 
@@ -200,6 +201,11 @@ pub fn render(info: &ModelInfo, rows: &[Row]) -> String {
         );
     }
     h.push_str("</table>\n");
+    h.push_str(&crate::docs_system::section(
+        &info.model_identifier,
+        info.default_experiment.1,
+        info.default_experiment.2,
+    ));
     for (causality, heading, text) in SECTIONS {
         let section: Vec<&Row> = rows.iter().filter(|r| r.causality == causality).collect();
         if section.is_empty() {

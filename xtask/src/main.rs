@@ -17,6 +17,7 @@
 mod bindings;
 mod docs;
 mod docs_html;
+mod docs_system;
 mod error;
 mod fmus;
 mod headers;
