@@ -11,22 +11,10 @@
 
 mod support;
 use std::path::{Path, PathBuf};
-use support::{TempDir, teleop, text};
+use support::{TempDir, paper_short as paper, teleop, text};
 
 #[path = "../../tests/fmu_support.rs"]
 mod fmu_support;
-
-/// `scenarios/paper.toml` shortened to 1 s, with each `(from, to)` replaced once.
-fn paper(extra: &[(&str, &str)]) -> String {
-    let mut t = include_str!("../../scenarios/paper.toml")
-        .replacen("duration = 10.0", "duration = 1.0", 1)
-        .replacen("settle_time = 5.0", "settle_time = 0.5", 1);
-    for (a, b) in extra {
-        assert!(t.contains(a), "{a}");
-        t = t.replacen(a, b, 1);
-    }
-    t
-}
 
 /// Sampled at 1 kHz with both filters at `hz` in `form`.
 fn sampled(hz: f64, form: &str) -> String {

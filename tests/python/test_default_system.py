@@ -29,7 +29,7 @@ from lxml import etree
 import ssp_hosts
 from test_dask_sweep import teleop_binary
 from conftest import ROOT
-from test_ssp_hosts import COUPLING, OUTPUTS, STEP, STOP, dx, positions
+from test_ssp_hosts import COUPLING, OUTPUTS, STEP, STOP, dx, run_fmus
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
@@ -108,16 +108,10 @@ def test_the_start_values_alone_run_the_papers_study_stably(host, packages, tmp_
         t, e = r["time"], dx(r)
         assert len(t) == int(round(STOP / STEP)) + 1
         assert np.all(np.isfinite(e)) and np.ptp(e[:, 0]) > 1e-3, "the run must have moved"
-        own = tmp_path / f"own-{key}"
-        p = subprocess.run(
-            [str(teleop_binary()), "run-fmus", str(scenario), "--coupling", COUPLING[host], "--out", str(own)],
-            capture_output=True,
-            text=True,
-        )
-        assert p.returncode == 0, p.stderr
+        mine = run_fmus(scenario, COUPLING[host], tmp_path / f"own-{key}")
         hosts = np.stack([r[f"{c}.{v}"] for c, v in OUTPUTS], axis=1)
         # The same FMUs, the same values by two routes, the same coupling (test_ssp_hosts.py).
-        agree = np.abs(hosts - positions(own / "trajectory.csv")).max()
+        agree = np.abs(hosts - mine).max()
         norm = np.linalg.norm(e, axis=1)
         late = t >= 5.0 - 1e-9
         late_error[key] = (norm[late].max(), norm[late].min())

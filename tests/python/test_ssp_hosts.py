@@ -51,6 +51,18 @@ def positions(path):
     return np.array([[float(r[f"{c}.{v}"]) for c, v in OUTPUTS] for r in rows])
 
 
+def run_fmus(scenario, coupling, out):
+    """[n+1, 4] positions of `teleop run-fmus SCENARIO --coupling C --out OUT`: the project's
+    master with a host's coupling on the same FMUs."""
+    p = subprocess.run(
+        [str(teleop_binary()), "run-fmus", str(scenario), "--coupling", coupling, "--out", str(out)],
+        capture_output=True,
+        text=True,
+    )
+    assert p.returncode == 0, p.stderr
+    return positions(pathlib.Path(out) / "trajectory.csv")
+
+
 @pytest.fixture(scope="module")
 def cases(tmp_path_factory):
     """{"with"|"without": (scenario, ssp, native Δx [n+1, 2])} from `teleop export-ssp` and
@@ -98,14 +110,7 @@ def test_the_papers_conclusion_holds_in_the_host(host, cases, tmp_path, monkeypa
         # Ecos ignores FMU errors (frozen outputs): the run must have moved and stayed finite.
         assert np.all(np.isfinite(e)) and np.ptp(e[:, 0]) > 1e-3
         # The project's master with the host's coupling on the same FMUs and values.
-        own = tmp_path / f"own-{key}"
-        p = subprocess.run(
-            [str(teleop_binary()), "run-fmus", str(scenario), "--coupling", COUPLING[host], "--out", str(own)],
-            capture_output=True,
-            text=True,
-        )
-        assert p.returncode == 0, p.stderr
-        mine = positions(own / "trajectory.csv")
+        mine = run_fmus(scenario, COUPLING[host], tmp_path / f"own-{key}")
         hosts = np.stack([r[f"{c}.{v}"] for c, v in OUTPUTS], axis=1)
         agree = np.abs(hosts - mine).max()
         print(f"{host}, {key} observers: max |x - x(teleop run-fmus --coupling {COUPLING[host]})| = {agree:.3e} m")

@@ -42,15 +42,35 @@ pub fn text(b: &[u8]) -> String {
     String::from_utf8_lossy(b).into_owned()
 }
 
-/// `scenarios/three-link.toml` shortened to 0.3 s (settling window from 0.15 s), with each
+/// `text` with its 10 s shortened to `duration` s (settling window from half of it) and each
 /// `(from, to)` of `extra` replaced once (each `from` must be there).
-pub fn three_link_short(extra: &[(&str, &str)]) -> String {
-    let mut t = include_str!("../../../scenarios/three-link.toml")
-        .replacen("duration = 10.0", "duration = 0.3", 1)
-        .replacen("settle_time = 5.0", "settle_time = 0.15", 1);
+fn shortened(text: &str, duration: f64, extra: &[(&str, &str)]) -> String {
+    let mut t = text
+        .replacen("duration = 10.0", &format!("duration = {duration:?}"), 1)
+        .replacen(
+            "settle_time = 5.0",
+            &format!("settle_time = {:?}", duration / 2.0),
+            1,
+        );
     for (a, b) in extra {
         assert!(t.contains(a), "{a}");
         t = t.replacen(a, b, 1);
     }
     t
+}
+
+/// `scenarios/three-link.toml` shortened to 0.3 s (settling window from 0.15 s), with each
+/// `(from, to)` of `extra` replaced once (each `from` must be there).
+pub fn three_link_short(extra: &[(&str, &str)]) -> String {
+    shortened(
+        include_str!("../../../scenarios/three-link.toml"),
+        0.3,
+        extra,
+    )
+}
+
+/// `scenarios/paper.toml` shortened to 1 s (settling window from 0.5 s), with each
+/// `(from, to)` of `extra` replaced once.
+pub fn paper_short(extra: &[(&str, &str)]) -> String {
+    shortened(include_str!("../../../scenarios/paper.toml"), 1.0, extra)
 }
