@@ -173,7 +173,7 @@ fn the_exact_loop_through_the_fmus_converges_to_continuous_mode_at_first_order()
     // everywhere (it divides every period; its own error, O(step⁴), is far below C·h).
     let duration = DURATION;
     let dir = fmu_path().parent().unwrap().to_path_buf();
-    let fmus = SystemFmus::packaged(&dir, teleop_sim::scenario::PlantKind::Analytic);
+    let fmus = SystemFmus::packaged::<2, TwoLink>(&dir, teleop_sim::scenario::PlantKind::Analytic);
     let reference_scenario = continuous_paper(duration, "controller = \"native\"");
     let mut plant = AnalyticPlant::new(&reference_scenario.plant).unwrap();
     let controller = native_controller(&reference_scenario).unwrap();

@@ -200,7 +200,7 @@ fn the_three_fmus_in_the_master_equal_the_native_components() {
     // The exact coupling (the loop solved from all three FMUs' directional derivatives: the
     // continuous mode of `teleop run` through FMUs) and the sampled coupling.
     let dir = support::packaged().parent().unwrap().to_path_buf();
-    let fmus = teleop_system::system::SystemFmus::packaged(
+    let fmus = teleop_system::system::SystemFmus::packaged::<2, TwoLink>(
         &dir,
         teleop_sim::scenario::PlantKind::Analytic,
     );

@@ -8,7 +8,7 @@ use fmi2_import::{Fmu, Instance, InstanceOptions};
 use std::path::Path;
 use teleop_core::{ControllerConfig, Measurement, PlanarArm, TwoLinkArm, Vector};
 use teleop_sim::closed_loop::{ControllerOutputs, SampledController, SimError};
-use teleop_sim::family::TwoLink;
+use teleop_sim::family::{ArmFamily, ThreeLink, TwoLink};
 use teleop_sim::scenario::Scenario;
 
 /// The native controller's configuration type (two nominal two-link arms).
@@ -183,6 +183,30 @@ pub fn planar_parameters<const N: usize>(
     Ok((reals, booleans, vec![("filter.form".into(), form)]))
 }
 
+/// What the system needs of an arm family beyond [`ArmFamily`] (which names its FMUs): the
+/// controller FMU's parameters that reproduce a native controller of the family.
+pub trait SystemFamily<const N: usize>: ArmFamily<N> {
+    /// The parameters (by variable name) of the family's controller FMU for `config`:
+    /// [`parameters`] for two links, [`planar_parameters`] for planar arms of `N` links.
+    fn controller_parameters(
+        config: &ControllerConfig<N, Self::Arm, Self::Arm>,
+    ) -> Result<NamedParameters, HostError>;
+}
+
+impl SystemFamily<2> for TwoLink {
+    fn controller_parameters(config: &Config) -> Result<NamedParameters, HostError> {
+        parameters(config)
+    }
+}
+
+impl SystemFamily<3> for ThreeLink {
+    fn controller_parameters(
+        config: &ControllerConfig<3, PlanarArm<3>, PlanarArm<3>>,
+    ) -> Result<NamedParameters, HostError> {
+        planar_parameters(config)
+    }
+}
+
 /// The packaged FMU driven as a sampled controller, for arms of `N` joints (the two-link FMU
 /// `dob_teleop` by default, `dob_teleop_3link` for `N = 3`).
 ///
@@ -218,16 +242,23 @@ impl<const N: usize> std::fmt::Debug for FmuController<N> {
     }
 }
 
-impl FmuController<2> {
-    /// Opens the FMU at `fmu_path` and prepares it for the scenario's controller.
-    pub fn from_scenario(
+impl<const N: usize> FmuController<N> {
+    /// Opens the controller FMU at `fmu_path` (the family's: `dob_teleop`,
+    /// `dob_teleop_3link`) and prepares it for the scenario's controller.
+    pub fn from_scenario<F: SystemFamily<N>>(
         fmu_path: impl AsRef<Path>,
-        scenario: &Scenario<2, TwoLink>,
+        scenario: &Scenario<N, F>,
     ) -> Result<Self, HostError> {
         let fmu = Fmu::open(fmu_path)?;
-        Self::new(fmu, &scenario.controller, &scenario.file.name)
+        Self::with_parameters(
+            fmu,
+            &F::controller_parameters(&scenario.controller)?,
+            &scenario.file.name,
+        )
     }
+}
 
+impl FmuController<2> {
     /// Instantiates `fmu` (instance name `name`) for `config`.
     pub fn new(fmu: Fmu, config: &Config, name: &str) -> Result<Self, HostError> {
         Self::with_parameters(fmu, &parameters(config)?, name)

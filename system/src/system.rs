@@ -11,7 +11,9 @@
 //! measurements of the same communication point (the native sampled loop, no extra delay).
 //! Ecos and libcosim transfer all connections at once (Jacobi), where the order is irrelevant.
 
-use crate::controller::{Config, NamedParameters, input_names_for, output_names_for, parameters};
+use crate::controller::{
+    Config, NamedParameters, SystemFamily, input_names_for, output_names_for, parameters,
+};
 use fmi2_import::HostError;
 use std::path::{Path, PathBuf};
 use teleop_core::DobController;
@@ -20,7 +22,7 @@ use teleop_sim::cosim::{
     Component as _, Components, ControllerComponent, ControllerInputs, CosimRun, CosimSettings,
     Coupling, NativeSite, SiteComponent,
 };
-use teleop_sim::family::{ArmFamily, ThreeLink, TwoLink};
+use teleop_sim::family::{ArmFamily, TwoLink};
 use teleop_sim::plant::Side;
 use teleop_sim::scenario::{PlantKind, Scenario};
 use teleop_sim::site::Site;
@@ -39,26 +41,10 @@ pub const SLAVE: &str = "slave";
 /// `init(parameter_set=…)` names it; one name for all three keeps that one argument).
 pub const PARAMETER_SET: &str = "scenario";
 
-/// The model identifier (and `.fmu` file stem) of the controller FMU.
-pub const CONTROLLER_FMU: &str = "dob_teleop";
-
-/// The model identifier (and `.fmu` file stem) of the three-link controller FMU.
-pub const CONTROLLER_FMU_3LINK: &str = "dob_teleop_3link";
-
-/// The model identifiers of the master and slave site FMUs for a plant backend.
-pub fn site_fmus(plant: PlantKind) -> [&'static str; 2] {
-    match plant {
-        PlantKind::Analytic => ["master_site", "slave_site"],
-        PlantKind::Rapier => ["master_site_rapier", "slave_site_rapier"],
-    }
-}
-
-/// The model identifiers of the three-link master and slave site FMUs for a plant backend.
-pub fn site_fmus_3link(plant: PlantKind) -> [&'static str; 2] {
-    match plant {
-        PlantKind::Analytic => ["master_site_3link", "slave_site_3link"],
-        PlantKind::Rapier => ["master_site_rapier_3link", "slave_site_rapier_3link"],
-    }
+/// The model identifiers (and `.fmu` file stems) of the master and slave site FMUs of family
+/// `F` for a plant backend (`master_site`, `slave_site_rapier_3link`, …).
+pub fn site_fmus<const N: usize, F: ArmFamily<N>>(plant: PlantKind) -> [String; 2] {
+    [Side::Master, Side::Slave].map(|side| F::site_identifier(side, plant))
 }
 
 /// The site FMUs' output names for arms of `n` joints, the site tables' own
@@ -89,7 +75,8 @@ pub fn command_name(actuation: Actuation) -> &'static str {
     }
 }
 
-/// The controller FMU's parameter values that reproduce a configuration, as SSP parameters.
+/// The two-link controller FMU's parameter values that reproduce a configuration, as SSP
+/// parameters.
 pub fn controller_parameters(config: &Config) -> Result<Vec<Parameter>, HostError> {
     Ok(ssp_parameters(parameters(config)?))
 }
@@ -188,8 +175,7 @@ pub struct SiteParameters {
 }
 
 /// What a system structure is made of, for arms of any number of joints: what
-/// [`system_structure`] takes from a two-link scenario and [`three_link_system_structure`]
-/// from a three-link one.
+/// [`system_structure`] takes from a scenario.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SystemSpec<'a> {
     /// The structure's name (the scenario's).
@@ -210,46 +196,23 @@ pub struct SystemSpec<'a> {
     pub period: f64,
 }
 
-/// The system structure of a scenario: the three components with their connectors and
-/// parameter sets, the connections, and the default experiment (the scenario's duration, the
-/// controller period as the communication step).
-pub fn system_structure(
-    scenario: &Scenario<2, TwoLink>,
+/// The system structure of a scenario of any arm family: the three components with their
+/// connectors and parameter sets, the connections, and the default experiment (the
+/// scenario's duration, the controller period as the communication step). The FMUs are the
+/// family's (`dob_teleop`, `master_site`, … or `dob_teleop_3link`, `master_site_3link`, …).
+pub fn system_structure<const N: usize, F: SystemFamily<N>>(
+    scenario: &Scenario<N, F>,
     sites: &SiteParameters,
 ) -> Result<SystemStructure, HostError> {
     let s = &scenario.settings;
+    let [master, slave] = site_fmus::<N, F>(scenario.file.simulation.plant);
     Ok(system_structure_of(
         &SystemSpec {
             name: &scenario.file.name,
-            joints: 2,
-            controller_fmu: CONTROLLER_FMU,
-            site_fmus: site_fmus(scenario.file.simulation.plant),
-            controller_parameters: controller_parameters(&scenario.controller)?,
-            actuation: s.actuation,
-            duration: s.duration,
-            period: s.controller_period,
-        },
-        sites,
-    ))
-}
-
-/// The system structure of a three-link scenario: [`system_structure`] with the three-link
-/// FMUs (`dob_teleop_3link`, `master_site_3link`, `slave_site_3link`) and their connectors
-/// `master.x[3]` etc.
-pub fn three_link_system_structure(
-    scenario: &Scenario<3, ThreeLink>,
-    sites: &SiteParameters,
-) -> Result<SystemStructure, HostError> {
-    let s = &scenario.settings;
-    Ok(system_structure_of(
-        &SystemSpec {
-            name: &scenario.file.name,
-            joints: 3,
-            controller_fmu: CONTROLLER_FMU_3LINK,
-            site_fmus: site_fmus_3link(scenario.file.simulation.plant),
-            controller_parameters: ssp_parameters(crate::controller::planar_parameters(
-                &scenario.controller,
-            )?),
+            joints: N,
+            controller_fmu: &F::controller_identifier(),
+            site_fmus: [&master, &slave],
+            controller_parameters: ssp_parameters(F::controller_parameters(&scenario.controller)?),
             actuation: s.actuation,
             duration: s.duration,
             period: s.controller_period,
@@ -335,14 +298,10 @@ pub struct SystemFmus {
 }
 
 impl SystemFmus {
-    /// The packaged FMUs under `dir` (e.g. `target/fmu`) for a plant backend.
-    pub fn packaged(dir: &Path, plant: PlantKind) -> Self {
-        Self::packaged_as(dir, CONTROLLER_FMU, site_fmus(plant))
-    }
-
-    /// The packaged three-link FMUs under `dir` for a plant backend.
-    pub fn packaged_3link(dir: &Path, plant: PlantKind) -> Self {
-        Self::packaged_as(dir, CONTROLLER_FMU_3LINK, site_fmus_3link(plant))
+    /// The packaged FMUs of family `F` under `dir` (e.g. `target/fmu`) for a plant backend.
+    pub fn packaged<const N: usize, F: ArmFamily<N>>(dir: &Path, plant: PlantKind) -> Self {
+        let [m, s] = site_fmus::<N, F>(plant);
+        Self::packaged_as(dir, &F::controller_identifier(), [&m, &s])
     }
 
     fn packaged_as(dir: &Path, controller: &str, [m, s]: [&str; 2]) -> Self {
@@ -354,10 +313,10 @@ impl SystemFmus {
     }
 }
 
-/// Writes the `.ssp` of a scenario to `out`: [`system_structure`], its `.ssv` parameter sets
-/// and the three FMUs under `resources/`.
-pub fn export(
-    scenario: &Scenario<2, TwoLink>,
+/// Writes the `.ssp` of a scenario of any arm family to `out`: [`system_structure`], its
+/// `.ssv` parameter sets and the three FMUs under `resources/`.
+pub fn export<const N: usize, F: SystemFamily<N>>(
+    scenario: &Scenario<N, F>,
     sites: &SiteParameters,
     fmus: &SystemFmus,
     out: &Path,
@@ -365,8 +324,7 @@ pub fn export(
     export_structure(&system_structure(scenario, sites)?, fmus, out)
 }
 
-/// Writes the `.ssp` of `structure` (any number of joints, e.g.
-/// [`three_link_system_structure`]) to `out`, its `.ssv` parameter sets and the three FMUs of
+/// Writes the `.ssp` of `structure` (any number of joints) to `out`, its `.ssv` parameter sets and the three FMUs of
 /// `fmus` under `resources/`.
 pub fn export_structure(
     structure: &SystemStructure,

@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 use teleop_core::TwoLinkArm;
 use teleop_sim::closed_loop::{Mode, NativeSampled, SampledController, SimError, Trajectory};
 use teleop_sim::cosim::Coupling;
-use teleop_sim::family::{ThreeLink, TwoLink};
+use teleop_sim::family::{ArmFamily, ThreeLink, TwoLink};
 use teleop_sim::plant::Plant;
 use teleop_sim::run::{native_controller, nominal_models, run_analytic};
 use teleop_sim::scenario::{ControllerKind, PlantKind, Scenario, SitesKind};
@@ -92,10 +92,10 @@ pub fn simulate_three_link(
     } else {
         Some(crate::export::site_parameters(s)?)
     };
-    let [master_fmu, slave_fmu] = teleop_system::system::site_fmus_3link(sim.plant);
+    let [master_fmu, slave_fmu] = teleop_system::system::site_fmus::<3, ThreeLink>(sim.plant);
     let site_paths = [
-        fmu_path(sim.master_site_fmu.as_deref(), master_fmu),
-        fmu_path(sim.slave_site_fmu.as_deref(), slave_fmu),
+        fmu_path(sim.master_site_fmu.as_deref(), &master_fmu),
+        fmu_path(sim.slave_site_fmu.as_deref(), &slave_fmu),
     ];
     let coupling = sim.coupling();
     match (s.settings.mode, coupling, sim.plant, sim.controller) {
@@ -136,10 +136,7 @@ pub fn simulate_three_link(
         // The controller FMU, the site FMUs (analytic or rapier) or another coupling: the
         // co-simulation master over the analytic sites or the site FMUs, as for two links.
         (_, coupling, _, kind) => {
-            let path = fmu_path(
-                sim.fmu.as_deref(),
-                teleop_system::system::CONTROLLER_FMU_3LINK,
-            );
+            let path = fmu_path(sim.fmu.as_deref(), &ThreeLink::controller_identifier());
             let needed = (kind == ControllerKind::Fmu)
                 .then_some(&path)
                 .into_iter()
@@ -234,12 +231,12 @@ fn co_simulate(
     use teleop_system::system::{SiteFmus, SystemError, SystemParts, site_fmus};
     let sim = &s.file.simulation;
     let controller = (sim.controller == ControllerKind::Fmu)
-        .then(|| fmu_path(sim.fmu.as_deref(), teleop_system::system::CONTROLLER_FMU));
-    let [m, sl] = site_fmus(sim.plant);
+        .then(|| fmu_path(sim.fmu.as_deref(), &TwoLink::controller_identifier()));
+    let [m, sl] = site_fmus::<2, TwoLink>(sim.plant);
     let site_paths = (sim.sites == SitesKind::Fmu).then(|| {
         (
-            fmu_path(sim.master_site_fmu.as_deref(), m),
-            fmu_path(sim.slave_site_fmu.as_deref(), sl),
+            fmu_path(sim.master_site_fmu.as_deref(), &m),
+            fmu_path(sim.slave_site_fmu.as_deref(), &sl),
         )
     });
     for path in controller
@@ -337,7 +334,7 @@ pub fn build_controller(
         ControllerKind::Fmu => {
             let path = fmu_path(
                 s.file.simulation.fmu.as_deref(),
-                teleop_system::system::CONTROLLER_FMU,
+                &TwoLink::controller_identifier(),
             );
             match teleop_system::FmuController::from_scenario(&path, s) {
                 Ok(c) => Ok(Box::new(c)),

@@ -6,10 +6,11 @@ use crate::error::CliError;
 use modeldesc::variable::Start;
 use plant_fmu::Backend;
 use std::path::Path;
-use teleop_sim::family::{ArmFamily, ThreeLink, TwoLink};
+use teleop_sim::family::ArmFamily;
 use teleop_sim::plant::Side;
 use teleop_sim::scenario::{PlantKind, Scenario};
 use teleop_ssp::{Parameter, ParameterValue};
+use teleop_system::controller::SystemFamily;
 use teleop_system::system::{SiteParameters, SystemFmus, export};
 
 /// The site FMUs' start values for a scenario of any arm family as SSP parameters (an
@@ -49,25 +50,14 @@ fn as_parameters(
     })
 }
 
-/// Writes the package of `s` to `out`, reading the FMUs from `fmu_dir`.
-pub fn export_ssp(s: &Scenario<2, TwoLink>, fmu_dir: &Path, out: &Path) -> Result<(), CliError> {
-    let sites = site_parameters(s)?;
-    let fmus = SystemFmus::packaged(fmu_dir, s.file.simulation.plant);
-    export(s, &sites, &fmus, out).map_err(|e| CliError::Export(e.to_string()))
-}
-
-/// [`export_ssp`] of a three-link scenario: the three-link FMUs (`dob_teleop_3link`,
-/// `master_site_3link`, `slave_site_3link`, or `master_site_rapier_3link`,
-/// `slave_site_rapier_3link` for the rapier plant) read from `fmu_dir`.
-pub fn export_three_link_ssp(
-    s: &Scenario<3, ThreeLink>,
+/// Writes the package of `s` (a scenario of any arm family) to `out`, reading the family's
+/// FMUs (`dob_teleop`, `master_site`, … or `dob_teleop_3link`, …) from `fmu_dir`.
+pub fn export_ssp<const N: usize, F: SystemFamily<N>>(
+    s: &Scenario<N, F>,
     fmu_dir: &Path,
     out: &Path,
 ) -> Result<(), CliError> {
     let sites = site_parameters(s)?;
-    let fmus = SystemFmus::packaged_3link(fmu_dir, s.file.simulation.plant);
-    let structure = teleop_system::system::three_link_system_structure(s, &sites)
-        .map_err(|e| CliError::Export(e.to_string()))?;
-    teleop_system::system::export_structure(&structure, &fmus, out)
-        .map_err(|e| CliError::Export(e.to_string()))
+    let fmus = SystemFmus::packaged::<N, F>(fmu_dir, s.file.simulation.plant);
+    export(s, &sites, &fmus, out).map_err(|e| CliError::Export(e.to_string()))
 }

@@ -30,7 +30,9 @@ use error::CliError;
 use outputs::Loaded;
 use std::path::PathBuf;
 use std::process::ExitCode;
+use teleop_sim::family::{ThreeLink, TwoLink};
 use teleop_sim::scenario::FilterFormName;
+use teleop_system::system::SystemFmus;
 
 /// Simulate the disturbance-observer-based 4-channel bilateral teleoperation controller
 /// (two planar arms of two or three links, human hand, environment) from TOML scenario files.
@@ -397,17 +399,15 @@ fn execute(cli: Cli) -> Result<(), CliError> {
             // sites = "fmu", the coupling and the FMUs of FMU_DIR (validated again, so an
             // inconsistent coupling is the same error naming the key).
             let dir = fmu_dir.unwrap_or_else(default_fmu_dir);
-            let fmus = |sim: &mut teleop_sim::scenario::SimulationSection,
-                        controller: &str,
-                        [m, sl]: [&str; 2]| {
+            let fmus = |sim: &mut teleop_sim::scenario::SimulationSection, packaged: SystemFmus| {
                 sim.controller = teleop_sim::scenario::ControllerKind::Fmu;
                 sim.sites = teleop_sim::scenario::SitesKind::Fmu;
                 if let Some(c) = coupling {
                     sim.coupling = Some(teleop_sim::scenario::CouplingName(c));
                 }
-                sim.fmu = Some(dir.join(format!("{controller}.fmu")));
-                sim.master_site_fmu = Some(dir.join(format!("{m}.fmu")));
-                sim.slave_site_fmu = Some(dir.join(format!("{sl}.fmu")));
+                sim.fmu = Some(packaged.controller);
+                sim.master_site_fmu = Some(packaged.master);
+                sim.slave_site_fmu = Some(packaged.slave);
             };
             let invalid = |e: &dyn std::fmt::Display| {
                 CliError::Scenario(format!("{}: {e}", scenario.display()))
@@ -415,12 +415,8 @@ fn execute(cli: Cli) -> Result<(), CliError> {
             match outputs::load_any(&scenario)? {
                 Loaded::TwoLink(s) => {
                     let mut file = s.file;
-                    let ids = teleop_system::system::site_fmus(file.simulation.plant);
-                    fmus(
-                        &mut file.simulation,
-                        teleop_system::system::CONTROLLER_FMU,
-                        ids,
-                    );
+                    let packaged = SystemFmus::packaged::<2, TwoLink>(&dir, file.simulation.plant);
+                    fmus(&mut file.simulation, packaged);
                     let s = file.build().map_err(|e| invalid(&e))?;
                     let bar = progress::simulated_time(s.settings.duration, &s.file.name);
                     let summary = outputs::run_to_dir(&s, &out, &bar)?;
@@ -430,12 +426,9 @@ fn execute(cli: Cli) -> Result<(), CliError> {
                 }
                 Loaded::ThreeLink(s) => {
                     let mut file = s.file;
-                    let ids = teleop_system::system::site_fmus_3link(file.simulation.plant);
-                    fmus(
-                        &mut file.simulation,
-                        teleop_system::system::CONTROLLER_FMU_3LINK,
-                        ids,
-                    );
+                    let packaged =
+                        SystemFmus::packaged::<3, ThreeLink>(&dir, file.simulation.plant);
+                    fmus(&mut file.simulation, packaged);
                     let s = file.build().map_err(|e| invalid(&e))?;
                     let bar = progress::simulated_time(s.settings.duration, &s.file.name);
                     let summary = outputs::run_three_link_to_dir_then(&s, &out, &bar, |_| Ok(()))?;
@@ -453,7 +446,7 @@ fn execute(cli: Cli) -> Result<(), CliError> {
             let dir = fmu_dir.unwrap_or_else(default_fmu_dir);
             match outputs::load_any(&scenario)? {
                 Loaded::TwoLink(s) => export::export_ssp(&s, &dir, &out)?,
-                Loaded::ThreeLink(s) => export::export_three_link_ssp(&s, &dir, &out)?,
+                Loaded::ThreeLink(s) => export::export_ssp(&s, &dir, &out)?,
             }
             println!("wrote {}", out.display());
         }
