@@ -8,7 +8,7 @@ use plant_rapier::{FrictionScheme, RapierSettings, RapierSite};
 use teleop_core::{CartesianArm, TwoLinkParams, Vector};
 use teleop_sim::analytic_site::AnalyticSite;
 use teleop_sim::family::{ArmFamily, TwoLink};
-use teleop_sim::friction::{JointFriction, StribeckFriction};
+use teleop_sim::friction::StribeckFriction;
 use teleop_sim::integrator::Integrator;
 use teleop_sim::interaction::{
     Environment, ForceProfile, Hand, Impedance, RotationalImpedance, Wall,
@@ -187,17 +187,7 @@ pub(crate) fn site_spec_with<const N: usize, F: ArmFamily<N>>(
     let s = r.vector::<N>("friction.static");
     let v = r.vector::<N>("friction.viscous");
     let vs = r.vector::<N>("friction.stribeckVelocity");
-    let friction = StribeckFriction {
-        joints: std::array::from_fn(|i| JointFriction {
-            coulomb: c[i],
-            r#static: s[i],
-            viscous: v[i],
-            stribeck_velocity: vs[i],
-        }),
-        epsilon: r.r("friction.epsilon"),
-    };
-    friction
-        .validate()
+    let friction = StribeckFriction::from_columns([&c, &s, &v, &vs], r.r("friction.epsilon"))
         .map_err(|m| format!("friction.*: {m}"))?;
     let arm = ArmSpec::<N, F> {
         params,

@@ -51,6 +51,26 @@ pub struct StribeckFriction<const N: usize> {
 }
 
 impl<const N: usize> StribeckFriction<N> {
+    /// The friction of per-joint coefficient columns (as scenario files and the site FMUs give
+    /// them: `coulomb`, `static`, `viscous`, `stribeck_velocity`, each with one entry per
+    /// joint) and `ε`, validated ([`Self::validate`]).
+    pub fn from_columns(
+        [coulomb, r#static, viscous, stribeck_velocity]: [&Vector<N>; 4],
+        epsilon: f64,
+    ) -> Result<Self, String> {
+        let friction = Self {
+            joints: std::array::from_fn(|i| JointFriction {
+                coulomb: coulomb[i],
+                r#static: r#static[i],
+                viscous: viscous[i],
+                stribeck_velocity: stribeck_velocity[i],
+            }),
+            epsilon,
+        };
+        friction.validate()?;
+        Ok(friction)
+    }
+
     /// Friction torques `τ_friction(qd)` (they are subtracted from the joint torques).
     pub fn torque(&self, qd: &Vector<N>) -> Vector<N> {
         self.torque_using(qd, f64::exp)
@@ -410,6 +430,21 @@ struct Exponentials<const N: usize> {
 mod tests {
     use super::*;
     use nalgebra::Vector2;
+
+    #[test]
+    fn columns_become_joints_and_bad_values_are_refused() {
+        let col = |a: f64, b: f64| Vector2::new(a, b);
+        let (c, s, v, vs) = (col(1.0, 2.0), col(3.0, 4.0), col(5.0, 6.0), col(7.0, 8.0));
+        let f = StribeckFriction::from_columns([&c, &s, &v, &vs], 0.1).unwrap();
+        let second = f.joints[1];
+        assert_eq!(
+            (second.coulomb, second.r#static, second.viscous, second.stribeck_velocity),
+            (2.0, 4.0, 6.0, 8.0)
+        );
+        assert_eq!(f.epsilon, 0.1);
+        let e = StribeckFriction::from_columns([&c, &s, &v, &vs], -1.0).unwrap_err();
+        assert!(e.contains("epsilon"), "{e}");
+    }
 
     fn paper(eps: f64) -> StribeckFriction<2> {
         StribeckFriction {

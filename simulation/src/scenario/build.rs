@@ -5,7 +5,7 @@ use super::validate::*;
 use super::*;
 use crate::arm_model::ArmParameters;
 use crate::family::{self, ArmFamily, FamilyVisitor};
-use crate::friction::{JointFriction, StribeckFriction};
+use crate::friction::StribeckFriction;
 use crate::interaction::{Environment, Hand, Impedance, RotationalImpedance, Wall, Xy};
 use crate::plant::{ArmSpec, PlantKind, PlantSpec};
 use teleop_core::{CartesianArm, ControllerConfig, Gains, Switches, Vector};
@@ -262,17 +262,7 @@ fn arm<const N: usize, F: ArmFamily<N>>(
         per_joint("viscous", &f.viscous)?,
         per_joint("stribeck_velocity", &f.stribeck_velocity)?,
     );
-    let friction = StribeckFriction {
-        joints: std::array::from_fn(|i| JointFriction {
-            coulomb: fc[i],
-            r#static: fs[i],
-            viscous: fv[i],
-            stribeck_velocity: vs[i],
-        }),
-        epsilon: f.epsilon,
-    };
-    friction
-        .validate()
+    let friction = StribeckFriction::from_columns([&fc, &fs, &fv, &vs], f.epsilon)
         .map_err(|m| bad(format!("{side}.friction"), m))?;
     let disturbance = match &a.constant_disturbance {
         None => Vector::<N>::zeros(),
