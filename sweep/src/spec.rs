@@ -38,7 +38,7 @@ use crate::sample::{standard_normal, uniforms};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use teleop_sim::family::TwoLink;
-use teleop_sim::scenario::{ControllerKind, Scenario, ScenarioFile};
+use teleop_sim::scenario::{ControllerKind, KeyPath, Scenario, ScenarioFile, as_number, merge};
 use toml::{Table, Value};
 
 /// At most this many runs per sweep (grid points × samples): the journal and `runs.csv` of a
@@ -194,48 +194,6 @@ pub enum Distribution {
     Grid(Vec<Value>),
 }
 
-/// A path into the scenario: table keys and an optional element index (from 0).
-#[derive(Debug, Clone, PartialEq)]
-pub struct KeyPath {
-    /// As written.
-    pub text: String,
-    /// Table keys.
-    pub parts: Vec<String>,
-    /// Element index (0-based) of an array value.
-    pub index: Option<usize>,
-}
-
-impl KeyPath {
-    /// Parses `a.b.c` or `a.b.c[i]` (`i ≥ 1`).
-    pub fn parse(text: &str) -> Result<Self, String> {
-        let (path, index) = match text.strip_suffix(']') {
-            Some(head) => {
-                let (p, i) = head
-                    .rsplit_once('[')
-                    .ok_or_else(|| format!("`{text}`: unbalanced `]`"))?;
-                let i: usize = i
-                    .trim()
-                    .parse()
-                    .map_err(|_| format!("`{text}`: index `{i}` is not a whole number"))?;
-                if i == 0 {
-                    return Err(format!("`{text}`: indices start at 1"));
-                }
-                (p, Some(i - 1))
-            }
-            None => (text, None),
-        };
-        let parts: Vec<String> = path.split('.').map(|s| s.trim().to_string()).collect();
-        if parts.iter().any(|p| p.is_empty()) {
-            return Err(format!("`{text}` is not a dotted key"));
-        }
-        Ok(Self {
-            text: text.to_string(),
-            parts,
-            index,
-        })
-    }
-}
-
 /// A validated parameter.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Parameter {
@@ -285,34 +243,6 @@ pub fn fnv1a(parts: &[&[u8]]) -> u64 {
         h = h.wrapping_mul(0x0000_0100_0000_01b3);
     }
     h
-}
-
-/// Merges `overlay` into `base`: tables recursively, other values replaced.
-fn merge(base: &mut Table, overlay: &Table) {
-    for (k, v) in overlay {
-        match (base.get_mut(k), v) {
-            (Some(Value::Table(b)), Value::Table(o)) => merge(b, o),
-            _ => {
-                base.insert(k.clone(), v.clone());
-            }
-        }
-    }
-}
-
-fn as_number(v: &Value) -> Option<f64> {
-    match v {
-        Value::Float(f) => Some(*f),
-        Value::Integer(i) => Some(*i as f64),
-        _ => None,
-    }
-}
-
-/// A TOML number that keeps integers integral (e.g. `rapier.substeps`).
-fn number_like(template: Option<&Value>, x: f64) -> Value {
-    match template {
-        Some(Value::Integer(_)) if x.fract() == 0.0 && x.abs() < 9e15 => Value::Integer(x as i64),
-        _ => Value::Float(x),
-    }
 }
 
 impl Sweep {
@@ -451,7 +381,7 @@ impl Sweep {
         let mut t = self.base.clone();
         for (p, v) in self.parameters.iter().zip(&draw.values) {
             for k in &p.keys {
-                apply(&mut t, k, v, p.relative)
+                k.apply(&mut t, v, p.relative)
                     .map_err(|e| format!("run {run}: {} = {v}: {e}", k.text))?;
             }
         }
@@ -483,82 +413,6 @@ fn build(t: &Table) -> Result<Scenario<2, TwoLink>, String> {
     file.build().map_err(|e| e.to_string())
 }
 
-/// Sets (or scales) the value at `key` in `t` to `v`.
-fn apply(t: &mut Table, key: &KeyPath, v: &Value, relative: bool) -> Result<(), String> {
-    let (last, parents) = key.parts.split_last().expect("non-empty path");
-    let mut cur = t;
-    for (i, p) in parents.iter().enumerate() {
-        let entry = cur
-            .entry(p.clone())
-            .or_insert_with(|| Value::Table(Table::new()));
-        cur = entry
-            .as_table_mut()
-            .ok_or_else(|| format!("`{}` is not a table", key.parts[..=i].join(".")))?;
-    }
-    let existing = cur.get(last).cloned();
-    let scale = |x: &Value| -> Result<Value, String> {
-        let f = as_number(x).ok_or_else(|| format!("base value {x} is not a number"))?;
-        let s = as_number(v).ok_or_else(|| format!("draw {v} is not a number"))?;
-        Ok(number_like(Some(x), f * s))
-    };
-    // Scale or replace every number of a (nested) array, keeping its shape.
-    fn map_numbers(
-        x: &Value,
-        f: &dyn Fn(&Value) -> Result<Value, String>,
-    ) -> Result<Value, String> {
-        match x {
-            Value::Array(a) => a
-                .iter()
-                .map(|e| map_numbers(e, f))
-                .collect::<Result<Vec<_>, _>>()
-                .map(Value::Array),
-            other => f(other),
-        }
-    }
-    let replace = |x: &Value| -> Result<Value, String> {
-        match (as_number(x), as_number(v)) {
-            (Some(_), Some(s)) => Ok(number_like(Some(x), s)),
-            _ => Ok(v.clone()),
-        }
-    };
-    let new = match (key.index, existing) {
-        (None, None) if relative => {
-            return Err("a relative parameter needs a value in the base scenario".into());
-        }
-        (None, None) => v.clone(),
-        (None, Some(x @ Value::Array(_))) if as_number(v).is_some() => {
-            if relative {
-                map_numbers(&x, &scale)?
-            } else {
-                map_numbers(&x, &replace)?
-            }
-        }
-        (None, Some(x)) => {
-            if relative {
-                scale(&x)?
-            } else {
-                replace(&x)?
-            }
-        }
-        (Some(i), Some(Value::Array(mut a))) => {
-            let len = a.len();
-            let e = a
-                .get_mut(i)
-                .ok_or_else(|| format!("index {} beyond the {len} elements", i + 1))?;
-            *e = if relative {
-                map_numbers(e, &scale)?
-            } else {
-                map_numbers(e, &replace)?
-            };
-            Value::Array(a)
-        }
-        (Some(_), Some(x)) => return Err(format!("base value {x} is not an array")),
-        (Some(_), None) => return Err("an indexed key needs an array in the base scenario".into()),
-    };
-    cur.insert(last.clone(), new);
-    Ok(())
-}
-
 /// Validates one `[[parameter]]`.
 fn parameter(at: &str, p: &ParameterSection, base: &Table) -> Result<Parameter, SpecError> {
     let texts: Vec<String> = match (&p.key, &p.keys) {
@@ -579,7 +433,8 @@ fn parameter(at: &str, p: &ParameterSection, base: &Table) -> Result<Parameter, 
         .map(|t| KeyPath::parse(t).map_err(|m| bad(format!("{at}.key"), m)))
         .collect::<Result<Vec<_>, _>>()?;
     for k in &keys {
-        check_key(base, k).map_err(|m| bad(format!("{at}.key ({})", k.text), m))?;
+        k.check(base)
+            .map_err(|m| bad(format!("{at}.key ({})", k.text), m))?;
     }
     let num = |field: &str, v: Option<f64>| -> Result<f64, SpecError> {
         let v = v.ok_or_else(|| bad(format!("{at}.{field}"), "missing"))?;
@@ -746,68 +601,6 @@ fn parameter(at: &str, p: &ParameterSection, base: &Table) -> Result<Parameter, 
         distribution,
         relative: p.relative,
     })
-}
-
-/// Checks that `key` names something the scenario can have: an existing value, or a key the
-/// scenario schema accepts under an existing table (tried by inserting a probe of the value's
-/// kind and deserialising; an unknown key fails naming itself).
-fn check_key(base: &Table, key: &KeyPath) -> Result<(), String> {
-    let mut cur = base;
-    for (i, p) in key.parts.iter().enumerate() {
-        let last = i + 1 == key.parts.len();
-        match cur.get(p) {
-            Some(Value::Table(t)) if !last => cur = t,
-            Some(_) if !last => {
-                return Err(format!("`{}` is not a table", key.parts[..=i].join(".")));
-            }
-            Some(v) => {
-                if let Some(idx) = key.index {
-                    match v {
-                        Value::Array(a) if idx < a.len() => {}
-                        Value::Array(a) => {
-                            return Err(format!(
-                                "index {} beyond the {} elements",
-                                idx + 1,
-                                a.len()
-                            ));
-                        }
-                        _ => {
-                            return Err(format!("`{}` = {v} is not an array", key.parts.join(".")));
-                        }
-                    }
-                }
-                return Ok(());
-            }
-            None => {
-                // Not in the base: the schema must know it. Probe with a number, the kind every
-                // distribution but list/grid produces; an unknown field error names the key.
-                let mut probe = base.clone();
-                let mut t = &mut probe;
-                for q in &key.parts[..i] {
-                    t = t
-                        .get_mut(q)
-                        .and_then(Value::as_table_mut)
-                        .expect("walked above");
-                }
-                let mut node = Value::Float(1.0);
-                for q in key.parts[i + 1..].iter().rev() {
-                    let mut tt = Table::new();
-                    tt.insert(q.clone(), node);
-                    node = Value::Table(tt);
-                }
-                t.insert(p.clone(), node);
-                let r: Result<ScenarioFile, _> = Value::Table(probe).try_into();
-                return match r {
-                    Err(e) if e.to_string().contains("unknown field") => Err(format!(
-                        "no such key in the scenario: {}",
-                        e.to_string().trim()
-                    )),
-                    _ => Ok(()),
-                };
-            }
-        }
-    }
-    Ok(())
 }
 
 #[cfg(test)]

@@ -25,12 +25,12 @@ mod report;
 mod stability;
 mod sweep;
 
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand};
 use error::CliError;
 use outputs::Loaded;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use teleop_sim::scenario::FilterFormName;
+use teleop_sim::scenario::{FilterFormName, Override};
 
 /// Simulate the disturbance-observer-based 4-channel bilateral teleoperation controller
 /// (two planar arms of two or three links, human hand, environment) from TOML scenario files.
@@ -53,6 +53,16 @@ use teleop_sim::scenario::FilterFormName;
 struct Cli {
     #[command(subcommand)]
     command: Command,
+}
+
+/// `--set KEY=VALUE`, repeatable: changes to the scenario before it is validated.
+#[derive(Debug, Clone, Args)]
+struct Overrides {
+    /// Change one scenario value before the run, e.g. --set controller.gains.lm=[30,30] or
+    /// --set master.initial_q_deg[2]=95 (dotted keys, indices from 1; a number without an
+    /// index sets every element; a bare word is a string). Repeatable, applied in order.
+    #[arg(long = "set", value_name = "KEY=VALUE", value_parser = parse_override)]
+    set: Vec<Override>,
 }
 
 #[derive(Debug, Subcommand)]
@@ -132,6 +142,8 @@ enum Command {
         /// Also write arms.png: the animation's frame at simulated time SECONDS.
         #[arg(long, value_name = "SECONDS", allow_hyphen_values = true)]
         still: Option<f64>,
+        #[command(flatten)]
+        overrides: Overrides,
     },
     /// Reproduce the paper's study: paper.toml and paper-no-dob.toml side by side.
     #[command(
@@ -150,6 +162,9 @@ enum Command {
         /// scenarios/ directory, located at compile time].
         #[arg(long, value_name = "DIR")]
         scenarios: Option<PathBuf>,
+        // The same changes to both scenarios.
+        #[command(flatten)]
+        overrides: Overrides,
     },
     /// Map the sampled controller's stability over controller period, filter cutoff and form.
     #[command(
@@ -255,6 +270,8 @@ enum Command {
         /// Where the packaged FMUs are [default: the workspace's target/fmu].
         #[arg(long, value_name = "FMU_DIR")]
         fmu_dir: Option<PathBuf>,
+        #[command(flatten)]
+        overrides: Overrides,
     },
     /// Export the scenario's system (controller, master site, slave site FMUs) as an SSP 1.0
     /// package for FMI hosts.
@@ -277,6 +294,8 @@ enum Command {
         /// Where the packaged FMUs are [default: the workspace's target/fmu].
         #[arg(long, value_name = "FMU_DIR")]
         fmu_dir: Option<PathBuf>,
+        #[command(flatten)]
+        overrides: Overrides,
     },
 }
 
@@ -292,8 +311,9 @@ fn execute(cli: Cli) -> Result<(), CliError> {
             animate_size,
             trail,
             still,
+            overrides,
         } => {
-            let any = outputs::load_any(&scenario)?;
+            let any = outputs::load_any(&scenario, &overrides.set)?;
             let duration = any.settings().duration;
             let speed = match animate_duration {
                 None => speed,
@@ -342,9 +362,13 @@ fn execute(cli: Cli) -> Result<(), CliError> {
             files.extend(arms.files());
             println!("wrote {} in {}", files.join(", "), out.display());
         }
-        Command::Paper { out, scenarios } => {
+        Command::Paper {
+            out,
+            scenarios,
+            overrides,
+        } => {
             let dir = scenarios.unwrap_or_else(paper::default_scenarios_dir);
-            let study = paper::run(&dir, &out)?;
+            let study = paper::run(&dir, &out, &overrides.set)?;
             print!("{}", report::run_table(&study.with));
             print!("{}", report::run_table(&study.without));
             println!();
@@ -364,7 +388,7 @@ fn execute(cli: Cli) -> Result<(), CliError> {
         } => {
             let path =
                 scenario.unwrap_or_else(|| paper::default_scenarios_dir().join("paper.toml"));
-            let base = match outputs::load_any(&path)? {
+            let base = match outputs::load_any(&path, &[])? {
                 Loaded::TwoLink(s) => *s,
                 Loaded::ThreeLink(_) => {
                     return Err(CliError::Scenario(stability::three_link_refusal(&path)));
@@ -392,6 +416,7 @@ fn execute(cli: Cli) -> Result<(), CliError> {
             coupling,
             out,
             fmu_dir,
+            overrides,
         } => {
             // `teleop run` with the three FMUs: the scenario with controller = "fmu",
             // sites = "fmu", the coupling and the FMUs of FMU_DIR (validated again, so an
@@ -412,7 +437,7 @@ fn execute(cli: Cli) -> Result<(), CliError> {
             let invalid = |e: &dyn std::fmt::Display| {
                 CliError::Scenario(format!("{}: {e}", scenario.display()))
             };
-            match outputs::load_any(&scenario)? {
+            match outputs::load_any(&scenario, &overrides.set)? {
                 Loaded::TwoLink(s) => {
                     let mut file = s.file;
                     let ids = teleop_system::system::site_fmus(file.simulation.plant);
@@ -449,9 +474,10 @@ fn execute(cli: Cli) -> Result<(), CliError> {
             scenario,
             out,
             fmu_dir,
+            overrides,
         } => {
             let dir = fmu_dir.unwrap_or_else(default_fmu_dir);
-            match outputs::load_any(&scenario)? {
+            match outputs::load_any(&scenario, &overrides.set)? {
                 Loaded::TwoLink(s) => export::export_ssp(&s, &dir, &out)?,
                 Loaded::ThreeLink(s) => export::export_three_link_ssp(&s, &dir, &out)?,
             }
@@ -482,6 +508,11 @@ fn parse_map_coupling(text: &str) -> Result<teleop_sim::cosim::Coupling, String>
 fn parse_coupling(text: &str) -> Result<teleop_sim::cosim::Coupling, String> {
     text.parse::<teleop_sim::scenario::CouplingName>()
         .map(|c| c.0)
+}
+
+/// `KEY=VALUE` of `--set`.
+fn parse_override(text: &str) -> Result<Override, String> {
+    text.parse()
 }
 
 /// `WIDTHxHEIGHT` in pixels.

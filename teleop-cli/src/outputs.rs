@@ -18,7 +18,7 @@ use teleop_core::TheoremReport;
 use teleop_sim::closed_loop::Trajectory;
 use teleop_sim::family::{ArmFamily, ThreeLink, TwoLink};
 use teleop_sim::record::{write_csv, write_csv_n};
-use teleop_sim::scenario::{Scenario, ScenarioVisitor};
+use teleop_sim::scenario::{Override, Scenario, ScenarioVisitor};
 use teleop_sim::summary::{RunIdentity, Summary};
 
 /// The files a successful run writes into its directory.
@@ -57,8 +57,8 @@ pub fn files_written<const N: usize, F: ArmFamily<N>>(
 /// Loads a two-link scenario file, mapping the loader's message (which names the file and the
 /// offending key or field) to [`CliError::Scenario`]; a file of another family is an error
 /// naming the family this command needs.
-pub fn load(path: &Path) -> Result<Scenario<2, TwoLink>, CliError> {
-    Scenario::<2, TwoLink>::load(path).map_err(CliError::Scenario)
+pub fn load(path: &Path, overrides: &[Override]) -> Result<Scenario<2, TwoLink>, CliError> {
+    Scenario::<2, TwoLink>::load_with(path, overrides).map_err(CliError::Scenario)
 }
 
 /// A scenario of a family the commands that are not generic yet run.
@@ -104,9 +104,9 @@ impl ScenarioVisitor for Load {
     }
 }
 
-/// Loads a scenario file of any arm family.
-pub fn load_any(path: &Path) -> Result<Loaded, CliError> {
-    teleop_sim::scenario::load(path, Load)
+/// Loads a scenario file of any arm family, with `overrides` (`--set`) applied.
+pub fn load_any(path: &Path, overrides: &[Override]) -> Result<Loaded, CliError> {
+    teleop_sim::scenario::load_with(path, overrides, Load)
         .and_then(|r| r.map_err(|e| format!("{}: {e}", path.display())))
         .map_err(CliError::Scenario)
 }

@@ -6,6 +6,7 @@ use crate::progress;
 use crate::report::comparison_markdown;
 use indicatif::MultiProgress;
 use std::path::{Path, PathBuf};
+use teleop_sim::scenario::Override;
 use teleop_sim::summary::Summary;
 
 /// The two scenario files, with and without the observers, in the scenarios directory.
@@ -28,16 +29,16 @@ pub struct PaperStudy {
     pub table: String,
 }
 
-/// Runs both scenarios (in parallel, one thread each) into `out/<stem>/` and writes
-/// `out/comparison.md`.
-pub fn run(scenarios: &Path, out: &Path) -> Result<PaperStudy, CliError> {
+/// Runs both scenarios (in parallel, one thread each, each with `overrides`) into
+/// `out/<stem>/` and writes `out/comparison.md`.
+pub fn run(scenarios: &Path, out: &Path, overrides: &[Override]) -> Result<PaperStudy, CliError> {
     let [with, without] = SCENARIOS.map(|f| {
         let path = scenarios.join(f);
         let stem = path
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default();
-        load(&path).map(|s| (stem, s))
+        load(&path, overrides).map(|s| (stem, s))
     });
     let (with, without) = (with?, without?);
     let multi = MultiProgress::with_draw_target(indicatif::ProgressDrawTarget::stderr());

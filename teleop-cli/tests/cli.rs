@@ -491,3 +491,61 @@ fn paper_writes_both_runs_and_the_comparison() {
         assert!(out.join(d).join("summary.json").exists(), "{d}");
     }
 }
+
+#[test]
+fn set_changes_the_run_as_the_edited_file_does_and_names_unknown_keys() {
+    let tmp = TempDir::new("set");
+    let base = write(&tmp.0, "short.toml", &short(PAPER));
+    // The same two changes made by hand in a copy of the file.
+    let edited_text = short(PAPER)
+        .replacen("lm = [20.0, 20.0]", "lm = [30.0, 30.0]", 1)
+        .replacen(
+            "initial_q_deg = [30.0, 135.0]",
+            "initial_q_deg = [30.0, 95.0]",
+            1,
+        );
+    assert_ne!(edited_text, short(PAPER), "both edits found");
+    let edited = write(&tmp.0, "edited.toml", &edited_text);
+    let run = |scenario: &Path, out: &str, sets: &[&str]| {
+        let out = tmp.0.join(out);
+        let mut args: Vec<&std::ffi::OsStr> = vec![
+            "run".as_ref(),
+            scenario.as_os_str(),
+            "--out".as_ref(),
+            out.as_os_str(),
+        ];
+        for s in sets {
+            args.push("--set".as_ref());
+            args.push(s.as_ref());
+        }
+        let o = teleop(&args);
+        (o, out)
+    };
+    let csv = |dir: &Path| std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
+    let (o, by_set) = run(
+        &base,
+        "set",
+        &["controller.gains.lm=[30,30]", "master.initial_q_deg[2]=95"],
+    );
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let (o, by_hand) = run(&edited, "hand", &[]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let (o, unchanged) = run(&base, "base", &[]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    // The same scenario, so the same deterministic run to the bit; and not the base run.
+    assert_eq!(csv(&by_set), csv(&by_hand));
+    assert_ne!(csv(&by_set), csv(&unchanged));
+    // An unknown key and a value that does not parse are refused before the run, naming it:
+    // a value that is no TOML is a bad command line (status 2), the others bad scenarios (1).
+    for (set, named, status) in [
+        ("controller.gains.lmm=[30,30]", "controller.gains.lmm", 1),
+        ("controller.gains.lm=[30,", "controller.gains.lm", 2),
+        ("simulation.mode=sample", "simulation.mode", 1),
+    ] {
+        let (o, out) = run(&base, "refused", &[set]);
+        assert_eq!(o.status.code(), Some(status), "{set}");
+        let err = text(&o.stderr);
+        assert!(err.contains(named), "{set}: {err}");
+        assert!(!out.exists(), "{set}");
+    }
+}

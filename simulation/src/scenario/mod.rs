@@ -20,6 +20,7 @@
 
 mod build;
 mod file;
+mod key_path;
 mod loop_inertia;
 mod simulation;
 #[cfg(test)]
@@ -28,6 +29,7 @@ mod validate;
 
 pub use crate::plant::PlantKind;
 pub use file::*;
+pub use key_path::{KeyPath, Override, apply_overrides, as_number, merge};
 pub use loop_inertia::{loop_inertia, loop_inertia_margin};
 pub use simulation::*;
 
@@ -82,23 +84,65 @@ pub fn parse_file(text: &str) -> Result<ScenarioFile, String> {
     toml::from_str(text).map_err(|e| e.to_string())
 }
 
+/// Parses scenario text into its file with `overrides` applied in order (`--set`); an
+/// error names the file's key (with its line) or the override's.
+pub fn parse_file_with(text: &str, overrides: &[Override]) -> Result<ScenarioFile, String> {
+    // The file alone first: its own errors point at its lines.
+    let file = parse_file(text)?;
+    if overrides.is_empty() {
+        return Ok(file);
+    }
+    let mut t: toml::Table = toml::from_str(text).map_err(|e| e.to_string())?;
+    apply_overrides(&mut t, overrides)?;
+    toml::Value::Table(t)
+        .try_into()
+        .map_err(|e: toml::de::Error| e.to_string().trim().to_string())
+}
+
 /// Parses and validates scenario text of any family, then runs `v` with it.
 pub fn parse<V: ScenarioVisitor>(text: &str, v: V) -> Result<V::Output, String> {
-    parse_file(text)?.visit(v).map_err(|e| e.to_string())
+    parse_with(text, &[], v)
+}
+
+/// [`parse`] with `overrides` applied to the text first.
+pub fn parse_with<V: ScenarioVisitor>(
+    text: &str,
+    overrides: &[Override],
+    v: V,
+) -> Result<V::Output, String> {
+    parse_file_with(text, overrides)?
+        .visit(v)
+        .map_err(|e| e.to_string())
 }
 
 /// Reads and validates a scenario file of any family, then runs `v` with it; errors name
 /// the file.
 pub fn load<V: ScenarioVisitor>(path: &std::path::Path, v: V) -> Result<V::Output, String> {
+    load_with(path, &[], v)
+}
+
+/// [`load`] with `overrides` applied to the file's text first.
+pub fn load_with<V: ScenarioVisitor>(
+    path: &std::path::Path,
+    overrides: &[Override],
+    v: V,
+) -> Result<V::Output, String> {
     let text = crate::text_file::read(path)?;
-    parse(&text, v).map_err(|e| format!("{}: {e}", path.display()))
+    parse_with(&text, overrides, v).map_err(|e| format!("{}: {e}", path.display()))
 }
 
 impl<const N: usize, F: ArmFamily<N>> Scenario<N, F> {
     /// Reads and validates a scenario file of family `F`.
     pub fn load(path: &std::path::Path) -> Result<Self, String> {
+        Self::load_with(path, &[])
+    }
+
+    /// [`Scenario::load`] with `overrides` applied to the file's text first.
+    pub fn load_with(path: &std::path::Path, overrides: &[Override]) -> Result<Self, String> {
         let text = crate::text_file::read(path)?;
-        Self::parse(&text).map_err(|e| format!("{}: {e}", path.display()))
+        parse_file_with(&text, overrides)
+            .and_then(|f| f.build().map_err(|e| e.to_string()))
+            .map_err(|e| format!("{}: {e}", path.display()))
     }
 
     /// Parses and validates scenario text of family `F`.
