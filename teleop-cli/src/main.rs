@@ -38,7 +38,6 @@ use teleop_sim::scenario::{FilterFormName, Override};
 #[command(
     name = "teleop",
     version,
-    about,
     long_about = "Simulate the disturbance-observer-based (DOB) 4-channel bilateral \
                   teleoperation controller of two planar arms (two or three links) with a human \
                   hand and an environment, from TOML scenario files (see scenarios/paper.toml, \
@@ -251,10 +250,14 @@ enum Command {
         #[arg(long, short, value_name = "DIR")]
         out: PathBuf,
     },
-    /// Run the scenario's three FMUs (controller, master site, slave site) in the project's
-    /// co-simulation master with a host's coupling: `teleop run` of the scenario with
-    /// simulation.controller = "fmu", sites = "fmu", coupling = C and the FMUs of FMU_DIR;
-    /// writes the same files (trajectory.csv, summary.json, figures).
+    /// Run the scenario's three FMUs in the project's co-simulation master with a host's coupling.
+    #[command(
+        long_about = "Run the scenario's three FMUs (controller, master site, slave site) in \
+        the project's co-simulation master with a host's coupling: `teleop run` of the scenario \
+        with simulation.controller = \"fmu\", sites = \"fmu\", coupling = C and the FMUs of \
+        FMU_DIR. Writes the same files as `teleop run` (trajectory.csv, summary.json, figures) \
+        into DIR."
+    )]
     RunFmus {
         /// Scenario file (TOML).
         scenario: PathBuf,
@@ -550,6 +553,52 @@ fn main() -> ExitCode {
 mod tests {
     use super::*;
     use clap::CommandFactory;
+
+    #[test]
+    fn every_subcommand_has_its_own_short_and_long_description() {
+        let cli = Cli::command();
+        let mut seen = std::collections::BTreeSet::new();
+        let mut count = 0;
+        for sub in cli.get_subcommands() {
+            let name = sub.get_name();
+            let about = sub.get_about().map(|a| a.to_string()).unwrap_or_default();
+            let long = sub
+                .get_long_about()
+                .map(|a| a.to_string())
+                .unwrap_or_default();
+            // `-h` shows the about in the command list: one line, one sentence.
+            assert!(!about.is_empty(), "{name}: no about text");
+            assert!(
+                !about.contains('\n') && about.len() <= 110 && !about.trim_end().ends_with('.'),
+                "{name}: the about is not one short line: {about:?}"
+            );
+            // `--help` shows the long text: there, and not the about again (nor it glued to
+            // another text).
+            assert!(long.len() > about.len(), "{name}: no long description");
+            assert!(
+                !long.contains(&about),
+                "{name}: the long text repeats the about"
+            );
+            assert!(
+                seen.insert(about.clone()),
+                "{name}: the about of another command"
+            );
+            count += 1;
+        }
+        assert_eq!(
+            count, 6,
+            "run, paper, stability-map, sweep, run-fmus, export-ssp"
+        );
+        // The top level: both arm families, not only the paper's two-link arms.
+        let about = cli.get_about().unwrap().to_string();
+        let long = cli.get_long_about().unwrap().to_string();
+        for text in [&about, &long] {
+            assert!(
+                text.contains("two or three links") && !text.contains("two-link arms"),
+                "{text}"
+            );
+        }
+    }
 
     #[test]
     fn the_command_line_definition_is_consistent() {
