@@ -24,6 +24,33 @@ use teleop_sim::plant::Plant;
 use teleop_sim::run::{native_controller, nominal_models, run_analytic};
 use teleop_sim::scenario::{ControllerKind, PlantKind, Scenario, SitesKind};
 
+/// The arm families the commands run: how a scenario of the family becomes a trajectory.
+pub trait Runs<const N: usize>: teleop_sim::family::ArmFamily<N> {
+    /// Runs the scenario with the plant, controller and coupling it names.
+    fn simulate(
+        s: &Scenario<N, Self>,
+        progress: &mut dyn FnMut(f64),
+    ) -> Result<Trajectory<N>, CliError>;
+}
+
+impl Runs<2> for TwoLink {
+    fn simulate(
+        s: &Scenario<2, Self>,
+        progress: &mut dyn FnMut(f64),
+    ) -> Result<Trajectory<2>, CliError> {
+        simulate(s, progress)
+    }
+}
+
+impl Runs<3> for ThreeLink {
+    fn simulate(
+        s: &Scenario<3, Self>,
+        progress: &mut dyn FnMut(f64),
+    ) -> Result<Trajectory<3>, CliError> {
+        simulate_three_link(s, progress)
+    }
+}
+
 /// Runs the scenario with the plant, controller and coupling it names (module docs).
 pub fn simulate(
     s: &Scenario<2, TwoLink>,

@@ -45,8 +45,8 @@ use teleop_sim::scenario::{FilterFormName, Override};
                   like the FMU's variables), summary.json (error statistics, measured decay rate, \
                   the theorem conditions) and PNG figures like the paper's Figures 3-8.",
     after_help = "Exit status: 0 success; 1 invalid scenario, option or file error; 2 invalid \
-                  command line; 3 a run stopped early (diverged, singular pose) — nothing is \
-                  written for that run.\n\nProgress bars go to stderr and are hidden when it is \
+                  command line; 3 a run stopped early (diverged, singular pose) — what it \
+                  computed before is written, summary.json saying why and when.\n\nProgress bars go to stderr and are hidden when it is \
                   not a terminal."
 )]
 struct Cli {
@@ -89,8 +89,9 @@ enum Command {
         t = k·speed/fps; joint angles and forces there are interpolated linearly between the \
         recorded samples. Frames are ⌊fps·duration/speed⌋ + 1, each 100/fps centiseconds \
         (rounded so that the total is exact to 1 cs).\
-        \n\nPrints a summary table. A run that diverges prints the time and the signal and exits \
-        with status 3 without writing any file (the simulation keeps no partial trajectory).")]
+        \n\nPrints a summary table. A run that diverges prints the time and the signal, writes \
+        what it computed up to the last sample before (trajectory.csv, figures, summary.json \
+        with the reason and the time under \"stopped\") and exits with status 3.")]
     Run {
         /// Scenario file (TOML).
         scenario: PathBuf,
@@ -353,7 +354,7 @@ fn execute(cli: Cli) -> Result<(), CliError> {
                     outputs::files_written(s)
                 }
                 Loaded::ThreeLink(s) => {
-                    let summary = outputs::run_three_link_to_dir_then(s, &out, &bar, |traj| {
+                    let summary = outputs::run_to_dir_then(s, &out, &bar, |traj| {
                         arms_line = arms.write(&out, || outputs::animation_scene_three(s, traj))?;
                         Ok(())
                     })?;
@@ -449,7 +450,9 @@ fn execute(cli: Cli) -> Result<(), CliError> {
                         teleop_system::system::CONTROLLER_FMU,
                         ids,
                     );
-                    let s = file.build().map_err(|e| invalid(&e))?;
+                    let s = file
+                        .build::<2, teleop_sim::family::TwoLink>()
+                        .map_err(|e| invalid(&e))?;
                     let bar = progress::simulated_time(s.settings.duration, &s.file.name);
                     let summary = outputs::run_to_dir(&s, &out, &bar)?;
                     print!("{}", report::run_table(&summary));
@@ -464,9 +467,11 @@ fn execute(cli: Cli) -> Result<(), CliError> {
                         teleop_system::system::CONTROLLER_FMU_3LINK,
                         ids,
                     );
-                    let s = file.build().map_err(|e| invalid(&e))?;
+                    let s = file
+                        .build::<3, teleop_sim::family::ThreeLink>()
+                        .map_err(|e| invalid(&e))?;
                     let bar = progress::simulated_time(s.settings.duration, &s.file.name);
-                    let summary = outputs::run_three_link_to_dir_then(&s, &out, &bar, |_| Ok(()))?;
+                    let summary = outputs::run_to_dir_then(&s, &out, &bar, |_| Ok(()))?;
                     print!("{}", report::run_table(&summary));
                     let files = outputs::files_written(&s);
                     println!("wrote {} in {}", files.join(", "), out.display());

@@ -4,7 +4,7 @@
 use crate::animation::{
     Animation, AnimationError, AnimationOptions, ArmGeometry, ArmTrack, ForceTrack, Scene, WallLine,
 };
-use crate::dispatch::simulate;
+use crate::dispatch::Runs;
 use crate::error::CliError;
 use crate::figures;
 use crate::gif_file::GifWriter;
@@ -15,11 +15,12 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use teleop_core::TheoremReport;
+use teleop_sim::closed_loop::SimError;
 use teleop_sim::closed_loop::Trajectory;
 use teleop_sim::family::{ArmFamily, ThreeLink, TwoLink};
-use teleop_sim::record::{write_csv, write_csv_n};
+use teleop_sim::record::write_csv_n;
 use teleop_sim::scenario::{Override, Scenario, ScenarioVisitor};
-use teleop_sim::summary::{RunIdentity, Summary};
+use teleop_sim::summary::Summary;
 
 /// The files a successful run writes into its directory.
 pub const RUN_FILES: [&str; 6] = [
@@ -111,86 +112,138 @@ pub fn load_any(path: &Path, overrides: &[Override]) -> Result<Loaded, CliError>
         .map_err(CliError::Scenario)
 }
 
-/// [`run_to_dir_then`] for a three-link scenario: the same files (the CSV with the
-/// three-link FMU's 47 columns, one figure panel per axis of `(x, y, φ)`).
-pub fn run_three_link_to_dir_then(
-    scenario: &Scenario<3, ThreeLink>,
-    dir: &Path,
-    bar: &ProgressBar,
-    more: impl FnOnce(&Trajectory<3>) -> Result<(), CliError>,
-) -> Result<Summary<3>, CliError> {
-    let started = Instant::now();
-    let result =
-        crate::dispatch::simulate_three_link(scenario, &mut |t| bar.set_position(millis(t)));
-    let wall = started.elapsed().as_secs_f64();
-    let traj = match result {
-        Ok(t) => t,
-        Err(e) => {
-            bar.abandon();
-            return Err(e);
-        }
-    };
-    bar.finish();
-    let report = TheoremReport::new(&scenario.controller.gains);
-    let id = RunIdentity::of(scenario);
-    let summary = Summary::from_run(&traj, &id, &report, wall)?;
-    std::fs::create_dir_all(dir).map_err(CliError::io(dir))?;
-    let csv = dir.join("trajectory.csv");
-    let f = File::create(&csv).map_err(CliError::io(&csv))?;
-    write_csv_n(&traj, BufWriter::new(f)).map_err(CliError::io(&csv))?;
-    write_json(&dir.join("summary.json"), &summary)?;
-    figures::draw_run(dir, &scenario.file.name, &traj)?;
-    if has_wall(&scenario.plant.environment) {
-        figures::draw_contact(dir, &scenario.file.name, &traj)?;
-    }
-    more(&traj)?;
-    Ok(summary)
-}
-
 /// Runs `scenario` and writes its outputs into `dir` (created if missing).
-///
-/// A run that stops early (divergence, singular pose) writes nothing: the simulation returns
-/// no partial trajectory, so the error (time and signal) is the whole result.
-pub fn run_to_dir(
-    scenario: &Scenario<2, TwoLink>,
+pub fn run_to_dir<const N: usize, F: Runs<N>>(
+    scenario: &Scenario<N, F>,
     dir: &Path,
     bar: &ProgressBar,
-) -> Result<Summary<2>, CliError> {
+) -> Result<Summary<N>, CliError> {
     run_to_dir_then(scenario, dir, bar, |_| Ok(()))
 }
 
 /// [`run_to_dir`], then `more` with the trajectory (e.g. the animation) once the files are
 /// written.
-pub fn run_to_dir_then(
-    scenario: &Scenario<2, TwoLink>,
+///
+/// A run that stops early at a known time (divergence, singular pose, a controller error)
+/// still writes what it computed before: the CSV up to the last output sample before that
+/// time, the figures, and `summary.json` with the reason and the time under `stopped`; then
+/// it returns the error. The loops keep no partial trajectory, so that part is run again to
+/// its last sample: the same deterministic computation, the same numbers.
+pub fn run_to_dir_then<const N: usize, F: Runs<N>>(
+    scenario: &Scenario<N, F>,
     dir: &Path,
     bar: &ProgressBar,
-    more: impl FnOnce(&Trajectory<2>) -> Result<(), CliError>,
-) -> Result<Summary<2>, CliError> {
+    more: impl FnOnce(&Trajectory<N>) -> Result<(), CliError>,
+) -> Result<Summary<N>, CliError> {
     let started = Instant::now();
-    let result = simulate(scenario, &mut |t| bar.set_position(millis(t)));
+    let result = F::simulate(scenario, &mut |t| bar.set_position(millis(t)));
     let wall = started.elapsed().as_secs_f64();
-    let traj = match result {
-        Ok(t) => t,
+    match result {
+        Ok(traj) => {
+            bar.finish();
+            let summary = write_run(scenario, dir, &traj, wall, None)?;
+            more(&traj)?;
+            Ok(summary)
+        }
         Err(e) => {
             bar.abandon();
-            return Err(e);
+            if let Some(time) = stop_time(&e)
+                && let Some(cut) = cut_before(scenario, time)
+                && let Ok(traj) = F::simulate(&cut, &mut |_| {})
+            {
+                let stopped = Stopped {
+                    time,
+                    reason: e.to_string(),
+                };
+                write_run(scenario, dir, &traj, wall, Some(stopped))?;
+                let last = traj.samples.last().map_or(0.0, |s| s.time);
+                eprintln!(
+                    "teleop: wrote the run up to t = {last} s (the last sample before the stop) \
+                     in {}",
+                    dir.display()
+                );
+            }
+            Err(e)
         }
-    };
-    bar.finish();
+    }
+}
+
+/// Why and when a run stopped early, as `summary.json` records it under `stopped`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Stopped {
+    /// Simulated time of the stop (s).
+    pub time: f64,
+    /// The error, as printed.
+    pub reason: String,
+}
+
+/// `summary.json`: the run's summary, and whether it stopped early.
+#[derive(serde::Serialize)]
+struct SummaryFile<'a, const N: usize> {
+    #[serde(flatten)]
+    summary: &'a Summary<N>,
+    /// `null` for a run that reached its duration.
+    stopped: Option<Stopped>,
+}
+
+/// Writes the CSV, `summary.json` and the figures of `traj`, a run of `scenario`.
+fn write_run<const N: usize, F: ArmFamily<N>>(
+    scenario: &Scenario<N, F>,
+    dir: &Path,
+    traj: &Trajectory<N>,
+    wall: f64,
+    stopped: Option<Stopped>,
+) -> Result<Summary<N>, CliError> {
     let report = TheoremReport::new(&scenario.controller.gains);
-    let summary = Summary::new(&traj, scenario, &report, wall)?;
+    let summary = Summary::new(traj, scenario, &report, wall)?;
     std::fs::create_dir_all(dir).map_err(CliError::io(dir))?;
     let csv = dir.join("trajectory.csv");
     let f = File::create(&csv).map_err(CliError::io(&csv))?;
-    write_csv(&traj, BufWriter::new(f)).map_err(CliError::io(&csv))?;
-    write_json(&dir.join("summary.json"), &summary)?;
-    figures::draw_run(dir, &scenario.file.name, &traj)?;
+    write_csv_n(traj, BufWriter::new(f)).map_err(CliError::io(&csv))?;
+    let file = SummaryFile {
+        summary: &summary,
+        stopped,
+    };
+    write_json(&dir.join("summary.json"), &file)?;
+    figures::draw_run(dir, &scenario.file.name, traj)?;
     if has_wall(&scenario.plant.environment) {
-        figures::draw_contact(dir, &scenario.file.name, &traj)?;
+        figures::draw_contact(dir, &scenario.file.name, traj)?;
     }
-    more(&traj)?;
     Ok(summary)
+}
+
+/// The simulated time at which a run stopped, for the errors that have one.
+fn stop_time(e: &CliError) -> Option<f64> {
+    match e {
+        CliError::Simulation { source, .. } => match source {
+            SimError::Diverged { time, .. }
+            | SimError::Controller { time, .. }
+            | SimError::External { time, .. } => Some(*time),
+            SimError::Plant(_) | SimError::Settings(_) => None,
+        },
+        _ => None,
+    }
+}
+
+/// `scenario` ending at its last output sample strictly before `time` (samples are at whole
+/// output intervals from 0), or `None` if that is the first sample: a run needs at least one
+/// interval.
+fn cut_before<const N: usize, F: ArmFamily<N>>(
+    scenario: &Scenario<N, F>,
+    time: f64,
+) -> Option<Scenario<N, F>> {
+    let interval = scenario.settings.output_interval;
+    // Intervals strictly before `time`; the relative 1e-9 counts a stop *at* a sample time
+    // (written with rounding) as that sample, which is then not written.
+    let k = ((time / interval) * (1.0 - 1e-9)).ceil() - 1.0;
+    if !(k >= 1.0) {
+        return None;
+    }
+    let mut cut = scenario.clone();
+    let duration = k * interval;
+    cut.settings.duration = duration;
+    cut.file.simulation.duration = duration;
+    Some(cut)
 }
 
 /// `arms.gif`, written by `teleop run --animate`.
@@ -449,7 +502,7 @@ mod tests {
         // The plant computes x with its own two-link model; the scene's forward kinematics
         // from the recorded q and the true lengths must agree to rounding (1e-12 m).
         let s = short(include_str!("../../scenarios/paper.toml"), "0.05");
-        let traj = simulate(&s, &mut |_| {}).unwrap();
+        let traj = TwoLink::simulate(&s, &mut |_| {}).unwrap();
         let scene = animation_scene(&s, &traj).unwrap();
         scene.check().unwrap();
         for (k, sample) in traj.samples.iter().enumerate() {
@@ -487,7 +540,7 @@ mod tests {
             include_str!("../../scenarios/contact-compliant.toml"),
             "0.05",
         );
-        let traj = simulate(&s, &mut |_| {}).unwrap();
+        let traj = TwoLink::simulate(&s, &mut |_| {}).unwrap();
         let scene = animation_scene(&s, &traj).unwrap();
         // contact-compliant.toml: point = [0.6, 0.5], normal = [-1, 0]; the operator's
         // exogenous force is a ramp.

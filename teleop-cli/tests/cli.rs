@@ -137,6 +137,7 @@ fn run_writes_csv_summary_and_figures() {
     assert_eq!(json["samples"], 501);
     assert_eq!(json["mode"], "continuous");
     assert_eq!(json["scenario"], "paper");
+    assert!(json["stopped"].is_null(), "a run that reached its duration");
     // The summary's final Δx is the CSV's last error.dx row (same f64, shortest round trip).
     let dx_col = teleop_sim::record::COLUMNS
         .iter()
@@ -399,9 +400,9 @@ fn unknown_key_and_missing_file_are_reported() {
 }
 
 #[test]
-fn a_diverging_run_names_time_and_signal_and_writes_nothing() {
+fn a_diverging_run_writes_what_it_computed_and_exits_3() {
     // Sampled, unfiltered: the one-sample-late algebraic loop has gain > 1
-    // (docs/src/theory/sampled-stability.md).
+    // (docs/src/theory/sampled-stability.md), the stability map's diverging cell.
     let tmp = TempDir::new("diverge");
     let text_in = short(PAPER).replacen("mode = \"continuous\"", "mode = \"sampled\"", 1);
     let scenario = write(&tmp.0, "sampled.toml", &text_in);
@@ -414,8 +415,37 @@ fn a_diverging_run_names_time_and_signal_and_writes_nothing() {
     ]);
     assert_eq!(o.status.code(), Some(3), "{}", text(&o.stderr));
     let err = text(&o.stderr);
-    assert!(err.contains("diverged at t ="), "{err}");
-    assert!(!out.join("trajectory.csv").exists());
+    // "diverged at t = 0.007000 s: ...": the time as printed, to the microsecond.
+    let at = err.find("diverged at t = ").expect("the time") + "diverged at t = ".len();
+    let t_div: f64 = err[at..].split(' ').next().unwrap().parse().unwrap();
+    assert!(t_div > 0.0, "{err}");
+    // The CSV ends at the last output sample (every 1 ms) before the divergence.
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let rows = teleop_sim::record::read_csv(&csv).unwrap();
+    let last = rows.last().unwrap()[0];
+    assert!(
+        last < t_div && last >= t_div - 1e-3 - 1e-9,
+        "last sample {last} s, divergence {t_div} s"
+    );
+    assert_eq!(rows.len(), (last / 1e-3).round() as usize + 1);
+    // Every written value is finite (the diverged sample is not among them).
+    assert!(rows.iter().flatten().all(|v| v.is_finite()));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let stopped = &json["stopped"];
+    assert!(
+        (stopped["time"].as_f64().unwrap() - t_div).abs() <= 1e-6,
+        "{stopped}"
+    );
+    let reason = stopped["reason"].as_str().unwrap();
+    assert!(
+        reason.contains("diverged at t =") && err.contains(reason),
+        "{reason}"
+    );
+    assert_eq!(json["samples"], rows.len());
+    for png in ["position.png", "force.png", "disturbance_master.png"] {
+        assert!(out.join(png).exists(), "{png}");
+    }
 }
 
 #[test]
