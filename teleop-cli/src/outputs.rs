@@ -177,13 +177,39 @@ pub struct Stopped {
     pub reason: String,
 }
 
-/// `summary.json`: the run's summary, and whether it stopped early.
+/// The version of `summary.json`'s layout: raised when a key changes meaning or goes away.
+pub const SUMMARY_SCHEMA_VERSION: u32 = 1;
+
+/// The program that wrote a `summary.json`.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Tool {
+    /// `teleop`.
+    pub name: &'static str,
+    /// The package version.
+    pub version: &'static str,
+    /// The git commit it was built from (`build.rs`), "unknown" outside a checkout.
+    pub commit: &'static str,
+}
+
+/// This program.
+pub const TOOL: Tool = Tool {
+    name: env!("CARGO_PKG_NAME"),
+    version: env!("CARGO_PKG_VERSION"),
+    commit: env!("TELEOP_GIT_COMMIT"),
+};
+
+/// `summary.json`: the run's summary, whether it stopped early, what wrote it and the scenario
+/// as run (after `--set` and `run-fmus`'s changes).
 #[derive(serde::Serialize)]
 struct SummaryFile<'a, const N: usize> {
+    schema_version: u32,
+    tool: Tool,
     #[serde(flatten)]
     summary: &'a Summary<N>,
     /// `null` for a run that reached its duration.
     stopped: Option<Stopped>,
+    /// Every key of the scenario file, defaults filled in.
+    scenario_as_run: &'a teleop_sim::scenario::ScenarioFile,
 }
 
 /// Writes the CSV, `summary.json` and the figures of `traj`, a run of `scenario`.
@@ -201,8 +227,11 @@ fn write_run<const N: usize, F: ArmFamily<N>>(
     let f = File::create(&csv).map_err(CliError::io(&csv))?;
     write_csv_n(traj, BufWriter::new(f)).map_err(CliError::io(&csv))?;
     let file = SummaryFile {
+        schema_version: SUMMARY_SCHEMA_VERSION,
+        tool: TOOL,
         summary: &summary,
         stopped,
+        scenario_as_run: &scenario.file,
     };
     write_json(&dir.join("summary.json"), &file)?;
     figures::draw_run(dir, &scenario.file.name, traj)?;

@@ -138,6 +138,18 @@ fn run_writes_csv_summary_and_figures() {
     assert_eq!(json["mode"], "continuous");
     assert_eq!(json["scenario"], "paper");
     assert!(json["stopped"].is_null(), "a run that reached its duration");
+    // What wrote it: the layout's version, the package version and the commit built from.
+    assert_eq!(json["schema_version"], 1);
+    assert_eq!(json["tool"]["name"], "teleop");
+    assert_eq!(json["tool"]["version"], env!("CARGO_PKG_VERSION"));
+    let head = std::process::Command::new("git")
+        .args(["rev-parse", "HEAD"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map_or("unknown".to_owned(), |o| text(&o.stdout).trim().to_owned());
+    assert_eq!(json["tool"]["commit"], head.as_str());
     // The summary's final Δx is the CSV's last error.dx row (same f64, shortest round trip).
     let dx_col = teleop_sim::record::COLUMNS
         .iter()
@@ -565,6 +577,17 @@ fn set_changes_the_run_as_the_edited_file_does_and_names_unknown_keys() {
     // The same scenario, so the same deterministic run to the bit; and not the base run.
     assert_eq!(csv(&by_set), csv(&by_hand));
     assert_ne!(csv(&by_set), csv(&unchanged));
+    // summary.json holds the scenario as run, after the overrides: the hand-edited file's.
+    let as_run = |dir: &Path| -> teleop_sim::scenario::ScenarioFile {
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap())
+                .unwrap();
+        serde_json::from_value(json["scenario_as_run"].clone()).unwrap()
+    };
+    let edited_file = teleop_sim::scenario::parse_file(&edited_text).unwrap();
+    assert_eq!(as_run(&by_set), edited_file);
+    assert_eq!(as_run(&by_hand), edited_file);
+    assert_ne!(as_run(&unchanged), edited_file);
     // An unknown key and a value that does not parse are refused before the run, naming it:
     // a value that is no TOML is a bad command line (status 2), the others bad scenarios (1).
     for (set, named, status) in [
