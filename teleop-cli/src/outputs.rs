@@ -155,13 +155,16 @@ pub fn run_to_dir_then<const N: usize, F: Runs<N>>(
                     time,
                     reason: e.to_string(),
                 };
-                write_run(scenario, dir, &traj, wall, Some(stopped))?;
+                // The stop stays the error (exit status 3) even if its files cannot be written.
                 let last = traj.samples.last().map_or(0.0, |s| s.time);
-                eprintln!(
-                    "teleop: wrote the run up to t = {last} s (the last sample before the stop) \
-                     in {}",
-                    dir.display()
-                );
+                match write_run(scenario, dir, &traj, wall, Some(stopped)) {
+                    Ok(_) => eprintln!(
+                        "teleop: wrote the run up to t = {last} s (the last sample before the \
+                         stop) in {}",
+                        dir.display()
+                    ),
+                    Err(w) => eprintln!("teleop: the run up to t = {last} s not written: {w}"),
+                }
             }
             Err(e)
         }
@@ -265,7 +268,7 @@ fn cut_before<const N: usize, F: ArmFamily<N>>(
     // Intervals strictly before `time`; the relative 1e-9 counts a stop *at* a sample time
     // (written with rounding) as that sample, which is then not written.
     let k = ((time / interval) * (1.0 - 1e-9)).ceil() - 1.0;
-    if !(k >= 1.0) {
+    if k.is_nan() || k < 1.0 {
         return None;
     }
     let mut cut = scenario.clone();
