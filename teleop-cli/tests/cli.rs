@@ -524,13 +524,21 @@ fn paper_writes_both_runs_and_the_comparison() {
         out.as_os_str(),
         "--scenarios".as_ref(),
         tmp.0.as_os_str(),
+        // The same change to both scenarios: 0.3 s instead of the files' 0.5 s.
+        "--set".as_ref(),
+        "simulation.duration=0.3".as_ref(),
     ]);
     assert!(o.status.success(), "{}", text(&o.stderr));
     let md = std::fs::read_to_string(out.join("comparison.md")).unwrap();
     assert!(md.contains("with observer (paper)") && md.contains("without observer (paper-no-dob)"));
     assert!(md.contains("bound κ2/κ1"));
     for d in ["paper", "paper-no-dob"] {
-        assert!(out.join(d).join("summary.json").exists(), "{d}");
+        let json: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(out.join(d).join("summary.json")).unwrap(),
+        )
+        .unwrap();
+        // 0.3 s at 1 ms: 301 samples.
+        assert_eq!(json["samples"], 301, "{d}");
     }
 }
 
