@@ -30,7 +30,9 @@ use error::CliError;
 use outputs::Loaded;
 use std::path::PathBuf;
 use std::process::ExitCode;
+use teleop_sim::family::{ThreeLink, TwoLink};
 use teleop_sim::scenario::{FilterFormName, Override};
+use teleop_system::system::SystemFmus;
 
 /// Simulate the disturbance-observer-based 4-channel bilateral teleoperation controller
 /// (two planar arms of two or three links, human hand, environment) from TOML scenario files.
@@ -422,60 +424,15 @@ fn execute(cli: Cli) -> Result<(), CliError> {
             fmu_dir,
             overrides,
         } => {
-            // `teleop run` with the three FMUs: the scenario with controller = "fmu",
-            // sites = "fmu", the coupling and the FMUs of FMU_DIR (validated again, so an
-            // inconsistent coupling is the same error naming the key).
-            let dir = fmu_dir.unwrap_or_else(default_fmu_dir);
-            let fmus = |sim: &mut teleop_sim::scenario::SimulationSection,
-                        controller: &str,
-                        [m, sl]: [&str; 2]| {
-                sim.controller = teleop_sim::scenario::ControllerKind::Fmu;
-                sim.sites = teleop_sim::scenario::SitesKind::Fmu;
-                if let Some(c) = coupling {
-                    sim.coupling = Some(teleop_sim::scenario::CouplingName(c));
-                }
-                sim.fmu = Some(dir.join(format!("{controller}.fmu")));
-                sim.master_site_fmu = Some(dir.join(format!("{m}.fmu")));
-                sim.slave_site_fmu = Some(dir.join(format!("{sl}.fmu")));
-            };
-            let invalid = |e: &dyn std::fmt::Display| {
-                CliError::Scenario(format!("{}: {e}", scenario.display()))
+            let fmus = FmuRun {
+                scenario_path: &scenario,
+                coupling,
+                out: &out,
+                dir: fmu_dir.unwrap_or_else(default_fmu_dir),
             };
             match outputs::load_any(&scenario, &overrides.set)? {
-                Loaded::TwoLink(s) => {
-                    let mut file = s.file;
-                    let ids = teleop_system::system::site_fmus(file.simulation.plant);
-                    fmus(
-                        &mut file.simulation,
-                        teleop_system::system::CONTROLLER_FMU,
-                        ids,
-                    );
-                    let s = file
-                        .build::<2, teleop_sim::family::TwoLink>()
-                        .map_err(|e| invalid(&e))?;
-                    let bar = progress::simulated_time(s.settings.duration, &s.file.name);
-                    let summary = outputs::run_to_dir(&s, &out, &bar)?;
-                    print!("{}", report::run_table(&summary));
-                    let files = outputs::files_written(&s);
-                    println!("wrote {} in {}", files.join(", "), out.display());
-                }
-                Loaded::ThreeLink(s) => {
-                    let mut file = s.file;
-                    let ids = teleop_system::system::site_fmus_3link(file.simulation.plant);
-                    fmus(
-                        &mut file.simulation,
-                        teleop_system::system::CONTROLLER_FMU_3LINK,
-                        ids,
-                    );
-                    let s = file
-                        .build::<3, teleop_sim::family::ThreeLink>()
-                        .map_err(|e| invalid(&e))?;
-                    let bar = progress::simulated_time(s.settings.duration, &s.file.name);
-                    let summary = outputs::run_to_dir_then(&s, &out, &bar, |_| Ok(()))?;
-                    print!("{}", report::run_table(&summary));
-                    let files = outputs::files_written(&s);
-                    println!("wrote {} in {}", files.join(", "), out.display());
-                }
+                Loaded::TwoLink(s) => fmus.run::<2, TwoLink>(s.file)?,
+                Loaded::ThreeLink(s) => fmus.run::<3, ThreeLink>(s.file)?,
             }
         }
         Command::ExportSsp {
@@ -487,7 +444,7 @@ fn execute(cli: Cli) -> Result<(), CliError> {
             let dir = fmu_dir.unwrap_or_else(default_fmu_dir);
             match outputs::load_any(&scenario, &overrides.set)? {
                 Loaded::TwoLink(s) => export::export_ssp(&s, &dir, &out)?,
-                Loaded::ThreeLink(s) => export::export_three_link_ssp(&s, &dir, &out)?,
+                Loaded::ThreeLink(s) => export::export_ssp(&s, &dir, &out)?,
             }
             println!("wrote {}", out.display());
         }
@@ -501,6 +458,45 @@ fn default_fmu_dir() -> PathBuf {
         .parent()
         .map(std::path::Path::to_path_buf)
         .unwrap_or_default()
+}
+
+/// `teleop run-fmus`: `teleop run` with the three FMUs.
+struct FmuRun<'a> {
+    scenario_path: &'a std::path::Path,
+    coupling: Option<teleop_sim::cosim::Coupling>,
+    out: &'a std::path::Path,
+    dir: PathBuf,
+}
+
+impl FmuRun<'_> {
+    /// Runs `file` (of family `F`) with controller = "fmu", sites = "fmu", the coupling and
+    /// the FMUs of the directory, validated again so that an inconsistent coupling is the
+    /// same error naming the key.
+    fn run<const N: usize, F: dispatch::Runs<N>>(
+        &self,
+        mut file: teleop_sim::scenario::ScenarioFile,
+    ) -> Result<(), CliError> {
+        use teleop_sim::scenario::{ControllerKind, CouplingName, SitesKind};
+        let packaged = SystemFmus::packaged::<N, F>(&self.dir, file.simulation.plant);
+        let sim = &mut file.simulation;
+        sim.controller = ControllerKind::Fmu;
+        sim.sites = SitesKind::Fmu;
+        if let Some(c) = self.coupling {
+            sim.coupling = Some(CouplingName(c));
+        }
+        sim.fmu = Some(packaged.controller);
+        sim.master_site_fmu = Some(packaged.master);
+        sim.slave_site_fmu = Some(packaged.slave);
+        let s = file
+            .build::<N, F>()
+            .map_err(|e| CliError::Scenario(format!("{}: {e}", self.scenario_path.display())))?;
+        let bar = progress::simulated_time(s.settings.duration, &s.file.name);
+        let summary = outputs::run_to_dir(&s, self.out, &bar)?;
+        print!("{}", report::run_table(&summary));
+        let files = outputs::files_written(&s);
+        println!("wrote {} in {}", files.join(", "), self.out.display());
+        Ok(())
+    }
 }
 
 /// A coupling of `stability-map --coupling`: those of [`parse_coupling`], and `native` for
