@@ -25,13 +25,13 @@ mod report;
 mod stability;
 mod sweep;
 
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand};
 use error::CliError;
 use outputs::Loaded;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use teleop_sim::family::{ThreeLink, TwoLink};
-use teleop_sim::scenario::FilterFormName;
+use teleop_sim::scenario::{FilterFormName, Override};
 use teleop_system::system::SystemFmus;
 
 /// Simulate the disturbance-observer-based 4-channel bilateral teleoperation controller
@@ -40,7 +40,6 @@ use teleop_system::system::SystemFmus;
 #[command(
     name = "teleop",
     version,
-    about,
     long_about = "Simulate the disturbance-observer-based (DOB) 4-channel bilateral \
                   teleoperation controller of two planar arms (two or three links) with a human \
                   hand and an environment, from TOML scenario files (see scenarios/paper.toml, \
@@ -48,13 +47,23 @@ use teleop_system::system::SystemFmus;
                   like the FMU's variables), summary.json (error statistics, measured decay rate, \
                   the theorem conditions) and PNG figures like the paper's Figures 3-8.",
     after_help = "Exit status: 0 success; 1 invalid scenario, option or file error; 2 invalid \
-                  command line; 3 a run stopped early (diverged, singular pose) — nothing is \
-                  written for that run.\n\nProgress bars go to stderr and are hidden when it is \
+                  command line; 3 a run stopped early (diverged, singular pose) — what it \
+                  computed before is written, summary.json saying why and when.\n\nProgress bars go to stderr and are hidden when it is \
                   not a terminal."
 )]
 struct Cli {
     #[command(subcommand)]
     command: Command,
+}
+
+/// `--set KEY=VALUE`, repeatable: changes to the scenario before it is validated.
+#[derive(Debug, Clone, Args)]
+struct Overrides {
+    /// Change one scenario value before the run, e.g. --set controller.gains.lm=[30,30] or
+    /// --set master.initial_q_deg[2]=95 (dotted keys, indices from 1; a number without an
+    /// index sets every element; a bare word is a string). Repeatable, applied in order.
+    #[arg(long = "set", value_name = "KEY=VALUE", value_parser = parse_override)]
+    set: Vec<Override>,
 }
 
 #[derive(Debug, Subcommand)]
@@ -82,8 +91,9 @@ enum Command {
         t = k·speed/fps; joint angles and forces there are interpolated linearly between the \
         recorded samples. Frames are ⌊fps·duration/speed⌋ + 1, each 100/fps centiseconds \
         (rounded so that the total is exact to 1 cs).\
-        \n\nPrints a summary table. A run that diverges prints the time and the signal and exits \
-        with status 3 without writing any file (the simulation keeps no partial trajectory).")]
+        \n\nPrints a summary table. A run that diverges prints the time and the signal, writes \
+        what it computed up to the last sample before (trajectory.csv, figures, summary.json \
+        with the reason and the time under \"stopped\") and exits with status 3.")]
     Run {
         /// Scenario file (TOML).
         scenario: PathBuf,
@@ -134,6 +144,8 @@ enum Command {
         /// Also write arms.png: the animation's frame at simulated time SECONDS.
         #[arg(long, value_name = "SECONDS", allow_hyphen_values = true)]
         still: Option<f64>,
+        #[command(flatten)]
+        overrides: Overrides,
     },
     /// Reproduce the paper's study: paper.toml and paper-no-dob.toml side by side.
     #[command(
@@ -152,6 +164,9 @@ enum Command {
         /// scenarios/ directory, located at compile time].
         #[arg(long, value_name = "DIR")]
         scenarios: Option<PathBuf>,
+        // The same changes to both scenarios.
+        #[command(flatten)]
+        overrides: Overrides,
     },
     /// Map the sampled controller's stability over controller period, filter cutoff and form.
     #[command(
@@ -238,10 +253,14 @@ enum Command {
         #[arg(long, short, value_name = "DIR")]
         out: PathBuf,
     },
-    /// Run the scenario's three FMUs (controller, master site, slave site) in the project's
-    /// co-simulation master with a host's coupling: `teleop run` of the scenario with
-    /// simulation.controller = "fmu", sites = "fmu", coupling = C and the FMUs of FMU_DIR;
-    /// writes the same files (trajectory.csv, summary.json, figures).
+    /// Run the scenario's three FMUs in the project's co-simulation master with a host's coupling.
+    #[command(
+        long_about = "Run the scenario's three FMUs (controller, master site, slave site) in \
+        the project's co-simulation master with a host's coupling: `teleop run` of the scenario \
+        with simulation.controller = \"fmu\", sites = \"fmu\", coupling = C and the FMUs of \
+        FMU_DIR. Writes the same files as `teleop run` (trajectory.csv, summary.json, figures) \
+        into DIR."
+    )]
     RunFmus {
         /// Scenario file (TOML).
         scenario: PathBuf,
@@ -257,6 +276,8 @@ enum Command {
         /// Where the packaged FMUs are [default: the workspace's target/fmu].
         #[arg(long, value_name = "FMU_DIR")]
         fmu_dir: Option<PathBuf>,
+        #[command(flatten)]
+        overrides: Overrides,
     },
     /// Export the scenario's system (controller, master site, slave site FMUs) as an SSP 1.0
     /// package for FMI hosts.
@@ -279,6 +300,8 @@ enum Command {
         /// Where the packaged FMUs are [default: the workspace's target/fmu].
         #[arg(long, value_name = "FMU_DIR")]
         fmu_dir: Option<PathBuf>,
+        #[command(flatten)]
+        overrides: Overrides,
     },
 }
 
@@ -294,8 +317,9 @@ fn execute(cli: Cli) -> Result<(), CliError> {
             animate_size,
             trail,
             still,
+            overrides,
         } => {
-            let any = outputs::load_any(&scenario)?;
+            let any = outputs::load_any(&scenario, &overrides.set)?;
             let duration = any.settings().duration;
             let speed = match animate_duration {
                 None => speed,
@@ -332,7 +356,7 @@ fn execute(cli: Cli) -> Result<(), CliError> {
                     outputs::files_written(s)
                 }
                 Loaded::ThreeLink(s) => {
-                    let summary = outputs::run_three_link_to_dir_then(s, &out, &bar, |traj| {
+                    let summary = outputs::run_to_dir_then(s, &out, &bar, |traj| {
                         arms_line = arms.write(&out, || outputs::animation_scene_three(s, traj))?;
                         Ok(())
                     })?;
@@ -344,9 +368,13 @@ fn execute(cli: Cli) -> Result<(), CliError> {
             files.extend(arms.files());
             println!("wrote {} in {}", files.join(", "), out.display());
         }
-        Command::Paper { out, scenarios } => {
+        Command::Paper {
+            out,
+            scenarios,
+            overrides,
+        } => {
             let dir = scenarios.unwrap_or_else(paper::default_scenarios_dir);
-            let study = paper::run(&dir, &out)?;
+            let study = paper::run(&dir, &out, &overrides.set)?;
             print!("{}", report::run_table(&study.with));
             print!("{}", report::run_table(&study.without));
             println!();
@@ -366,7 +394,7 @@ fn execute(cli: Cli) -> Result<(), CliError> {
         } => {
             let path =
                 scenario.unwrap_or_else(|| paper::default_scenarios_dir().join("paper.toml"));
-            let base = match outputs::load_any(&path)? {
+            let base = match outputs::load_any(&path, &[])? {
                 Loaded::TwoLink(s) => *s,
                 Loaded::ThreeLink(_) => {
                     return Err(CliError::Scenario(stability::three_link_refusal(&path)));
@@ -394,57 +422,27 @@ fn execute(cli: Cli) -> Result<(), CliError> {
             coupling,
             out,
             fmu_dir,
+            overrides,
         } => {
-            // `teleop run` with the three FMUs: the scenario with controller = "fmu",
-            // sites = "fmu", the coupling and the FMUs of FMU_DIR (validated again, so an
-            // inconsistent coupling is the same error naming the key).
-            let dir = fmu_dir.unwrap_or_else(default_fmu_dir);
-            let fmus = |sim: &mut teleop_sim::scenario::SimulationSection, packaged: SystemFmus| {
-                sim.controller = teleop_sim::scenario::ControllerKind::Fmu;
-                sim.sites = teleop_sim::scenario::SitesKind::Fmu;
-                if let Some(c) = coupling {
-                    sim.coupling = Some(teleop_sim::scenario::CouplingName(c));
-                }
-                sim.fmu = Some(packaged.controller);
-                sim.master_site_fmu = Some(packaged.master);
-                sim.slave_site_fmu = Some(packaged.slave);
+            let fmus = FmuRun {
+                scenario_path: &scenario,
+                coupling,
+                out: &out,
+                dir: fmu_dir.unwrap_or_else(default_fmu_dir),
             };
-            let invalid = |e: &dyn std::fmt::Display| {
-                CliError::Scenario(format!("{}: {e}", scenario.display()))
-            };
-            match outputs::load_any(&scenario)? {
-                Loaded::TwoLink(s) => {
-                    let mut file = s.file;
-                    let packaged = SystemFmus::packaged::<2, TwoLink>(&dir, file.simulation.plant);
-                    fmus(&mut file.simulation, packaged);
-                    let s = file.build().map_err(|e| invalid(&e))?;
-                    let bar = progress::simulated_time(s.settings.duration, &s.file.name);
-                    let summary = outputs::run_to_dir(&s, &out, &bar)?;
-                    print!("{}", report::run_table(&summary));
-                    let files = outputs::files_written(&s);
-                    println!("wrote {} in {}", files.join(", "), out.display());
-                }
-                Loaded::ThreeLink(s) => {
-                    let mut file = s.file;
-                    let packaged =
-                        SystemFmus::packaged::<3, ThreeLink>(&dir, file.simulation.plant);
-                    fmus(&mut file.simulation, packaged);
-                    let s = file.build().map_err(|e| invalid(&e))?;
-                    let bar = progress::simulated_time(s.settings.duration, &s.file.name);
-                    let summary = outputs::run_three_link_to_dir_then(&s, &out, &bar, |_| Ok(()))?;
-                    print!("{}", report::run_table(&summary));
-                    let files = outputs::files_written(&s);
-                    println!("wrote {} in {}", files.join(", "), out.display());
-                }
+            match outputs::load_any(&scenario, &overrides.set)? {
+                Loaded::TwoLink(s) => fmus.run::<2, TwoLink>(s.file)?,
+                Loaded::ThreeLink(s) => fmus.run::<3, ThreeLink>(s.file)?,
             }
         }
         Command::ExportSsp {
             scenario,
             out,
             fmu_dir,
+            overrides,
         } => {
             let dir = fmu_dir.unwrap_or_else(default_fmu_dir);
-            match outputs::load_any(&scenario)? {
+            match outputs::load_any(&scenario, &overrides.set)? {
                 Loaded::TwoLink(s) => export::export_ssp(&s, &dir, &out)?,
                 Loaded::ThreeLink(s) => export::export_ssp(&s, &dir, &out)?,
             }
@@ -462,6 +460,45 @@ fn default_fmu_dir() -> PathBuf {
         .unwrap_or_default()
 }
 
+/// `teleop run-fmus`: `teleop run` with the three FMUs.
+struct FmuRun<'a> {
+    scenario_path: &'a std::path::Path,
+    coupling: Option<teleop_sim::cosim::Coupling>,
+    out: &'a std::path::Path,
+    dir: PathBuf,
+}
+
+impl FmuRun<'_> {
+    /// Runs `file` (of family `F`) with controller = "fmu", sites = "fmu", the coupling and
+    /// the FMUs of the directory, validated again so that an inconsistent coupling is the
+    /// same error naming the key.
+    fn run<const N: usize, F: dispatch::Runs<N>>(
+        &self,
+        mut file: teleop_sim::scenario::ScenarioFile,
+    ) -> Result<(), CliError> {
+        use teleop_sim::scenario::{ControllerKind, CouplingName, SitesKind};
+        let packaged = SystemFmus::packaged::<N, F>(&self.dir, file.simulation.plant);
+        let sim = &mut file.simulation;
+        sim.controller = ControllerKind::Fmu;
+        sim.sites = SitesKind::Fmu;
+        if let Some(c) = self.coupling {
+            sim.coupling = Some(CouplingName(c));
+        }
+        sim.fmu = Some(packaged.controller);
+        sim.master_site_fmu = Some(packaged.master);
+        sim.slave_site_fmu = Some(packaged.slave);
+        let s = file
+            .build::<N, F>()
+            .map_err(|e| CliError::Scenario(format!("{}: {e}", self.scenario_path.display())))?;
+        let bar = progress::simulated_time(s.settings.duration, &s.file.name);
+        let summary = outputs::run_to_dir(&s, self.out, &bar)?;
+        print!("{}", report::run_table(&summary));
+        let files = outputs::files_written(&s);
+        println!("wrote {} in {}", files.join(", "), self.out.display());
+        Ok(())
+    }
+}
+
 /// A coupling of `stability-map --coupling`: those of [`parse_coupling`], and `native` for
 /// `sampled` (the native sampled loop's coupling).
 fn parse_map_coupling(text: &str) -> Result<teleop_sim::cosim::Coupling, String> {
@@ -475,6 +512,11 @@ fn parse_map_coupling(text: &str) -> Result<teleop_sim::cosim::Coupling, String>
 fn parse_coupling(text: &str) -> Result<teleop_sim::cosim::Coupling, String> {
     text.parse::<teleop_sim::scenario::CouplingName>()
         .map(|c| c.0)
+}
+
+/// `KEY=VALUE` of `--set`.
+fn parse_override(text: &str) -> Result<Override, String> {
+    text.parse()
 }
 
 /// `WIDTHxHEIGHT` in pixels.
@@ -512,6 +554,52 @@ fn main() -> ExitCode {
 mod tests {
     use super::*;
     use clap::CommandFactory;
+
+    #[test]
+    fn every_subcommand_has_its_own_short_and_long_description() {
+        let cli = Cli::command();
+        let mut seen = std::collections::BTreeSet::new();
+        let mut count = 0;
+        for sub in cli.get_subcommands() {
+            let name = sub.get_name();
+            let about = sub.get_about().map(|a| a.to_string()).unwrap_or_default();
+            let long = sub
+                .get_long_about()
+                .map(|a| a.to_string())
+                .unwrap_or_default();
+            // `-h` shows the about in the command list: one line, one sentence.
+            assert!(!about.is_empty(), "{name}: no about text");
+            assert!(
+                !about.contains('\n') && about.len() <= 110 && !about.trim_end().ends_with('.'),
+                "{name}: the about is not one short line: {about:?}"
+            );
+            // `--help` shows the long text: there, and not the about again (nor it glued to
+            // another text).
+            assert!(long.len() > about.len(), "{name}: no long description");
+            assert!(
+                !long.contains(&about),
+                "{name}: the long text repeats the about"
+            );
+            assert!(
+                seen.insert(about.clone()),
+                "{name}: the about of another command"
+            );
+            count += 1;
+        }
+        assert_eq!(
+            count, 6,
+            "run, paper, stability-map, sweep, run-fmus, export-ssp"
+        );
+        // The top level: both arm families, not only the paper's two-link arms.
+        let about = cli.get_about().unwrap().to_string();
+        let long = cli.get_long_about().unwrap().to_string();
+        for text in [&about, &long] {
+            assert!(
+                text.contains("two or three links") && !text.contains("two-link arms"),
+                "{text}"
+            );
+        }
+    }
 
     #[test]
     fn the_command_line_definition_is_consistent() {

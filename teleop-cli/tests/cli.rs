@@ -137,6 +137,19 @@ fn run_writes_csv_summary_and_figures() {
     assert_eq!(json["samples"], 501);
     assert_eq!(json["mode"], "continuous");
     assert_eq!(json["scenario"], "paper");
+    assert!(json["stopped"].is_null(), "a run that reached its duration");
+    // What wrote it: the layout's version, the package version and the commit built from.
+    assert_eq!(json["schema_version"], 1);
+    assert_eq!(json["tool"]["name"], "teleop");
+    assert_eq!(json["tool"]["version"], env!("CARGO_PKG_VERSION"));
+    let head = std::process::Command::new("git")
+        .args(["rev-parse", "HEAD"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map_or("unknown".to_owned(), |o| text(&o.stdout).trim().to_owned());
+    assert_eq!(json["tool"]["commit"], head.as_str());
     // The summary's final Δx is the CSV's last error.dx row (same f64, shortest round trip).
     let dx_col = teleop_sim::record::COLUMNS
         .iter()
@@ -399,9 +412,9 @@ fn unknown_key_and_missing_file_are_reported() {
 }
 
 #[test]
-fn a_diverging_run_names_time_and_signal_and_writes_nothing() {
+fn a_diverging_run_writes_what_it_computed_and_exits_3() {
     // Sampled, unfiltered: the one-sample-late algebraic loop has gain > 1
-    // (docs/src/theory/sampled-stability.md).
+    // (docs/src/theory/sampled-stability.md), the stability map's diverging cell.
     let tmp = TempDir::new("diverge");
     let text_in = short(PAPER).replacen("mode = \"continuous\"", "mode = \"sampled\"", 1);
     let scenario = write(&tmp.0, "sampled.toml", &text_in);
@@ -414,8 +427,37 @@ fn a_diverging_run_names_time_and_signal_and_writes_nothing() {
     ]);
     assert_eq!(o.status.code(), Some(3), "{}", text(&o.stderr));
     let err = text(&o.stderr);
-    assert!(err.contains("diverged at t ="), "{err}");
-    assert!(!out.join("trajectory.csv").exists());
+    // "diverged at t = 0.007000 s: ...": the time as printed, to the microsecond.
+    let at = err.find("diverged at t = ").expect("the time") + "diverged at t = ".len();
+    let t_div: f64 = err[at..].split(' ').next().unwrap().parse().unwrap();
+    assert!(t_div > 0.0, "{err}");
+    // The CSV ends at the last output sample (every 1 ms) before the divergence.
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let rows = teleop_sim::record::read_csv(&csv).unwrap();
+    let last = rows.last().unwrap()[0];
+    assert!(
+        last < t_div && last >= t_div - 1e-3 - 1e-9,
+        "last sample {last} s, divergence {t_div} s"
+    );
+    assert_eq!(rows.len(), (last / 1e-3).round() as usize + 1);
+    // Every written value is finite (the diverged sample is not among them).
+    assert!(rows.iter().flatten().all(|v| v.is_finite()));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let stopped = &json["stopped"];
+    assert!(
+        (stopped["time"].as_f64().unwrap() - t_div).abs() <= 1e-6,
+        "{stopped}"
+    );
+    let reason = stopped["reason"].as_str().unwrap();
+    assert!(
+        reason.contains("diverged at t =") && err.contains(reason),
+        "{reason}"
+    );
+    assert_eq!(json["samples"], rows.len());
+    for png in ["position.png", "force.png", "disturbance_master.png"] {
+        assert!(out.join(png).exists(), "{png}");
+    }
 }
 
 #[test]
@@ -482,12 +524,89 @@ fn paper_writes_both_runs_and_the_comparison() {
         out.as_os_str(),
         "--scenarios".as_ref(),
         tmp.0.as_os_str(),
+        // The same change to both scenarios: 0.3 s instead of the files' 0.5 s.
+        "--set".as_ref(),
+        "simulation.duration=0.3".as_ref(),
     ]);
     assert!(o.status.success(), "{}", text(&o.stderr));
     let md = std::fs::read_to_string(out.join("comparison.md")).unwrap();
     assert!(md.contains("with observer (paper)") && md.contains("without observer (paper-no-dob)"));
     assert!(md.contains("bound κ2/κ1"));
     for d in ["paper", "paper-no-dob"] {
-        assert!(out.join(d).join("summary.json").exists(), "{d}");
+        let json: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(out.join(d).join("summary.json")).unwrap(),
+        )
+        .unwrap();
+        // 0.3 s at 1 ms: 301 samples.
+        assert_eq!(json["samples"], 301, "{d}");
+    }
+}
+
+#[test]
+fn set_changes_the_run_as_the_edited_file_does_and_names_unknown_keys() {
+    let tmp = TempDir::new("set");
+    let base = write(&tmp.0, "short.toml", &short(PAPER));
+    // The same two changes made by hand in a copy of the file.
+    let edited_text = short(PAPER)
+        .replacen("lm = [20.0, 20.0]", "lm = [30.0, 30.0]", 1)
+        .replacen(
+            "initial_q_deg = [30.0, 135.0]",
+            "initial_q_deg = [30.0, 95.0]",
+            1,
+        );
+    assert_ne!(edited_text, short(PAPER), "both edits found");
+    let edited = write(&tmp.0, "edited.toml", &edited_text);
+    let run = |scenario: &Path, out: &str, sets: &[&str]| {
+        let out = tmp.0.join(out);
+        let mut args: Vec<&std::ffi::OsStr> = vec![
+            "run".as_ref(),
+            scenario.as_os_str(),
+            "--out".as_ref(),
+            out.as_os_str(),
+        ];
+        for s in sets {
+            args.push("--set".as_ref());
+            args.push(s.as_ref());
+        }
+        let o = teleop(&args);
+        (o, out)
+    };
+    let csv = |dir: &Path| std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
+    let (o, by_set) = run(
+        &base,
+        "set",
+        &["controller.gains.lm=[30,30]", "master.initial_q_deg[2]=95"],
+    );
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let (o, by_hand) = run(&edited, "hand", &[]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let (o, unchanged) = run(&base, "base", &[]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    // The same scenario, so the same deterministic run to the bit; and not the base run.
+    assert_eq!(csv(&by_set), csv(&by_hand));
+    assert_ne!(csv(&by_set), csv(&unchanged));
+    // summary.json holds the scenario as run, after the overrides: the hand-edited file's.
+    let as_run = |dir: &Path| -> teleop_sim::scenario::ScenarioFile {
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap())
+                .unwrap();
+        serde_json::from_value(json["scenario_as_run"].clone()).unwrap()
+    };
+    let edited_file = teleop_sim::scenario::parse_file(&edited_text).unwrap();
+    assert_eq!(as_run(&by_set), edited_file);
+    assert_eq!(as_run(&by_hand), edited_file);
+    assert_ne!(as_run(&unchanged), edited_file);
+    // An unknown key and a value that does not parse are refused before the run, naming it:
+    // a value that is no TOML is a bad command line (status 2), the others bad scenarios (1).
+    for (set, named, status) in [
+        ("controller.gains.lmm=[30,30]", "controller.gains.lmm", 1),
+        ("controller.gains.lm=[30,", "controller.gains.lm", 2),
+        ("simulation.mode=sample", "simulation.mode", 1),
+    ] {
+        let (o, out) = run(&base, "refused", &[set]);
+        assert_eq!(o.status.code(), Some(status), "{set}");
+        let err = text(&o.stderr);
+        assert!(err.contains(named), "{set}: {err}");
+        assert!(!out.exists(), "{set}");
     }
 }
