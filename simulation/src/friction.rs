@@ -438,7 +438,12 @@ mod tests {
         let f = StribeckFriction::from_columns([&c, &s, &v, &vs], 0.1).unwrap();
         let second = f.joints[1];
         assert_eq!(
-            (second.coulomb, second.r#static, second.viscous, second.stribeck_velocity),
+            (
+                second.coulomb,
+                second.r#static,
+                second.viscous,
+                second.stribeck_velocity
+            ),
             (2.0, 4.0, 6.0, 8.0)
         );
         assert_eq!(f.epsilon, 0.1);

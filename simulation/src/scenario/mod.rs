@@ -87,12 +87,57 @@ pub fn parse_file(text: &str) -> Result<ScenarioFile, String> {
 /// Parses scenario text into its file with `overrides` applied in order (`--set`); an
 /// error names the file's key (with its line) or the override's.
 pub fn parse_file_with(text: &str, overrides: &[Override]) -> Result<ScenarioFile, String> {
+    parse_file_in(text, overrides, None)
+}
+
+/// The keys of `[simulation]` that are paths.
+const PATH_KEYS: [&str; 3] = ["fmu", "master_site_fmu", "slave_site_fmu"];
+
+/// [`parse_file_with`] of the text of a file in `dir`: the file's relative paths
+/// ([`PATH_KEYS`]) are relative to `dir`, so a scenario runs the same from any working
+/// directory; a path given by an override is taken as given (relative to the working
+/// directory, as any path on a command line).
+fn parse_file_in(
+    text: &str,
+    overrides: &[Override],
+    dir: Option<&std::path::Path>,
+) -> Result<ScenarioFile, String> {
     // The file alone first: its own errors point at its lines.
-    let file = parse_file(text)?;
+    let mut file = parse_file(text)?;
     if overrides.is_empty() {
+        if let Some(dir) = dir {
+            let sim = &mut file.simulation;
+            for p in [
+                &mut sim.fmu,
+                &mut sim.master_site_fmu,
+                &mut sim.slave_site_fmu,
+            ]
+            .into_iter()
+            .flatten()
+            {
+                if p.is_relative() {
+                    *p = dir.join(&*p);
+                }
+            }
+        }
         return Ok(file);
     }
     let mut t: toml::Table = toml::from_str(text).map_err(|e| e.to_string())?;
+    if let Some(dir) = dir
+        && let Some(toml::Value::Table(sim)) = t.get_mut("simulation")
+    {
+        for key in PATH_KEYS {
+            if let Some(toml::Value::String(p)) = sim.get_mut(key)
+                && std::path::Path::new(p.as_str()).is_relative()
+            {
+                // The file was read as UTF-8 text; a directory that is not UTF-8 keeps the
+                // path as written (relative to the working directory) rather than mangle it.
+                if let Some(joined) = dir.join(p.as_str()).to_str() {
+                    *p = joined.to_owned();
+                }
+            }
+        }
+    }
     apply_overrides(&mut t, overrides)?;
     toml::Value::Table(t)
         .try_into()
@@ -128,7 +173,9 @@ pub fn load_with<V: ScenarioVisitor>(
     v: V,
 ) -> Result<V::Output, String> {
     let text = crate::text_file::read(path)?;
-    parse_with(&text, overrides, v).map_err(|e| format!("{}: {e}", path.display()))
+    parse_file_in(&text, overrides, path.parent())
+        .and_then(|f| f.visit(v).map_err(|e| e.to_string()))
+        .map_err(|e| format!("{}: {e}", path.display()))
 }
 
 impl<const N: usize, F: ArmFamily<N>> Scenario<N, F> {
@@ -140,7 +187,7 @@ impl<const N: usize, F: ArmFamily<N>> Scenario<N, F> {
     /// [`Scenario::load`] with `overrides` applied to the file's text first.
     pub fn load_with(path: &std::path::Path, overrides: &[Override]) -> Result<Self, String> {
         let text = crate::text_file::read(path)?;
-        parse_file_with(&text, overrides)
+        parse_file_in(&text, overrides, path.parent())
             .and_then(|f| f.build().map_err(|e| e.to_string()))
             .map_err(|e| format!("{}: {e}", path.display()))
     }

@@ -105,7 +105,8 @@ pub struct SimulationSection {
     /// `"native"` or `"fmu"`.
     #[serde(default = "default_controller")]
     pub controller: ControllerKind,
-    /// Path of the `.fmu` when `controller = "fmu"` (default `target/fmu/dob_teleop.fmu`).
+    /// Path of the `.fmu` when `controller = "fmu"` (default `target/fmu/dob_teleop.fmu`);
+    /// relative to the scenario file's directory when read from a file.
     #[serde(default)]
     pub fmu: Option<PathBuf>,
     /// `"native"` (default) or `"fmu"`: the site FMUs of the `plant` backend (`plant` keeps

@@ -240,3 +240,46 @@ fn fmus_in_continuous_mode_need_the_sampled_grid_and_unused_paths_are_errors() {
     let e = simulation_with(PAPER, "sites = \"plugin\"").unwrap_err();
     assert!(e.contains("plugin"), "{e}");
 }
+
+#[test]
+fn a_files_relative_fmu_paths_are_relative_to_its_directory_and_overrides_are_as_given() {
+    let dir = std::env::temp_dir().join(format!("scenario-paths-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = PAPER.replacen(
+        "[simulation]",
+        "[simulation]\ncontroller = \"fmu\"\nsites = \"fmu\"\nfmu = \"fmus/c.fmu\"\n\
+         master_site_fmu = \"/abs/m.fmu\"\nslave_site_fmu = \"s.fmu\"",
+        1,
+    );
+    let text = text.replacen("\ncontroller = \"native\"", "", 1);
+    let path = dir.join("paths.toml");
+    std::fs::write(&path, text).unwrap();
+    let sim = Scenario::<2, TwoLink>::load(&path).unwrap().file.simulation;
+    assert_eq!(sim.fmu, Some(dir.join("fmus/c.fmu")));
+    assert_eq!(
+        sim.master_site_fmu,
+        Some(std::path::PathBuf::from("/abs/m.fmu"))
+    );
+    assert_eq!(sim.slave_site_fmu, Some(dir.join("s.fmu")));
+    // An override's path is a command line's: relative to the working directory.
+    let o: Override = "simulation.slave_site_fmu=\"here/s.fmu\"".parse().unwrap();
+    let sim = Scenario::<2, TwoLink>::load_with(&path, &[o])
+        .unwrap()
+        .file
+        .simulation;
+    assert_eq!(
+        sim.slave_site_fmu,
+        Some(std::path::PathBuf::from("here/s.fmu"))
+    );
+    assert_eq!(sim.fmu, Some(dir.join("fmus/c.fmu")));
+    // The family-dispatching loader resolves them the same way.
+    struct Fmu;
+    impl ScenarioVisitor for Fmu {
+        type Output = Option<std::path::PathBuf>;
+        fn visit<const N: usize, F: ArmFamily<N>>(self, s: Scenario<N, F>) -> Self::Output {
+            s.file.simulation.fmu
+        }
+    }
+    assert_eq!(load(&path, Fmu).unwrap(), Some(dir.join("fmus/c.fmu")));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
