@@ -97,9 +97,10 @@ enum Command {
     Run {
         /// Scenario file (TOML).
         scenario: PathBuf,
-        /// Output directory (created if missing; files in it are overwritten).
+        /// Output directory (created if missing; files in it are overwritten) [default:
+        /// out/<scenario file name without .toml>].
         #[arg(long, short, value_name = "DIR")]
-        out: PathBuf,
+        out: Option<PathBuf>,
         /// Also write arms.gif: the master and slave arms in motion, side by side.
         #[arg(long)]
         animate: bool,
@@ -270,9 +271,10 @@ enum Command {
         /// mode) [default: the scenario's simulation.coupling, else its mode's default].
         #[arg(long, value_parser = parse_coupling)]
         coupling: Option<teleop_sim::cosim::Coupling>,
-        /// Output directory: trajectory.csv, summary.json, figures.
+        /// Output directory: trajectory.csv, summary.json, figures [default: out/<scenario
+        /// file name without .toml>-fmus].
         #[arg(long, short, value_name = "DIR")]
-        out: PathBuf,
+        out: Option<PathBuf>,
         /// Where the packaged FMUs are [default: the workspace's target/fmu].
         #[arg(long, value_name = "FMU_DIR")]
         fmu_dir: Option<PathBuf>,
@@ -319,6 +321,7 @@ fn execute(cli: Cli) -> Result<(), CliError> {
             still,
             overrides,
         } => {
+            let out = out.unwrap_or_else(|| default_out(&scenario, ""));
             let any = outputs::load_any(&scenario, &overrides.set)?;
             let duration = any.settings().duration;
             let speed = match animate_duration {
@@ -424,6 +427,7 @@ fn execute(cli: Cli) -> Result<(), CliError> {
             fmu_dir,
             overrides,
         } => {
+            let out = out.unwrap_or_else(|| default_out(&scenario, "-fmus"));
             let fmus = FmuRun {
                 scenario_path: &scenario,
                 coupling,
@@ -450,6 +454,16 @@ fn execute(cli: Cli) -> Result<(), CliError> {
         }
     }
     Ok(())
+}
+
+/// The output directory of a run without `--out`: `out/<file stem><suffix>` in the working
+/// directory (`teleop run scenarios/paper.toml` writes into `out/paper`).
+fn default_out(scenario: &std::path::Path, suffix: &str) -> PathBuf {
+    let stem = scenario
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "run".into());
+    PathBuf::from("out").join(format!("{stem}{suffix}"))
 }
 
 /// The workspace's `target/fmu` (or `$CARGO_TARGET_DIR/fmu`).

@@ -610,3 +610,20 @@ fn set_changes_the_run_as_the_edited_file_does_and_names_unknown_keys() {
         assert!(!out.exists(), "{set}");
     }
 }
+
+#[test]
+fn run_without_out_writes_into_out_slash_the_scenario_name() {
+    let tmp = TempDir::new("default-out");
+    let scenario = write(&tmp.0, "my-run.toml", &short(PAPER));
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_teleop"))
+        .arg("run")
+        .arg(&scenario)
+        .current_dir(&tmp.0)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let dir = tmp.0.join("out").join("my-run");
+    for file in ["trajectory.csv", "summary.json", "position.png"] {
+        assert!(dir.join(file).is_file(), "{file} not in {}", dir.display());
+    }
+}
