@@ -23,12 +23,14 @@ mod outputs;
 mod paper;
 mod progress;
 mod report;
+mod shipped;
 mod stability;
 mod sweep;
 
 use clap::{Args, Parser, Subcommand};
 use error::CliError;
 use outputs::Loaded;
+use shipped::Source;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use teleop_sim::family::{ThreeLink, TwoLink};
@@ -43,8 +45,9 @@ use teleop_system::system::SystemFmus;
     version,
     long_about = "Simulate the disturbance-observer-based (DOB) 4-channel bilateral \
                   teleoperation controller of two planar arms (two or three links) with a human \
-                  hand and an environment, from TOML scenario files (see scenarios/paper.toml, \
-                  every key commented).\n\nOutputs are plain files: a CSV of the trajectory (columns named \
+                  hand and an environment, from TOML scenario files or the scenarios shipped in \
+                  the binary (`teleop scenarios` lists them; `teleop scenarios paper` prints \
+                  one, every key commented).\n\nOutputs are plain files: a CSV of the trajectory (columns named \
                   like the FMU's variables), summary.json (error statistics, measured decay rate, \
                   the theorem conditions) and PNG figures like the paper's Figures 3-8.",
     after_help = "Exit status: 0 success; 1 invalid scenario, option or file error; 2 invalid \
@@ -69,6 +72,20 @@ struct Overrides {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// List the scenarios shipped in the binary, or print one to copy and edit
+    #[command(
+        long_about = "Without NAME: list the scenarios shipped in the binary (the \
+        files of the repository's scenarios/ directory), one per line with its description. \
+        With NAME: print that scenario's TOML, every key commented, to standard output: \
+        `teleop scenarios paper > my.toml` gives a file to edit and run with \
+        `teleop run my.toml`.\n\nEvery command that takes a scenario (run, run-fmus, \
+        export-ssp, stability-map --scenario) takes a shipped name where a file is expected; \
+        a file of that name in the working directory wins."
+    )]
+    Scenarios {
+        /// The shipped scenario to print (e.g. paper).
+        name: Option<String>,
+    },
     /// Run one scenario and write trajectory.csv, summary.json and figures into DIR.
     #[command(long_about = "Run one scenario and write into DIR:\n\
         \n  trajectory.csv          every recorded sample (header = column names)\
@@ -96,7 +113,8 @@ enum Command {
         what it computed up to the last sample before (trajectory.csv, figures, summary.json \
         with the reason and the time under \"stopped\") and exits with status 3.")]
     Run {
-        /// Scenario file (TOML).
+        /// Scenario: a TOML file, or the name of a shipped scenario (`teleop scenarios` lists
+        /// them; an existing file of that name wins).
         scenario: PathBuf,
         /// Output directory (created if missing; files in it are overwritten) [default:
         /// out/<scenario file name without .toml>].
@@ -149,10 +167,10 @@ enum Command {
         #[command(flatten)]
         overrides: Overrides,
     },
-    /// Reproduce the paper's study: paper.toml and paper-no-dob.toml side by side.
+    /// Reproduce the paper's study: paper and paper-no-dob side by side.
     #[command(
-        long_about = "Run scenarios/paper.toml (with disturbance observers) and \
-        scenarios/paper-no-dob.toml (the conventional 4-channel scheme) into DIR/paper/ and \
+        long_about = "Run the shipped scenarios paper (with disturbance observers) and \
+        paper-no-dob (the conventional 4-channel scheme) into DIR/paper/ and \
         DIR/paper-no-dob/ (each like `teleop run`), then print a comparison table — \
         post-settling max and final |Δx|, |Δf| per axis, observer errors, the measured decay \
         rate against the bound κ2/κ1 — and write it to DIR/comparison.md. The two runs go in \
@@ -162,8 +180,8 @@ enum Command {
         /// Output directory.
         #[arg(long, short, value_name = "DIR")]
         out: PathBuf,
-        /// Directory holding paper.toml and paper-no-dob.toml [default: the repository's
-        /// scenarios/ directory, located at compile time].
+        /// Directory holding paper.toml and paper-no-dob.toml [default: the shipped
+        /// scenarios paper and paper-no-dob].
         #[arg(long, value_name = "DIR")]
         scenarios: Option<PathBuf>,
         // The same changes to both scenarios.
@@ -226,7 +244,7 @@ enum Command {
         /// Largest ‖Δx‖ (m) after AFTER for a stable run.
         #[arg(long, default_value_t = stability::DEFAULT_TOLERANCE)]
         tolerance: f64,
-        /// Base scenario [default: the repository's scenarios/paper.toml].
+        /// Base scenario: a file or a shipped scenario's name [default: the shipped paper].
         #[arg(long, value_name = "FILE")]
         scenario: Option<PathBuf>,
     },
@@ -264,7 +282,8 @@ enum Command {
         into DIR."
     )]
     RunFmus {
-        /// Scenario file (TOML).
+        /// Scenario: a TOML file, or the name of a shipped scenario (`teleop scenarios` lists
+        /// them; an existing file of that name wins).
         scenario: PathBuf,
         /// How the FMUs exchange values: sampled (fmpy's container, the native sampled loop),
         /// ecos, libcosim (Jacobi with their initialization sweeps), jacobi-N (N input updates
@@ -301,7 +320,8 @@ enum Command {
         stability map finds stable at that period; --force writes it anyway, with a warning."
     )]
     ExportSsp {
-        /// Scenario file (TOML).
+        /// Scenario: a TOML file, or the name of a shipped scenario (`teleop scenarios` lists
+        /// them; an existing file of that name wins).
         scenario: PathBuf,
         /// The package to write.
         #[arg(long, short, value_name = "FILE.ssp")]
@@ -319,6 +339,8 @@ enum Command {
 
 fn execute(cli: Cli) -> Result<(), CliError> {
     match cli.command {
+        Command::Scenarios { name: None } => print!("{}", shipped::listing()?),
+        Command::Scenarios { name: Some(name) } => print!("{}", shipped::by_name(&name)?.text),
         Command::Run {
             scenario,
             out,
@@ -331,6 +353,7 @@ fn execute(cli: Cli) -> Result<(), CliError> {
             still,
             overrides,
         } => {
+            let scenario = Source::resolve(&scenario)?;
             let out = out.unwrap_or_else(|| default_out(&scenario, ""));
             let any = outputs::load_any(&scenario, &overrides.set)?;
             let duration = any.settings().duration;
@@ -386,8 +409,8 @@ fn execute(cli: Cli) -> Result<(), CliError> {
             scenarios,
             overrides,
         } => {
-            let dir = scenarios.unwrap_or_else(paper::default_scenarios_dir);
-            let study = paper::run(&dir, &out, &overrides.set)?;
+            let sources = paper::sources(scenarios.as_deref())?;
+            let study = paper::run(&sources, &out, &overrides.set)?;
             print!("{}", report::run_table(&study.with));
             print!("{}", report::run_table(&study.without));
             println!();
@@ -405,12 +428,16 @@ fn execute(cli: Cli) -> Result<(), CliError> {
             tolerance,
             scenario,
         } => {
-            let path =
-                scenario.unwrap_or_else(|| paper::default_scenarios_dir().join("paper.toml"));
-            let base = match outputs::load_any(&path, &[])? {
+            let source = match scenario {
+                Some(path) => Source::resolve(&path)?,
+                None => Source::Shipped(shipped::by_name("paper")?),
+            };
+            let base = match outputs::load_any(&source, &[])? {
                 Loaded::TwoLink(s) => *s,
                 Loaded::ThreeLink(_) => {
-                    return Err(CliError::Scenario(stability::three_link_refusal(&path)));
+                    return Err(CliError::Scenario(stability::three_link_refusal(
+                        &source.label(),
+                    )));
                 }
             };
             let settings = stability::MapSettings {
@@ -437,9 +464,10 @@ fn execute(cli: Cli) -> Result<(), CliError> {
             fmu_dir,
             overrides,
         } => {
+            let scenario = Source::resolve(&scenario)?;
             let out = out.unwrap_or_else(|| default_out(&scenario, "-fmus"));
             let fmus = FmuRun {
-                scenario_path: &scenario,
+                scenario: &scenario,
                 coupling,
                 out: &out,
                 dir: fmu_dir.unwrap_or_else(default_fmu_dir),
@@ -457,7 +485,7 @@ fn execute(cli: Cli) -> Result<(), CliError> {
             overrides,
         } => {
             let dir = fmu_dir.unwrap_or_else(default_fmu_dir);
-            let loaded = outputs::load_any(&scenario, &overrides.set)?;
+            let loaded = outputs::load_any(&Source::resolve(&scenario)?, &overrides.set)?;
             let checked = match host_guard::check(&loaded)? {
                 host_guard::Verdict::Diverges(why) if !force => {
                     return Err(CliError::Export(why));
@@ -486,14 +514,10 @@ fn execute(cli: Cli) -> Result<(), CliError> {
     Ok(())
 }
 
-/// The output directory of a run without `--out`: `out/<file stem><suffix>` in the working
-/// directory (`teleop run scenarios/paper.toml` writes into `out/paper`).
-fn default_out(scenario: &std::path::Path, suffix: &str) -> PathBuf {
-    let stem = scenario
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "run".into());
-    PathBuf::from("out").join(format!("{stem}{suffix}"))
+/// The output directory of a run without `--out`: `out/<file stem or shipped name><suffix>`
+/// in the working directory (`teleop run paper` writes into `out/paper`).
+fn default_out(scenario: &Source, suffix: &str) -> PathBuf {
+    PathBuf::from("out").join(format!("{}{suffix}", scenario.stem()))
 }
 
 /// The workspace's `target/fmu` (or `$CARGO_TARGET_DIR/fmu`).
@@ -506,7 +530,7 @@ fn default_fmu_dir() -> PathBuf {
 
 /// `teleop run-fmus`: `teleop run` with the three FMUs.
 struct FmuRun<'a> {
-    scenario_path: &'a std::path::Path,
+    scenario: &'a Source,
     coupling: Option<teleop_sim::cosim::Coupling>,
     out: &'a std::path::Path,
     dir: PathBuf,
@@ -533,7 +557,7 @@ impl FmuRun<'_> {
         sim.slave_site_fmu = Some(packaged.slave);
         let s = file
             .build::<N, F>()
-            .map_err(|e| CliError::Scenario(format!("{}: {e}", self.scenario_path.display())))?;
+            .map_err(|e| CliError::Scenario(format!("{}: {e}", self.scenario.label())))?;
         let bar = progress::simulated_time(s.settings.duration, &s.file.name);
         let summary = outputs::run_to_dir(&s, self.out, &bar)?;
         print!("{}", report::run_table(&summary));
@@ -620,8 +644,8 @@ mod tests {
             count += 1;
         }
         assert_eq!(
-            count, 6,
-            "run, paper, stability-map, sweep, run-fmus, export-ssp"
+            count, 7,
+            "scenarios, run, paper, stability-map, sweep, run-fmus, export-ssp"
         );
         // The top level: both arm families, not only the paper's two-link arms.
         let about = cli.get_about().unwrap().to_string();

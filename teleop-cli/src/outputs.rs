@@ -9,6 +9,7 @@ use crate::error::CliError;
 use crate::figures;
 use crate::gif_file::GifWriter;
 use crate::progress::millis;
+use crate::shipped::Source;
 use indicatif::ProgressBar;
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -55,11 +56,18 @@ pub fn files_written<const N: usize, F: ArmFamily<N>>(
     f
 }
 
-/// Loads a two-link scenario file, mapping the loader's message (which names the file and the
-/// offending key or field) to [`CliError::Scenario`]; a file of another family is an error
-/// naming the family this command needs.
-pub fn load(path: &Path, overrides: &[Override]) -> Result<Scenario<2, TwoLink>, CliError> {
-    Scenario::<2, TwoLink>::load_with(path, overrides).map_err(CliError::Scenario)
+/// Loads a two-link scenario (a file or a shipped one) with `overrides`, mapping the
+/// loader's message (which names the file or shipped name and the offending key or field)
+/// to [`CliError::Scenario`]; a scenario of another family is an error naming the family
+/// this command needs.
+pub fn load(source: &Source, overrides: &[Override]) -> Result<Scenario<2, TwoLink>, CliError> {
+    match source {
+        Source::File(path) => Scenario::<2, TwoLink>::load_with(path, overrides),
+        Source::Shipped(s) => teleop_sim::scenario::parse_file_with(s.text, overrides)
+            .and_then(|f| f.build().map_err(|e| e.to_string()))
+            .map_err(|e| format!("{}: {e}", source.label())),
+    }
+    .map_err(CliError::Scenario)
 }
 
 /// A scenario of a family the commands that are not generic yet run.
@@ -105,11 +113,16 @@ impl ScenarioVisitor for Load {
     }
 }
 
-/// Loads a scenario file of any arm family, with `overrides` (`--set`) applied.
-pub fn load_any(path: &Path, overrides: &[Override]) -> Result<Loaded, CliError> {
-    teleop_sim::scenario::load_with(path, overrides, Load)
-        .and_then(|r| r.map_err(|e| format!("{}: {e}", path.display())))
-        .map_err(CliError::Scenario)
+/// Loads a scenario of any arm family (a file or a shipped one), with `overrides` (`--set`)
+/// applied; errors name the file or the shipped name.
+pub fn load_any(source: &Source, overrides: &[Override]) -> Result<Loaded, CliError> {
+    match source {
+        Source::File(path) => teleop_sim::scenario::load_with(path, overrides, Load),
+        Source::Shipped(s) => teleop_sim::scenario::parse_with(s.text, overrides, Load)
+            .map_err(|e| format!("{}: {e}", source.label())),
+    }
+    .and_then(|r| r.map_err(|e| format!("{}: {e}", source.label())))
+    .map_err(CliError::Scenario)
 }
 
 /// Runs `scenario` and writes its outputs into `dir` (created if missing).

@@ -4,19 +4,23 @@ use crate::error::CliError;
 use crate::outputs::{load, run_to_dir, write_text};
 use crate::progress;
 use crate::report::comparison_markdown;
+use crate::shipped::{self, Source};
 use indicatif::MultiProgress;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use teleop_sim::scenario::Override;
 use teleop_sim::summary::Summary;
 
-/// The two scenario files, with and without the observers, in the scenarios directory.
-pub const SCENARIOS: [&str; 2] = ["paper.toml", "paper-no-dob.toml"];
+/// The two scenarios, with and without the observers (shipped, or files `<name>.toml` of a
+/// directory).
+pub const SCENARIOS: [&str; 2] = ["paper", "paper-no-dob"];
 
-/// The repository's `scenarios/` directory, as seen from this crate's manifest at compile time.
-pub fn default_scenarios_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("..")
-        .join("scenarios")
+/// The two scenarios: the files of `dir`, or without it the shipped ones.
+pub fn sources(dir: Option<&Path>) -> Result<[Source; 2], CliError> {
+    let [with, without] = SCENARIOS.map(|name| match dir {
+        Some(dir) => Ok(Source::File(dir.join(format!("{name}.toml")))),
+        None => shipped::by_name(name).map(Source::Shipped),
+    });
+    Ok([with?, without?])
 }
 
 /// Both summaries and the comparison table.
@@ -29,17 +33,16 @@ pub struct PaperStudy {
     pub table: String,
 }
 
-/// Runs both scenarios (in parallel, one thread each, each with `overrides`) into
-/// `out/<stem>/` and writes `out/comparison.md`.
-pub fn run(scenarios: &Path, out: &Path, overrides: &[Override]) -> Result<PaperStudy, CliError> {
-    let [with, without] = SCENARIOS.map(|f| {
-        let path = scenarios.join(f);
-        let stem = path
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        load(&path, overrides).map(|s| (stem, s))
-    });
+/// Runs both scenarios ([`sources`]; in parallel, one thread each, each with `overrides`)
+/// into `out/<stem>/` and writes `out/comparison.md`.
+pub fn run(
+    scenarios: &[Source; 2],
+    out: &Path,
+    overrides: &[Override],
+) -> Result<PaperStudy, CliError> {
+    let [with, without] = scenarios
+        .each_ref()
+        .map(|source| load(source, overrides).map(|s| (source.stem(), s)));
     let (with, without) = (with?, without?);
     let multi = MultiProgress::with_draw_target(indicatif::ProgressDrawTarget::stderr());
     let (with, without) = std::thread::scope(|scope| {

@@ -825,13 +825,12 @@ pub fn reference(base: &ScenarioFile, settings: &MapSettings) -> Result<f64, Str
 /// quantity has no unit for `N = 3` (a translational-only norm would be a new definition,
 /// not this map); and every sampled three-link run of today's scenario diverges after
 /// about 0.8 s (docs/src/theory/three-links.md), so every cell would be "diverged".
-pub fn three_link_refusal(path: &Path) -> String {
+pub fn three_link_refusal(scenario: &str) -> String {
     format!(
-        "{}: stability-map is two-link only: its outcome is max ‖Δx‖ against --tolerance in \
+        "{scenario}: stability-map is two-link only: its outcome is max ‖Δx‖ against --tolerance in \
          metres, and a three-link Δx mixes metres (x, y) with radians (φ); also every sampled \
          three-link run diverges after about 0.8 s (docs/src/theory/three-links.md). \
-         Run the three-link scenario with `teleop run`",
-        path.display()
+         Run the three-link scenario with `teleop run`"
     )
 }
 
@@ -890,8 +889,8 @@ mod tests {
     }
 
     fn paper() -> Scenario<2, TwoLink> {
-        Scenario::<2, TwoLink>::load(&crate::paper::default_scenarios_dir().join("paper.toml"))
-            .unwrap()
+        let paper = crate::shipped::by_name("paper").unwrap();
+        crate::outputs::load(&crate::shipped::Source::Shipped(paper), &[]).unwrap()
     }
 
     #[test]

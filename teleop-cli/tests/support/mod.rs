@@ -74,3 +74,14 @@ pub fn three_link_short(extra: &[(&str, &str)]) -> String {
 pub fn paper_short(extra: &[(&str, &str)]) -> String {
     shortened(include_str!("../../../scenarios/paper.toml"), 1.0, extra)
 }
+
+/// Runs the `teleop` binary with `args` in the working directory `cwd`, with the environment
+/// variables `env` set (and `TELEOP_FMU_DIR` removed unless `env` sets it).
+pub fn teleop_in(cwd: &std::path::Path, args: &[&str], env: &[(&str, &std::ffi::OsStr)]) -> Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_teleop"));
+    c.args(args).current_dir(cwd).env_remove("TELEOP_FMU_DIR");
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    c.output().expect("the teleop binary runs")
+}
