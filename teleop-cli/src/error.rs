@@ -50,6 +50,9 @@ pub enum CliError {
         /// What went wrong.
         message: String,
     },
+    /// The packaged FMUs are not where they were looked for (the message names the places).
+    #[error("FMUs: {0}")]
+    Fmus(String),
     /// The SSP package could not be exported.
     #[error("export-ssp: {0}")]
     Export(String),

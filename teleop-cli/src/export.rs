@@ -51,13 +51,13 @@ fn as_parameters(
 }
 
 /// Writes the package of `s` (a scenario of any arm family) to `out`, reading the family's
-/// FMUs (`dob_teleop`, `master_site`, … or `dob_teleop_3link`, …) from `fmu_dir`.
+/// FMUs (`dob_teleop`, `master_site`, … or `dob_teleop_3link`, …; see
+/// [`crate::fmu_dir::FmuDir::packaged`]) from `fmus`.
 pub fn export_ssp<const N: usize, F: SystemFamily<N>>(
     s: &Scenario<N, F>,
-    fmu_dir: &Path,
+    fmus: &SystemFmus,
     out: &Path,
 ) -> Result<(), CliError> {
     let sites = site_parameters(s)?;
-    let fmus = SystemFmus::packaged::<N, F>(fmu_dir, s.file.simulation.plant);
-    export(s, &sites, &fmus, out).map_err(|e| CliError::Export(e.to_string()))
+    export(s, &sites, fmus, out).map_err(|e| CliError::Export(e.to_string()))
 }

@@ -17,6 +17,7 @@ mod dispatch;
 mod error;
 mod export;
 mod figures;
+mod fmu_dir;
 mod gif_file;
 mod host_guard;
 mod outputs;
@@ -29,13 +30,13 @@ mod sweep;
 
 use clap::{Args, Parser, Subcommand};
 use error::CliError;
+use fmu_dir::FmuDir;
 use outputs::Loaded;
 use shipped::Source;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use teleop_sim::family::{ThreeLink, TwoLink};
 use teleop_sim::scenario::{FilterFormName, Override};
-use teleop_system::system::SystemFmus;
 
 /// Simulate the disturbance-observer-based 4-channel bilateral teleoperation controller
 /// (two planar arms of two or three links, human hand, environment) from TOML scenario files.
@@ -295,7 +296,9 @@ enum Command {
         /// file name without .toml>-fmus].
         #[arg(long, short, value_name = "DIR")]
         out: Option<PathBuf>,
-        /// Where the packaged FMUs are [default: the workspace's target/fmu].
+        /// Where the packaged FMUs are [default: the first of $TELEOP_FMU_DIR if set,
+        /// target/fmu under the working directory if it exists, fmu in the teleop
+        /// executable's directory if it exists, the source checkout's target/fmu].
         #[arg(long, value_name = "FMU_DIR")]
         fmu_dir: Option<PathBuf>,
         #[command(flatten)]
@@ -326,7 +329,9 @@ enum Command {
         /// The package to write.
         #[arg(long, short, value_name = "FILE.ssp")]
         out: PathBuf,
-        /// Where the packaged FMUs are [default: the workspace's target/fmu].
+        /// Where the packaged FMUs are [default: the first of $TELEOP_FMU_DIR if set,
+        /// target/fmu under the working directory if it exists, fmu in the teleop
+        /// executable's directory if it exists, the source checkout's target/fmu].
         #[arg(long, value_name = "FMU_DIR")]
         fmu_dir: Option<PathBuf>,
         /// Write the package even if the scenario diverges in a host's coupling.
@@ -470,7 +475,7 @@ fn execute(cli: Cli) -> Result<(), CliError> {
                 scenario: &scenario,
                 coupling,
                 out: &out,
-                dir: fmu_dir.unwrap_or_else(default_fmu_dir),
+                fmu_dir: fmu_dir.map_or_else(FmuDir::search, FmuDir::given),
             };
             match outputs::load_any(&scenario, &overrides.set)? {
                 Loaded::TwoLink(s) => fmus.run::<2, TwoLink>(s.file)?,
@@ -484,8 +489,13 @@ fn execute(cli: Cli) -> Result<(), CliError> {
             force,
             overrides,
         } => {
-            let dir = fmu_dir.unwrap_or_else(default_fmu_dir);
+            let dir = fmu_dir.map_or_else(FmuDir::search, FmuDir::given);
             let loaded = outputs::load_any(&Source::resolve(&scenario)?, &overrides.set)?;
+            // Before the host runs: a missing FMU should not cost them.
+            let fmus = match &loaded {
+                Loaded::TwoLink(s) => dir.packaged::<2, TwoLink>(s.file.simulation.plant)?,
+                Loaded::ThreeLink(s) => dir.packaged::<3, ThreeLink>(s.file.simulation.plant)?,
+            };
             let checked = match host_guard::check(&loaded)? {
                 host_guard::Verdict::Diverges(why) if !force => {
                     return Err(CliError::Export(why));
@@ -501,8 +511,8 @@ fn execute(cli: Cli) -> Result<(), CliError> {
                 (s.duration, s.controller_period)
             };
             match loaded {
-                Loaded::TwoLink(s) => export::export_ssp(&s, &dir, &out)?,
-                Loaded::ThreeLink(s) => export::export_ssp(&s, &dir, &out)?,
+                Loaded::TwoLink(s) => export::export_ssp(&s, &fmus, &out)?,
+                Loaded::ThreeLink(s) => export::export_ssp(&s, &fmus, &out)?,
             }
             println!("wrote {}", out.display());
             print!(
@@ -520,20 +530,12 @@ fn default_out(scenario: &Source, suffix: &str) -> PathBuf {
     PathBuf::from("out").join(format!("{}{suffix}", scenario.stem()))
 }
 
-/// The workspace's `target/fmu` (or `$CARGO_TARGET_DIR/fmu`).
-fn default_fmu_dir() -> PathBuf {
-    teleop_system::default_fmu_path()
-        .parent()
-        .map(std::path::Path::to_path_buf)
-        .unwrap_or_default()
-}
-
 /// `teleop run-fmus`: `teleop run` with the three FMUs.
 struct FmuRun<'a> {
     scenario: &'a Source,
     coupling: Option<teleop_sim::cosim::Coupling>,
     out: &'a std::path::Path,
-    dir: PathBuf,
+    fmu_dir: FmuDir,
 }
 
 impl FmuRun<'_> {
@@ -545,7 +547,7 @@ impl FmuRun<'_> {
         mut file: teleop_sim::scenario::ScenarioFile,
     ) -> Result<(), CliError> {
         use teleop_sim::scenario::{ControllerKind, CouplingName, SitesKind};
-        let packaged = SystemFmus::packaged::<N, F>(&self.dir, file.simulation.plant);
+        let packaged = self.fmu_dir.packaged::<N, F>(file.simulation.plant)?;
         let sim = &mut file.simulation;
         sim.controller = ControllerKind::Fmu;
         sim.sites = SitesKind::Fmu;

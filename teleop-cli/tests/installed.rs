@@ -142,3 +142,59 @@ fn scenarios_lists_the_shipped_files_and_prints_one() {
     assert_eq!(o.status.code(), Some(1));
     assert!(text(&o.stderr).contains("paper-sampled"));
 }
+
+#[test]
+fn fmus_missing_from_the_search_name_every_place_looked_at() {
+    let tmp = TempDir::new("fmu-dir");
+    let empty = tmp.0.join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    let fmus_of_paper = ["dob_teleop.fmu", "master_site.fmu", "slave_site.fmu"];
+    for args in [
+        vec!["run-fmus", "paper", SHORT[0], SHORT[1]],
+        vec!["export-ssp", "paper-sampled", "--out", "x.ssp"],
+    ] {
+        // TELEOP_FMU_DIR set: taken, though empty, and the error names it and the others.
+        let o = teleop_in(&tmp.0, &args, &[("TELEOP_FMU_DIR", empty.as_os_str())]);
+        assert_eq!(o.status.code(), Some(1), "{args:?}");
+        let err = text(&o.stderr);
+        for named in [
+            format!("$TELEOP_FMU_DIR: {} (taken)", empty.display()),
+            "target/fmu under the working directory: target/fmu (not reached)".into(),
+            "fmu next to the teleop executable".into(),
+            "the source checkout's target/fmu".into(),
+            "--fmu-dir".into(),
+        ] {
+            assert!(err.contains(&named), "{args:?}: {named:?} not in {err}");
+        }
+        for fmu in fmus_of_paper {
+            assert!(err.contains(fmu), "{args:?}: {fmu} not in {err}");
+        }
+        assert!(!tmp.0.join("x.ssp").exists() && !tmp.0.join("out").exists());
+    }
+    // Unset: target/fmu under the working directory, when it exists, comes first.
+    std::fs::create_dir_all(tmp.0.join("target/fmu")).unwrap();
+    let o = teleop_in(&tmp.0, &["run-fmus", "paper", SHORT[0], SHORT[1]], &[]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = text(&o.stderr);
+    assert!(
+        err.contains("1. $TELEOP_FMU_DIR: unset")
+            && err.contains("target/fmu under the working directory: target/fmu (taken)"),
+        "{err}"
+    );
+    // --fmu-dir is taken as given and named.
+    let o = teleop_in(
+        &tmp.0,
+        &[
+            "run-fmus",
+            "paper",
+            "--fmu-dir",
+            "empty",
+            SHORT[0],
+            SHORT[1],
+        ],
+        &[],
+    );
+    assert_eq!(o.status.code(), Some(1));
+    let err = text(&o.stderr);
+    assert!(err.contains("not found in empty (--fmu-dir)"), "{err}");
+}
