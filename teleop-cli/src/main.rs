@@ -71,6 +71,23 @@ struct Overrides {
     set: Vec<Override>,
 }
 
+/// `--fmu-dir DIR` of the commands that read the packaged FMUs.
+#[derive(Debug, Clone, Args)]
+struct FmuDirOption {
+    /// Where the packaged FMUs are [default: the first of $TELEOP_FMU_DIR if set,
+    /// target/fmu under the working directory if it exists, fmu in the teleop
+    /// executable's directory if it exists, the source checkout's target/fmu].
+    #[arg(long, value_name = "FMU_DIR")]
+    fmu_dir: Option<PathBuf>,
+}
+
+impl FmuDirOption {
+    /// The directory given, else [`FmuDir::search`].
+    fn resolve(self) -> FmuDir {
+        self.fmu_dir.map_or_else(FmuDir::search, FmuDir::given)
+    }
+}
+
 #[derive(Debug, Subcommand)]
 enum Command {
     /// List the scenarios shipped in the binary, or print one to copy and edit
@@ -296,11 +313,8 @@ enum Command {
         /// file name without .toml>-fmus].
         #[arg(long, short, value_name = "DIR")]
         out: Option<PathBuf>,
-        /// Where the packaged FMUs are [default: the first of $TELEOP_FMU_DIR if set,
-        /// target/fmu under the working directory if it exists, fmu in the teleop
-        /// executable's directory if it exists, the source checkout's target/fmu].
-        #[arg(long, value_name = "FMU_DIR")]
-        fmu_dir: Option<PathBuf>,
+        #[command(flatten)]
+        fmu_dir: FmuDirOption,
         #[command(flatten)]
         overrides: Overrides,
     },
@@ -329,11 +343,8 @@ enum Command {
         /// The package to write.
         #[arg(long, short, value_name = "FILE.ssp")]
         out: PathBuf,
-        /// Where the packaged FMUs are [default: the first of $TELEOP_FMU_DIR if set,
-        /// target/fmu under the working directory if it exists, fmu in the teleop
-        /// executable's directory if it exists, the source checkout's target/fmu].
-        #[arg(long, value_name = "FMU_DIR")]
-        fmu_dir: Option<PathBuf>,
+        #[command(flatten)]
+        fmu_dir: FmuDirOption,
         /// Write the package even if the scenario diverges in a host's coupling.
         #[arg(long)]
         force: bool,
@@ -475,7 +486,7 @@ fn execute(cli: Cli) -> Result<(), CliError> {
                 scenario: &scenario,
                 coupling,
                 out: &out,
-                fmu_dir: fmu_dir.map_or_else(FmuDir::search, FmuDir::given),
+                fmu_dir: fmu_dir.resolve(),
             };
             match outputs::load_any(&scenario, &overrides.set)? {
                 Loaded::TwoLink(s) => fmus.run::<2, TwoLink>(s.file)?,
@@ -489,7 +500,7 @@ fn execute(cli: Cli) -> Result<(), CliError> {
             force,
             overrides,
         } => {
-            let dir = fmu_dir.map_or_else(FmuDir::search, FmuDir::given);
+            let dir = fmu_dir.resolve();
             let loaded = outputs::load_any(&Source::resolve(&scenario)?, &overrides.set)?;
             // Before the host runs: a missing FMU should not cost them.
             let fmus = match &loaded {
