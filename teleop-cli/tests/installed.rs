@@ -198,3 +198,21 @@ fn fmus_missing_from_the_search_name_every_place_looked_at() {
     let err = text(&o.stderr);
     assert!(err.contains("not found in empty (--fmu-dir)"), "{err}");
 }
+
+#[test]
+fn stability_map_takes_a_shipped_name_as_its_base() {
+    let tmp = TempDir::new("map-base");
+    // A three-link base is refused before any run, naming the scenario it resolved to.
+    let o = teleop_in(
+        &tmp.0,
+        &["stability-map", "--out", "o", "--scenario", "three-link"],
+        &[],
+    );
+    assert_eq!(o.status.code(), Some(1));
+    let err = text(&o.stderr);
+    assert!(
+        err.contains("shipped scenario \"three-link\"") && err.contains("two-link only"),
+        "{err}"
+    );
+    assert!(!tmp.0.join("o").exists());
+}
