@@ -145,10 +145,11 @@ mod tests {
 
     #[test]
     fn names_are_shipped_and_paths_are_files() {
-        assert_eq!(
-            Source::resolve(Path::new("paper")).unwrap(),
-            Source::Shipped(&SHIPPED[4])
-        );
+        // The crate's directory, the tests' working directory, has no file named paper.
+        match Source::resolve(Path::new("paper")).unwrap() {
+            Source::Shipped(s) => assert!(s.name == "paper" && s.text.contains("name = \"paper\"")),
+            other => panic!("{other:?}"),
+        }
         for path in ["paper.toml", "x/paper", "no-such.toml"] {
             assert_eq!(
                 Source::resolve(Path::new(path)).unwrap(),
